@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 from .blender import scene as read
 from .blender import write
-from .blender.scene import BakeError
+from .blender.lights import SceneLighting
+from .errors import BakeError
 from .shading.models import MODELS, face_samples, shade, vertex_samples
 from .shading.normals import WEIGHTINGS, face_normals, vertex_normals
 
@@ -99,7 +100,7 @@ def require_viewer(obj, lighting, face_rows) -> None:
         )
 
 
-def bake_object(obj, depsgraph, scene_lighting: read.SceneLighting, options: BakeOptions) -> BakeResult:
+def bake_object(obj, depsgraph, scene_lighting: SceneLighting, options: BakeOptions) -> BakeResult:
     """Bake one mesh object's illumination into a colour attribute of its mesh.
 
     (Image textures: :func:`bake_image.bake_images`.)

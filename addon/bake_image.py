@@ -21,6 +21,7 @@ import numpy as np
 from .bake import BakeError, BakeOptions, Stopwatch, require_viewer
 from .blender import images, write
 from .blender import scene as read
+from .blender.lights import SceneLighting
 from .shading.margin import extend_margin
 from .shading.models import SurfaceShader
 from .shading.normals import face_normals, vertex_normals
@@ -110,7 +111,7 @@ Saver = Callable[[object, np.ndarray, str, BakeOptions], str]
 def bake_images(
     objects: list,
     depsgraph,
-    scene_lighting: read.SceneLighting,
+    scene_lighting: SceneLighting,
     options: BakeOptions,
     progress: Progress | None = None,
     save: Saver | None = None,
@@ -127,7 +128,7 @@ def bake_images(
 
 
 def iter_bake_images(
-    objects: list, depsgraph, scene_lighting: read.SceneLighting, options: BakeOptions, save: Saver | None = None
+    objects: list, depsgraph, scene_lighting: SceneLighting, options: BakeOptions, save: Saver | None = None
 ) -> Generator[float, None, list[ImageResult]]:
     """:func:`bake_images` step by step: yields the fraction done after each chunk of
     texels, so a modal operator can show progress and cancel. Closing the generator
@@ -174,7 +175,7 @@ def iter_bake_images(
     return results
 
 
-def _check_viewer(obj, scene_lighting: read.SceneLighting) -> None:
+def _check_viewer(obj, scene_lighting: SceneLighting) -> None:
     materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
     require_viewer(obj, dataclasses.replace(scene_lighting.lighting, materials=materials), rows)
 

@@ -389,7 +389,7 @@ def clocked_stages(addon: ModuleType, bake: Callable[[object, object], list]) ->
     Reads the depsgraph and lights first, as the operator does; "release arrays" is what is
     left of the call after the pipeline's own stages: freeing its temporaries.
     """
-    read = addon_module(addon, "addon.blender.scene")
+    read = addon_module(addon, "addon.blender.lights")
     context = bpy.context
     start = time.perf_counter()
     depsgraph = context.evaluated_depsgraph_get()

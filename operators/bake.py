@@ -12,7 +12,7 @@ from ..addon import properties
 from ..addon.bake import DEFAULT_NAMES, BakeError, BakeOptions, bake_object, mesh_objects
 from ..addon.bake_image import bake_images, iter_bake_images
 from ..addon.blender.images import save_image
-from ..addon.blender.scene import read_lighting
+from ..addon.blender.lights import read_lighting
 from .common import Progress, object_mode, plural, poll_selected_meshes, selected_objects
 
 FILE_DEPTH_ITEMS = [

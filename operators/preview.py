@@ -10,7 +10,7 @@ from bpy.props import EnumProperty, IntProperty, StringProperty
 from ..addon import properties
 from ..addon.bake import BakeError, BakeOptions, mesh_objects
 from ..addon.blender import files, images
-from ..addon.blender.scene import read_lighting
+from ..addon.blender.lights import read_lighting
 from ..addon.preview import PREVIEW_IMAGE, render_preview
 from .common import object_mode, poll_selected_meshes, selected_objects
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from ..errors import BakeError
 from ..shading.color import srgb_encode
 from . import files
-from .scene import BakeError
 
 LINEAR = "Linear Rec.709"  # Blender's name for linear sRGB primaries (4.5 and 5.x)
 SRGB = "sRGB"

@@ -5,8 +5,9 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from ..errors import BakeError
 from ..shading.color import srgb_encode
-from .scene import PREVIEW_TAG, BakeError, is_preview_material
+from .scene import PREVIEW_TAG, is_preview_material
 
 COLOR_TYPES = ("FLOAT_COLOR", "BYTE_COLOR")
 

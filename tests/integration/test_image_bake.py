@@ -230,7 +230,7 @@ def test_cancelling_a_bake_midway_leaves_the_image_as_it_was(addon_module):
 
     bake_image = importlib.import_module(addon_module.__name__ + ".addon.bake_image")
     bake_module = importlib.import_module(addon_module.__name__ + ".addon.bake")
-    read = importlib.import_module(addon_module.__name__ + ".addon.blender.scene")
+    read = importlib.import_module(addon_module.__name__ + ".addon.blender.lights")
     sphere = scenes.uv_sphere(segments=64, rings=32)
     scenes.sun()
     scenes.camera()

@@ -243,7 +243,7 @@ def geometry(addon_module, obj):
 
 
 def our_tiles(addon_module, obj, models):
-    preview, bake, read = (addon(addon_module, n) for n in ("preview", "bake", "blender.scene"))
+    preview, bake, read = (addon(addon_module, n) for n in ("preview", "bake", "blender.lights"))
     depsgraph = bpy.context.evaluated_depsgraph_get()
     lighting = read.read_lighting(bpy.context.scene, bpy.context.view_layer, depsgraph)
     result = preview.render_preview([obj], depsgraph, bpy.context.scene, lighting, set(models), set(), WIDTH, bake.BakeOptions())
@@ -260,7 +260,7 @@ def our_vertex_colours(obj) -> np.ndarray:
 
 def our_visible_triangles(addon_module, obj):
     """Our rasteriser's visible loop triangle at each covered pixel (flat pixel indices)."""
-    preview, bake, read, screen = (addon(addon_module, n) for n in ("preview", "bake", "blender.scene", "shading.screen"))
+    preview, bake, read, screen = (addon(addon_module, n) for n in ("preview", "bake", "blender.lights", "shading.screen"))
     depsgraph = bpy.context.evaluated_depsgraph_get()
     scene = bpy.context.scene
     lighting = read.read_lighting(scene, bpy.context.view_layer, depsgraph)

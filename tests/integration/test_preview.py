@@ -28,7 +28,7 @@ def square_render():
 def previewer(addon_module):
     preview = importlib.import_module(addon_module.__name__ + ".addon.preview")
     bake = importlib.import_module(addon_module.__name__ + ".addon.bake")
-    read = importlib.import_module(addon_module.__name__ + ".addon.blender.scene")
+    read = importlib.import_module(addon_module.__name__ + ".addon.blender.lights")
 
     def run(objects, models, extras=(), resolution=64):
         depsgraph = bpy.context.evaluated_depsgraph_get()
