@@ -34,8 +34,8 @@ from pathlib import Path
 
 import bpy
 
-from .bake import BakeOptions, mesh_objects
-from .bake_image import image_groups, output_path
+from .surface import mesh_objects
+from .targets.image import ImageOptions, image_groups, output_path
 
 COMMAND_ID = "shading_models"  # must be a Python identifier (register_cli_command checks)
 
@@ -116,7 +116,7 @@ def _prepare_bake(props: dict, objects: list) -> None:
     """
     if props.get("target", _default("shading_models.bake", "target")) != "IMAGE" or not props.get("filepath"):
         return
-    options = BakeOptions(
+    options = ImageOptions(
         model=props.get("model", _default("shading_models.bake", "model")),
         name=props.get("name", ""),
         filepath=props["filepath"],
@@ -124,8 +124,8 @@ def _prepare_bake(props: dict, objects: list) -> None:
     )
     meshes, _ = mesh_objects(objects)
     groups = image_groups(meshes, options)
-    for image_name, group in groups:
-        path = output_path(options, image_name, [o.name for o in group], len(groups) > 1)
+    for _, group in groups:
+        path = output_path(options, [o.name for o in group], len(groups) > 1)
         with contextlib.suppress(OSError):  # the operator then says why it cannot save
             Path(bpy.path.abspath(path)).parent.mkdir(parents=True, exist_ok=True)
 

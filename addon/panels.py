@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 
 from .shading.color import readout
+from .shading.specular import SPECULAR_MODELS, specular_index
 
 
 class SHADING_MODELS_PT_material(bpy.types.Panel):
@@ -35,7 +36,7 @@ class SHADING_MODELS_PT_material(bpy.types.Panel):
         column.prop(settings, "shininess")
         column.prop(settings, "specular_color")
         column.prop(settings, "specular_model")
-        column.label(text="spec = (R·V)^n" if settings.specular_model == "PHONG" else "spec = (N·H)^n")
+        column.label(text=SPECULAR_MODELS[specular_index(settings.specular_model)].formula)
 
 
 class SHADING_MODELS_PT_light(bpy.types.Panel):

@@ -12,20 +12,21 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty, StringProperty
 
-from .shading.illumination import Material
+from .shading.materials import Material
+from .shading.models import MODELS
+from .shading.specular import SPECULAR_MODELS
+from .targets import BAKE_TARGETS
+from .targets.sheet import EXTRAS
 
 DEFAULT = Material()
 
-MODEL_ITEMS = [
-    ("FLAT", "Flat", "One colour per face, lit at its centroid with the face normal"),
-    ("GOURAUD", "Gouraud", "Lit at the vertices with vertex normals, colours interpolated"),
-    ("PHONG", "Phong", "Normals interpolated and lit at every sample (equals Gouraud on vertex colours)"),
-    ("FAST_PHONG", "Fast Phong", "Bishop & Weimer's Taylor-series Phong (equals Gouraud on vertex colours)"),
-]
-TARGET_ITEMS = [
-    ("VERTEX_COLORS", "Colour Attribute", "Bake into a colour attribute (vertex colours) of the mesh"),
-    ("IMAGE", "Image Texture", "Bake into an image texture through the UV map, texel by texel"),
-]
+# Enum items derived from the registries: a new model, target, extra or specular model
+# appears here by being registered there.
+MODEL_ITEMS = [(m.id, m.label, m.description) for m in MODELS.values()]
+MODEL_IDS = tuple(MODELS)
+TARGET_ITEMS = [(t.id, t.label, t.description) for t in BAKE_TARGETS.values()]
+EXTRA_ITEMS = [(key, e.label, e.description) for key, e in EXTRAS.items()]
+SPECULAR_MODEL_ITEMS = [(m.id, m.label, m.description) for m in SPECULAR_MODELS]
 NORMAL_SOURCE_ITEMS = [
     ("FACE_AVERAGE", "Face Average", "Vertex normals averaged from the faces around each vertex"),
     ("MESH", "Mesh", "The mesh's own normals: sharp edges and custom normals included"),
@@ -38,10 +39,6 @@ WEIGHTING_ITEMS = [
 COLOR_TYPE_ITEMS = [
     ("FLOAT_COLOR", "Float", "32-bit float per channel, linear and unclamped"),
     ("BYTE_COLOR", "Byte", "8-bit per channel, clamped to 0–1 and stored sRGB-encoded"),
-]
-SPECULAR_MODEL_ITEMS = [
-    ("PHONG", "Phong", "Specular (R·V)^n, with R the mirror direction of L (the notes' model)"),
-    ("BLINN", "Blinn", "Specular (N·H)^n, with H the half-way vector of L and V"),
 ]
 
 

@@ -1,12 +1,15 @@
-"""What the operators share: the selection, edit mode, progress and reports."""
+"""What the operators share: the selection, edit mode, progress, running a target and its reports."""
 
 from __future__ import annotations
 
 import contextlib
+import traceback
 
 import bpy
 
-from ..addon.bake import mesh_objects
+from ..addon.errors import BakeError
+from ..addon.surface import Inputs, gather, mesh_objects
+from ..addon.targets import Target, run
 
 
 def selected_objects(context) -> list:
@@ -76,6 +79,55 @@ class Progress:
             self.window_manager.progress_end()
 
 
-def plural(count: int, word: str, words: str | None = None) -> str:
-    """``1 object``, ``3 objects``; ``words`` for irregular plurals (``vertices``)."""
-    return f"{count:,} {word if count == 1 else (words or word + 's')}"
+def selected_meshes(operator, context) -> list:
+    """The selected mesh objects; the others are named in a warning."""
+    meshes, others = mesh_objects(selected_objects(context))
+    if others:
+        operator.report({"WARNING"}, f"Skipped objects that are not meshes: {', '.join(others)}")
+    return meshes
+
+
+def make_options(operator, target: Target):
+    """``target``'s options from the operator's properties of the same names, or None (reported)."""
+    try:
+        return target.make_options(lambda name: getattr(operator, name))
+    except BakeError as error:
+        operator.report({"ERROR"}, str(error))
+        return None
+
+
+def start(operator, context, meshes: list) -> Inputs:
+    """The bake's inputs (lights, camera, depsgraph), with the lighting's warnings reported."""
+    inputs = gather(context, meshes)
+    for message in inputs.lighting.warnings:
+        operator.report({"WARNING"}, message)
+    return inputs
+
+
+def run_target(operator, context, target: Target, options) -> set[str]:
+    """Run ``target`` on the selected meshes in object mode, with progress; report the outcome."""
+    meshes = selected_meshes(operator, context)
+    with object_mode(context):
+        progress = Progress(context, 100, f"{target.label.lower()},")
+        try:
+            inputs = start(operator, context, meshes)
+            results = run(target, inputs, options, progress.fraction)
+        except (BakeError, OSError, ValueError) as error:
+            operator.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        except Exception as error:  # keep Blender running; say what failed
+            traceback.print_exc()
+            operator.report({"ERROR"}, f"{target.label} failed: {type(error).__name__}: {error}")
+            return {"CANCELLED"}
+        finally:
+            progress.end()
+    return report(operator, target, results, options)
+
+
+def report(operator, target: Target, results, options) -> set[str]:
+    """Say what ``target``'s results hold; FINISHED when it wrote anything."""
+    lines = target.reports(results, options)
+    for level, message in lines:
+        operator.report({level}, message)
+    return {"FINISHED"} if any(level == "INFO" for level, _ in lines) else {"CANCELLED"}
+

@@ -5,8 +5,10 @@ from __future__ import annotations
 import bpy
 
 from ..addon import properties
-from ..addon.bake import BakeError, mesh_objects, recompute_object_normals
-from .common import Progress, object_mode, plural, poll_selected_meshes, selected_objects
+from ..addon.custom_normals import recompute_object_normals
+from ..addon.errors import BakeError
+from ..addon.targets.base import plural
+from .common import Progress, object_mode, poll_selected_meshes, selected_meshes
 
 
 class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
@@ -23,7 +25,7 @@ class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
         return poll_selected_meshes(cls, context)
 
     def execute(self, context):
-        meshes, others = mesh_objects(selected_objects(context))
+        meshes = selected_meshes(self, context)
         done, vertices, failed = 0, 0, []
         with object_mode(context):
             progress = Progress(context, len(meshes), "recomputing normals of")
@@ -37,8 +39,6 @@ class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
                         failed.append(str(error))
             finally:
                 progress.end()
-        if others:
-            self.report({"WARNING"}, f"Skipped objects that are not meshes: {', '.join(others)}")
         for message in failed:
             self.report({"ERROR"}, message)
         if not done:

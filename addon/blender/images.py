@@ -106,24 +106,17 @@ def write_image(image, linear_rgba: np.ndarray, float_buffer: bool) -> None:
     image.update()
 
 
-def read_image(image) -> np.ndarray:
-    """(W·H, 4) pixels as Blender stores them."""
-    buffer = np.empty(image.size[0] * image.size[1] * 4, np.float32)
-    image.pixels.foreach_get(buffer)
-    return buffer.reshape(-1, 4)
-
-
-def save_image(image, pixels: np.ndarray, path: str, options) -> str:
+def save_image(image, pixels: np.ndarray, path: str, file_depth: str = "") -> str:
     """Save (H, W, 4) linear pixels through OpenImageIO and point ``image`` at the file.
 
     ``path`` may be Blender-relative (``//``); the image keeps it as given. Afterwards the
     image is a file image: Blender reads it back from disk, with the colour space of what
     was written (linear for float files, sRGB for 8- and 16-bit ones).
     """
-    check_output(path, options)
+    check_output(path, file_depth)
     absolute = Path(bpy.path.abspath(path))
     file_format = files.format_from_path(absolute)
-    depth = options.file_depth or files.depth_choices(file_format)[0]
+    depth = file_depth or files.depth_choices(file_format)[0]
     files.save_pixels(pixels, absolute, file_format, depth)
     image.filepath_raw = path
     image.source = "FILE"
@@ -132,14 +125,15 @@ def save_image(image, pixels: np.ndarray, path: str, options) -> str:
     return str(absolute)
 
 
-def check_output(path: str, options) -> None:
-    """Fail before any baking when ``path`` cannot be written as asked."""
+def check_output(path: str, file_depth: str = "") -> None:
+    """Fail before any baking when ``path`` cannot be written as asked (``file_depth``
+    empty: the format's default)."""
     absolute = Path(bpy.path.abspath(path))
     try:
         file_format = files.format_from_path(absolute)
     except ValueError as error:
         raise BakeError(str(error)) from None
-    depth = options.file_depth or files.depth_choices(file_format)[0]
+    depth = file_depth or files.depth_choices(file_format)[0]
     if depth not in files.depth_choices(file_format):
         raise BakeError(f"{file_format} files cannot be {depth}: choose one of {', '.join(files.depth_choices(file_format))}")
     folder = absolute.parent

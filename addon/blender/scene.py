@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import BakeError
-from ..shading.illumination import Material, Materials
+from ..shading.materials import Material, Materials
 from ..shading.mesh import MeshArrays
 from ..shading.vectors import normalize
 

@@ -1,75 +1,33 @@
 """The illumination model: ambient, diffuse and specular over a set of lights.
 
-Spec, "Illumination" (Foley, van Dam, Feiner, Hughes, eq. 16.15, coloured)::
+docs/theory.md, "The illumination equation" (Foley, van Dam, Feiner, Hughes, eq. 16.15, coloured)::
 
     I = ka·Od·Ia + Σ_lights f_att(d)·S·Il·( kd·Od·max(N·L, 0) + ks·Os·spec )
     spec = max(R·V, 0)^n  (PHONG)   or   max(N·H, 0)^n  (BLINN);   spec = 0 where N·L <= 0
     f_att(d) = min(1, 1/(c0 + c1·d + c2·d²))  for point, spot and area lights; 1 for sun
 
-All vectors are world space, unit, and point away from the surface.
+All vectors are world space, unit, and point away from the surface. The samples
+(positions and normals), their materials and the lighting are the equation's three
+inputs; the specular models are in ``specular.py``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from .mesh import FloatArray, IntArray
+from .materials import Materials, SampleMaterials
+from .mesh import FloatArray
+from .specular import specular_cosine
 from .vectors import cm_add, cm_dot, cm_unit, normalize
 
 LightKind = Literal["POINT", "SUN", "SPOT", "AREA"]
-SpecularModel = Literal["PHONG", "BLINN"]
 
 # Samples are lit in chunks so that the float64 temporaries stay a few tens of MB.
 CHUNK = 1 << 17
-
-
-@dataclass(frozen=True)
-class Material:
-    """One material's coefficients; the defaults are the spec's for faces with none."""
-
-    ka: float = 0.2
-    kd: float = 0.8
-    ks: float = 0.5
-    shininess: float = 32.0
-    diffuse_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
-    specular_color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    specular_model: SpecularModel = "PHONG"
-
-
-@dataclass(frozen=True, eq=False)
-class Materials:
-    """A table of materials as columns; samples refer to rows by index."""
-
-    ka: FloatArray
-    kd: FloatArray
-    ks: FloatArray
-    shininess: FloatArray
-    diffuse: FloatArray  # (M, 3) Od
-    specular: FloatArray  # (M, 3) Os
-    blinn: np.ndarray  # (M,) bool
-
-    @classmethod
-    def from_list(cls, materials: list[Material]) -> Materials:
-        materials = list(materials) or [Material()]
-        for m in materials:
-            if m.specular_model not in ("PHONG", "BLINN"):
-                raise ValueError(f"unknown specular model {m.specular_model!r}")
-        return cls(
-            ka=np.array([m.ka for m in materials], np.float64),
-            kd=np.array([m.kd for m in materials], np.float64),
-            ks=np.array([m.ks for m in materials], np.float64),
-            shininess=np.array([max(m.shininess, 1.0) for m in materials], np.float64),
-            diffuse=np.array([m.diffuse_color for m in materials], np.float64).reshape(-1, 3),
-            specular=np.array([m.specular_color for m in materials], np.float64).reshape(-1, 3),
-            blinn=np.array([m.specular_model == "BLINN" for m in materials], bool),
-        )
-
-    def __len__(self) -> int:
-        return len(self.ka)
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,14 +78,21 @@ class Lighting:
     ambient: tuple[float, float, float] = (1.0, 1.0, 1.0)  # Ia
     attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)  # c0, c1, c2
     viewer: Viewer | None = None
-    materials: Materials = field(default_factory=lambda: Materials.from_list([]))
 
-    def needs_viewer(self, rows: IntArray | None = None) -> bool:
-        """True when a material in use has a specular term, so ``V`` matters."""
-        ks = self.materials.ks
-        if rows is not None:
-            ks = ks[np.bincount(rows, minlength=len(ks)) > 0]
-        return bool(self.lights) and bool(np.any(ks > 0.0))
+    def needs_viewer(self, materials: Materials, rows=None) -> bool:
+        """True when a material in use (of ``rows``, or any) has a specular term under a light, so ``V`` matters."""
+        return bool(self.lights) and materials.shiny(rows)
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceSamples:
+    """Points to light: world positions and unit normals, one row each."""
+
+    positions: FloatArray
+    normals: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.positions)
 
 
 def attenuation(distance: FloatArray, c: tuple[float, float, float]) -> FloatArray:
@@ -149,10 +114,10 @@ def spot_factor(to_light: FloatArray, light: Light) -> FloatArray:
     (``c ≤ c0``), ``smoothstep((c − c0)/w)`` in the blend band, 1 inside.
     ``to_light`` is (N, 3) unit vectors from the points toward the light.
     """
-    return _spot(np.ascontiguousarray(np.asarray(to_light, np.float64).T), light)
+    return spot_cone(np.ascontiguousarray(np.asarray(to_light, np.float64).T), light)
 
 
-def _spot(to_light: FloatArray, light: Light) -> FloatArray:
+def spot_cone(to_light: FloatArray, light: Light) -> FloatArray:
     """:func:`spot_factor` on channel-major (3, N) vectors."""
     spot_dir = -normalize(np.asarray(light.axis, np.float64))  # a spot points along −Z
     c = -(spot_dir @ to_light)
@@ -169,47 +134,62 @@ def _spot(to_light: FloatArray, light: Light) -> FloatArray:
 # matrix-vector products.
 
 
-def _light_vectors(points: FloatArray, light: Light) -> tuple[FloatArray, FloatArray | None]:
+def light_vectors(points: FloatArray, light: Light) -> tuple[FloatArray, FloatArray | None]:
     """``L`` toward the light and the distance ``d``; for a sun, one (3,) vector and no ``d``."""
     if light.kind == "SUN":
         return cm_unit(np.asarray(light.axis, np.float64))[0], None
     return cm_unit(np.asarray(light.position, np.float64)[:, None] - points)
 
 
-def illuminate(
-    points: FloatArray,
-    normals: FloatArray,
-    material_rows: IntArray,
-    lighting: Lighting,
-) -> np.ndarray:
+class ExactDots:
+    """The dot products of exact unit vectors, for a specular model (see ``specular.Dots``).
+
+    ``shared`` keeps what does not depend on the light (``N·V``) across the lights of a chunk.
+    """
+
+    def __init__(self, n: FloatArray, l: FloatArray, v: FloatArray, n_l: FloatArray, shared: dict):
+        self.n, self.l, self.v, self.n_l, self._shared = n, l, v, n_l, shared
+
+    def n_v(self) -> FloatArray:
+        if "n_v" not in self._shared:
+            self._shared["n_v"] = cm_dot(self.n, self.v)
+        return self._shared["n_v"]
+
+    def l_v(self) -> FloatArray:
+        return cm_dot(self.l, self.v)
+
+    def n_h(self) -> FloatArray:
+        return cm_dot(self.n, cm_unit(cm_add(self.l, self.v))[0])
+
+
+def illuminate(samples: SurfaceSamples, materials: SampleMaterials, lighting: Lighting) -> np.ndarray:
     """Evaluate the illumination equation at each sample; returns (N, 3) float32 linear RGB.
 
-    ``normals`` must be unit (or zero: a zero normal receives ambient light only).
-    ``material_rows`` picks each sample's row of ``lighting.materials``.
+    ``samples.normals`` must be unit (or zero: a zero normal receives ambient light only);
+    ``materials`` gives each sample's coefficients.
     """
-    points = np.asarray(points, np.float64).reshape(-1, 3)
-    normals = np.asarray(normals, np.float64).reshape(-1, 3)
-    material_rows = np.asarray(material_rows, np.int64).ravel()
-    if not (len(points) == len(normals) == len(material_rows)):
-        raise ValueError("points, normals and material rows must have one row per sample")
-    if lighting.needs_viewer(material_rows) and lighting.viewer is None:
+    points = np.asarray(samples.positions, np.float64).reshape(-1, 3)
+    normals = np.asarray(samples.normals, np.float64).reshape(-1, 3)
+    if not (len(points) == len(normals) == len(materials)):
+        raise ValueError("points, normals and materials must have one row per sample")
+    if lighting.viewer is None and lighting.needs_viewer(materials.table, materials.rows):
         raise ValueError("a material has a specular term (ks > 0) but there is no viewer")
     out = np.empty((len(points), 3), np.float32)
     for start in range(0, len(points), CHUNK):
         stop = start + CHUNK
         p = np.ascontiguousarray(points[start:stop].T)
         n = np.ascontiguousarray(normals[start:stop].T)
-        out[start:stop] = _illuminate_chunk(p, n, material_rows[start:stop], lighting).T
+        out[start:stop] = _illuminate_chunk(p, n, materials[start:stop], lighting).T
     return out
 
 
-def _illuminate_chunk(p: FloatArray, n: FloatArray, rows: IntArray, lighting: Lighting) -> FloatArray:
+def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, lighting: Lighting) -> FloatArray:
     """:func:`illuminate` on one chunk of channel-major (3, N) points and normals.
 
     Per light, the diffuse and specular factors are formed as one number per sample
     (attenuation and spot folded in) and only then spread over the three channels.
     """
-    mats = lighting.materials
+    mats, rows = materials.table, materials.rows
     if rows.min() == rows.max():
         rows = rows[:1]  # one material: its row broadcasts, no per-sample gather
     od = mats.diffuse[rows].T  # (3, 1) or (3, N)
@@ -223,29 +203,24 @@ def _illuminate_chunk(p: FloatArray, n: FloatArray, rows: IntArray, lighting: Li
     if specular_on:
         specular_k = ks * mats.specular[rows].T
         shininess = mats.shininess[rows]
-        blinn = mats.blinn[rows]
-        any_blinn, any_phong = bool(blinn.any()), bool((~blinn).any())
+        column = mats.specular_model[rows]
+        in_use = np.unique(column)
         v = lighting.viewer.vectors(p)
-        n_dot_v = cm_dot(n, v) if any_phong else None
+        shared: dict = {}
     for light in lighting.lights:
-        l, distance = _light_vectors(p, light)
+        l, distance = light_vectors(p, light)
         n_dot_l = cm_dot(n, l)
         diffuse = np.maximum(n_dot_l, 0.0)
         spec = None
         if specular_on:
-            if any_phong:
-                # R·V with R = 2(N·L)N − L, without forming R.
-                cosine = 2.0 * n_dot_l * n_dot_v - cm_dot(l, v)
-            if any_blinn:
-                half_cosine = cm_dot(n, cm_unit(cm_add(l, v))[0])
-                cosine = np.where(blinn, half_cosine, cosine) if any_phong else half_cosine
+            cosine = specular_cosine(ExactDots(n, l, v, n_dot_l, shared), column, in_use)
             np.clip(cosine, 0.0, 1.0, out=cosine)
             spec = np.power(cosine, shininess)
             spec[n_dot_l <= 0.0] = 0.0
         if distance is not None:
             factor = attenuation(distance, lighting.attenuation)
             if light.kind == "SPOT":
-                factor *= _spot(l, light)
+                factor *= spot_cone(l, light)
             diffuse *= factor
             if spec is not None:
                 spec *= factor

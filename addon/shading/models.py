@@ -1,6 +1,6 @@
-"""Shading models: where the illumination is evaluated, and with which normal.
+"""The shading models: where the illumination is evaluated, and with which normal.
 
-Spec, "Shading models":
+docs/theory.md, "Where each model is evaluated":
 
 ========== ======================================= ===================================
 model      evaluated at                            with normal
@@ -11,27 +11,31 @@ PHONG      every sample                            interpolated, renormalised
 FAST_PHONG every sample                            Bishop & Weimer's Taylor polynomial
 ========== ======================================= ===================================
 
-A target (a colour attribute, an image) decides where its samples lie; this module turns
-a mesh into :class:`SurfaceSamples` for a model, and :func:`shade` lights them.
-At the vertices of a colour attribute PHONG and FAST_PHONG have nothing to interpolate,
-so they are GOURAUD there.
+A target (a colour attribute, an image, the preview) decides where its samples lie; a
+model decides how they are lit. Each model is one entry of :data:`MODELS`: its label,
+whether it interpolates per sample, how it lights a mesh's vertices (a colour
+attribute) and its :class:`Shader` for samples inside triangles (texels, pixels). At the
+vertices PHONG and FAST_PHONG have nothing to interpolate, so they are GOURAUD there.
+A new model is one shader class plus one entry (and its tests); the UI's enum, default
+names and preview labels are derived from the registry.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
 
-from .illumination import Lighting, illuminate
+from .illumination import Lighting, SurfaceSamples, illuminate
+from .materials import Materials
 from .mesh import FloatArray, IntArray, MeshArrays
 from .normals import FaceNormals, face_normals
 from .taylor import FastPhong
 from .vectors import normalize, rows
 
-Model = Literal["FLAT", "GOURAUD", "PHONG", "FAST_PHONG"]
-MODELS: tuple[Model, ...] = ("FLAT", "GOURAUD", "PHONG", "FAST_PHONG")
 Domain = Literal["POINT", "CORNER"]
 
 # Corner normals closer than this (per component) count as one normal. Blender stores
@@ -41,44 +45,81 @@ SAME_NORMAL = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
-class SurfaceSamples:
-    """Points to light: world positions, unit normals and material rows, one row each."""
+class Surface:
+    """One object's surface as every model sees it: geometry, normals, materials, lights.
 
-    positions: FloatArray
-    normals: FloatArray
-    material_rows: IntArray
+    ``vertex_normals`` are the face-averaged normals (V, 3), or None to use the mesh's
+    own ``corner_normals``. ``triangles`` (T, 3) holds each triangle's face corners and
+    ``triangle_face`` (T,) its face: Blender's loop triangles, for samples inside them.
+    """
 
-    def __len__(self) -> int:
-        return len(self.positions)
+    mesh: MeshArrays
+    materials: Materials
+    lighting: Lighting
+    vertex_normals: FloatArray | None = None
+    triangles: IntArray | None = None
+    triangle_face: IntArray | None = None
+    faces: FaceNormals | None = None  # given when already computed; else computed on use
+
+    @cached_property
+    def face_normals(self) -> FaceNormals:
+        return self.faces if self.faces is not None else face_normals(self.mesh)
+
+    @cached_property
+    def corner_normals(self) -> FloatArray:
+        """(L, 3) unit normal of every face corner: the vertex's, or the mesh's own."""
+        if self.vertex_normals is None:
+            if self.mesh.corner_normals is None:
+                raise ValueError("give vertex normals, or a mesh with corner normals")
+            return self.mesh.corner_normals
+        return rows(self.vertex_normals, self.mesh.corner_verts)
+
+    @cached_property
+    def triangle_material(self) -> IntArray:
+        return self.mesh.face_material[self.triangle_face]
+
+    def shade(self, samples: SurfaceSamples, material_rows: IntArray) -> np.ndarray:
+        """Light samples whose materials are rows of this surface's table; (N, 3) float32."""
+        return illuminate(samples, self.materials.at(material_rows), self.lighting)
 
 
-def shade(samples: SurfaceSamples, lighting: Lighting) -> np.ndarray:
-    """Light every sample; (N, 3) float32 linear RGB."""
-    return illuminate(samples.positions, samples.normals, samples.material_rows, lighting)
-
-
-def face_samples(mesh: MeshArrays, faces: FaceNormals) -> SurfaceSamples:
-    """FLAT: one sample per face, at its centroid, with its face normal."""
-    return SurfaceSamples(mesh.face_centroids, faces.normals, mesh.face_material)
+# --- at the vertices (colour attributes) --------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
-class VertexSamples:
-    """GOURAUD's samples: one per vertex (``POINT``) or one per corner (``CORNER``)."""
+class VertexColors:
+    """A colour per vertex (``POINT``) or per face corner (``CORNER``)."""
 
     domain: Domain
-    samples: SurfaceSamples
+    colors: np.ndarray  # (V or L, 3) float32 linear RGB
 
 
-def vertex_samples(mesh: MeshArrays, vertex_normals: FloatArray | None = None) -> VertexSamples:
+def flat_at_vertices(surface: Surface) -> VertexColors:
+    """FLAT: each face lit once at its centroid with its normal; its corners share the colour."""
+    mesh = surface.mesh
+    return VertexColors("CORNER", mesh.corner_values(face_colors(surface)))
+
+
+def face_colors(surface: Surface) -> np.ndarray:
+    """(F, 3) FLAT colour of every face: lit at the centroid with the face normal."""
+    mesh = surface.mesh
+    return surface.shade(SurfaceSamples(mesh.face_centroids, surface.face_normals.normals), mesh.face_material)
+
+
+def gouraud_at_vertices(surface: Surface) -> VertexColors:
     """GOURAUD: a sample at each vertex, or at each corner where a vertex needs several.
 
-    With ``vertex_normals`` (face averaging) every corner of a vertex shares its normal;
-    without, the mesh's own ``corner_normals`` are used, which may differ between the
-    corners of one vertex (sharp edges, custom normals). Either way, corners whose faces
-    have different materials need their own value too; then the whole attribute is
-    written on the CORNER domain.
+    With face-averaged normals every corner of a vertex shares its normal; with the
+    mesh's own ``corner_normals`` the corners of one vertex may differ (sharp edges,
+    custom normals). Either way, corners whose faces have different materials need their
+    own value too; then the whole attribute is written on the CORNER domain.
     """
+    samples, material_rows, domain = vertex_samples(surface.mesh, surface.vertex_normals)
+    return VertexColors(domain, surface.shade(samples, material_rows))
+
+
+def vertex_samples(mesh: MeshArrays, vertex_normals: FloatArray | None = None) -> tuple[SurfaceSamples, IntArray, Domain]:
+    """GOURAUD's samples, their material rows and the domain they fill (see :func:`gouraud_at_vertices`)."""
     if vertex_normals is None and mesh.corner_normals is None:
         raise ValueError("give vertex normals, or a mesh with corner normals")
     if _one_value_per_vertex(mesh, vertex_normals is None):
@@ -90,10 +131,9 @@ def vertex_samples(mesh: MeshArrays, vertex_normals: FloatArray | None = None) -
         material_rows = np.zeros(mesh.vertex_count, np.int64)
         if mesh.face_count and mesh.face_material.max() > 0:
             material_rows[mesh.corner_verts] = mesh.corner_material
-        return VertexSamples("POINT", SurfaceSamples(mesh.positions, normals, material_rows))
+        return SurfaceSamples(mesh.positions, normals), material_rows, "POINT"
     normals = mesh.corner_normals if vertex_normals is None else rows(vertex_normals, mesh.corner_verts)
-    positions = rows(mesh.positions, mesh.corner_verts)
-    return VertexSamples("CORNER", SurfaceSamples(positions, normals, mesh.corner_material))
+    return SurfaceSamples(rows(mesh.positions, mesh.corner_verts), normals), mesh.corner_material, "CORNER"
 
 
 def _one_value_per_vertex(mesh: MeshArrays, compare_normals: bool) -> bool:
@@ -113,77 +153,148 @@ def _one_value_per_vertex(mesh: MeshArrays, compare_normals: bool) -> bool:
     return True
 
 
-class SurfaceShader:
-    """Shades samples inside triangles — texels, pixels — with one model.
+# --- inside triangles (texels, pixels) ---------------------------------------------------
 
-    A sample is a triangle of the mesh's triangulation and barycentric weights of its
-    three corners. ``triangles`` holds each triangle's corners (indices into the mesh's
-    face corners), ``triangle_face`` the face it comes from, and ``corner_normals`` the
-    unit normal of every face corner the model interpolates (face-averaged vertex
-    normals, or the mesh's own).
 
-    - FLAT: the face's colour, lit once at the face centroid with the face normal.
-    - GOURAUD: the corners' colours, lit at the vertices, interpolated.
-    - PHONG: position and normal interpolated, the normal renormalised, lit per sample.
-    - FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py).
+class Shader:
+    """Shades samples inside a surface's triangles with one model.
+
+    A sample is a triangle of the surface's triangulation and barycentric weights of its
+    three corners. Construction does the model's per-surface set-up (lighting faces or
+    vertices, Taylor coefficients); each call shades one chunk of samples.
     """
 
-    def __init__(
-        self,
-        model: Model,
-        mesh: MeshArrays,
-        triangles: IntArray,
-        triangle_face: IntArray,
-        corner_normals: FloatArray,
-        lighting: Lighting,
-        faces: FaceNormals | None = None,
-    ):
-        if model not in MODELS:
-            raise ValueError(f"unknown model {model!r}")
-        self.model, self.lighting = model, lighting
-        self.triangles = np.asarray(triangles, np.int64).reshape(-1, 3)
-        self.triangle_face = np.asarray(triangle_face, np.int64).ravel()
-        self.triangle_material = mesh.face_material[self.triangle_face]
-        # Per corner k of every triangle, channel-major (3, T) arrays: positions, normals and
-        # (GOURAUD) colours, so a sample's value is three contiguous gathers and FMAs.
-        corner_vertex = mesh.corner_verts[self.triangles]
-        normals = np.asarray(corner_normals, np.float64).T
-        self._points = [np.take(mesh.points, corner_vertex[:, k], axis=1) for k in range(3)]
-        self._normals = [np.take(normals, self.triangles[:, k], axis=1) for k in range(3)]
-        if model == "FLAT":
-            faces = faces if faces is not None else face_normals(mesh)
-            self._face_colors = shade(face_samples(mesh, faces), lighting)
-        elif model == "FAST_PHONG":
-            # The per-triangle Taylor coefficients are built once, then reused by every chunk.
-            self._fast_phong = FastPhong(
-                np.stack(self._normals, axis=2).transpose(1, 2, 0),
-                (sum(self._points) / 3.0).T,
-                self.triangle_material,
-                lighting,
-            )
-        elif model == "GOURAUD":
-            corners = SurfaceSamples(
-                rows(mesh.positions, mesh.corner_verts), np.asarray(corner_normals, np.float64), mesh.corner_material
-            )
-            colors = shade(corners, lighting).T
-            self._colors = [np.take(colors, self.triangles[:, k], axis=1) for k in range(3)]
+    def __init__(self, surface: Surface):
+        self.surface = surface
+        # Per corner k of every triangle, channel-major (3, T) arrays, so a sample's value
+        # is three contiguous gathers and FMAs.
+        self.triangles = np.asarray(surface.triangles, np.int64).reshape(-1, 3)
+
+    def corners(self, per_corner: FloatArray) -> list[FloatArray]:
+        """A per-face-corner (L, 3) array as three (3, T) arrays, one per triangle corner."""
+        values = np.asarray(per_corner, np.float64).T
+        return [np.take(values, self.triangles[:, k], axis=1) for k in range(3)]
+
+    def corner_points(self) -> list[FloatArray]:
+        corner_vertex = self.surface.mesh.corner_verts[self.triangles]
+        return [np.take(self.surface.mesh.points, corner_vertex[:, k], axis=1) for k in range(3)]
 
     def __call__(self, triangle: IntArray, bary: FloatArray) -> np.ndarray:
         """(S, 3) float32 linear RGB of the samples."""
-        if self.model == "FLAT":
-            return rows(self._face_colors, self.triangle_face[triangle])
-        if self.model == "GOURAUD":
-            return self._interpolate(self._colors, triangle, bary).astype(np.float32)
-        if self.model == "FAST_PHONG":
-            return self._fast_phong(triangle, bary)
-        points = self._interpolate(self._points, triangle, bary)
-        normals = normalize(self._interpolate(self._normals, triangle, bary))
-        return illuminate(points, normals, self.triangle_material[triangle], self.lighting)
+        raise NotImplementedError
 
     @staticmethod
-    def _interpolate(corners: list[FloatArray], triangle: IntArray, bary: FloatArray) -> FloatArray:
+    def interpolate(corners: list[FloatArray], triangle: IntArray, bary: FloatArray) -> FloatArray:
         """Σ_k b_k·value_k over the three corners' (3, T) values; (S, 3) as a view of (3, S)."""
         total = np.take(corners[0], triangle, axis=1) * bary[:, 0]
         for k in (1, 2):
             total += np.take(corners[k], triangle, axis=1) * bary[:, k]
         return total.T
+
+
+class FlatShader(Shader):
+    """FLAT: the face's colour, lit once at the face centroid with the face normal."""
+
+    def __init__(self, surface: Surface):
+        super().__init__(surface)
+        self._face_colors = face_colors(surface)
+        self._triangle_face = np.asarray(surface.triangle_face, np.int64)
+
+    def __call__(self, triangle, bary):
+        return rows(self._face_colors, self._triangle_face[triangle])
+
+
+class GouraudShader(Shader):
+    """GOURAUD: the corners' colours, lit at the vertices, interpolated."""
+
+    def __init__(self, surface: Surface):
+        super().__init__(surface)
+        mesh = surface.mesh
+        corners = SurfaceSamples(rows(mesh.positions, mesh.corner_verts), surface.corner_normals)
+        self._colors = self.corners(surface.shade(corners, mesh.corner_material))
+
+    def __call__(self, triangle, bary):
+        return self.interpolate(self._colors, triangle, bary).astype(np.float32)
+
+
+class PhongShader(Shader):
+    """PHONG: position and normal interpolated, the normal renormalised, lit per sample."""
+
+    def __init__(self, surface: Surface):
+        super().__init__(surface)
+        self._points = self.corner_points()
+        self._normals = self.corners(surface.corner_normals)
+
+    def __call__(self, triangle, bary):
+        points = self.interpolate(self._points, triangle, bary)
+        normals = normalize(self.interpolate(self._normals, triangle, bary))
+        return self.surface.shade(SurfaceSamples(points, normals), self.surface.triangle_material[triangle])
+
+
+class FastPhongShader(Shader):
+    """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py)."""
+
+    def __init__(self, surface: Surface):
+        super().__init__(surface)
+        normals = self.corners(surface.corner_normals)
+        centroids = sum(self.corner_points()) / 3.0
+        # The per-triangle Taylor coefficients are built once, then reused by every chunk.
+        self._fast_phong = FastPhong(
+            np.stack(normals, axis=2).transpose(1, 2, 0), centroids.T, surface.triangle_material,
+            surface.materials, surface.lighting,
+        )
+
+    def __call__(self, triangle, bary):
+        return self._fast_phong(triangle, bary)
+
+
+# --- the registry -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ShadingModel:
+    """One shading model: what the UI shows and the two ways it shades.
+
+    ``smooth``: it shades with vertex (or corner) normals, not only face normals.
+    ``per_sample``: it interpolates normals between vertices, so at the vertices of a
+    colour attribute it equals GOURAUD (and the bake says so).
+    """
+
+    id: str
+    label: str
+    description: str
+    smooth: bool
+    per_sample: bool
+    at_vertices: Callable[[Surface], VertexColors]
+    shader: type[Shader]
+
+
+MODELS: dict[str, ShadingModel] = {
+    m.id: m
+    for m in (
+        ShadingModel(
+            "FLAT", "Flat", "One colour per face, lit at its centroid with the face normal",
+            False, False, flat_at_vertices, FlatShader,
+        ),
+        ShadingModel(
+            "GOURAUD", "Gouraud", "Lit at the vertices with vertex normals, colours interpolated",
+            True, False, gouraud_at_vertices, GouraudShader,
+        ),
+        ShadingModel(
+            "PHONG", "Phong", "Normals interpolated and lit at every sample (equals Gouraud on vertex colours)",
+            True, True, gouraud_at_vertices, PhongShader,
+        ),
+        ShadingModel(
+            "FAST_PHONG", "Fast Phong", "Bishop & Weimer's Taylor-series Phong (equals Gouraud on vertex colours)",
+            True, True, gouraud_at_vertices, FastPhongShader,
+        ),
+    )
+}
+MODEL_IDS: tuple[str, ...] = tuple(MODELS)
+
+
+def model(model_id: str) -> ShadingModel:
+    try:
+        return MODELS[model_id]
+    except KeyError:
+        raise ValueError(f"unknown model {model_id!r}") from None

@@ -76,12 +76,7 @@ class UVRaster:
         self._affine = _barycentric_maps(x, y)
         self._rows = self._plan_rows(fx, fy)
         self.tested = 0  # rows done so far, for progress
-        self.total_rows = len(self._rows[0])
-
-    @property
-    def total_candidates(self) -> int:
-        """Rows of texel centres to cover (progress is counted in rows)."""
-        return self.total_rows
+        self.total_rows = len(self._rows[0])  # progress is counted in rows
 
     def _plan_rows(self, fx: np.ndarray, fy: np.ndarray):
         """Every (triangle, row) pair whose row of texel centres meets the triangle's box."""

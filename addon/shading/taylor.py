@@ -1,6 +1,6 @@
 """Fast Phong shading: Bishop & Weimer's second-order Taylor polynomials (SIGGRAPH 1986).
 
-Spec, "Shading models" (FAST_PHONG) and "Fast Phong, written out". Over a triangle the
+docs/theory.md, "Fast Phong (`taylor.py`)". Over a triangle the
 interpolated normal is a linear field ``N(x, y) = A·x + B·y + C``; what the illumination
 equation needs of it are dot products of the *normalised* normal with a few unit vectors
 ``W`` (``L``, ``V``, ``H``). Each is expanded to second order about ``x = y = 0``::
@@ -38,8 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import Lighting, _light_vectors, _spot, attenuation
+from .illumination import Lighting, attenuation, light_vectors, spot_cone
+from .materials import Materials
 from .mesh import FloatArray, IntArray
+from .specular import specular_cosine, uses
 from .vectors import cm_add, cm_dot, cm_unit
 
 # Samples are shaded in chunks so that the float64 temporaries (about 25 rows of CHUNK
@@ -188,7 +190,7 @@ def _pick(gathered: FloatArray, ref: _Ref) -> FloatArray | float:
 @dataclass(frozen=True, eq=False)
 class _LightTerms:
     """One light's references into the table: ``N̂·L`` coefficients, ``f_att·S``, and the
-    specular inputs (``L·V`` for PHONG, ``N̂·H`` coefficients for BLINN)."""
+    specular inputs the models in use ask for (``L·V``; ``N̂·H`` coefficients)."""
 
     n_dot_l: slice  # six rows T0..T5
     factor: int | None  # None for a sun: f_att = S = 1
@@ -196,10 +198,31 @@ class _LightTerms:
     n_dot_h: slice | None
 
 
+class _TaylorDots:
+    """The dot products of one light at a chunk's samples, from the polynomials (see
+    ``specular.Dots``): what a specular model reads, evaluated only when it asks."""
+
+    def __init__(self, plan: _Plan, g: FloatArray, x: FloatArray, y: FloatArray, terms: _LightTerms, n_l, shared: dict):
+        self._plan, self._g, self._x, self._y, self._terms, self._shared = plan, g, x, y, terms, shared
+        self.n_l = n_l
+
+    def n_v(self) -> FloatArray:
+        if "n_v" not in self._shared:  # the same for every light
+            self._shared["n_v"] = evaluate(self._g[self._plan.n_dot_v], self._x, self._y)
+        return self._shared["n_v"]
+
+    def l_v(self) -> FloatArray | float:
+        return _pick(self._g, self._terms.l_dot_v)
+
+    def n_h(self) -> FloatArray:
+        return evaluate(self._g[self._terms.n_dot_h], self._x, self._y)
+
+
 def shade_fast_phong(
     triangle_normals: FloatArray,
     triangle_centroids: FloatArray,
     triangle_material: IntArray,
+    materials: Materials,
     sample_triangle: IntArray,
     sample_bary: FloatArray,
     lighting: Lighting,
@@ -208,13 +231,15 @@ def shade_fast_phong(
 
     ``triangle_normals`` (T, 3, 3): the unit vertex normals of each triangle's corners
     0, 1, 2; ``triangle_centroids`` (T, 3): where ``L``, ``V`` and ``f_att`` are held;
-    ``triangle_material`` (T,): rows of ``lighting.materials``; ``sample_triangle`` (S,)
+    ``triangle_material`` (T,): rows of ``materials``; ``sample_triangle`` (S,)
     and ``sample_bary`` (S, 3): each sample's triangle and barycentric weights.
 
     One call does the per-triangle work and then the samples; to shade several chunks of
     samples of the same triangles, build a :class:`FastPhong` once and call it per chunk.
     """
-    return FastPhong(triangle_normals, triangle_centroids, triangle_material, lighting)(sample_triangle, sample_bary)
+    return FastPhong(triangle_normals, triangle_centroids, triangle_material, materials, lighting)(
+        sample_triangle, sample_bary
+    )
 
 
 class FastPhong:
@@ -226,8 +251,9 @@ class FastPhong:
 
     The equation is illuminate()'s, ``ka·Od·Ia + Σ f_att·S·Il·(kd·Od·max(N̂·L, 0) + ks·Os·spec)``,
     with ``N̂·L``, ``N̂·V`` and ``N̂·H`` the polynomials (spec, "Fast Phong"), each clamped
-    to [0, 1] (before the power, for the specular one). PHONG's ``R·V`` is
-    ``2(N̂·L)(N̂·V) − L·V`` from the two polynomials; ``spec = 0`` where ``N̂·L ≤ 0``.
+    to [0, 1] (before the power, for the specular one). Each specular model of
+    ``specular.py`` reads the polynomials it asks for (PHONG's ``R·V`` is
+    ``2(N̂·L)(N̂·V) − L·V``, BLINN's ``N̂·H``); ``spec = 0`` where ``N̂·L ≤ 0``.
     As in illuminate(), a viewer is needed only when a sample lies on a triangle whose
     material has ``ks > 0``: without one, such samples raise ValueError.
     """
@@ -237,6 +263,7 @@ class FastPhong:
         triangle_normals: FloatArray,
         triangle_centroids: FloatArray,
         triangle_material: IntArray,
+        materials: Materials,
         lighting: Lighting,
     ):
         normals = np.asarray(triangle_normals, np.float64).reshape(-1, 3, 3)
@@ -248,9 +275,10 @@ class FastPhong:
         rows_in_use = np.unique(self.material)
         # Without a viewer the specular term cannot be formed; that is an error only for
         # samples that land on a shiny triangle (checked per call), not for the others.
-        blind = lighting.viewer is None and lighting.needs_viewer(rows_in_use)
-        self._shiny = (lighting.materials.ks > 0.0) if blind else None
-        self._plan = _Plan(normals, centroids, self.material, rows_in_use, lighting, not blind) if self.count else None
+        blind = lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
+        self._shiny = (materials.ks > 0.0) if blind else None
+        plan = _Plan(normals, centroids, self.material, rows_in_use, materials, lighting, not blind) if self.count else None
+        self._plan = plan
 
     def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray) -> np.ndarray:
         """(S, 3) float32 linear RGB of samples given by triangle and barycentric weights."""
@@ -310,6 +338,7 @@ class _Plan:
         centroids: FloatArray,
         material: IntArray,
         rows_in_use: IntArray,
+        mats: Materials,
         lighting: Lighting,
         specular: bool = True,
     ):
@@ -318,13 +347,12 @@ class _Plan:
         geometry = _NormalField.from_vectors(n1 - n0, n2 - n0, (n0 + n1 + n2) * _THIRD)
         p = np.ascontiguousarray(centroids.T)
         table = _Table(count)
-        mats = lighting.materials
         self.colors = [np.asarray(light.color, np.float64) for light in lighting.lights]
 
         self.specular_on = specular and bool(lighting.lights) and bool(np.any(mats.ks[rows_in_use] > 0.0))
-        blinn = mats.blinn[rows_in_use]
-        self.any_blinn = self.specular_on and bool(blinn.any())
-        self.any_phong = self.specular_on and bool((~blinn).any())
+        # The specular models in use, and which dot products they read (specular.py).
+        self.models_in_use = np.unique(mats.specular_model[rows_in_use]) if self.specular_on else np.zeros(0, np.int64)
+        needed = uses(self.models_in_use)
 
         # Materials: one in use means constants (as in illuminate); several, per-triangle rows.
         self.single = len(rows_in_use) == 1
@@ -333,34 +361,32 @@ class _Plan:
         ia = np.asarray(lighting.ambient, np.float64)[:, None]
         ambient, kd_od = mats.ka[m] * od * ia, mats.kd[m] * od
         ks_os, shininess = mats.ks[m] * mats.specular[m].T, mats.shininess[m]
+        self.model_column: int | float = float(self.models_in_use[0]) if len(self.models_in_use) == 1 else 0.0
         if self.single:
             self.ambient, self.kd_od, self.ks_os = ambient, kd_od[:, 0], ks_os[:, 0]
             self.shininess = float(shininess[0])
-            self.blinn_rows = None
         else:
             self.ambient, self.kd_od, self.ks_os = table.add(ambient), table.add(kd_od), table.add(ks_os)
             self.shininess = table.add(shininess)
-            mixed = self.any_blinn and self.any_phong
-            self.blinn_rows = table.add(mats.blinn[material].astype(np.float64)) if mixed else None
+            if len(self.models_in_use) > 1:
+                self.model_column = table.add(mats.specular_model[material].astype(np.float64))
 
         v = lighting.viewer.vectors(p) if self.specular_on else None  # (3,) orthographic or (3, T)
-        # PHONG: N̂·V is the same for every light; its coefficients are stored doubled,
-        # so that R·V = (N̂·L)·(2N̂·V) − L·V is one multiply and one subtract per sample.
-        self.n_dot_v = table.add(2.0 * geometry.coefficients(v)) if self.any_phong else None
+        self.n_dot_v = table.add(geometry.coefficients(v)) if "n_v" in needed else None
         self.terms = []
         for light in lighting.lights:
-            l, distance = _light_vectors(p, light)  # at the centroids (spec), like f_att and S
+            l, distance = light_vectors(p, light)  # at the centroids (spec), like f_att and S
             factor = None
             if distance is not None:
                 f = attenuation(distance, lighting.attenuation)
                 if light.kind == "SPOT":
-                    f = f * _spot(l, light)
+                    f = f * spot_cone(l, light)
                 factor = table.add(f)
             l_dot_v = n_dot_h = None
-            if self.any_phong:
+            if "l_v" in needed:
                 l_dot_v = cm_dot(l, v)
                 l_dot_v = float(l_dot_v) if np.ndim(l_dot_v) == 0 else table.add(l_dot_v)
-            if self.any_blinn:
+            if "n_h" in needed:
                 n_dot_h = table.add(geometry.coefficients(cm_unit(cm_add(l, v))[0]))
             self.terms.append(_LightTerms(table.add(geometry.coefficients(l)), factor, l_dot_v, n_dot_h))
         self.table = table.stack()
@@ -376,19 +402,16 @@ class _Plan:
         # Per light one diffuse and one specular factor per sample (f_att·S folded in);
         # the colours are spread over the channels once, by one matrix product.
         factors = np.empty((2 * lights if self.specular_on else lights, n))
-        two_n_dot_v = evaluate(g[self.n_dot_v], x, y) if self.any_phong else None
         shininess = _pick(g, self.shininess)
+        column = _pick(g, self.model_column)
+        shared: dict = {}
         for j, terms in enumerate(self.terms):
             n_dot_l = evaluate(g[terms.n_dot_l], x, y)
             diffuse = np.clip(n_dot_l, 0.0, 1.0, out=factors[j])
             spec = None
             if self.specular_on:
-                if self.any_phong:
-                    cosine = n_dot_l * two_n_dot_v
-                    cosine -= _pick(g, terms.l_dot_v)
-                if self.any_blinn:
-                    half = evaluate(g[terms.n_dot_h], x, y)
-                    cosine = np.where(g[self.blinn_rows] > 0.5, half, cosine) if self.any_phong else half
+                dots = _TaylorDots(self, g, x, y, terms, n_dot_l, shared)
+                cosine = specular_cosine(dots, column, self.models_in_use)
                 # Clamped to [0, 1] and raised to n, with spec = 0 where N̂·L <= 0: the power
                 # is taken only where both cosines are positive. That mask is the clamp at 0,
                 # and it keeps zeros out of pow(), which takes a slow path on them: 1.6 ns a

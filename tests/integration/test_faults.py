@@ -51,12 +51,8 @@ def test_settings_survive_a_file_saved_and_reopened_with_the_extension_disabled(
 @pytest.fixture
 def broken_shading(monkeypatch):
     """Make the installed pipeline's shading step fail, as a bug would."""
-    for name in ("addon.bake", "addon.shading.models"):
-        module = importlib.import_module(f"{MODULE}.{name}")
-        if hasattr(module, "shade"):
-            monkeypatch.setattr(module, "shade", lambda *a, **k: (_ for _ in ()).throw(ZeroDivisionError("injected")))
     models = importlib.import_module(f"{MODULE}.addon.shading.models")
-    monkeypatch.setattr(models.SurfaceShader, "__call__", lambda *a, **k: (_ for _ in ()).throw(ZeroDivisionError("injected")))
+    monkeypatch.setattr(models.Surface, "shade", lambda *a, **k: (_ for _ in ()).throw(ZeroDivisionError("injected")))
 
 
 def test_an_exception_inside_the_pipeline_is_reported_and_writes_nothing(broken_shading):
@@ -82,7 +78,7 @@ def test_blender_keeps_working_after_a_failed_bake(monkeypatch):
     select_only(sphere)
     models = importlib.import_module(f"{MODULE}.addon.shading.models")
     with monkeypatch.context() as patch:
-        patch.setattr(models.SurfaceShader, "__call__", lambda *a, **k: 1 / 0)
+        patch.setattr(models.GouraudShader, "__call__", lambda *a, **k: 1 / 0)
         with pytest.raises(RuntimeError):
             bpy.ops.shading_models.bake(target="IMAGE", resolution=64)
     assert bpy.ops.shading_models.bake(target="IMAGE", resolution=64) == {"FINISHED"}

@@ -228,21 +228,19 @@ def test_preview_material_shows_the_baked_image_in_renders(tmp_path, addon_modul
 def test_cancelling_a_bake_midway_leaves_the_image_as_it_was(addon_module):
     import importlib
 
-    bake_image = importlib.import_module(addon_module.__name__ + ".addon.bake_image")
-    bake_module = importlib.import_module(addon_module.__name__ + ".addon.bake")
-    read = importlib.import_module(addon_module.__name__ + ".addon.blender.lights")
+    image = importlib.import_module(addon_module.__name__ + ".addon.targets.image")
+    surface = importlib.import_module(addon_module.__name__ + ".addon.surface")
     sphere = scenes.uv_sphere(segments=64, rings=32)
     scenes.sun()
     scenes.camera()
     existing = bpy.data.images.new("Phong", 1024, 1024, float_buffer=True)
     existing.pixels.foreach_set(np.full(1024 * 1024 * 4, 0.25, np.float32))
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    lighting = read.read_lighting(bpy.context.scene, bpy.context.view_layer, depsgraph)
-    options = bake_module.BakeOptions(model="PHONG", target="IMAGE", resolution=1024)
-    steps = bake_image.iter_bake_images([sphere], depsgraph, lighting, options)
+    inputs = surface.gather(bpy.context, [sphere])
+    options = image.ImageOptions(model="PHONG", resolution=1024)
+    steps = image.TARGET.steps(inputs, options)
     fractions = [next(steps), next(steps)]  # the UI advances one slice per timer event
     assert 0 < fractions[0] <= fractions[1] < 1
     steps.close()  # Esc
     np.testing.assert_array_equal(pixels(existing), 0.25)
-    finished = list(bake_image.iter_bake_images([sphere], depsgraph, lighting, options))
+    finished = list(image.TARGET.steps(inputs, options))
     assert finished[-1] == 1.0 and pixels(existing)[..., 3].min() == 1.0

@@ -243,11 +243,9 @@ def geometry(addon_module, obj):
 
 
 def our_tiles(addon_module, obj, models):
-    preview, bake, read = (addon(addon_module, n) for n in ("preview", "bake", "blender.lights"))
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    lighting = read.read_lighting(bpy.context.scene, bpy.context.view_layer, depsgraph)
-    result = preview.render_preview([obj], depsgraph, bpy.context.scene, lighting, set(models), set(), WIDTH, bake.BakeOptions())
-    return result.tiles
+    preview, base, surface = (addon(addon_module, n) for n in ("targets.preview", "targets.base", "surface"))
+    options = preview.PreviewOptions(models=tuple(models), resolution=WIDTH)
+    return base.finish(preview.render(surface.gather(bpy.context, [obj]), options)).tiles
 
 
 def our_vertex_colours(obj) -> np.ndarray:
@@ -260,12 +258,10 @@ def our_vertex_colours(obj) -> np.ndarray:
 
 def our_visible_triangles(addon_module, obj):
     """Our rasteriser's visible loop triangle at each covered pixel (flat pixel indices)."""
-    preview, bake, read, screen = (addon(addon_module, n) for n in ("preview", "bake", "blender.lights", "shading.screen"))
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    scene = bpy.context.scene
-    lighting = read.read_lighting(scene, bpy.context.view_layer, depsgraph)
-    cam = preview.camera(scene, depsgraph, WIDTH)
-    view = preview.object_view(obj, depsgraph, lighting, cam, bake.BakeOptions())
+    preview, surface, screen = (addon(addon_module, n) for n in ("targets.preview", "surface", "shading.screen"))
+    inputs = surface.gather(bpy.context, [obj])
+    cam = preview.camera(inputs.scene, inputs.depsgraph, WIDTH)
+    view = preview.object_view(obj, inputs, cam, surface.NormalOptions())
     (visible,), _ = screen.nearest([view.samples])
     return view.samples.pixel[visible], view.samples.triangle[visible]
 

@@ -26,16 +26,13 @@ def square_render():
 
 
 def previewer(addon_module):
-    preview = importlib.import_module(addon_module.__name__ + ".addon.preview")
-    bake = importlib.import_module(addon_module.__name__ + ".addon.bake")
-    read = importlib.import_module(addon_module.__name__ + ".addon.blender.lights")
+    preview = importlib.import_module(addon_module.__name__ + ".addon.targets.preview")
+    base = importlib.import_module(addon_module.__name__ + ".addon.targets.base")
+    surface = importlib.import_module(addon_module.__name__ + ".addon.surface")
 
     def run(objects, models, extras=(), resolution=64):
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        lighting = read.read_lighting(bpy.context.scene, bpy.context.view_layer, depsgraph)
-        return preview.render_preview(
-            objects, depsgraph, bpy.context.scene, lighting, set(models), set(extras), resolution, bake.BakeOptions()
-        )
+        options = preview.PreviewOptions(models=tuple(models), extras=tuple(extras), resolution=resolution)
+        return base.finish(preview.render(surface.gather(bpy.context, objects), options))
 
     return run
 
@@ -83,7 +80,7 @@ def test_extras_mach_bands_are_zero_inside_a_linear_gouraud_face(addon_module):
     height, width = result.sheet.shape[:2]
     assert width > 4 * 64 and 64 < height < 2 * 64  # one row: two models, two extras
     np.testing.assert_allclose(result.tiles["PHONG"], result.tiles["GOURAUD"], atol=1e-6)
-    preview = importlib.import_module(addon_module.__name__ + ".addon.preview")
+    preview = importlib.import_module(addon_module.__name__ + ".addon.shading.maps")
     bands, covered = preview.mach_bands(result.tiles["GOURAUD"])
     assert covered.min() == 1 and bands.max() < 1e-5
 
@@ -96,7 +93,7 @@ def test_mach_bands_light_up_along_the_edges_of_a_gouraud_sphere(addon_module):
     bpy.context.scene.camera.data.ortho_scale = 2.2
     square_render()
     tiles = previewer(addon_module)([sphere], {"GOURAUD", "PHONG"}, resolution=128).tiles
-    preview = importlib.import_module(addon_module.__name__ + ".addon.preview")
+    preview = importlib.import_module(addon_module.__name__ + ".addon.shading.maps")
     gouraud, inner = preview.mach_bands(tiles["GOURAUD"])
     phong, _ = preview.mach_bands(tiles["PHONG"])
     inside = inner > 0

@@ -1,0 +1,161 @@
+"""The layer every target stands on: options, the scene's inputs, one object's surface.
+
+    mesh & scene (bpy) → arrays → Surface → [target: samples → model → illumination → writer]
+
+:func:`gather` reads what the whole bake shares once (the objects, the depsgraph, the
+lighting); :func:`prepare_surface` turns one object into the numpy core's
+:class:`~.shading.models.Surface` (world-space arrays, normals, materials, triangles)
+after the checks every target makes. The targets (``targets/``) are siblings on top.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from .blender import images
+from .blender import scene as read
+from .blender.lights import SceneLighting, read_lighting
+from .errors import BakeError
+from .shading.models import MODELS, Surface
+from .shading.normals import WEIGHTINGS, face_normals, vertex_normals
+
+NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
+
+
+def _check_choice(value: str, allowed, what: str) -> None:
+    if value not in allowed:
+        raise BakeError(f"'{value}' is not a {what}: one of {', '.join(allowed)}")
+
+
+@dataclass(frozen=True)
+class NormalOptions:
+    """Which normals the surface is shaded with (docs/theory.md, "Normals")."""
+
+    normal_source: str = "FACE_AVERAGE"
+    weighting: str = "UNIFORM"
+
+    def __post_init__(self) -> None:
+        _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
+        _check_choice(self.weighting, WEIGHTINGS, "weighting")
+
+
+@dataclass(frozen=True)
+class BakeOptions(NormalOptions):
+    """What every bake target shares: the model and the name of what it writes."""
+
+    model: str = "GOURAUD"
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_choice(self.model, MODELS, "shading model")
+
+    @property
+    def output_name(self) -> str:
+        """The attribute or image to write: the name given, else the model's label."""
+        return self.name or MODELS[self.model].label
+
+
+@dataclass
+class Inputs:
+    """What a whole bake reads from the scene once: the objects, depsgraph and lighting."""
+
+    objects: list
+    depsgraph: object
+    scene: object
+    lighting: SceneLighting
+
+
+def gather(context, objects: list) -> Inputs:
+    """The inputs of a bake of ``objects`` in ``context`` (call in object mode)."""
+    depsgraph = context.evaluated_depsgraph_get()
+    return Inputs(objects, depsgraph, context.scene, read_lighting(context.scene, context.view_layer, depsgraph))
+
+
+def mesh_objects(objects) -> tuple[list, list]:
+    """Split a selection into mesh objects and the names of the others."""
+    meshes = [o for o in objects if o.type == "MESH"]
+    others = [o.name for o in objects if o.type != "MESH"]
+    return meshes, others
+
+
+class Stopwatch:
+    """Seconds per pipeline stage, so ``make bench`` reports where a bake's time goes."""
+
+    def __init__(self) -> None:
+        self.stages: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.stages[stage] = self.stages.get(stage, 0.0) + now - self._last
+        self._last = now
+
+    @property
+    def total(self) -> float:
+        return sum(self.stages.values())
+
+
+def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
+    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
+    if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
+        raise BakeError(
+            f"The scene has no camera, and '{obj.name}' has a material with a specular term (ks > 0): "
+            "add a camera to view it from, or set ks to 0"
+        )
+
+
+def check_writable(obj) -> None:
+    if read.is_linked(obj):
+        raise BakeError(f"'{obj.name}' is linked from a library and cannot be written to; make it local first")
+
+
+def check_viewer(obj, lighting: SceneLighting) -> None:
+    """:func:`require_viewer` from the object's material slots alone (no mesh arrays read)."""
+    materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
+    require_viewer(obj, lighting, materials, rows)
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectSurface:
+    """One object ready to shade: the core's surface and where it came from."""
+
+    obj: object
+    mesh: object  # the evaluated bpy Mesh
+    arrays: read.ObjectArrays
+    surface: Surface
+
+
+def prepare_surface(
+    obj,
+    inputs: Inputs,
+    options: NormalOptions,
+    *,
+    smooth: bool = True,
+    triangles: bool = False,
+    clock: Stopwatch | None = None,
+    mesh=None,
+) -> ObjectSurface:
+    """Read ``obj`` into a :class:`Surface`: arrays in world space, materials, the viewer
+    check, and the normals its models need (``smooth``: vertex or corner normals, not
+    only face normals); ``triangles`` adds Blender's loop triangles for samples inside
+    them. ``mesh`` defaults to the evaluated mesh (modifiers applied)."""
+    clock = clock or Stopwatch()
+    mesh = read.evaluated_mesh(obj, inputs.depsgraph) if mesh is None else mesh
+    mesh_normals = smooth and options.normal_source == "MESH"
+    arrays = read.read_object(obj, mesh, corner_normals=mesh_normals)
+    require_viewer(obj, inputs.lighting, arrays.materials, arrays.mesh.face_material)
+    triangle_corners = triangle_face = None
+    if triangles:
+        triangle_corners, triangle_face = images.triangles(mesh)
+    clock.lap("read arrays")
+    faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
+    if smooth and not mesh_normals:
+        faces = face_normals(arrays.mesh)
+        normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
+    clock.lap("normals")
+    surface = Surface(
+        arrays.mesh, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces
+    )
+    return ObjectSurface(obj, mesh, arrays, surface)

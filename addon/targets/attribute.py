@@ -1,0 +1,119 @@
+"""The colour-attribute target (vertex colours):
+
+    mesh & scene (bpy) → arrays → samples (vertices | face corners) → model → illumination
+    → writer (colour attribute)
+
+Each model lights the mesh at its vertices (``ShadingModel.at_vertices``): FLAT one value
+per face on the CORNER domain, the others one per vertex (POINT) or per corner where a
+vertex needs several. An object that fails is reported and writes nothing.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass
+
+from ..blender import scene as read
+from ..blender import write
+from ..errors import BakeError
+from ..shading.models import MODELS
+from ..surface import BakeOptions, Inputs, Stopwatch, check_writable, prepare_surface
+from .base import Report, Steps, Target, plural
+
+
+@dataclass(frozen=True)
+class AttributeOptions(BakeOptions):
+    color_type: str = "FLOAT_COLOR"
+    preview_material: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.color_type not in write.COLOR_TYPES:
+            raise BakeError(f"'{self.color_type}' is not a colour type: one of {', '.join(write.COLOR_TYPES)}")
+
+
+@dataclass(frozen=True)
+class AttributeResult:
+    object_name: str
+    attribute: str
+    domain: str
+    samples: int
+    stages: dict[str, float]
+
+    @property
+    def seconds(self) -> float:
+        return sum(self.stages.values())
+
+
+@dataclass(frozen=True)
+class AttributeBake:
+    """The objects baked, and one message for each that failed."""
+
+    results: list[AttributeResult]
+    failures: list[str]
+
+
+def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
+    """Bake one mesh object's illumination into a colour attribute of its mesh."""
+    clock = Stopwatch()
+    check_writable(obj)
+    write.check_attribute_name(obj.data, options.output_name)
+    evaluated = read.evaluated_mesh(obj, inputs.depsgraph)
+    if not read.same_topology(obj, evaluated):
+        raise BakeError(
+            f"A modifier of '{obj.name}' changes its topology, so its vertex colours cannot hold the "
+            "bake: apply it or bake to an image"
+        )
+    clock.lap("checks")
+    model = MODELS[options.model]
+    prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
+    values = model.at_vertices(prepared.surface)
+    clock.lap("shading")
+    attribute = write.write_color_attribute(obj.data, options.output_name, values.domain, values.colors, options.color_type)
+    if options.preview_material:
+        write.show_preview(obj, write.preview_material())
+    clock.lap("write")
+    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages)
+
+
+def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
+    """Bake each object in turn, yielding the fraction done; returns an :class:`AttributeBake`."""
+    results, failures = [], []
+    for index, obj in enumerate(inputs.objects):
+        try:
+            results.append(bake_object(obj, inputs, options))
+        except BakeError as error:
+            failures.append(str(error))
+        except Exception as error:  # keep Blender running; say what failed
+            traceback.print_exc()
+            failures.append(f"'{obj.name}' failed: {type(error).__name__}: {error}")
+        yield (index + 1) / max(len(inputs.objects), 1)
+    return AttributeBake(results, failures)
+
+
+def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
+    lines: list[Report] = [("ERROR", message) for message in bake.failures]
+    baked = bake.results
+    if not baked:
+        return lines
+    model = MODELS[options.model]
+    values = sum(r.samples for r in baked)
+    seconds = sum(r.seconds for r in baked)
+    domains = "/".join(sorted({r.domain.lower() for r in baked}))
+    text = (
+        f"Baked {model.label} into '{baked[0].attribute}' on {plural(len(baked), 'object')} "
+        f"({plural(values, domains + ' value')}, {seconds:.2f} s)"
+    )
+    if model.per_sample:
+        text += (
+            f". {model.label} on vertex colours equals Gouraud (it is evaluated at the vertices); "
+            "bake to an image for per-pixel shading"
+        )
+    lines.append(("INFO", text))
+    return lines
+
+
+TARGET = Target(
+    "VERTEX_COLORS", "Colour Attribute", "Bake into a colour attribute (vertex colours) of the mesh",
+    AttributeOptions, steps, reports,
+)

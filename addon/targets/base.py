@@ -1,0 +1,66 @@
+"""The seam between a bake and where it goes: a target supplies the samples and the writer.
+
+Every target is a :class:`Target`: its options type, and ``steps(inputs, options)``, a
+generator that yields the fraction done and returns the target's results. The steps
+check everything before they write anything, so closing the generator early (Esc in
+the UI) leaves the user's data as it was. :func:`run` drives the steps to the end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Generator
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ..surface import Inputs
+
+Steps = Generator[float, None, Any]
+Progress = Callable[[float], None]
+Report = tuple[str, str]  # ("INFO" | "WARNING" | "ERROR", message), as Operator.report takes them
+
+
+@dataclass(frozen=True)
+class Target:
+    """One place a bake can go: a colour attribute, an image texture, the preview sheet."""
+
+    id: str
+    label: str
+    description: str
+    options: type
+    steps: Callable[[Inputs, Any], Steps]
+    reports: Callable[[Any, Any], list[Report]]
+
+    def make_options(self, values: Callable[[str], Any]):
+        """This target's options, each field read by name through ``values`` (an operator's getattr)."""
+        return self.options(**{f.name: values(f.name) for f in fields(self.options)})
+
+
+def run(target: Target, inputs: Inputs, options, progress: Progress | None = None):
+    """Drive ``target``'s steps to the end; returns its results."""
+    return finish(target.steps(inputs, options), progress)
+
+
+def finish(steps: Steps, progress: Progress | None = None):
+    """Drive ``steps`` to the end, passing each fraction to ``progress``; returns their result."""
+    while True:
+        try:
+            fraction = next(steps)
+        except StopIteration as finished:
+            return finished.value
+        if progress is not None:
+            progress(fraction)
+
+
+def scaled(steps: Steps, done: int, total: int) -> Steps:
+    """One part's fractions as fractions of the whole; returns what ``steps`` returns."""
+    while True:
+        try:
+            fraction = next(steps)
+        except StopIteration as finished:
+            return finished.value
+        yield (done + fraction) / total
+
+
+def plural(count: int, word: str, words: str | None = None) -> str:
+    """``1 object``, ``3 objects``; ``words`` for irregular plurals (``vertices``)."""
+    return f"{count:,} {word if count == 1 else (words or word + 's')}"

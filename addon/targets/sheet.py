@@ -1,0 +1,91 @@
+"""The preview's contact sheet: labelled tiles, and the extras drawn as heat maps.
+
+Extras teach what the notes say in words: where Gouraud misses Phong's highlights, how
+far fast Phong is from Phong, and the Mach bands (the jump of the intensity gradient
+across edges, which the eye exaggerates).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..blender.labels import text_coverage
+from ..shading.maps import heat, mach_bands
+
+
+@dataclass(frozen=True)
+class Extra:
+    """A map the sheet can add: its title on the sheet, its name and description in the
+    UI, and the models it is computed from."""
+
+    title: str
+    label: str
+    description: str
+    models: tuple[str, ...]
+
+
+EXTRAS: dict[str, Extra] = {
+    "DIFFERENCE": Extra(
+        "|Phong − Gouraud|", "Phong − Gouraud",
+        "Where Gouraud misses Phong's highlights: |Phong − Gouraud| as a heat map", ("PHONG", "GOURAUD"),
+    ),
+    "FAST_PHONG_ERROR": Extra(
+        "|Fast Phong − Phong|", "Fast Phong Error", "How far fast Phong is from Phong, as a heat map with its scale",
+        ("FAST_PHONG", "PHONG"),
+    ),
+    "MACH_BANDS": Extra(
+        "Mach bands (Gouraud)", "Mach Bands",
+        "The jump of the intensity gradient across edges (|∇²I| of Gouraud), which the eye exaggerates", ("GOURAUD",),
+    ),
+}
+LABEL, GAP, BAR = 36, 8, 64  # pixels: label strip, gap between tiles, colour bar column
+
+
+
+
+def extra_map(extra: str, tiles: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """A scalar map (H, W) and its coverage for one extra."""
+    if extra == "MACH_BANDS":
+        return mach_bands(tiles["GOURAUD"])
+    first, second = (tiles[m] for m in EXTRAS[extra].models)
+    alpha = np.minimum(first[..., 3], second[..., 3])
+    return np.abs(first[..., :3] - second[..., :3]).max(axis=2) * alpha, alpha
+
+
+def contact_sheet(shown: list[tuple[str, np.ndarray, float | None]], width: int, height: int) -> np.ndarray:
+    """Tiles in a grid of up to four columns, each with its label above and, for heat
+    maps, a colour bar to its right from 0 to the map's scale. Rows from the bottom."""
+    columns = min(len(shown), 4)
+    rows = -(-len(shown) // columns)
+    cell_w, cell_h = width + BAR + GAP, height + LABEL + GAP
+    sheet = np.zeros((rows * cell_h, columns * cell_w, 4), np.float32)  # built top row first
+    for index, (label, tile, top) in enumerate(shown):
+        r, c = divmod(index, columns)
+        y, x = r * cell_h, c * cell_w
+        _draw_text(sheet, label, x, y, width, LABEL, 22)
+        sheet[y + LABEL : y + LABEL + height, x : x + width] = tile[::-1]
+        if top is not None:
+            _colour_bar(sheet, x + width + 6, y + LABEL, height, top)
+    return np.ascontiguousarray(sheet[::-1])
+
+
+def _draw_text(sheet, text: str, x: int, y: int, width: int, height: int, size: int, align: str = "CENTER") -> None:
+    coverage = text_coverage(text, width, height, size, align)
+    if coverage is None:
+        return
+    region = sheet[y : y + height, x : x + width]
+    ink = coverage[::-1, :, None]
+    region[..., :3] = region[..., :3] * (1 - ink) + 0.05 * ink
+    region[..., 3:] = np.maximum(region[..., 3:], ink)
+
+
+def _colour_bar(sheet, x: int, y: int, height: int, top: float) -> None:
+    bar_w, text_h = 12, 18
+    span = height - 2 * text_h
+    gradient = heat(np.linspace(1.0, 0.0, span))[:, None, :]
+    sheet[y + text_h : y + text_h + span, x : x + bar_w, :3] = gradient
+    sheet[y + text_h : y + text_h + span, x : x + bar_w, 3] = 1.0
+    _draw_text(sheet, f"≥{top:.3g}", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
+    _draw_text(sheet, "0", x - 4, y + height - text_h, BAR - 6, text_h, 13, align="LEFT")
