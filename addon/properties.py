@@ -4,7 +4,7 @@ Names are part of the public interface (batch scripts use them):
 ``Material.shading_models.{ka, kd, ks, shininess, diffuse_color, specular_color, specular_model}``,
 ``Light.shading_models.intensity`` and
 ``Scene.shading_models.{ambient_color, ambient_intensity, attenuation}`` plus the sidebar's
-bake settings. Defaults are the spec's.
+bake settings. Defaults are those of docs/theory.md.
 """
 
 from __future__ import annotations

@@ -75,7 +75,8 @@ def target_image(name: str, width: int, height: int, float_buffer: bool):
     if image.alpha_mode != "STRAIGHT":
         image.alpha_mode = "STRAIGHT"
     if image.source == "GENERATED":
-        image.use_generated_float = float_buffer
+        if image.use_generated_float != float_buffer:  # assigning it regenerates the pixels
+            image.use_generated_float = float_buffer
         if tuple(image.size) != (width, height):
             image.generated_width, image.generated_height = width, height
     elif tuple(image.size) != (width, height):

@@ -143,7 +143,7 @@ def read_materials(obj, face_indices: np.ndarray) -> tuple[Materials, np.ndarray
     """The object's slot materials as a table, and each face's row in it.
 
     A face's material index past the last slot takes the last slot, as Blender renders
-    it; empty slots and objects without slots take the spec's default material.
+    it; empty slots and objects without slots take the default material (``Material()``).
     """
     slots = [_slot_material(obj, i, slot) for i, slot in enumerate(obj.material_slots)]
     table = [material_settings(m) for m in slots if m is not None]

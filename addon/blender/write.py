@@ -34,29 +34,49 @@ def write_color_attribute(mesh, name: str, domain: str, rgb: np.ndarray, color_t
     An existing colour attribute of that name is replaced (re-created if its domain or
     type differ); nothing else on the mesh is touched. BYTE_COLOR is clamped to [0, 1]
     and stored sRGB-encoded, as Blender stores byte colours.
+
+    All or nothing: a new attribute is filled under a temporary name and only then takes
+    the place of the old one, so a failure leaves the mesh's attributes as they were.
     """
     if color_type not in COLOR_TYPES:
         raise ValueError(f"unknown colour type {color_type!r}")
     check_attribute_name(mesh, name)
-    attribute = mesh.color_attributes.get(name)
-    if attribute is not None and (attribute.domain != domain or attribute.data_type != color_type):
-        mesh.color_attributes.remove(attribute)
-        attribute = None
-    if attribute is None:
-        attribute = mesh.color_attributes.new(name, color_type, domain)
     rgba = np.ones((len(rgb), 4), np.float32)
-    if color_type == "BYTE_COLOR":
-        rgba[:, :3] = srgb_encode(rgb)
-        attribute.data.foreach_set("color_srgb", rgba.ravel())
-    else:
-        rgba[:, :3] = rgb
-        attribute.data.foreach_set("color", rgba.ravel())
-    # Removing and adding attributes shifts indices: look the attribute up again by name.
+    rgba[:, :3] = srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb
     colors = mesh.color_attributes
+    existing = colors.get(name)
+    if existing is not None and existing.domain == domain and existing.data_type == color_type:
+        store_colors(existing, rgba, color_type)
+    else:
+        staging = colors.new(_unused_name(mesh, name), color_type, domain)
+        try:
+            store_colors(staging, rgba, color_type)
+        except BaseException:
+            colors.remove(staging)
+            raise
+        staging_name = staging.name
+        if existing is not None:
+            colors.remove(existing)
+        # Removing and adding attributes shifts indices and invalidates references: by name.
+        colors[staging_name].name = name
     colors.active_color = colors[name]
     colors.render_color_index = list(colors.keys()).index(name)
     mesh.update()
     return colors[name]
+
+
+def store_colors(attribute, rgba: np.ndarray, color_type: str) -> None:
+    """Fill a colour attribute with (N, 4) RGBA: sRGB-encoded values for byte colours."""
+    attribute.data.foreach_set("color_srgb" if color_type == "BYTE_COLOR" else "color", rgba.ravel())
+
+
+def _unused_name(mesh, name: str) -> str:
+    """A name no attribute of ``mesh`` has, for filling a new attribute before it replaces ``name``."""
+    for index in range(1000):
+        candidate = f"{name[:40]}.bake{index:03d}"
+        if mesh.attributes.get(candidate) is None:
+            return candidate
+    raise BakeError(f"'{mesh.name}' has too many attributes named like '{name}'")
 
 
 def set_custom_normals(mesh, normals: np.ndarray) -> None:

@@ -1,4 +1,4 @@
-"""Colour models: linear RGB ↔ sRGB, 0–255 readouts, and naive CMYK (spec, "Colour models")."""
+"""Colour models: linear RGB ↔ sRGB, 0–255 readouts, and naive CMYK (docs/theory.md, "Colour")."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Face normals (Newell's method) and vertex normals by face averaging.
 
-Spec, "Inputs": ``N_v = Σ w_f·N_f / |Σ w_f·N_f|`` over the faces around a vertex, with
+docs/theory.md, "Normals": ``N_v = Σ w_f·N_f / |Σ w_f·N_f|`` over the faces around a vertex, with
 ``w_f = 1`` (UNIFORM, the notes' formula), the face area (AREA) or the face's corner angle
 at the vertex (ANGLE). A zero-area face has no normal and takes no part; a vertex whose
 sum is zero keeps a fallback normal (Blender's own).
@@ -143,7 +143,7 @@ def vertex_normals(
     faces: FaceNormals | None = None,
     fallback: FloatArray | Callable[[], FloatArray] | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
-    """Face-averaged unit vertex normals ``N_v`` (spec, "Inputs").
+    """Face-averaged unit vertex normals ``N_v`` (docs/theory.md, "Normals").
 
     Returns ``(normals, fell_back)``: the (V, 3) normals (a view of a channel-major
     array) and a mask of the vertices whose weighted sum was zero (loose vertices, or

@@ -1,4 +1,4 @@
-"""Triangles → texel samples in UV space (spec, "Targets": image texture).
+"""Triangles → texel samples in UV space (docs/theory.md, "Texels: the UV rasteriser").
 
 Texel ``(i, j)`` (row ``j`` counted from the bottom, as Blender stores pixels) has its
 centre at ``uv = ((i + ½)/W, (j + ½)/H)`` and belongs to the triangle whose UV image

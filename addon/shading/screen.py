@@ -1,4 +1,4 @@
-"""Triangles → pixel samples through a camera (spec, "Targets": preview).
+"""Triangles → pixel samples through a camera (docs/theory.md, "Where each model is evaluated": the preview).
 
 The screen-space sample source beside the UV one: vertices are projected, the same
 rasteriser (``raster.UVRaster``) covers pixel centres exactly with its top-left rule,

@@ -20,13 +20,13 @@ position, no renormalised normal, no per-sample light or view vector, which is w
 the method cheaper than exact Phong (``PHONG`` in models.py).
 
 The triangle's coordinates are ``x = b1 − 1/3``, ``y = b2 − 1/3`` for barycentric weights
-``(b0, b1, b2)``: the expansion is about the centroid, which the spec measured 3 to 5
+``(b0, b1, b2)``: the expansion is about the centroid, which measures 3 to 5
 times more accurate than expanding about a vertex. Then ``A = N1 − N0``, ``B = N2 − N0``,
 ``C = (N0 + N1 + N2)/3``.
 
 :class:`FastPhong` does the per-triangle work once; each call then shades a chunk of
 samples, evaluating the quadratics in Horner form from the coefficients of each sample's
-triangle. The spec's forward differences (``I += D; D += 2·T5`` along a row) are not used:
+triangle. The method's forward differences (``I += D; D += 2·T5`` along a row) are not used:
 they need evenly spaced samples along runs, which a (triangle, barycentric) sample list
 does not promise, and in numpy a running sum costs a pass per difference order plus the
 resets at run boundaries, no fewer passes than Horner's five multiplies and five adds.
@@ -65,7 +65,7 @@ _THIRD = 1.0 / 3.0
 
 
 def taylor_coefficients(A: FloatArray, B: FloatArray, C: FloatArray, L: FloatArray) -> np.ndarray:
-    """The spec's coefficients ``T0..T5`` of ``L·N/|N|`` about ``x = y = 0``; (6, T).
+    """The coefficients ``T0..T5`` of ``L·N/|N|`` about ``x = y = 0``; (6, T).
 
     ``A, B, C`` are (T, 3): the normal field ``N(x, y) = A·x + B·y + C`` of each triangle.
     ``L`` is a unit vector, one per triangle (T, 3) or shared (3,). Row ``k`` of the result
@@ -82,7 +82,7 @@ def taylor_coefficients(A: FloatArray, B: FloatArray, C: FloatArray, L: FloatArr
 class _NormalField:
     """The geometry half of the coefficients: everything that does not depend on ``W``.
 
-    Channel-major ``A, B, C`` (3, T). The spec's formulas are used with their powers of
+    Channel-major ``A, B, C`` (3, T). The formulas of docs/theory.md are used with their powers of
     ``i`` distributed over the terms, ``T5 = ½·(3ĉ·f̂² − ĉ·d̂ − 2â·f̂)`` with ``ĉ = c/√i``,
     ``â = a/√i``, ``f̂ = f/i``, ``d̂ = d/i`` and so on: the same numbers, but ``i²√i``
     itself would underflow (|C| < 1e-62) long before the ratios mean nothing. The products
@@ -250,7 +250,7 @@ class FastPhong:
     0.2 µs a triangle with two lights, measured); a call does the per-sample half.
 
     The equation is illuminate()'s, ``ka·Od·Ia + Σ f_att·S·Il·(kd·Od·max(N̂·L, 0) + ks·Os·spec)``,
-    with ``N̂·L``, ``N̂·V`` and ``N̂·H`` the polynomials (spec, "Fast Phong"), each clamped
+    with ``N̂·L``, ``N̂·V`` and ``N̂·H`` the polynomials (docs/theory.md, "Fast Phong"), each clamped
     to [0, 1] (before the power, for the specular one). Each specular model of
     ``specular.py`` reads the polynomials it asks for (PHONG's ``R·V`` is
     ``2(N̂·L)(N̂·V) − L·V``, BLINN's ``N̂·H``); ``spec = 0`` where ``N̂·L ≤ 0``.
@@ -375,7 +375,7 @@ class _Plan:
         self.n_dot_v = table.add(geometry.coefficients(v)) if "n_v" in needed else None
         self.terms = []
         for light in lighting.lights:
-            l, distance = light_vectors(p, light)  # at the centroids (spec), like f_att and S
+            l, distance = light_vectors(p, light)  # at the centroids (Bishop & Weimer), like f_att and S
             factor = None
             if distance is not None:
                 f = attenuation(distance, lighting.attenuation)

@@ -14,29 +14,10 @@ import numpy as np
 from .mesh import FloatArray
 
 
-def dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Row-wise dot product of (N, 3) arrays; a (3,) vector on either side is a
-    matrix-vector product, which BLAS does an order of magnitude faster."""
-    a, b = np.asarray(a), np.asarray(b)
-    if b.ndim == 1:
-        return a @ b
-    if a.ndim == 1:
-        return b @ a
-    if a.shape != b.shape:
-        a, b = np.broadcast_arrays(a, b)
-    return np.einsum("...i,...i->...", a, b)
-
-
-def cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Row-wise cross product of (N, 3) arrays."""
-    return cm_cross(np.asarray(a).T, np.asarray(b).T).T
-
-
-def normalize(v: FloatArray, return_length: bool = False):
+def normalize(v: FloatArray) -> FloatArray:
     """Unit rows of a (N, 3) array (or one (3,) vector); a zero row stays zero, not NaN."""
-    v = np.asarray(v, np.float64)
-    unit, length = cm_unit(v.T)
-    return (unit.T, length) if return_length else unit.T
+    unit, _ = cm_unit(np.asarray(v, np.float64).T)
+    return unit.T
 
 
 def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:

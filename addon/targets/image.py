@@ -79,9 +79,10 @@ class ImageResult:
         return sum(self.stages.values())
 
 
-def check_memory(width: int, height: int) -> None:
-    """Refuse, before allocating, a bake whose working memory would pass the limit."""
-    needed = width * height * BYTES_PER_TEXEL + CHUNK_BYTES
+def check_memory(width: int, height: int, images: int = 1) -> None:
+    """Refuse, before allocating, a bake whose working memory would pass the limit
+    (every image of the bake is held in memory until all are shaded)."""
+    needed = images * width * height * BYTES_PER_TEXEL + CHUNK_BYTES
     limit = min(MEMORY_LIMIT, _available_memory())
     if needed > limit:
         raise BakeError(
@@ -121,22 +122,25 @@ def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> s
 
 def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     """Bake every object's texels into its image, yielding the fraction done after each
-    chunk of texels; returns one :class:`ImageResult` per image. Closing the generator
-    before it finishes leaves the image it was baking untouched: pixels are written only
-    once all of an image's objects are shaded."""
+    chunk of texels; returns one :class:`ImageResult` per image.
+
+    All or nothing: every image is shaded into memory first; only when all are, are the
+    images written (and their files saved). Closing the generator before it finishes, or
+    a failure while shading, leaves every image and file untouched.
+    """
     width, height = options.size
-    check_memory(width, height)
     groups = image_groups(inputs.objects, options)
+    check_memory(width, height, len(groups))
     paths = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
-    for path, (_, members) in zip(paths, groups, strict=True):  # fail before anything is written
+    for path, (_, members) in zip(paths, groups, strict=True):  # fail before anything is shaded
         if path:
             images.check_output(path, options.file_depth)
         for obj in members:
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
     done, total = 0, sum(len(g) for _, g in groups)
-    results = []
-    for path, (name, members) in zip(paths, groups, strict=True):
+    shaded = []
+    for name, members in groups:
         clock = Stopwatch()
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
@@ -148,6 +152,9 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
         clock.lap("margin")
+        shaded.append((name, members, rgba, covered, grown, degenerate, clock))
+    results = []
+    for path, (name, members, rgba, covered, grown, degenerate, clock) in zip(paths, shaded, strict=True):
         image = images.target_image(name, width, height, options.float_image)
         images.write_image(image, rgba, options.float_image)
         if options.preview_material:

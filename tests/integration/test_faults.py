@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import scenes
+import state
 from scenes import select_only
 
 MODULE = "bl_ext.user_default.shading_models"
@@ -82,6 +83,93 @@ def test_blender_keeps_working_after_a_failed_bake(monkeypatch):
         with pytest.raises(RuntimeError):
             bpy.ops.shading_models.bake(target="IMAGE", resolution=64)
     assert bpy.ops.shading_models.bake(target="IMAGE", resolution=64) == {"FINISHED"}
+
+
+class Fault(Exception):
+    """The injected failure."""
+
+
+def fail_on_call(n: int):
+    """A replacement that lets ``n − 1`` calls through to ``original`` and fails on the nth."""
+
+    def wrap(original):
+        calls = {"count": 0}
+
+        def replacement(*args, **kwargs):
+            calls["count"] += 1
+            if calls["count"] >= n:
+                raise Fault(f"injected on call {calls['count']}")
+            return original(*args, **kwargs)
+
+        replacement.calls = calls
+        return replacement
+
+    return wrap
+
+
+def shiny_scene(tmp_path):
+    """Two spheres with old bakes of their own: an attribute, an image and a file each could overwrite."""
+    spheres = [scenes.uv_sphere(f"Sphere{i}", segments=64, rings=32, location=(3 * i, 0, 0)) for i in range(2)]
+    scenes.sun()
+    scenes.camera()
+    for sphere in spheres:
+        sphere.data.color_attributes.new("Phong", "BYTE_COLOR", "CORNER")  # a different type: replaced on bake
+        sphere.data.color_attributes.new("Gouraud", "FLOAT_COLOR", "POINT")
+    for name in ("Phong_Sphere0", "Phong_Sphere1"):
+        image = bpy.data.images.new(name, 256, 256, float_buffer=True)
+        image.pixels.foreach_set(np.full(256 * 256 * 4, 0.25, np.float32))
+    (tmp_path / "old.txt").write_text("kept")
+    select_only(*spheres)
+    return spheres
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_a_fault_on_the_nth_chunk_of_an_image_bake_leaves_everything_as_it_was(monkeypatch, tmp_path, n):
+    """At 1024² each sphere's texels come in several chunks (2^18 candidates each)."""
+    shiny_scene(tmp_path)
+    models = importlib.import_module(f"{MODULE}.addon.shading.models")
+    injected = fail_on_call(n)(models.PhongShader.__call__)
+    monkeypatch.setattr(models.PhongShader, "__call__", injected)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=1024, filepath=str(tmp_path / "{object}.exr"))
+    assert injected.calls["count"] == n, "the fault fired on the chunk asked for"
+    assert state.snapshot(tmp_path) == before
+
+
+def test_a_fault_on_the_second_image_leaves_the_first_unwritten(monkeypatch, tmp_path):
+    """Two objects, two images: the first is complete when the second fails."""
+    shiny_scene(tmp_path)
+    target = importlib.import_module(f"{MODULE}.addon.targets.image")
+    injected = fail_on_call(2)(target.extend_margin)
+    monkeypatch.setattr(target, "extend_margin", injected)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=256, filepath=str(tmp_path / "{object}.exr"))
+    assert injected.calls["count"] == 2
+    assert state.snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", ["Gouraud", "Phong", "New"])
+def test_a_fault_while_writing_a_colour_attribute_leaves_the_mesh_as_it_was(monkeypatch, tmp_path, name):
+    """Same type and domain (filled in place), another type (replaced), and a new attribute."""
+    shiny_scene(tmp_path)
+    write = importlib.import_module(f"{MODULE}.addon.blender.write")
+    monkeypatch.setattr(write, "store_colors", fail_on_call(1)(write.store_colors))
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bpy.ops.shading_models.bake(model="GOURAUD", target="VERTEX_COLORS", name=name)
+    assert state.snapshot(tmp_path) == before
+
+
+def test_a_fault_while_writing_the_image_leaves_everything_as_it_was(monkeypatch, tmp_path):
+    shiny_scene(tmp_path)
+    images = importlib.import_module(f"{MODULE}.addon.blender.images")
+    monkeypatch.setattr(images, "write_image", fail_on_call(1)(images.write_image))
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=256)
+    assert state.snapshot(tmp_path) == before
 
 
 def test_undo_and_redo_of_an_image_bake_and_of_diffuse_from_base(undo):
