@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import scenes
-from scenes import attribute_snapshot, colors, select_only
+import state
+from scenes import colors, select_only
 
 
 def bake(**options):
@@ -33,10 +34,11 @@ def test_specular_without_a_camera_is_an_error_and_writes_nothing():
     sphere = scenes.uv_sphere()
     scenes.sun()
     select_only(sphere)
-    before = attribute_snapshot(sphere.data)
-    with pytest.raises(RuntimeError, match="no camera"):
-        bake()
-    assert attribute_snapshot(sphere.data) == before
+    before = state.snapshot()
+    for target in ("VERTEX_COLORS", "IMAGE"):
+        with pytest.raises(RuntimeError, match="no camera"):
+            bake(target=target, resolution=64)
+    assert state.snapshot() == before
     sphere.data.materials.append(scenes.material("Matte", ks=0.0))
     assert bake() == {"FINISHED"}, "without a specular term no viewer is needed"
 
@@ -74,10 +76,12 @@ def test_a_modifier_that_changes_topology_is_refused_for_vertex_colours():
     sphere.modifiers.new("Subdivision", "SUBSURF")
     scenes.sun()
     scenes.camera()
+    sphere.data.color_attributes.new("Gouraud", "BYTE_COLOR", "CORNER")  # an old bake it must not replace
     select_only(sphere)
+    before = state.snapshot()
     with pytest.raises(RuntimeError, match="apply it or bake to an image"):
         bake()
-    assert "Gouraud" not in sphere.data.color_attributes
+    assert state.snapshot() == before
 
 
 def test_a_name_taken_by_another_kind_of_attribute_is_refused():
@@ -85,11 +89,11 @@ def test_a_name_taken_by_another_kind_of_attribute_is_refused():
     scenes.sun()
     scenes.camera()
     select_only(sphere)
-    before = attribute_snapshot(sphere.data)
+    before = state.snapshot()
     for name in ("UVMap", "position", ".corner_vert"):
         with pytest.raises(RuntimeError):
             bake(name=name)
-    assert attribute_snapshot(sphere.data) == before
+    assert state.snapshot() == before
 
 
 def test_linked_library_data_is_refused(tmp_path):
