@@ -8,15 +8,21 @@ from .shading.color import readout
 from .shading.specular import SPECULAR_MODELS, specular_index
 
 
-class SHADING_MODELS_PT_material(bpy.types.Panel):
+class _PropertiesPanel:
+    """A panel of the Properties editor, shown when the context has ``owner`` (material, light)."""
+
     bl_label = "Shading Models"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
-    bl_context = "material"
+    owner = ""
 
     @classmethod
     def poll(cls, context):
-        return getattr(context, "material", None) is not None
+        return not cls.owner or getattr(context, cls.owner, None) is not None
+
+
+class SHADING_MODELS_PT_material(_PropertiesPanel, bpy.types.Panel):
+    bl_context = owner = "material"
 
     def draw(self, context):
         layout = self.layout
@@ -39,15 +45,9 @@ class SHADING_MODELS_PT_material(bpy.types.Panel):
         column.label(text=SPECULAR_MODELS[specular_index(settings.specular_model)].formula)
 
 
-class SHADING_MODELS_PT_light(bpy.types.Panel):
-    bl_label = "Shading Models"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
+class SHADING_MODELS_PT_light(_PropertiesPanel, bpy.types.Panel):
     bl_context = "data"
-
-    @classmethod
-    def poll(cls, context):
-        return getattr(context, "light", None) is not None
+    owner = "light"
 
     def draw(self, context):
         layout = self.layout
@@ -59,10 +59,7 @@ class SHADING_MODELS_PT_light(bpy.types.Panel):
             layout.label(text="Area lights are treated as point lights", icon="INFO")
 
 
-class SHADING_MODELS_PT_scene(bpy.types.Panel):
-    bl_label = "Shading Models"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
+class SHADING_MODELS_PT_scene(_PropertiesPanel, bpy.types.Panel):
     bl_context = "scene"
 
     def draw(self, context):

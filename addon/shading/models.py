@@ -269,25 +269,18 @@ class ShadingModel:
     shader: type[Shader]
 
 
+_EQUALS_GOURAUD = "(equals Gouraud on vertex colours)"
 MODELS: dict[str, ShadingModel] = {
     m.id: m
     for m in (
-        ShadingModel(
-            "FLAT", "Flat", "One colour per face, lit at its centroid with the face normal",
-            False, False, flat_at_vertices, FlatShader,
-        ),
-        ShadingModel(
-            "GOURAUD", "Gouraud", "Lit at the vertices with vertex normals, colours interpolated",
-            True, False, gouraud_at_vertices, GouraudShader,
-        ),
-        ShadingModel(
-            "PHONG", "Phong", "Normals interpolated and lit at every sample (equals Gouraud on vertex colours)",
-            True, True, gouraud_at_vertices, PhongShader,
-        ),
-        ShadingModel(
-            "FAST_PHONG", "Fast Phong", "Bishop & Weimer's Taylor-series Phong (equals Gouraud on vertex colours)",
-            True, True, gouraud_at_vertices, FastPhongShader,
-        ),
+        ShadingModel("FLAT", "Flat", "One colour per face, lit at its centroid with the face normal",
+                     False, False, flat_at_vertices, FlatShader),
+        ShadingModel("GOURAUD", "Gouraud", "Lit at the vertices with vertex normals, colours interpolated",
+                     True, False, gouraud_at_vertices, GouraudShader),
+        ShadingModel("PHONG", "Phong", f"Normals interpolated and lit at every sample {_EQUALS_GOURAUD}",
+                     True, True, gouraud_at_vertices, PhongShader),
+        ShadingModel("FAST_PHONG", "Fast Phong", f"Bishop & Weimer's Taylor-series Phong {_EQUALS_GOURAUD}",
+                     True, True, gouraud_at_vertices, FastPhongShader),
     )
 }
 MODEL_IDS: tuple[str, ...] = tuple(MODELS)

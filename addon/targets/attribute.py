@@ -18,7 +18,7 @@ from ..blender import write
 from ..errors import BakeError
 from ..shading.models import MODELS
 from ..surface import BakeOptions, Inputs, Stopwatch, check_writable, prepare_surface
-from .base import Report, Steps, Target, plural
+from .base import Report, Steps, Target, Timed, plural
 
 
 @dataclass(frozen=True)
@@ -33,16 +33,12 @@ class AttributeOptions(BakeOptions):
 
 
 @dataclass(frozen=True)
-class AttributeResult:
+class AttributeResult(Timed):
     object_name: str
     attribute: str
     domain: str
     samples: int
     stages: dict[str, float]
-
-    @property
-    def seconds(self) -> float:
-        return sum(self.stages.values())
 
 
 @dataclass(frozen=True)

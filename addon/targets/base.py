@@ -35,6 +35,16 @@ class Target:
         return self.options(**{f.name: values(f.name) for f in fields(self.options)})
 
 
+class Timed:
+    """A result whose ``stages`` hold seconds per pipeline stage."""
+
+    stages: dict[str, float]
+
+    @property
+    def seconds(self) -> float:
+        return sum(self.stages.values())
+
+
 def run(target: Target, inputs: Inputs, options, progress: Progress | None = None):
     """Drive ``target``'s steps to the end; returns its results."""
     return finish(target.steps(inputs, options), progress)

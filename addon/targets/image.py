@@ -22,7 +22,7 @@ from ..shading.margin import extend_margin
 from ..shading.models import MODELS
 from ..shading.raster import CANDIDATES, UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_viewer, prepare_surface
-from .base import Report, Steps, Target, plural, scaled
+from .base import Report, Steps, Target, Timed, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
 # Working memory a bake may plan for; above it the bake refuses before allocating.
@@ -63,7 +63,7 @@ class ImageOptions(BakeOptions):
 
 
 @dataclass(frozen=True)
-class ImageResult:
+class ImageResult(Timed):
     image: str
     objects: tuple[str, ...]
     width: int
@@ -73,10 +73,6 @@ class ImageResult:
     degenerate: int
     filepath: str
     stages: dict[str, float]
-
-    @property
-    def seconds(self) -> float:
-        return sum(self.stages.values())
 
 
 def check_memory(width: int, height: int, images: int = 1) -> None:
