@@ -1,9 +1,9 @@
 """Shading Models: classic illumination and shading models (flat, Gouraud, Phong, fast Phong)."""
 
 from . import operators
-from .addon import cli, panels, properties
+from .addon import cli, handlers, panels, properties
 
-_MODULES = (properties, operators, panels, cli)
+_MODULES = (properties, operators, panels, handlers, cli)
 
 
 def register() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import bpy
@@ -14,6 +15,7 @@ from . import files
 
 LINEAR = "Linear Rec.709"  # Blender's name for linear sRGB primaries (4.5 and 5.x)
 SRGB = "sRGB"
+BYTE_SPACES = (SRGB, LINEAR, "Non-Color")  # what an 8-bit bake can store: encoded, or linear as is
 
 
 def triangles(mesh) -> tuple[np.ndarray, np.ndarray]:
@@ -50,60 +52,174 @@ def corner_uvs(mesh, name: str) -> np.ndarray:
     return buffer.reshape(-1, 2).astype(np.float64)
 
 
-def target_image(name: str, width: int, height: int, float_buffer: bool):
-    """The image to bake into: created if missing, resized if its size differs.
+UNSAVED = "shading_models_unsaved"  # custom property: pixels baked here and held by no file yet
 
-    An existing image is otherwise overwritten in place, so materials using it keep
-    working. Its colour space says how its pixels are stored: linear for float, sRGB
-    for 8-bit.
+
+@dataclass(frozen=True)
+class ImagePlan:
+    """What a bake will write into one image, decided before anything is touched.
+
+    An existing image keeps its depth (8-bit stays 8-bit, float stays float) and its
+    colour space; ``notes`` say where that differs from what was asked. ``srgb``: the
+    pixels are stored sRGB-encoded (8-bit sRGB images); float buffers always hold linear
+    values, whatever their colour space is called (a 16-bit sRGB PNG reads back linear,
+    measured).
     """
+
+    name: str
+    width: int
+    height: int
+    float_buffer: bool
+    exists: bool
+    srgb: bool
+    notes: tuple[str, ...] = ()
+
+
+def plan_image(name: str, width: int, height: int, float_buffer: bool) -> ImagePlan:
+    """Check that ``name`` can take the bake, and how; raises BakeError, writes nothing."""
     image = bpy.data.images.get(name)
     if image is None:
-        image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
-    else:
-        _check_reusable(image)
-        if image.source == "FILE" and image.is_float != float_buffer:
-            # A saved bake at the other depth: bake into memory again; saving re-links it.
-            image.source = "GENERATED"
-    # The colour space first: changing it makes Blender rebuild the buffer (a generated
-    # image from its generated size, a file image from disk), which would undo a resize.
-    # Assigning a colour space, even the one it has, drops the pixel buffer (rebuilding
-    # it cost 120 ms at 4096², measured): only assign what differs.
-    colour_space = LINEAR if float_buffer else SRGB
-    if image.colorspace_settings.name != colour_space:
-        image.colorspace_settings.name = colour_space
-    if image.alpha_mode != "STRAIGHT":
-        image.alpha_mode = "STRAIGHT"
-    if image.source == "GENERATED":
-        if image.use_generated_float != float_buffer:  # assigning it regenerates the pixels
-            image.use_generated_float = float_buffer
-        if tuple(image.size) != (width, height):
-            image.generated_width, image.generated_height = width, height
-    elif tuple(image.size) != (width, height):
-        image.scale(width, height)
-    return image
-
-
-def _check_reusable(image) -> None:
+        return ImagePlan(name, width, height, float_buffer, False, not float_buffer)
     if image.library is not None:
         raise BakeError(f"The image '{image.name}' is linked from a library and cannot be written to")
     if image.source not in ("GENERATED", "FILE"):
         raise BakeError(f"The image '{image.name}' is a {image.source.lower()}, not a still image: choose another name")
+    if image.source == "FILE" and not len(image.pixels):  # asking for the pixels loads the file
+        raise BakeError(
+            f"The image '{image.name}' reads a file that cannot be loaded ({image.filepath or 'no path'}): "
+            "fix its file path, or bake into another name"
+        )
+    notes = []
+    if image.is_float != float_buffer:
+        depth = "a float" if image.is_float else "an 8-bit"
+        notes.append(f"'{image.name}' is {depth} image: baked at its depth to fit it")
+    colour_space = image.colorspace_settings.name
+    if not image.is_float and colour_space not in BYTE_SPACES:
+        raise BakeError(
+            f"The 8-bit image '{image.name}' is in colour space '{colour_space}': a bake can store "
+            f"{', '.join(BYTE_SPACES)} values only; set its colour space to one of them or bake into another name"
+        )
+    if tuple(image.size) != (width, height):
+        notes.append(f"'{image.name}' was {image.size[0]}×{image.size[1]}: resized to {width}×{height}")
+    srgb = not image.is_float and colour_space == SRGB
+    return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes))
 
 
-def image_pixels(linear_rgba: np.ndarray, float_buffer: bool) -> np.ndarray:
-    """What ``Image.pixels`` must hold: linear for float images, sRGB-encoded for 8-bit ones
+class _Backup:
+    """An existing image's size, pixels and file link, to put back if the bake fails."""
+
+    def __init__(self, image):
+        self.size = tuple(image.size)
+        self.filepath, self.source = image.filepath_raw, image.source
+        self.pixels = read_pixels(image)
+
+    def restore(self, image) -> None:
+        if image.filepath_raw != self.filepath:
+            image.filepath_raw = self.filepath
+        if image.source != self.source:
+            image.source = self.source
+        _resize(image, *self.size)
+        image.pixels.foreach_set(self.pixels)
+        image.update()
+
+
+def read_pixels(image) -> np.ndarray:
+    """The image's pixels as Blender holds them (flat float32)."""
+    buffer = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(buffer)
+    return buffer
+
+
+def _resize(image, width: int, height: int) -> None:
+    if tuple(image.size) == (width, height):
+        return
+    if image.source == "GENERATED":
+        image.generated_width, image.generated_height = width, height
+    else:
+        image.scale(width, height)
+
+
+def _new_image(plan: ImagePlan):
+    image = bpy.data.images.new(plan.name, plan.width, plan.height, alpha=True, float_buffer=plan.float_buffer)
+    image.use_fake_user = True  # a bake nobody uses yet must survive saving the .blend
+    image.alpha_mode = "STRAIGHT"
+    colour_space = LINEAR if plan.float_buffer else SRGB
+    if image.colorspace_settings.name != colour_space:
+        image.colorspace_settings.name = colour_space
+    return image
+
+
+def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[tuple[object, str]]:
+    """Write every (plan, linear RGBA, file path, file depth): all of them or, on any failure, none.
+
+    Each image is created (with a fake user) or resized and filled in place, so materials
+    using it keep working; then each file is saved. Images without a file are marked to be
+    packed into the .blend when it is saved (``pack_unsaved``), so no bake is lost by saving.
+    Returns (image, saved path or "") per write.
+    """
+    done: list[tuple[object, _Backup | None]] = []
+    results = []
+    try:
+        for plan, rgba, _, _ in writes:
+            image = bpy.data.images.get(plan.name)
+            if image is None:
+                image = _new_image(plan)
+                done.append((image, None))
+            else:
+                done.append((image, _Backup(image)))
+                _resize(image, plan.width, plan.height)
+            write_image(image, rgba, plan.srgb)
+        for (plan, rgba, path, depth), (image, _) in zip(writes, done, strict=True):
+            saved = ""
+            if path:
+                saved = save_image(image, rgba.reshape(plan.height, plan.width, 4), path, depth)
+                if UNSAVED in image:
+                    del image[UNSAVED]
+            else:
+                image[UNSAVED] = True  # packed on save; a packed image's old bytes are replaced then
+            results.append((image, saved))
+    except BaseException:
+        for image, backup in reversed(done):
+            if backup is None:
+                bpy.data.images.remove(image)
+            else:
+                backup.restore(image)
+        raise
+    return results
+
+
+def pack_unsaved() -> list[str]:
+    """Pack every image a bake wrote that no file holds yet; returns their names.
+
+    Runs before the .blend is saved (a ``save_pre`` handler): Blender does not store a
+    generated or edited image's pixels in the .blend unless they are packed, so a bake
+    without a file would reopen black. Packing is deferred to saving because it costs
+    more than the bake itself for 8-bit images (PNG: 0.26 s at 1024², 4.5 s at 4096²,
+    against 0.03 s and 1.0 s for float EXR; measured, bpy 5.0.1).
+    """
+    packed = []
+    for image in bpy.data.images:
+        if image.get(UNSAVED) and image.library is None and image.has_data:
+            image.pack()
+            del image[UNSAVED]
+            packed.append(image.name)
+    return packed
+
+
+def image_pixels(linear_rgba: np.ndarray, srgb: bool) -> np.ndarray:
+    """What ``Image.pixels`` must hold: sRGB-encoded for 8-bit sRGB images, else linear
     (Blender stores byte pixels as given, measured: 0.5 reads back as 128/255)."""
-    if float_buffer:
+    if not srgb:
         return linear_rgba
     encoded = linear_rgba.copy()
     encoded[:, :3] = srgb_encode(linear_rgba[:, :3])
     return encoded
 
 
-def write_image(image, linear_rgba: np.ndarray, float_buffer: bool) -> None:
-    """Fill the image with (W·H, 4) linear RGBA, rows from the bottom, in one foreach_set."""
-    image.pixels.foreach_set(np.ascontiguousarray(image_pixels(linear_rgba, float_buffer), np.float32).ravel())
+def write_image(image, linear_rgba: np.ndarray, srgb: bool) -> None:
+    """Fill the image with (W·H, 4) linear RGBA, rows from the bottom, in one foreach_set
+    (sRGB-encoded first when ``srgb``)."""
+    image.pixels.foreach_set(np.ascontiguousarray(image_pixels(linear_rgba, srgb), np.float32).ravel())
     image.update()
 
 
@@ -120,9 +236,16 @@ def save_image(image, pixels: np.ndarray, path: str, file_depth: str = "") -> st
     depth = file_depth or files.depth_choices(file_format)[0]
     files.save_pixels(pixels, absolute, file_format, depth)
     image.filepath_raw = path
+    if image.packed_file is not None:
+        # Reloading a packed image keeps its old packed pixels ("Keeping packed image"):
+        # pack the bake, which the image holds already, in their place.
+        image.pack()
+        return str(absolute)
     image.source = "FILE"
     image.reload()
-    image.colorspace_settings.name = SRGB if files.is_encoded(file_format, depth) else LINEAR
+    colour_space = SRGB if files.is_encoded(file_format, depth) else LINEAR
+    if image.colorspace_settings.name != colour_space:
+        image.colorspace_settings.name = colour_space
     return str(absolute)
 
 

@@ -28,8 +28,9 @@ MIN_SIZE, MAX_SIZE = 1, 16384
 # Working memory a bake may plan for; above it the bake refuses before allocating.
 MEMORY_LIMIT = 8 << 30
 # Bytes per texel: our float32 RGBA and coverage mask, Blender's copy of the pixels
-# (float32 RGBA for a float image) and the file buffer when saving.
-BYTES_PER_TEXEL = 16 + 1 + 16 + 16
+# (float32 RGBA for a float image), the copy of an existing image's pixels kept to put
+# back if the bake fails, and the file buffer when saving.
+BYTES_PER_TEXEL = 16 + 1 + 16 + 16 + 16
 # The rasteriser's and shader's temporaries for one chunk of candidate texels.
 CHUNK_BYTES = CANDIDATES * 400
 
@@ -72,6 +73,7 @@ class ImageResult(Timed):
     margin: int
     degenerate: int
     filepath: str
+    notes: tuple[str, ...]
     stages: dict[str, float]
 
 
@@ -128,15 +130,17 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     groups = image_groups(inputs.objects, options)
     check_memory(width, height, len(groups))
     paths = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
-    for path, (_, members) in zip(paths, groups, strict=True):  # fail before anything is shaded
+    plans = []
+    for path, (name, members) in zip(paths, groups, strict=True):  # fail before anything is shaded
         if path:
             images.check_output(path, options.file_depth)
         for obj in members:
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
+        plans.append(images.plan_image(name, width, height, options.float_image))
     done, total = 0, sum(len(g) for _, g in groups)
     shaded = []
-    for name, members in groups:
+    for members in (m for _, m in groups):
         clock = Stopwatch()
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
@@ -148,22 +152,23 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
         clock.lap("margin")
-        shaded.append((name, members, rgba, covered, grown, degenerate, clock))
+        shaded.append((rgba, covered, grown, degenerate, clock))
+    written = images.commit_images(
+        [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths, shaded, strict=True)]
+    )
     results = []
-    for path, (name, members, rgba, covered, grown, degenerate, clock) in zip(paths, shaded, strict=True):
-        image = images.target_image(name, width, height, options.float_image)
-        images.write_image(image, rgba, options.float_image)
+    for (_, members), plan, (image, saved), (_, covered, grown, degenerate, clock) in zip(
+        groups, plans, written, shaded, strict=True
+    ):
         if options.preview_material:
             for obj in members:
                 uv_map = images.uv_map_name(obj.data, options.uv_map)
                 write.show_preview(obj, write.preview_material(image, uv_map))
         clock.lap("write image")
-        if path:
-            path = images.save_image(image, rgba.reshape(height, width, 4), path, options.file_depth)
-            clock.lap("save file")
-        results.append(
-            ImageResult(image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, path, clock.stages)
-        )
+        results.append(ImageResult(
+            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved, plan.notes,
+            clock.stages,
+        ))
     return results
 
 
@@ -203,7 +208,8 @@ def shade_object_texels(
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
-    lines: list[Report] = [
+    lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
+    lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
         for r in results
         if r.degenerate
@@ -216,7 +222,7 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
         f"Baked {MODELS[options.model].label} into {plural(len(results), 'image')} ('{first.image}'"
         f"{', …' if len(results) > 1 else ''}) at {first.width}×{first.height}: "
         f"{plural(sum(r.covered for r in results), 'texel')} covered, margin {options.margin} px, {seconds:.2f} s"
-        + (f"; saved {', '.join(saved)}" if saved else ""),
+        + (f"; saved {', '.join(saved)} (undo leaves the file{'s' if len(saved) > 1 else ''} on disk)" if saved else ""),
     ))
     return lines
 

@@ -130,8 +130,8 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
         images.check_output(options.filepath)
     preview = yield from render(inputs, options)
     height, width = preview.sheet.shape[:2]
-    image = images.target_image(PREVIEW_IMAGE, width, height, True)
-    images.write_image(image, preview.sheet.reshape(-1, 4), True)
+    plan = images.plan_image(PREVIEW_IMAGE, width, height, True)
+    [(image, _)] = images.commit_images([(plan, preview.sheet.reshape(-1, 4), "", "")])
     saved = str(files.save_pixels(preview.sheet, bpy.path.abspath(options.filepath))) if options.filepath else ""
     return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved)
 

@@ -1,0 +1,166 @@
+"""Nothing lost on real files: every kind of existing image, saved and reopened; failures
+after the image was prepared; materials, shared meshes, names and paths. Each case is a
+row of docs/faults.md ("Real files")."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+import state
+from scenes import select_only
+
+MODULE = "bl_ext.user_default.shading_models"
+SIZE = 32
+
+
+def pixels(image) -> np.ndarray:
+    buffer = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(buffer)
+    return buffer.reshape(-1, 4)
+
+
+def quad(name="Quad"):
+    """A 2×2 quad facing +z whose UVs fill the unit square, under a sun, with a camera."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    uv = mesh.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", [0, 0, 1, 0, 1, 1, 0, 1])
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    scenes.sun((0.3, -0.2, 1.0))
+    scenes.camera((0, -3, 4))
+    select_only(obj)
+    return obj
+
+
+def grey_png(path, value=0.5, size=SIZE):
+    """An 8-bit PNG texture on disk, as an artist's file would be."""
+    image = bpy.data.images.new("writer", size, size)
+    image.pixels.foreach_set(np.full(size * size * 4, value, np.float32))
+    image.filepath_raw, image.file_format = str(path), "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+    return path
+
+
+def digest(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def reopen(tmp_path, name="scene.blend"):
+    path = tmp_path / name
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+
+
+def reference_bake(tmp_path, **options) -> np.ndarray:
+    """The bake's linear texels in a fresh float image, for comparing what others stored."""
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Reference", resolution=SIZE, **options) == {"FINISHED"}
+    reference = pixels(bpy.data.images["Reference"]).copy()
+    bpy.data.images.remove(bpy.data.images["Reference"])
+    return reference
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """The sRGB decoding formula, written out (IEC 61966-2-1)."""
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+@pytest.mark.parametrize("kind", ["generated float", "generated 8-bit", "file 8-bit", "packed 8-bit"])
+def test_a_bake_without_a_file_survives_saving_and_reopening(tmp_path, kind):
+    quad()
+    reference = reference_bake(tmp_path)
+    texture = None
+    if kind.startswith("generated"):
+        bpy.data.images.new("Target", SIZE, SIZE, float_buffer=kind.endswith("float")).use_fake_user = True
+    else:
+        texture = grey_png(tmp_path / "albedo.png")
+        image = bpy.data.images.load(str(texture))
+        image.name, image.use_fake_user = "Target", True
+        if kind.startswith("packed"):
+            image.pack()
+    before = digest(texture) if texture else None
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE) == {"FINISHED"}
+    reopen(tmp_path)
+    image = bpy.data.images["Target"]
+    eight_bit = "8-bit" in kind
+    assert image.is_float == (not eight_bit), "an existing image keeps its depth"
+    got = pixels(image)
+    if eight_bit:
+        np.testing.assert_allclose(srgb_to_linear(got[:, :3]), reference[:, :3], atol=0.01)
+    else:
+        np.testing.assert_array_equal(got, reference)
+    if texture:
+        assert digest(texture) == before, "the user's texture file is never overwritten unasked"
+
+
+def test_a_bake_new_image_nobody_uses_yet_survives_saving(tmp_path):
+    quad()
+    assert bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE) == {"FINISHED"}
+    baked = pixels(bpy.data.images["Gouraud"]).copy()
+    reopen(tmp_path)
+    np.testing.assert_array_equal(pixels(bpy.data.images["Gouraud"]), baked)
+
+
+def test_a_packed_image_baked_to_a_file_shows_and_keeps_the_bake(tmp_path):
+    quad()
+    reference = reference_bake(tmp_path)
+    image = bpy.data.images.load(str(grey_png(tmp_path / "albedo.png")))
+    image.name, image.use_fake_user = "Target", True
+    image.pack()
+    out = tmp_path / "bake.png"
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE, filepath=str(out)) == {"FINISHED"}
+    shown = srgb_to_linear(pixels(bpy.data.images["Target"])[:, :3])
+    np.testing.assert_allclose(shown, reference[:, :3], atol=0.01, err_msg="the image shows the bake, not its old packed pixels")
+    reopen(tmp_path)
+    image = bpy.data.images["Target"]
+    assert image.packed_file is not None
+    np.testing.assert_allclose(srgb_to_linear(pixels(image)[:, :3]), reference[:, :3], atol=0.01)
+
+
+def test_a_float_bake_into_an_8_bit_texture_fits_it_and_says_so(tmp_path, capfd):
+    quad()
+    texture = grey_png(tmp_path / "albedo.png")
+    image = bpy.data.images.load(str(texture))
+    image.name = "Target"
+    before = digest(texture)
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE, float_image=True) == {"FINISHED"}
+    assert "is an 8-bit image: baked at its depth" in capfd.readouterr().out
+    image = bpy.data.images["Target"]
+    assert (image.is_float, image.source, bpy.path.abspath(image.filepath)) == (False, "FILE", str(texture))
+    assert digest(texture) == before
+
+
+def test_an_image_whose_file_is_missing_is_refused_and_left_alone(tmp_path):
+    quad()
+    texture = grey_png(tmp_path / "gone.png")
+    image = bpy.data.images.load(str(texture))
+    image.name = "Target"
+    texture.unlink()
+    image.reload()
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="reads a file that cannot be loaded"):
+        bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE)
+    assert state.snapshot(tmp_path) == before
+
+
+def test_a_failure_after_the_image_was_resized_puts_it_back(monkeypatch, tmp_path):
+    quad()
+    image = bpy.data.images.new("Target", 16, 8, float_buffer=True)
+    image.pixels.foreach_set(np.linspace(0, 1, 16 * 8 * 4, dtype=np.float32))
+    images = importlib.import_module(f"{MODULE}.addon.blender.images")
+
+    def out_of_memory(*_args):
+        raise MemoryError("injected after the resize")
+
+    monkeypatch.setattr(images, "write_image", out_of_memory)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected after the resize"):
+        bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE)
+    assert state.snapshot(tmp_path) == before
