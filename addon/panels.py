@@ -99,6 +99,7 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         for name in ("model", "target", "normal_source", "weighting", "color_type", "preview_material"):
             setattr(operator, name, getattr(settings, name))
         operator.name = settings.attribute_name
+        layout.operator("shading_models.remove_preview", icon="MATERIAL")
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
         operator.normal_source, operator.weighting = settings.normal_source, settings.weighting

@@ -13,6 +13,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from .blender import images
 from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting
@@ -111,6 +113,30 @@ def check_writable(obj) -> None:
         raise BakeError(f"'{obj.name}' is linked from a library and cannot be written to; make it local first")
 
 
+def check_single_users(objects: list, what: str) -> None:
+    """Refuse objects that share a mesh: the mesh can hold one lighting, not one per object."""
+    users: dict[str, list[str]] = {}
+    for obj in objects:
+        users.setdefault(obj.data.name, []).append(obj.name)
+    shared = {mesh: names for mesh, names in users.items() if len(names) > 1}
+    if shared:
+        mesh, names = next(iter(shared.items()))
+        raise BakeError(
+            f"{', '.join(repr(n) for n in names)} share the mesh '{mesh}', which can hold one lighting in "
+            f"{what}: select one of them, or give each its own mesh (Object → Relations → Make Single User)"
+        )
+
+
+def check_finite(obj, arrays: read.ObjectArrays) -> None:
+    """Refuse positions that are NaN or infinite: they would spread NaN through the bake."""
+    bad = int(np.count_nonzero(~np.isfinite(arrays.mesh.positions).all(axis=1)))
+    if bad:
+        raise BakeError(
+            f"'{obj.name}' has {bad:,} vertex position{'s that are' if bad > 1 else ' that is'} not a finite "
+            "number (NaN or infinite): fix or delete them first"
+        )
+
+
 def check_viewer(obj, lighting: SceneLighting) -> None:
     """:func:`require_viewer` from the object's material slots alone (no mesh arrays read)."""
     materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
@@ -145,6 +171,7 @@ def prepare_surface(
     mesh = read.evaluated_mesh(obj, inputs.depsgraph) if mesh is None else mesh
     mesh_normals = smooth and options.normal_source == "MESH"
     arrays = read.read_object(obj, mesh, corner_normals=mesh_normals)
+    check_finite(obj, arrays)
     require_viewer(obj, inputs.lighting, arrays.materials, arrays.mesh.face_material)
     triangle_corners = triangle_face = None
     if triangles:

@@ -7,6 +7,7 @@ from .export import SHADING_MODELS_OT_export_image
 from .material import SHADING_MODELS_OT_diffuse_from_base
 from .normals import SHADING_MODELS_OT_recompute_normals
 from .preview import SHADING_MODELS_OT_preview
+from .remove_preview import SHADING_MODELS_OT_remove_preview
 
 CLASSES = (
     SHADING_MODELS_OT_bake,
@@ -14,6 +15,7 @@ CLASSES = (
     SHADING_MODELS_OT_diffuse_from_base,
     SHADING_MODELS_OT_preview,
     SHADING_MODELS_OT_export_image,
+    SHADING_MODELS_OT_remove_preview,
 )
 
 

@@ -7,6 +7,7 @@ import bpy
 from ..addon import properties
 from ..addon.custom_normals import recompute_object_normals
 from ..addon.errors import BakeError
+from ..addon.surface import check_single_users
 from ..addon.targets.base import plural
 from .common import Progress, object_mode, poll_selected_meshes, selected_meshes
 
@@ -26,6 +27,11 @@ class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
 
     def execute(self, context):
         meshes = selected_meshes(self, context)
+        try:
+            check_single_users(meshes, "its custom normals")
+        except BakeError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
         done, vertices, failed = 0, 0, []
         with object_mode(context):
             progress = Progress(context, len(meshes), "recomputing normals of")

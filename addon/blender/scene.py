@@ -166,10 +166,19 @@ def is_preview_material(material) -> bool:
     return material is not None and bool(material.get(PREVIEW_TAG, False))
 
 
+# Custom property of an object showing the bake preview: what its slots held before
+# ("links": each slot's link, comma-separated; "added": 1 when the preview added the slot;
+# str(index): the slot's own object-linked material, an ID reference that keeps it alive).
+PREVIEW_STASH = "shading_models_slots"
+
+
 def _slot_material(obj, index: int, slot):
-    """The slot's material, looking through the bake preview to the mesh's own material."""
+    """The slot's material, looking through the bake preview to what the slot showed before."""
     material = slot.material
     if slot.link == "OBJECT" and is_preview_material(material):
+        stash = obj.get(PREVIEW_STASH)
+        if stash is not None and str(index) in stash:
+            return stash[str(index)]
         own = obj.data.materials
         return own[index] if index < len(own) else None
     return material

@@ -7,15 +7,23 @@ import numpy as np
 
 from ..errors import BakeError
 from ..shading.color import srgb_encode
-from .scene import PREVIEW_TAG, is_preview_material
+from .scene import PREVIEW_STASH, PREVIEW_TAG, is_preview_material
 
 COLOR_TYPES = ("FLOAT_COLOR", "BYTE_COLOR")
+MAX_NAME_BYTES = 67  # Blender's attribute names: 68 bytes with the terminating NUL
 
 
 def check_attribute_name(mesh, name: str) -> None:
     """Refuse names that would overwrite something that is not a colour attribute."""
     if not name.strip():
         raise BakeError("The colour attribute needs a name")
+    if "\0" in name:
+        raise BakeError("A colour attribute's name cannot contain a NUL character")
+    if len(name.encode("utf-8")) > MAX_NAME_BYTES:
+        raise BakeError(
+            f"'{name[:20]}…' is {len(name.encode('utf-8'))} bytes long: Blender's attribute names hold "
+            f"{MAX_NAME_BYTES} bytes at most (UTF-8); choose a shorter name"
+        )
     if name.startswith("."):
         raise BakeError(f"'{name}': names starting with '.' are Blender's internal attributes")
     existing = mesh.attributes.get(name)
@@ -28,41 +36,56 @@ def check_attribute_name(mesh, name: str) -> None:
         raise BakeError(f"'{name}' is a UV map of '{mesh.name}'; choose another name")
 
 
-def write_color_attribute(mesh, name: str, domain: str, rgb: np.ndarray, color_type: str = "FLOAT_COLOR"):
-    """Store linear RGB as a colour attribute and make it the active and render colour.
+class StagedAttribute:
+    """A colour attribute filled under a temporary name, waiting to replace ``name``.
 
-    An existing colour attribute of that name is replaced (re-created if its domain or
-    type differ); nothing else on the mesh is touched. BYTE_COLOR is clamped to [0, 1]
-    and stored sRGB-encoded, as Blender stores byte colours.
-
-    All or nothing: a new attribute is filled under a temporary name and only then takes
-    the place of the old one, so a failure leaves the mesh's attributes as they were.
+    ``commit()`` removes the old attribute of that name (if any), gives the new one the
+    name and makes it the active and render colour; ``discard()`` removes the new one.
+    Until then the mesh's own attributes are untouched, so a bake of several objects can
+    stage them all and commit only when every one is ready.
     """
-    if color_type not in COLOR_TYPES:
-        raise ValueError(f"unknown colour type {color_type!r}")
-    check_attribute_name(mesh, name)
-    rgba = np.ones((len(rgb), 4), np.float32)
-    rgba[:, :3] = srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb
-    colors = mesh.color_attributes
-    existing = colors.get(name)
-    if existing is not None and existing.domain == domain and existing.data_type == color_type:
-        store_colors(existing, rgba, color_type)
-    else:
-        staging = colors.new(_unused_name(mesh, name), color_type, domain)
+
+    def __init__(self, mesh, name: str, domain: str, rgb: np.ndarray, color_type: str = "FLOAT_COLOR"):
+        if color_type not in COLOR_TYPES:
+            raise ValueError(f"unknown colour type {color_type!r}")
+        check_attribute_name(mesh, name)
+        rgba = np.ones((len(rgb), 4), np.float32)
+        rgba[:, :3] = srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb
+        self.mesh, self.name = mesh, name
+        staging = mesh.color_attributes.new(_unused_name(mesh), color_type, domain)
+        self.staging = staging.name
         try:
             store_colors(staging, rgba, color_type)
         except BaseException:
-            colors.remove(staging)
+            self.discard()
             raise
-        staging_name = staging.name
+
+    def discard(self) -> None:
+        colors = self.mesh.color_attributes
+        if colors.get(self.staging) is not None:
+            colors.remove(colors[self.staging])
+
+    def commit(self):
+        colors = self.mesh.color_attributes
+        existing = colors.get(self.name)
         if existing is not None:
             colors.remove(existing)
         # Removing and adding attributes shifts indices and invalidates references: by name.
-        colors[staging_name].name = name
-    colors.active_color = colors[name]
-    colors.render_color_index = list(colors.keys()).index(name)
-    mesh.update()
-    return colors[name]
+        colors[self.staging].name = self.name
+        colors.active_color = colors[self.name]
+        colors.render_color_index = list(colors.keys()).index(self.name)
+        self.mesh.update()
+        return colors[self.name]
+
+
+def write_color_attribute(mesh, name: str, domain: str, rgb: np.ndarray, color_type: str = "FLOAT_COLOR"):
+    """Store linear RGB as a colour attribute and make it the active and render colour.
+
+    An existing colour attribute of that name is replaced; nothing else on the mesh is
+    touched. BYTE_COLOR is clamped to [0, 1] and stored sRGB-encoded, as Blender stores
+    byte colours. All or nothing (see :class:`StagedAttribute`).
+    """
+    return StagedAttribute(mesh, name, domain, rgb, color_type).commit()
 
 
 def store_colors(attribute, rgba: np.ndarray, color_type: str) -> None:
@@ -70,13 +93,13 @@ def store_colors(attribute, rgba: np.ndarray, color_type: str) -> None:
     attribute.data.foreach_set("color_srgb" if color_type == "BYTE_COLOR" else "color", rgba.ravel())
 
 
-def _unused_name(mesh, name: str) -> str:
-    """A name no attribute of ``mesh`` has, for filling a new attribute before it replaces ``name``."""
+def _unused_name(mesh) -> str:
+    """A name no attribute of ``mesh`` has, for filling a new attribute before it replaces another."""
     for index in range(1000):
-        candidate = f"{name[:40]}.bake{index:03d}"
+        candidate = f"shading_models_staging_{index:03d}"
         if mesh.attributes.get(candidate) is None:
             return candidate
-    raise BakeError(f"'{mesh.name}' has too many attributes named like '{name}'")
+    raise BakeError(f"'{mesh.name}' has 1000 staging attributes left by earlier bakes: remove them")
 
 
 def set_custom_normals(mesh, normals: np.ndarray) -> None:
@@ -129,10 +152,35 @@ def show_preview(obj, material) -> None:
 
     The mesh keeps its own materials (the coefficients live there): each slot is switched
     to link 'OBJECT' with the preview material, which the bake's reader looks through.
-    Switching the slots back to 'DATA' shows the mesh's materials again.
+    What each slot showed before (its link, and an object-linked material of the user's,
+    kept alive by a reference) is stashed on the object, so :func:`remove_preview` gives
+    back exactly what was there.
     """
+    if obj.get(PREVIEW_STASH) is None:
+        stash = {"links": ",".join(slot.link for slot in obj.material_slots), "added": int(not obj.material_slots)}
+        for index, slot in enumerate(obj.material_slots):
+            if slot.link == "OBJECT" and slot.material is not None and not is_preview_material(slot.material):
+                stash[str(index)] = slot.material
+        obj[PREVIEW_STASH] = stash
     if not obj.material_slots:
         obj.data.materials.append(None)
     for slot in obj.material_slots:
         slot.link = "OBJECT"
         slot.material = material
+
+
+def remove_preview(obj) -> bool:
+    """Put back what the slots showed before :func:`show_preview`; False when there was no preview."""
+    stash = obj.get(PREVIEW_STASH)
+    if stash is None:
+        return False
+    links = [link for link in stash["links"].split(",") if link]
+    for index, slot in enumerate(obj.material_slots):
+        own = stash.get(str(index))
+        slot.material = own if own is not None else None  # the object-level material, before the link
+        if index < len(links):
+            slot.link = links[index]
+    if stash.get("added") and len(obj.data.materials) == 1 and obj.data.materials[0] is None:
+        obj.data.materials.clear()
+    del obj[PREVIEW_STASH]
+    return True

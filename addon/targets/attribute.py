@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from ..blender import scene as read
 from ..blender import write
 from ..errors import BakeError
-from ..shading.models import MODELS
-from ..surface import BakeOptions, Inputs, Stopwatch, check_writable, prepare_surface
+from ..shading.models import MODELS, VertexColors
+from ..surface import BakeOptions, Inputs, Stopwatch, check_single_users, check_writable, prepare_surface
 from .base import Report, Steps, Target, Timed, plural
 
 
@@ -49,8 +49,8 @@ class AttributeBake:
     failures: list[str]
 
 
-def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
-    """Bake one mesh object's illumination into a colour attribute of its mesh."""
+def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch]:
+    """Light one mesh object at its vertices (nothing written)."""
     clock = Stopwatch()
     check_writable(obj)
     write.check_attribute_name(obj.data, options.output_name)
@@ -65,6 +65,12 @@ def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResu
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
     values = model.at_vertices(prepared.surface)
     clock.lap("shading")
+    return values, clock
+
+
+def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
+    """Bake one mesh object's illumination into a colour attribute of its mesh."""
+    values, clock = shade_object(obj, inputs, options)
     attribute = write.write_color_attribute(obj.data, options.output_name, values.domain, values.colors, options.color_type)
     if options.preview_material:
         write.show_preview(obj, write.preview_material())
@@ -73,18 +79,40 @@ def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResu
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
-    """Bake each object in turn, yielding the fraction done; returns an :class:`AttributeBake`."""
-    results, failures = [], []
+    """Light every object, yielding the fraction done; then, only if all succeeded, write
+    all their attributes. Returns an :class:`AttributeBake`: a failing object is named and
+    nothing is written."""
+    check_single_users(inputs.objects, "its colour attribute")
+    shaded, failures = [], []
     for index, obj in enumerate(inputs.objects):
         try:
-            results.append(bake_object(obj, inputs, options))
+            shaded.append((obj, *shade_object(obj, inputs, options)))
         except BakeError as error:
             failures.append(str(error))
         except Exception as error:  # keep Blender running; say what failed
             traceback.print_exc()
             failures.append(f"'{obj.name}' failed: {type(error).__name__}: {error}")
         yield (index + 1) / max(len(inputs.objects), 1)
-    return AttributeBake(results, failures)
+    if failures:
+        if shaded:
+            failures.append(f"Nothing was written: {plural(len(shaded), 'object')} that could be baked were left as they were")
+        return AttributeBake([], failures)
+    staged = []
+    try:
+        for obj, values, _ in shaded:
+            staged.append(write.StagedAttribute(obj.data, options.output_name, values.domain, values.colors, options.color_type))
+    except BaseException:
+        for attribute in staged:
+            attribute.discard()
+        raise
+    results = []
+    for (obj, values, clock), attribute in zip(shaded, staged, strict=True):
+        name = attribute.commit().name
+        if options.preview_material:
+            write.show_preview(obj, write.preview_material())
+        clock.lap("write")
+        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages))
+    return AttributeBake(results, [])
 
 
 def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:

@@ -164,3 +164,117 @@ def test_a_failure_after_the_image_was_resized_puts_it_back(monkeypatch, tmp_pat
     with pytest.raises(RuntimeError, match="injected after the resize"):
         bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE)
     assert state.snapshot(tmp_path) == before
+
+
+# --- materials -------------------------------------------------------------------------
+
+
+def test_the_preview_material_keeps_an_object_linked_material_alive_and_gives_it_back(tmp_path):
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    mesh_material = scenes.material("OnMesh", kd=0.1)
+    own = scenes.material("OnObject", kd=0.9, diffuse_color=(0.9, 0.2, 0.1))
+    sphere.data.materials.append(mesh_material)
+    sphere.material_slots[0].link = "OBJECT"
+    sphere.material_slots[0].material = own
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    plain = scenes.colors(sphere.data, "Gouraud").copy()
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    reopen(tmp_path)
+    sphere = bpy.data.objects["Sphere"]
+    assert "OnObject" in bpy.data.materials, "the user's object material survives saving"
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    np.testing.assert_array_equal(scenes.colors(sphere.data, "Gouraud"), plain, "later bakes still read the object's material")
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    slot = sphere.material_slots[0]
+    assert (slot.link, slot.material.name, sphere.data.materials[0].name) == ("OBJECT", "OnObject", "OnMesh")
+
+
+def test_removing_the_preview_from_a_mesh_without_materials_leaves_no_slot():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    before = state.snapshot()
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True, name="X") == {"FINISHED"}
+    assert len(sphere.material_slots) == 1
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    assert len(sphere.material_slots) == 0 and "shading_models_slots" not in sphere
+
+
+# --- meshes and names ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("operator", ["bake", "recompute_normals"])
+def test_objects_sharing_a_mesh_are_refused_by_name(operator):
+    first = scenes.uv_sphere("First")
+    second = bpy.data.objects.new("Second", first.data)  # Alt+D
+    second.location = (3, 0, 0)
+    bpy.context.scene.collection.objects.link(second)
+    scenes.sun()
+    scenes.camera()
+    select_only(first, second)
+    before = state.snapshot()
+    with pytest.raises(RuntimeError, match="'First', 'Second' share the mesh 'Sphere'.*Make Single User"):
+        getattr(bpy.ops.shading_models, operator)()
+    assert state.snapshot() == before
+
+
+def test_a_vertex_at_nan_is_refused_naming_the_object_and_the_count():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    sphere.data.vertices[3].co = (float("nan"), 0, 0)
+    sphere.data.vertices[7].co = (0, float("nan"), 0)  # (an infinity is stored as FLT_MAX: finite)
+    select_only(sphere)
+    before = state.snapshot()
+    for target in ("VERTEX_COLORS", "IMAGE"):
+        with pytest.raises(RuntimeError, match="'Sphere' has 2 vertex positions that are not a finite number"):
+            bpy.ops.shading_models.bake(target=target, resolution=64)
+    assert state.snapshot() == before
+
+
+@pytest.mark.parametrize("name, message", [("x" * 68, "68 bytes long"), ("é" * 34, "68 bytes long")])
+def test_attribute_names_past_blenders_limits_are_refused_before_anything_is_created(name, message):
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    before = state.snapshot()
+    for _ in range(2):  # a retry leaves nothing behind either
+        with pytest.raises(RuntimeError, match=message):
+            bpy.ops.shading_models.bake(name=name)
+    assert state.snapshot() == before
+    assert bpy.ops.shading_models.bake(name="x" * 67) == {"FINISHED"}, "67 bytes is Blender's limit and allowed"
+
+
+def test_when_one_object_fails_no_object_is_written():
+    good = scenes.uv_sphere("Good")
+    bad = scenes.uv_sphere("Bad", location=(3, 0, 0))
+    bad.modifiers.new("Subdivision", "SUBSURF")
+    scenes.sun()
+    scenes.camera()
+    select_only(good, bad)
+    before = state.snapshot()
+    with pytest.raises(RuntimeError, match="'Bad' changes its topology"):
+        bpy.ops.shading_models.bake()
+    assert state.snapshot() == before
+
+
+def test_a_name_with_a_nul_is_refused_by_the_python_api():
+    """Through bpy.ops the string property already ends at the NUL (RNA cuts it, measured):
+    the pipeline's own check is what protects scripts that call it directly."""
+    sphere = scenes.uv_sphere()
+    sphere.data.color_attributes.new("a", "FLOAT_COLOR", "POINT")
+    scenes.sun()
+    scenes.camera()
+    surface = importlib.import_module(f"{MODULE}.addon.surface")
+    attribute = importlib.import_module(f"{MODULE}.addon.targets.attribute")
+    base = importlib.import_module(f"{MODULE}.addon.targets.base")
+    before = state.snapshot()
+    bake = base.run(attribute.TARGET, surface.gather(bpy.context, [sphere]), attribute.AttributeOptions(name="a\0b"))
+    assert bake.results == [] and "NUL" in bake.failures[0]
+    assert state.snapshot() == before

@@ -1,0 +1,29 @@
+"""``shading_models.remove_preview``: take the bake preview material off the selected objects."""
+
+from __future__ import annotations
+
+import bpy
+
+from ..addon.blender.write import remove_preview
+from ..addon.targets.base import plural
+from .common import poll_selected_meshes, selected_meshes
+
+
+class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
+    """Show the selected objects' own materials again: each material slot gets back the link and material it had before the bake preview"""
+
+    bl_idname = "shading_models.remove_preview"
+    bl_label = "Remove Preview Material"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return poll_selected_meshes(cls, context)
+
+    def execute(self, context):
+        restored = [obj.name for obj in selected_meshes(self, context) if remove_preview(obj)]
+        if not restored:
+            self.report({"WARNING"}, "No selected object shows the bake preview material")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Own materials shown again on {plural(len(restored), 'object')}: {', '.join(restored)}")
+        return {"FINISHED"}
