@@ -203,6 +203,9 @@ def test_removing_the_preview_from_a_mesh_without_materials_leaves_no_slot():
     assert len(sphere.material_slots) == 1
     assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
     assert len(sphere.material_slots) == 0 and "shading_models_slots" not in sphere
+    after = state.snapshot()
+    assert after["objects"] == before["objects"]
+    assert after["meshes"]["Sphere"][3] == before["meshes"]["Sphere"][3], "the mesh's material list is as it was"
 
 
 # --- meshes and names ---------------------------------------------------------------------
