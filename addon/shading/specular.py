@@ -43,7 +43,8 @@ class SpecularModel:
     """One way of measuring the highlight's cosine.
 
     ``uses`` names the methods of :class:`Dots` that ``cosine`` calls, so fast Phong
-    builds only the polynomials a material in use needs.
+    builds only the polynomials a material in use needs. ``cosine`` returns a new array:
+    the caller clamps it in place (``N·L`` itself is still needed afterwards).
     """
 
     id: str

@@ -19,10 +19,12 @@ import numpy as np
 from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
-from addon.shading.illumination import Light, Lighting, Material, Materials, Viewer
+from addon.shading.illumination import Light, Lighting, Viewer
+from addon.shading.materials import Material, Materials
 from addon.shading.mesh import MeshArrays
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import SUBPIXEL
+from addon.shading.specular import SPECULAR_IDS
 
 # --- profiles -----------------------------------------------------------------------------
 
@@ -83,7 +85,7 @@ def rotations(draw) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A mesh, its corner normals' source and a lighting, all in one world frame.
+    """A mesh, its corner normals' source, a material table and a lighting, all in one world frame.
 
     ``normal_source`` is ``FACE_AVERAGE`` (``weighting``, with ``fallback`` vertex normals
     or none) or ``MESH`` (``mesh_normals``, one unit normal per corner). ``scale`` is the
@@ -98,6 +100,7 @@ class Scene:
     weighting: str
     fallback: np.ndarray | None  # (V, 3) unit, or None
     mesh_normals: np.ndarray | None  # (L, 3) unit
+    materials: Materials
     lighting: Lighting
     scale: float
 
@@ -105,12 +108,18 @@ class Scene:
         mesh = MeshArrays.from_faces(self.positions, list(self.faces), self.face_material, self.mesh_normals)
         return replace(mesh, mirrored=self.mirrored) if self.mirrored else mesh
 
-    def corner_normals(self, mesh: MeshArrays) -> np.ndarray:
-        """What the operators hand SurfaceShader: the unit normal of every face corner."""
+    def vertex_normals(self, mesh: MeshArrays) -> np.ndarray | None:
+        """What the operators hand a Surface: face-averaged vertex normals (V, 3), or None
+        for ``MESH`` (the mesh's own ``corner_normals``)."""
         if self.normal_source == "MESH":
-            return mesh.corner_normals
+            return None
         normals, _ = vertex_normals(mesh, self.weighting, fallback=self.fallback)
-        return np.take(normals, mesh.corner_verts, axis=0)
+        return normals
+
+    def corner_normals(self, mesh: MeshArrays) -> np.ndarray:
+        """The unit normal of every face corner the smooth models interpolate."""
+        normals = self.vertex_normals(mesh)
+        return mesh.corner_normals if normals is None else np.take(normals, mesh.corner_verts, axis=0)
 
     def triangles(self) -> tuple[np.ndarray, np.ndarray]:
         """A fan triangulation of every face: corner indices (T, 3) and each one's face."""
@@ -159,7 +168,7 @@ materials = st.builds(
     shininess=st.one_of(st.sampled_from([0.0, 1.0, 32.0]), st.floats(0.0, 1000.0)),
     diffuse_color=rgb,
     specular_color=rgb,
-    specular_model=st.sampled_from(["PHONG", "BLINN"]),
+    specular_model=st.sampled_from(SPECULAR_IDS),
 )
 
 
@@ -220,7 +229,6 @@ def scenes(draw, max_vertices: int = 9, max_faces: int = 7) -> Scene:
         ambient=draw(rgb),
         attenuation=draw(st.tuples(*[attenuation_coefficient] * 3)),
         viewer=draw(viewers(scale, origin)),
-        materials=Materials.from_list(table),
     )
     return Scene(
         positions=positions,
@@ -231,6 +239,7 @@ def scenes(draw, max_vertices: int = 9, max_faces: int = 7) -> Scene:
         weighting=draw(st.sampled_from(["UNIFORM", "AREA", "ANGLE"])),
         fallback=fallback,
         mesh_normals=mesh_normals,
+        materials=Materials.from_list(table),
         lighting=lighting,
         scale=scale,
     )

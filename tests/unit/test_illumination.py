@@ -8,20 +8,21 @@ import pytest
 from addon.shading.illumination import (
     Light,
     Lighting,
-    Material,
-    Materials,
+    SurfaceSamples,
     Viewer,
     attenuation,
     illuminate,
     spot_factor,
 )
+from addon.shading.materials import Material, Materials
 from addon.shading.vectors import normalize
 
 rng = np.random.default_rng(7)
 
 
 def lighting(*lights, material=Material(), viewer=Viewer(position=(0, 0, 10)), **kw):
-    return Lighting(lights=tuple(lights), viewer=viewer, materials=Materials.from_list([material]), **kw)
+    """A lighting and the one-row material table its samples use."""
+    return Lighting(lights=tuple(lights), viewer=viewer, **kw), Materials.from_list([material])
 
 
 def unit_vectors(n):
@@ -29,9 +30,11 @@ def unit_vectors(n):
 
 
 def one(points, normals, light_setup):
+    """Every sample lit with row 0 of the setup's table."""
+    setup, table = light_setup
     points = np.atleast_2d(points).astype(float)
     normals = np.atleast_2d(normals).astype(float)
-    return illuminate(points, normals, np.zeros(len(points), int), light_setup)
+    return illuminate(SurfaceSamples(points, normals), table.at(np.zeros(len(points), int)), setup)
 
 
 LAMBERT = Material(ka=0.0, kd=1.0, ks=0.0, diffuse_color=(1, 1, 1))
@@ -163,8 +166,7 @@ def test_orthographic_viewer_uses_the_camera_axis_everywhere():
 
 def test_each_sample_takes_its_own_material_row():
     materials = Materials.from_list([Material(ka=1, kd=0, ks=0, diffuse_color=(1, 0, 0)), Material(ka=1, kd=0, ks=0, diffuse_color=(0, 1, 0))])
-    setup = Lighting(materials=materials)
-    colors = illuminate(np.zeros((3, 3)), np.zeros((3, 3)), np.array([1, 0, 1]), setup)
+    colors = illuminate(SurfaceSamples(np.zeros((3, 3)), np.zeros((3, 3))), materials.at(np.array([1, 0, 1])), Lighting())
     np.testing.assert_array_equal(colors, [[0, 1, 0], [1, 0, 0], [0, 1, 0]])
 
 
@@ -176,11 +178,12 @@ def test_degenerate_inputs_give_no_nan():
 
 
 def test_specular_without_a_viewer_is_refused():
-    setup = Lighting(lights=(Light("SUN"),), materials=Materials.from_list([Material(ks=0.5)]))
+    setup = Lighting(lights=(Light("SUN"),))
+    sample = SurfaceSamples(np.zeros((1, 3)), np.array([[0, 0, 1.0]]))
     with pytest.raises(ValueError, match="viewer"):
-        illuminate(np.zeros((1, 3)), np.array([[0, 0, 1.0]]), np.zeros(1, int), setup)
-    no_spec = Lighting(lights=(Light("SUN"),), materials=Materials.from_list([Material(ks=0.0)]))
-    assert np.all(np.isfinite(illuminate(np.zeros((1, 3)), np.array([[0, 0, 1.0]]), np.zeros(1, int), no_spec)))
+        illuminate(sample, Materials.from_list([Material(ks=0.5)]).at(np.zeros(1, int)), setup)
+    no_spec = Materials.from_list([Material(ks=0.0)])
+    assert np.all(np.isfinite(illuminate(sample, no_spec.at(np.zeros(1, int)), setup)))
 
 
 def test_chunking_gives_the_same_result_as_one_pass(monkeypatch):

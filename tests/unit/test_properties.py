@@ -12,12 +12,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from addon.shading.illumination import Lighting, illuminate
+from addon.shading.illumination import Lighting, SurfaceSamples, illuminate
+from addon.shading.materials import Materials
 from addon.shading.mesh import MeshArrays
-from addon.shading.models import MODELS, SurfaceShader
+from addon.shading.models import MODEL_IDS, MODELS, Surface
 from addon.shading.normals import CANCELLED, corner_angles, face_normals, vertex_normals
 from addon.shading.raster import SUBPIXEL, UVRaster
 from addon.shading.screen import Camera, nearest, rasterize
+from addon.shading.specular import specular_index
 from addon.shading.taylor import evaluate, taylor_coefficients
 from strategies import (
     CORNERS,
@@ -62,9 +64,8 @@ def f_att(distance: np.ndarray, c) -> np.ndarray:
         return np.minimum(1.0, 1.0 / (c[0] + c[1] * distance + c[2] * distance**2))
 
 
-def upper_bound(lighting: Lighting, points: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def upper_bound(m: Materials, lighting: Lighting, points: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """``ka·Od·Ia + Σ f_att(d)·Il·(kd·Od + ks·Os)`` at each point, channel-wise (N, 3)."""
-    m = lighting.materials
     od, os_ = m.diffuse[rows], m.specular[rows]
     bound = m.ka[rows, None] * od * np.asarray(lighting.ambient)
     for light in lighting.lights:
@@ -84,30 +85,43 @@ class Baked:
         self.mesh = scene.mesh()
         self.corner_normals = scene.corner_normals(self.mesh)
         self.triangles, self.triangle_face = scene.triangles()
+        self.materials = scene.materials
         self.lighting = scene.lighting
+        self.surface = Surface(
+            self.mesh,
+            self.materials,
+            self.lighting,
+            vertex_normals=scene.vertex_normals(self.mesh),
+            triangles=self.triangles,
+            triangle_face=self.triangle_face,
+        )
         self.material = self.mesh.face_material[self.triangle_face]
         self.corner_points = self.mesh.positions[self.mesh.corner_verts]
 
     def shade(self, model: str, triangle: np.ndarray, bary: np.ndarray) -> np.ndarray:
-        shader = SurfaceShader(model, self.mesh, self.triangles, self.triangle_face, self.corner_normals, self.lighting)
-        return shader(triangle, bary)
+        return MODELS[model].shader(self.surface)(triangle, bary)
 
     def bound(self, model: str, triangle: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """Each sample's upper bound, with ``f_att`` where the model evaluates it."""
         rows = self.material[triangle]
         if model == "FLAT":
-            return upper_bound(self.lighting, self.mesh.face_centroids[self.triangle_face[triangle]], rows)
+            return upper_bound(self.materials, self.lighting, self.mesh.face_centroids[self.triangle_face[triangle]], rows)
         if model == "GOURAUD":  # a convex combination of the corners' values
-            corners = [upper_bound(self.lighting, self.corner_points[self.triangles[triangle, k]], rows) for k in range(3)]
+            corners = [
+                upper_bound(self.materials, self.lighting, self.corner_points[self.triangles[triangle, k]], rows)
+                for k in range(3)
+            ]
             return np.maximum(np.maximum(corners[0], corners[1]), corners[2])
         if model == "PHONG":
-            return upper_bound(self.lighting, interpolate(self.corner_points, self.triangles, triangle, bary), rows)
+            points = interpolate(self.corner_points, self.triangles, triangle, bary)
+            return upper_bound(self.materials, self.lighting, points, rows)
         centroids = self.corner_points[self.triangles].mean(axis=1)
-        return upper_bound(self.lighting, centroids[triangle], rows)
+        return upper_bound(self.materials, self.lighting, centroids[triangle], rows)
 
     def corner_colors(self) -> np.ndarray:
         """The illumination at every face corner, with its normal and its face's material."""
-        return illuminate(self.corner_points, self.corner_normals, self.mesh.corner_material, self.lighting)
+        samples = SurfaceSamples(self.corner_points, self.corner_normals)
+        return illuminate(samples, self.materials.at(self.mesh.corner_material), self.lighting)
 
 
 shading_inputs = dict(
@@ -149,9 +163,9 @@ def test_every_model_is_finite_and_within_its_bounds(scene, uv_image, extra):
     vertex = baked.corner_colors()
     assert np.all(np.isfinite(vertex))
     assert np.all(vertex >= 0.0)
-    vertex_bound = upper_bound(baked.lighting, baked.corner_points, baked.mesh.corner_material)
+    vertex_bound = upper_bound(baked.materials, baked.lighting, baked.corner_points, baked.mesh.corner_material)
     assert np.all(vertex <= vertex_bound * (1 + 1e-6) + TINY)
-    for model in MODELS:
+    for model in MODEL_IDS:
         got = baked.shade(model, triangle, bary)
         assert got.shape == (len(triangle), 3) and got.dtype == np.float32
         assert np.all(np.isfinite(got)), model
@@ -204,7 +218,9 @@ def test_phong_equals_gouraud_at_the_vertices(scene):
     # rounding, where the specular term jumps (spec = 0 where N·L <= 0): such corners are
     # skipped (see _fragile).
     mesh = baked.mesh
-    fragile = _fragile(baked.lighting, baked.corner_points, baked.corner_normals, mesh.corner_material, scene.scale)
+    fragile = _fragile(
+        baked.materials, baked.lighting, baked.corner_points, baked.corner_normals, mesh.corner_material, scene.scale
+    )
     for k in range(3):
         bary = np.tile(CORNERS[k], (len(t), 1))
         phong, gouraud = baked.shade("PHONG", t, bary), baked.shade("GOURAUD", t, bary)
@@ -233,13 +249,13 @@ def test_a_vertex_whose_face_normals_cancel_keeps_its_fallback():
 NEAR = 1e-6  # dot products this close to a discontinuity (N·L = 0, a hard cone's edge) are skipped
 
 
-def _fragile(lighting: Lighting, points, normals, rows, scale, n_dot_l=None) -> np.ndarray:
+def _fragile(m: Materials, lighting: Lighting, points, normals, rows, scale, n_dot_l=None) -> np.ndarray:
     """Evaluation points where the equation is discontinuous or ill-conditioned, so that a
     rounding-level change of the inputs may change the output by much: ``spec = 0`` where
     ``N·L ≤ 0`` jumps, a hard spot cone's edge, a light or the viewer (almost) at the point,
     ``L + V ≈ 0`` for BLINN. Only where the term concerned is not zero anyway; a zero
     normal (ambient only) stays zero under any motion and is not fragile."""
-    m = lighting.materials
+    blinn = m.specular_model[rows] == specular_index("BLINN")
     specular_k = m.ks[rows, None] * m.specular[rows]
     any_k = m.kd[rows, None] * m.diffuse[rows] + specular_k
     nonzero = np.linalg.norm(normals, axis=1) > 0.0
@@ -266,7 +282,7 @@ def _fragile(lighting: Lighting, points, normals, rows, scale, n_dot_l=None) -> 
         cosine = np.einsum("ij,ij->i", normals, l) if n_dot_l is None else n_dot_l[j]
         fragile |= shiny & (np.abs(cosine) < NEAR)
         fragile |= shiny & (viewer_distance < 1e-4 * scale)
-        fragile |= shiny & m.blinn[rows] & (np.linalg.norm(l + v, axis=1) < 1e-6)
+        fragile |= shiny & blinn & (np.linalg.norm(l + v, axis=1) < 1e-6)
         if light.kind == "SPOT":
             c = l @ (np.asarray(light.axis) / np.linalg.norm(light.axis))
             c0 = np.cos(min(light.spot_size, np.pi) / 2)
@@ -336,7 +352,9 @@ def fragile_samples(baked: Baked, model: str, triangle, bary, extent: float) -> 
     ill = ill_conditioned_faces(mesh, extent)
     if model == "FLAT":
         faces = face_normals(mesh)
-        per_face = _fragile(baked.lighting, mesh.face_centroids, faces.normals, mesh.face_material, scene.scale)
+        per_face = _fragile(
+            baked.materials, baked.lighting, mesh.face_centroids, faces.normals, mesh.face_material, scene.scale
+        )
         return (per_face | ill)[baked.triangle_face[triangle]]
     fragile = _fragile_interpolated(baked, model, triangle, bary)
     if scene.normal_source == "FACE_AVERAGE":
@@ -349,10 +367,12 @@ def fragile_samples(baked: Baked, model: str, triangle, bary, extent: float) -> 
 
 
 def _fragile_interpolated(baked: Baked, model: str, triangle, bary) -> np.ndarray:
-    scene, lighting = baked.scene, baked.lighting
+    scene, materials, lighting = baked.scene, baked.materials, baked.lighting
     rows = baked.material[triangle]
     if model == "GOURAUD":
-        per_corner = _fragile(lighting, baked.corner_points, baked.corner_normals, baked.mesh.corner_material, scene.scale)
+        per_corner = _fragile(
+            materials, lighting, baked.corner_points, baked.corner_normals, baked.mesh.corner_material, scene.scale
+        )
         # A sample's value is Σ b_k·c_k: only the corners it weighs can move it.
         return (per_corner[baked.triangles[triangle]] & (bary != 0.0)).any(axis=1)
     raw = interpolate(baked.corner_normals, baked.triangles, triangle, bary)
@@ -362,7 +382,7 @@ def _fragile_interpolated(baked: Baked, model: str, triangle, bary) -> np.ndarra
         unit = raw / np.maximum(length, 1e-300)[:, None]
         # Normals that (almost) cancel in the interpolation: their sum's direction is noise.
         corners = np.linalg.norm(baked.corner_normals[baked.triangles[triangle]], axis=2).max(axis=1)
-        return _fragile(lighting, points, unit, rows, scene.scale) | ((length < 1e-6 * corners) & (corners > 0))
+        return _fragile(materials, lighting, points, unit, rows, scene.scale) | ((length < 1e-6 * corners) & (corners > 0))
     # FAST_PHONG: L, V, f_att at the centroid; N̂·L the Taylor polynomial of the triangle.
     n = baked.corner_normals[baked.triangles]  # (T, 3, 3)
     A, B, C = n[:, 1] - n[:, 0], n[:, 2] - n[:, 0], n.mean(axis=1)
@@ -377,7 +397,7 @@ def _fragile_interpolated(baked: Baked, model: str, triangle, bary) -> np.ndarra
             l = to_light / np.maximum(np.linalg.norm(to_light, axis=1), 1e-300)[:, None]
         coefficients = taylor_coefficients(A, B, C, l)[:, triangle]
         n_dot_l.append(evaluate(coefficients, bary[:, 1] - 1 / 3, bary[:, 2] - 1 / 3))
-    fragile = _fragile(lighting, centroid[triangle], C[triangle], rows, scene.scale, n_dot_l)
+    fragile = _fragile(materials, lighting, centroid[triangle], C[triangle], rows, scene.scale, n_dot_l)
     # A normal field that (almost) vanishes at the centroid: the polynomial's coefficients
     # grow like 1/|C|², and so do their rounding errors.
     return fragile | ((C**2).sum(1) < 1e-6 * size)[triangle] & (size > 0)[triangle]
@@ -394,7 +414,7 @@ def test_a_rigid_motion_of_the_whole_scene_changes_no_bake(scene, uv_image, extr
     np.testing.assert_array_equal(faces.valid[~ill], moved_faces.valid[~ill])
     np.testing.assert_allclose(moved_faces.normals[~ill], (faces.normals @ rotation.T)[~ill], atol=1e-9)
     triangle, bary = samples_of(len(still.triangles), uv_image, extra)
-    for model in MODELS:
+    for model in MODEL_IDS:
         before, after = still.shade(model, triangle, bary), moved.shade(model, triangle, bary)
         tolerance = 1e-6 * still.bound(model, triangle, bary) + TINY
         wrong = np.any(np.abs(after - before) > tolerance, axis=1) & ~fragile_samples(still, model, triangle, bary, extent)

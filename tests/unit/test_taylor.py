@@ -7,6 +7,7 @@ it is not, the size of its error as a function of how far a triangle's normals s
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -15,13 +16,13 @@ from addon.shading import taylor
 from addon.shading.illumination import (
     Light,
     Lighting,
-    Material,
-    Materials,
+    SurfaceSamples,
     Viewer,
     attenuation,
     illuminate,
     spot_factor,
 )
+from addon.shading.materials import Material, Materials
 from addon.shading.taylor import FastPhong, evaluate, shade_fast_phong, taylor_coefficients
 from addon.shading.vectors import normalize
 
@@ -64,11 +65,28 @@ def exact_phong(normals, positions, material, tri, bary, lighting):
     """PHONG: position and normal interpolated barycentrically, the normal renormalised."""
     points = np.einsum("sk,skc->sc", bary, positions[tri])
     n = normalize(np.einsum("sk,skc->sc", bary, normals[tri]))
-    return illuminate(points, n, material[tri], lighting)
+    return lit(points, n, material[tri], lighting)
+
+
+class Setup(NamedTuple):
+    """A lighting and the material table the triangles' rows refer to."""
+
+    lighting: Lighting
+    materials: Materials
 
 
 def setup(*lights, materials=(Material(),), viewer=ORTHO, **kw):
-    return Lighting(lights=tuple(lights), viewer=viewer, materials=Materials.from_list(list(materials)), **kw)
+    return Setup(Lighting(lights=tuple(lights), viewer=viewer, **kw), Materials.from_list(list(materials)))
+
+
+def lit(points, normals, rows, s: Setup):
+    """illuminate() at the given points and normals, with rows of the setup's table."""
+    return illuminate(SurfaceSamples(points, normals), s.materials.at(rows), s.lighting)
+
+
+def fast_phong(normals, centroids, material, tri, bary, s: Setup):
+    """shade_fast_phong() with the setup's table and lighting."""
+    return shade_fast_phong(normals, centroids, material, s.materials, tri, bary, s.lighting)
 
 
 def spec_literal(A, B, C, L):
@@ -163,7 +181,7 @@ def test_a_zero_normal_at_the_expansion_point_gives_zero_coefficients_not_nan():
     material = Material(ka=0.25, diffuse_color=(1.0, 0.5, 0.25))
     bary = rng.dirichlet([1, 1, 1], 30)
     with np.errstate(all="raise"):
-        colors = shade_fast_phong(
+        colors = fast_phong(
             normals,
             np.zeros((3, 3)),
             np.zeros(3, int),
@@ -188,10 +206,10 @@ def test_equal_vertex_normals_give_exact_phong_and_gouraud(model):
     bary = rng.dirichlet([1, 1, 1], len(tri))
     material = np.zeros(count, int)
     lighting = setup(SUN, materials=[Material(specular_model=model, shininess=20)])
-    fast = shade_fast_phong(normals, positions.mean(1), material, tri, bary, lighting)
+    fast = fast_phong(normals, positions.mean(1), material, tri, bary, lighting)
     np.testing.assert_allclose(fast, exact_phong(normals, positions, material, tri, bary, lighting), atol=1e-6)
     # GOURAUD: lit at the vertices, colours interpolated.
-    corners = illuminate(positions.reshape(-1, 3), normals.reshape(-1, 3), np.zeros(3 * count, int), lighting)
+    corners = lit(positions.reshape(-1, 3), normals.reshape(-1, 3), np.zeros(3 * count, int), lighting)
     gouraud = np.einsum("sk,skc->sc", bary, corners.reshape(count, 3, 3)[tri])
     np.testing.assert_allclose(fast, gouraud, atol=1e-6)
     assert fast.dtype == np.float32 and fast.shape == (len(tri), 3)
@@ -216,8 +234,8 @@ def test_at_the_centroid_fast_phong_is_exact_under_several_lights(model):
         *lights, materials=materials, viewer=Viewer(position=(1.0, -5.0, 2.0)), attenuation=(0.5, 0.3, 0.1)
     )
     material = rng.integers(0, 2, count)
-    fast = shade_fast_phong(normals, centroids, material, np.arange(count), np.full((count, 3), 1 / 3), lighting)
-    exact = illuminate(centroids, normalize(normals.mean(1)), material, lighting)
+    fast = fast_phong(normals, centroids, material, np.arange(count), np.full((count, 3), 1 / 3), lighting)
+    exact = lit(centroids, normalize(normals.mean(1)), material, lighting)
     np.testing.assert_allclose(fast, exact, atol=1e-6)
     # The point and spot lights really do attenuate here, and the spot's cone and blend both show.
     distance = np.linalg.norm(centroids - lights[1].position, axis=1)
@@ -231,11 +249,11 @@ def test_a_sun_is_not_attenuated():
     bary = rng.dirichlet([1, 1, 1], 500)
     tri = rng.integers(0, 50, 500)
     args = normals, positions.mean(1), np.zeros(50, int), tri, bary
-    plain = shade_fast_phong(*args, setup(SUN))
-    np.testing.assert_array_equal(shade_fast_phong(*args, setup(SUN, attenuation=(4.0, 1.0, 1.0))), plain)
+    plain = fast_phong(*args, setup(SUN))
+    np.testing.assert_array_equal(fast_phong(*args, setup(SUN, attenuation=(4.0, 1.0, 1.0))), plain)
     point = Light("POINT", position=(0.0, 0.0, 20.0))
-    weak = shade_fast_phong(*args, setup(point, attenuation=(4.0, 1.0, 1.0)))
-    strong = shade_fast_phong(*args, setup(point))
+    weak = fast_phong(*args, setup(point, attenuation=(4.0, 1.0, 1.0)))
+    strong = fast_phong(*args, setup(point))
     lit = strong.sum(1) > 0.2 * 3 * 0.8 + 1e-3  # more than the ambient term
     assert np.all(weak[lit] < strong[lit])
 
@@ -265,7 +283,7 @@ def test_error_against_exact_phong_grows_with_the_normals_spread():
 
         def errors(lighting, normals=normals, positions=positions, args=args):
             exact = exact_phong(normals, positions, material, tri, bary, lighting)
-            return np.abs(shade_fast_phong(*args, lighting) - exact).max(1), exact
+            return np.abs(fast_phong(*args, lighting) - exact).max(1), exact
 
         diffuse, exact_diffuse = errors(setup(SUN, materials=[LAMBERT]))
         lit = exact_diffuse[:, 0] > 0.0
@@ -323,11 +341,11 @@ def test_per_triangle_materials_pick_their_rows(models):
     tri = np.repeat(np.arange(count), 30)
     bary = rng.dirichlet([1, 1, 1], len(tri))
     material = rng.integers(0, 2, count)
-    both = shade_fast_phong(
+    both = fast_phong(
         normals, positions.mean(1), material, tri, bary, setup(*lights, materials=materials, viewer=viewer)
     )
     for row in (0, 1):
-        alone = shade_fast_phong(
+        alone = fast_phong(
             normals,
             positions.mean(1),
             np.zeros(count, int),
@@ -338,7 +356,7 @@ def test_per_triangle_materials_pick_their_rows(models):
         mine = material[tri] == row
         np.testing.assert_allclose(both[mine], alone[mine], atol=1e-6)
     # The two materials do give different colours, so a wrong row would show.
-    other = shade_fast_phong(
+    other = fast_phong(
         normals, positions.mean(1), 1 - material, tri, bary, setup(*lights, materials=materials, viewer=viewer)
     )
     assert np.abs(other - both).max() > 0.1
@@ -351,12 +369,12 @@ def test_sample_order_and_chunks_do_not_change_the_result(monkeypatch):
     bary = rng.dirichlet([1, 1, 1], len(tri))
     lighting = setup(SUN, Light("POINT", position=(1.0, 2.0, 3.0)), viewer=Viewer(position=(0.0, 0.0, 5.0)))
     args = normals, positions.mean(1), np.zeros(count, int)
-    reference = shade_fast_phong(*args, tri, bary, lighting)
+    reference = fast_phong(*args, tri, bary, lighting)
     order = rng.permutation(len(tri))  # scattered: gathered by np.take
-    shuffled = shade_fast_phong(*args, tri[order], bary[order], lighting)
+    shuffled = fast_phong(*args, tri[order], bary[order], lighting)
     np.testing.assert_allclose(shuffled, reference[order], atol=1e-7)
     monkeypatch.setattr(taylor, "CHUNK", 1000)
-    np.testing.assert_allclose(shade_fast_phong(*args, tri, bary, lighting), reference, atol=1e-7)
+    np.testing.assert_allclose(fast_phong(*args, tri, bary, lighting), reference, atol=1e-7)
 
 
 def test_built_once_it_shades_chunk_after_chunk():
@@ -365,15 +383,16 @@ def test_built_once_it_shades_chunk_after_chunk():
     tri = rng.integers(0, count, 3000)
     bary = rng.dirichlet([1, 1, 1], len(tri))
     material = rng.integers(0, 2, count)
-    lighting = setup(
+    lighting, table = setup(
         SUN,
         Light("POINT", position=(1.0, 2.0, 3.0)),
         materials=[Material(), Material(specular_model="BLINN", diffuse_color=(0.2, 0.9, 0.3))],
         viewer=Viewer(position=(0.0, 0.0, 5.0)),
     )
-    shader = FastPhong(normals, positions.mean(1), material, lighting)
+    shader = FastPhong(normals, positions.mean(1), material, table, lighting)
     chunks = np.concatenate([shader(tri[:1000], bary[:1000]), shader(tri[1000:], bary[1000:])])
-    np.testing.assert_array_equal(chunks, shade_fast_phong(normals, positions.mean(1), material, tri, bary, lighting))
+    whole = shade_fast_phong(normals, positions.mean(1), material, table, tri, bary, lighting)
+    np.testing.assert_array_equal(chunks, whole)
 
 
 def test_a_viewer_is_needed_only_with_a_specular_term():
@@ -381,16 +400,16 @@ def test_a_viewer_is_needed_only_with_a_specular_term():
     tri, bary = np.arange(10), np.full((10, 3), 1 / 3)
     args = normals, positions.mean(1), np.zeros(10, int), tri, bary
     with pytest.raises(ValueError, match="viewer"):
-        shade_fast_phong(*args, setup(SUN, viewer=None))
-    matte = shade_fast_phong(*args, setup(SUN, materials=[LAMBERT], viewer=None))
-    exact = illuminate(
-        positions.mean(1), normalize(normals.mean(1)), np.zeros(10, int), setup(SUN, materials=[LAMBERT])
-    )
+        fast_phong(*args, setup(SUN, viewer=None))
+    matte = fast_phong(*args, setup(SUN, materials=[LAMBERT], viewer=None))
+    exact = lit(positions.mean(1), normalize(normals.mean(1)), np.zeros(10, int), setup(SUN, materials=[LAMBERT]))
     np.testing.assert_allclose(matte, exact, atol=1e-6)
     # A shiny material on triangles without samples does not count.
-    shiny_unused = setup(SUN, materials=[LAMBERT, Material()], viewer=None)
+    blind, shiny_unused = setup(SUN, materials=[LAMBERT, Material()], viewer=None)
     material = np.r_[np.zeros(10, int), 1]
-    shader = FastPhong(np.r_[normals, normals[:1]], np.r_[positions.mean(1), [[0, 0, 0]]], material, shiny_unused)
+    shader = FastPhong(
+        np.r_[normals, normals[:1]], np.r_[positions.mean(1), [[0, 0, 0]]], material, shiny_unused, blind
+    )
     np.testing.assert_allclose(shader(tri, bary), matte, atol=1e-7)
     with pytest.raises(ValueError, match="viewer"):  # ... until a sample lands on it
         shader(np.array([10]), np.full((1, 3), 1 / 3))
@@ -400,11 +419,9 @@ def test_no_lights_is_ambient_and_no_samples_is_empty():
     normals, positions = random_triangles(5, math.radians(10))
     material = Material(ka=0.5, diffuse_color=(0.2, 0.4, 0.6))
     args = normals, positions.mean(1), np.zeros(5, int)
-    colors = shade_fast_phong(
-        *args, np.arange(5), np.full((5, 3), 1 / 3), setup(materials=[material], ambient=(1, 1, 0.5))
-    )
+    colors = fast_phong(*args, np.arange(5), np.full((5, 3), 1 / 3), setup(materials=[material], ambient=(1, 1, 0.5)))
     np.testing.assert_allclose(colors, np.tile([0.1, 0.2, 0.15], (5, 1)), rtol=1e-6)
-    empty = shade_fast_phong(*args, np.zeros(0, int), np.zeros((0, 3)), setup(SUN))
+    empty = fast_phong(*args, np.zeros(0, int), np.zeros((0, 3)), setup(SUN))
     assert empty.shape == (0, 3) and empty.dtype == np.float32
     with pytest.raises(ValueError, match="triangle"):
-        shade_fast_phong(*args, np.array([5]), np.full((1, 3), 1 / 3), setup(SUN))
+        fast_phong(*args, np.array([5]), np.full((1, 3), 1 / 3), setup(SUN))

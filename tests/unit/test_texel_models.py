@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from addon.shading.illumination import Light, Lighting, Material, Materials, Viewer, illuminate
+from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.margin import extend_margin
+from addon.shading.materials import Material, Materials
 from addon.shading.mesh import MeshArrays
-from addon.shading.models import SurfaceShader, face_samples, shade
-from addon.shading.normals import face_normals, vertex_normals
+from addon.shading.models import MODELS, Surface
+from addon.shading.normals import vertex_normals
 from addon.shading.raster import UVRaster
 from addon.shading.vectors import normalize
 
@@ -15,23 +16,26 @@ from addon.shading.vectors import normalize
 XS, YS = np.meshgrid(np.linspace(0, 3, 4), np.linspace(0, 2, 3))
 POSITIONS = np.stack([XS.ravel(), YS.ravel(), 0.3 * np.sin(XS.ravel() * 2) * np.cos(YS.ravel() * 2)], 1)
 QUADS = [(j * 4 + i, j * 4 + i + 1, (j + 1) * 4 + i + 1, (j + 1) * 4 + i) for j in range(2) for i in range(3)]
+FACE_MATERIAL = [0, 1, 0, 1, 0, 1]
+POINT = Light("POINT", position=(1.5, 1.0, 2.0))
+SUN = Light("SUN", axis=(0.3, -0.2, 1.0), color=(0.3, 0.4, 0.5))
+EYE = (1.0, -3.0, 4.0)
+ATTENUATION = (1.0, 0.1, 0.05)
+MATERIALS = [Material(), Material(diffuse_color=(0.2, 0.5, 0.9), specular_model="BLINN")]
 
 
 def setup():
-    mesh = MeshArrays.from_faces(POSITIONS, QUADS, face_material=[0, 1, 0, 1, 0, 1])
+    mesh = MeshArrays.from_faces(POSITIONS, QUADS, face_material=FACE_MATERIAL)
     triangles = np.array([(4 * f, 4 * f + 1, 4 * f + 2) for f in range(6)] + [(4 * f, 4 * f + 2, 4 * f + 3) for f in range(6)])
     triangle_face = np.array(list(range(6)) * 2)
-    lighting = Lighting(
-        lights=(Light("POINT", position=(1.5, 1.0, 2.0)), Light("SUN", axis=(0.3, -0.2, 1.0), color=(0.3, 0.4, 0.5))),
-        viewer=Viewer(position=(1.0, -3.0, 4.0)),
-        materials=Materials.from_list([Material(), Material(diffuse_color=(0.2, 0.5, 0.9), specular_model="BLINN")]),
-        attenuation=(1.0, 0.1, 0.05),
-    )
+    lighting = Lighting(lights=(POINT, SUN), viewer=Viewer(position=EYE), attenuation=ATTENUATION)
+    materials = Materials.from_list(MATERIALS)
     normals, _ = vertex_normals(mesh)
+    surface = Surface(mesh, materials, lighting, vertex_normals=normals, triangles=triangles, triangle_face=triangle_face)
     corner_normals = normals[mesh.corner_verts]
     # UVs: the strip's own x, y scaled into the unit square.
     uv = POSITIONS[mesh.corner_verts, :2] / (3.0, 2.0)
-    return mesh, triangles, triangle_face, corner_normals, lighting, uv
+    return surface, corner_normals, uv
 
 
 def texels(uv, triangles, size=48):
@@ -39,19 +43,63 @@ def texels(uv, triangles, size=48):
     return np.concatenate([c.triangle for c in chunks]), np.concatenate([c.bary for c in chunks])
 
 
+def lit(surface, points, normals, rows):
+    return illuminate(SurfaceSamples(points, normals), surface.materials.at(rows), surface.lighting)
+
+
+def unit(v):
+    return v / np.linalg.norm(v)
+
+
+def flat_colour(quad, material):
+    """FLAT's colour of one quad, written out: the equation at the mean of its vertices,
+    with its Newell normal ½·Σ v_i × v_{i+1} (a cross product per edge), for the two lights
+    above (no spot: S = 1) and the perspective viewer at EYE."""
+    corners = POSITIONS[list(quad)]
+    centroid = corners.mean(axis=0)
+    n = unit(sum(np.cross(corners[k], corners[(k + 1) % 4]) for k in range(4)))
+    v = unit(np.asarray(EYE) - centroid)
+    od, os_ = np.array(material.diffuse_color), np.array(material.specular_color)
+    colour = material.ka * od * np.ones(3)  # Ia = (1, 1, 1)
+    for light in (POINT, SUN):
+        if light.kind == "SUN":
+            l, f_att = unit(np.asarray(light.axis)), 1.0
+        else:
+            to_light = np.asarray(light.position) - centroid
+            d = np.linalg.norm(to_light)
+            l = to_light / d
+            c0, c1, c2 = ATTENUATION
+            f_att = min(1.0, 1.0 / (c0 + c1 * d + c2 * d * d))
+        n_l = n @ l
+        if material.specular_model == "PHONG":
+            r = 2.0 * n_l * n - l  # the mirror direction
+            cosine = r @ v
+        else:
+            cosine = n @ unit(l + v)  # the half-way vector
+        spec = max(cosine, 0.0) ** material.shininess if n_l > 0.0 else 0.0
+        colour = colour + f_att * np.asarray(light.color) * (material.kd * od * max(n_l, 0.0) + material.ks * os_ * spec)
+    return colour
+
+
 def test_flat_texels_take_their_faces_colour():
-    mesh, triangles, triangle_face, corner_normals, lighting, uv = setup()
-    tri, bary = texels(uv, triangles)
-    got = SurfaceShader("FLAT", mesh, triangles, triangle_face, corner_normals, lighting)(tri, bary)
-    faces = shade(face_samples(mesh, face_normals(mesh)), lighting)
-    np.testing.assert_array_equal(got, faces[triangle_face[tri]])
+    surface, _, uv = setup()
+    tri, bary = texels(uv, surface.triangles)
+    got = MODELS["FLAT"].shader(surface)(tri, bary)
+    faces = np.array([flat_colour(quad, MATERIALS[m]) for quad, m in zip(QUADS, FACE_MATERIAL, strict=True)])
+    face = surface.triangle_face[tri]
+    assert set(face.tolist()) == set(range(6))  # every face has texels
+    np.testing.assert_allclose(got, faces[face], rtol=1e-6, atol=1e-7)
+    # One colour per face: every texel of a face is its first one, exactly.
+    first = np.array([np.flatnonzero(face == f)[0] for f in range(6)])
+    np.testing.assert_array_equal(got, got[first[face]])
 
 
 def test_gouraud_texels_interpolate_the_corner_colours():
-    mesh, triangles, triangle_face, corner_normals, lighting, uv = setup()
+    surface, corner_normals, uv = setup()
+    mesh, triangles = surface.mesh, surface.triangles
     tri, bary = texels(uv, triangles)
-    got = SurfaceShader("GOURAUD", mesh, triangles, triangle_face, corner_normals, lighting)(tri, bary)
-    corner_colors = illuminate(mesh.positions[mesh.corner_verts], corner_normals, mesh.corner_material, lighting)
+    got = MODELS["GOURAUD"].shader(surface)(tri, bary)
+    corner_colors = lit(surface, mesh.positions[mesh.corner_verts], corner_normals, mesh.corner_material)
     expected = np.einsum("sk,skc->sc", bary, corner_colors[triangles[tri]].astype(np.float64))
     np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-7)
     # Inside its corners' range, channel by channel.
@@ -60,13 +108,14 @@ def test_gouraud_texels_interpolate_the_corner_colours():
 
 
 def test_phong_texels_light_the_interpolated_renormalised_normal():
-    mesh, triangles, triangle_face, corner_normals, lighting, uv = setup()
+    surface, corner_normals, uv = setup()
+    mesh, triangles = surface.mesh, surface.triangles
     tri, bary = texels(uv, triangles)
-    got = SurfaceShader("PHONG", mesh, triangles, triangle_face, corner_normals, lighting)(tri, bary)
+    got = MODELS["PHONG"].shader(surface)(tri, bary)
     corners = triangles[tri]
     points = np.einsum("sk,skd->sd", bary, mesh.positions[mesh.corner_verts[corners]])
     normals = normalize(np.einsum("sk,skd->sd", bary, corner_normals[corners]))
-    expected = illuminate(points, normals, mesh.face_material[triangle_face[tri]], lighting)
+    expected = lit(surface, points, normals, mesh.face_material[surface.triangle_face[tri]])
     np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-7)
 
 
@@ -74,18 +123,15 @@ def test_phong_catches_a_highlight_that_gouraud_misses():
     # One big triangle whose corner normals lean outward; the mirror direction of the
     # light about the centre's normal points at the viewer: a highlight inside the face.
     positions = np.array([(-1.0, -1.0, 0.0), (1.0, -1.0, 0.0), (0.0, 1.0, 0.0)])
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2)])
     corner_normals = normalize(np.array([(-0.5, -0.5, 1.0), (0.5, -0.5, 1.0), (0.0, 0.6, 1.0)]))
-    lighting = Lighting(
-        lights=(Light("SUN", axis=(0.0, 0.0, 1.0)),),
-        viewer=Viewer(direction=(0.0, 0.0, 1.0)),
-        materials=Materials.from_list([Material(ka=0.0, kd=0.2, ks=0.8, shininess=60)]),
-    )
+    mesh = MeshArrays.from_faces(positions, [(0, 1, 2)], corner_normals=corner_normals)
+    lighting = Lighting(lights=(Light("SUN", axis=(0.0, 0.0, 1.0)),), viewer=Viewer(direction=(0.0, 0.0, 1.0)))
+    materials = Materials.from_list([Material(ka=0.0, kd=0.2, ks=0.8, shininess=60)])
     uv = np.array([(0.0, 0.0), (1.0, 0.0), (0.5, 1.0)])
     tri, bary = texels(uv, np.array([[0, 1, 2]]), size=64)
-    args = (mesh, np.array([[0, 1, 2]]), np.array([0]), corner_normals, lighting)
-    phong = SurfaceShader("PHONG", *args)(tri, bary)[:, 0]
-    gouraud = SurfaceShader("GOURAUD", *args)(tri, bary)[:, 0]
+    surface = Surface(mesh, materials, lighting, triangles=np.array([[0, 1, 2]]), triangle_face=np.array([0]))
+    phong = MODELS["PHONG"].shader(surface)(tri, bary)[:, 0]
+    gouraud = MODELS["GOURAUD"].shader(surface)(tri, bary)[:, 0]
     assert phong.max() > 0.9 and gouraud.max() < 0.5
 
 
