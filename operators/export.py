@@ -15,6 +15,7 @@ import numpy as np
 from bpy.props import EnumProperty, StringProperty
 
 from ..addon.blender import files
+from ..addon.blender.cmyk import save_cmyk
 from ..addon.shading.color import srgb_decode
 
 FORMAT_ITEMS = [
@@ -27,7 +28,7 @@ FORMAT_ITEMS = [
         "alpha dropped",
     ),
 ]
-# Export format → (files.py format, depth); TIFF_CMYK goes through files.save_cmyk.
+# Export format → (files.py format, depth); TIFF_CMYK goes through cmyk.save_cmyk.
 FILE_FORMATS = {"EXR": ("OPEN_EXR", "HALF"), "PNG": ("PNG", "8"), "TIFF": ("TIFF", "8")}
 EXTENSIONS = {"EXR": (".exr",), "PNG": (".png",), "TIFF": (".tif", ".tiff"), "TIFF_CMYK": (".tif", ".tiff")}
 DESCRIPTIONS = {"EXR": "EXR half float", "PNG": "PNG 8-bit", "TIFF": "TIFF 8-bit", "TIFF_CMYK": "CMYK TIFF 8-bit"}
@@ -104,7 +105,7 @@ def linear_pixels(image) -> np.ndarray:
     buffer = np.empty(count, np.float32)
     image.pixels.foreach_get(buffer)
     data = buffer.reshape(height, width, channels)
-    rgba = files.to_rgba(data)
+    rgba = files.decode(data)
     if image.is_float:
         return rgba
     space = image.colorspace_settings
@@ -175,7 +176,7 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
             check_extension(str(path), self.format)
             pixels = linear_pixels(image)
             if self.format == "TIFF_CMYK":
-                files.save_cmyk(pixels, path)
+                save_cmyk(pixels, path)
             else:
                 file_format, depth = FILE_FORMATS[self.format]
                 files.save_pixels(pixels, path, file_format, depth)

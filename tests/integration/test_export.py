@@ -324,12 +324,13 @@ def test_a_failed_write_leaves_an_existing_file(oiio, monkeypatch, tmp_path):
     assert folder_names(tmp_path) == ["keep.tif"]
 
 
-def test_save_cmyk_refuses_what_is_not_a_tiff_and_read_cmyk_what_is_not_cmyk(files, tmp_path):
+def test_save_cmyk_refuses_what_is_not_a_tiff_and_read_cmyk_what_is_not_cmyk(installed, files, tmp_path):
+    cmyk = installed("addon.blender.cmyk")
     pixels = colours(2, 2)
     with pytest.raises(ValueError, match="a CMYK file is a TIFF"):
-        files.save_cmyk(pixels, tmp_path / "a.png")
+        cmyk.save_cmyk(pixels, tmp_path / "a.png")
     with pytest.raises(ValueError, match="unknown image extension"):
-        files.save_cmyk(pixels, tmp_path / "a.jpg")
+        cmyk.save_cmyk(pixels, tmp_path / "a.jpg")
     rgb = files.save_pixels(pixels, tmp_path / "rgb.tif")
     with pytest.raises(ValueError, match="does not hold CMYK inks"):
         files.read_cmyk(rgb)
