@@ -1,8 +1,9 @@
 """``shading_models.export_image``: write an image datablock to EXR, PNG, TIFF or CMYK TIFF.
 
-The pixels go through ``addon/blender/files.py`` (OpenImageIO, atomic writes), never
-through ``Image.save()``, so the datablock is left exactly as it was: same pixels, file
-path, source and colour space.
+The pixels go through ``addon/blender/files.py`` and ``cmyk.py`` (OpenImageIO, atomic
+writes), never through ``Image.save()``, so the datablock is left exactly as it was: same
+pixels, file path, source and colour space. The formats' extensions, depths and names
+are files.py's; this module only maps its format choices onto them.
 """
 
 from __future__ import annotations
@@ -16,51 +17,66 @@ from bpy.props import EnumProperty, StringProperty
 
 from ..addon.blender import files
 from ..addon.blender.cmyk import save_cmyk
-from ..addon.shading.color import srgb_decode
+
+# Export format → the file format it writes, at that format's default depth (files.py
+# holds the extensions, depths and names); TIFF_CMYK writes separated inks (cmyk.py).
+FILE_FORMATS = {"EXR": "OPEN_EXR", "PNG": "PNG", "TIFF": "TIFF", "TIFF_CMYK": "TIFF"}
+CMYK = "TIFF_CMYK"
+CMYK_DESCRIPTION = (
+    "8-bit separated CMYK inks of the sRGB colour the screen shows (naive formula, no ICC profile); alpha dropped"
+)
+
+
+def file_format_and_depth(export_format: str) -> tuple[str, str]:
+    file_format = FILE_FORMATS[export_format]
+    return file_format, files.depth_choices(file_format)[0]
+
+
+def holds(export_format: str) -> str:
+    """What a file of this export format holds: ``linear half float``, ``CMYK 8-bit, no alpha``."""
+    return "CMYK 8-bit, no alpha" if export_format == CMYK else files.describe(*file_format_and_depth(export_format))
+
+
+def _sentence(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
 
 FORMAT_ITEMS = [
-    ("EXR", "OpenEXR", "Linear half float, with alpha"),
-    ("PNG", "PNG", "8-bit sRGB-encoded, with alpha"),
-    ("TIFF", "TIFF", "8-bit sRGB-encoded, with alpha"),
-    (
-        "TIFF_CMYK", "TIFF (CMYK)",
-        "8-bit separated CMYK inks of the sRGB colour the screen shows (naive formula, no ICC profile); "
-        "alpha dropped",
-    ),
+    (name, f"{files.label(file_format)} (CMYK)", CMYK_DESCRIPTION) if name == CMYK
+    else (name, files.label(file_format), _sentence(f"{holds(name)}, with alpha"))
+    for name, file_format in FILE_FORMATS.items()
 ]
-# Export format → (files.py format, depth); TIFF_CMYK goes through cmyk.save_cmyk.
-FILE_FORMATS = {"EXR": ("OPEN_EXR", "HALF"), "PNG": ("PNG", "8"), "TIFF": ("TIFF", "8")}
-EXTENSIONS = {"EXR": (".exr",), "PNG": (".png",), "TIFF": (".tif", ".tiff"), "TIFF_CMYK": (".tif", ".tiff")}
-DESCRIPTIONS = {"EXR": "EXR half float", "PNG": "PNG 8-bit", "TIFF": "TIFF 8-bit", "TIFF_CMYK": "CMYK TIFF 8-bit"}
-
-_IMAGE_EXTENSIONS = {ext for exts in EXTENSIONS.values() for ext in exts}
 
 
 class ExportError(Exception):
     """What the operator reports as an error; nothing was written."""
 
 
-def check_extension(path: str, file_format: str) -> None:
+def check_extension(path: str, export_format: str) -> None:
     """The extension must fit the format (OpenImageIO picks its writer by extension)."""
     suffix = Path(path).suffix.lower()
-    allowed = EXTENSIONS[file_format]
+    allowed = files.extensions(FILE_FORMATS[export_format])
     if suffix not in allowed:
         raise ExportError(
-            f"{path}: the extension {suffix or '(none)'!r} does not fit {file_format}: use {' or '.join(allowed)}"
+            f"{path}: the extension {suffix or '(none)'!r} does not fit {export_format}: use {' or '.join(allowed)}"
         )
 
 
-def with_extension(path: str, file_format: str) -> str:
+def with_extension(path: str, export_format: str) -> str:
     """``path`` with the format's extension: kept if it fits, replacing another image
     extension, else appended (as Blender's export file browsers do)."""
     if not path or path.endswith(("/", "\\")):
         return path
     stem, suffix = os.path.splitext(path)
-    if suffix.lower() in EXTENSIONS[file_format]:
+    fitting = files.extensions(FILE_FORMATS[export_format])
+    if suffix.lower() in fitting:
         return path
-    if suffix.lower() in _IMAGE_EXTENSIONS:
-        path = stem
-    return path + EXTENSIONS[file_format][0]
+    try:
+        files.format_from_path(path)
+        path = stem  # another image format's extension: replaced
+    except ValueError:
+        pass  # not an image extension (or none): kept
+    return path + fitting[0]
 
 
 def absolute_path(filepath: str) -> Path:
@@ -104,18 +120,14 @@ def linear_pixels(image) -> np.ndarray:
         raise ExportError(f"The image '{image.name}' has no pixels to export ({reason})")
     buffer = np.empty(count, np.float32)
     image.pixels.foreach_get(buffer)
-    data = buffer.reshape(height, width, channels)
-    rgba = files.decode(data)
-    if image.is_float:
-        return rgba
+    values = buffer.reshape(height, width, channels)
     space = image.colorspace_settings
+    if image.is_float or (space.name.lower().startswith("linear") and not space.is_data):
+        return files.decode(values)
     if space.name == "sRGB":
-        # The bytes as stored: k/255 exactly, so PNG, TIFF and CMYK get the very same bytes back.
-        encoded = np.round(rgba[..., :3] * 255.0) / 255.0
-        rgba[..., :3] = srgb_decode(encoded)
-        return rgba
-    if space.name.lower().startswith("linear") and not space.is_data:
-        return rgba
+        # Decoded from the bytes as stored (k/255 exactly), so PNG, TIFF and CMYK files
+        # get the very same bytes back.
+        return files.decode(values, "8")
     raise ExportError(
         f"The 8-bit image '{image.name}' is in the colour space '{space.name}': export reads 8-bit images "
         "as sRGB or linear; set its colour space (Image → Colour Space) to one of those"
@@ -175,17 +187,14 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
             path = absolute_path(self.filepath)
             check_extension(str(path), self.format)
             pixels = linear_pixels(image)
-            if self.format == "TIFF_CMYK":
+            if self.format == CMYK:
                 save_cmyk(pixels, path)
             else:
-                file_format, depth = FILE_FORMATS[self.format]
-                files.save_pixels(pixels, path, file_format, depth)
+                files.save_pixels(pixels, path, *file_format_and_depth(self.format))
         except (ExportError, OSError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         width, height = image.size
-        note = " (alpha dropped)" if self.format == "TIFF_CMYK" else ""
-        self.report(
-            {"INFO"}, f"Exported '{image.name}' ({width}×{height}) as {DESCRIPTIONS[self.format]}{note} to {path}"
-        )
+        shown = f"{files.label(FILE_FORMATS[self.format])} ({holds(self.format)})"
+        self.report({"INFO"}, f"Exported '{image.name}' ({width}×{height}) as {shown} to {path}")
         return {"FINISHED"}
