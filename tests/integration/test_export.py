@@ -15,6 +15,11 @@ white colours, 2.5 steps for m ≥ ½ (measured worst 2.23), and grows without b
 black, where the inks are scaled by 1 − K ≈ 0 and hardly show: the colour they print,
 ``cmyk_to_rgb``, stays within 1 step of the screen's (measured worst 0.993), and OIIO's own
 CMYK → RGB on reading gives back exactly the 8-bit RGB it was given (all 2²⁴ triples).
+
+The expectations never come from the add-on's own colour code (``srgb_encode``,
+``rgb_to_cmyk``: a wrong curve or formula there would move files and expectation
+together): :func:`srgb_encoded`, :func:`srgb_decoded` and :func:`naive_cmyk` below are the
+spec's formulas written out, and the patches' inks are written by hand.
 """
 
 from __future__ import annotations
@@ -28,6 +33,32 @@ import pytest
 STEP = 1.0 / 255.0
 HALF_EPS = 2.0**-11  # half float's relative rounding error
 HALF_TINY = 2.0**-25
+
+
+def srgb_encoded(linear):
+    """IEC 61966-2-1 from the spec: 12.92·x up to 0.0031308, else 1.055·x^(1/2.4) − 0.055."""
+    x = np.clip(np.asarray(linear, np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1.0 / 2.4) - 0.055)
+
+
+def srgb_decoded(encoded):
+    """Its inverse: v/12.92 up to 0.04045, else ((v + 0.055)/1.055)^2.4."""
+    v = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def naive_cmyk(rgb):
+    """The spec's CMYK: K = 1 − max(R, G, B); C = (1 − R − K)/(1 − K), likewise M, Y; 0 if K = 1."""
+    rgb = np.asarray(rgb, np.float64)
+    k = 1.0 - rgb.max(axis=-1, keepdims=True)
+    paper = 1.0 - k
+    cmy = np.divide(1.0 - rgb - k, paper, out=np.zeros_like(rgb), where=paper > 0)
+    return np.concatenate([cmy, k], axis=-1)
+
+
+def printed(cmyk):
+    """The colour inks print: R = (1 − C)(1 − K), likewise G, B."""
+    return (1.0 - cmyk[..., :3]) * (1.0 - cmyk[..., 3:])
 
 
 def export(**options):
@@ -85,7 +116,7 @@ def folder_names(folder):
 # --- CMYK --------------------------------------------------------------------------------
 
 
-def test_cmyk_inks_follow_the_spec_formula_of_the_srgb_colour(files, oiio, color, tmp_path):
+def test_cmyk_inks_follow_the_spec_formula_of_the_srgb_colour(files, oiio, tmp_path):
     linear = colours()
     image = new_image("Colours", linear, float_buffer=True)
     path = tmp_path / "inks.tif"
@@ -97,8 +128,8 @@ def test_cmyk_inks_follow_the_spec_formula_of_the_srgb_colour(files, oiio, color
     assert spec.get_string_attribute("tiff:ColorSpace") == "CMYK"
     inks = raw[::-1].astype(np.float64)  # Blender's row order
 
-    encoded = color.srgb_encode(linear[..., :3])
-    expected = color.rgb_to_cmyk(encoded) * 255.0
+    encoded = srgb_encoded(linear[..., :3])
+    expected = naive_cmyk(encoded) * 255.0
     error = np.abs(inks - expected)
     quantised_max = np.round(encoded * 255.0).max(axis=-1) / 255.0
     assert error[..., 3].max() <= 0.5 + 1e-6, "K within half a step"
@@ -109,11 +140,10 @@ def test_cmyk_inks_follow_the_spec_formula_of_the_srgb_colour(files, oiio, color
     np.testing.assert_array_equal(inks[~bright], np.tile([0, 0, 0, 255], ((~bright).sum(), 1)))
 
     # Exactly OIIO's conversion of the 8-bit colour: the formula of those bytes, rounded.
-    exact = color.rgb_to_cmyk(np.round(encoded * 255.0) / 255.0) * 255.0
+    exact = naive_cmyk(np.round(encoded * 255.0) / 255.0) * 255.0
     assert np.abs(inks - exact).max() <= 0.5 + 1e-6
     # The colour the inks print stays close to the screen's, dark colours included.
-    printed = color.cmyk_to_rgb(inks / 255.0)
-    assert np.abs(printed - encoded).max() <= 1.0 * STEP + 1e-9
+    assert np.abs(printed(inks / 255.0) - encoded).max() <= 1.0 * STEP + 1e-9
     np.testing.assert_array_equal(image_pixels(image), linear, "the image is not changed")
     assert (image.source, image.filepath) == ("GENERATED", "")
     # files.read_cmyk agrees with the raw read.
@@ -136,11 +166,11 @@ PATCHES = [  # (name, linear RGB, textbook inks C, M, Y, K in 0-255)
 
 
 @pytest.mark.parametrize("float_buffer", [True, False], ids=["float-image", "byte-image"])
-def test_cmyk_patches_give_the_textbook_inks(oiio, color, tmp_path, float_buffer):
+def test_cmyk_patches_give_the_textbook_inks(oiio, tmp_path, float_buffer):
     linear = np.array([[rgb for _, rgb, _ in PATCHES]], np.float64)
     pixels = np.concatenate([linear, np.full((1, len(PATCHES), 1), 0.5)], axis=-1)  # alpha is dropped
     if not float_buffer:
-        pixels[..., :3] = color.srgb_encode(pixels[..., :3])  # what an 8-bit image holds
+        pixels[..., :3] = srgb_encoded(pixels[..., :3])  # what an 8-bit image holds
     image = new_image("Patches", pixels, float_buffer)
     path = tmp_path / "patches.tiff"
     assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
@@ -150,7 +180,7 @@ def test_cmyk_patches_give_the_textbook_inks(oiio, color, tmp_path, float_buffer
         assert got.tolist() == list(inks), name
 
 
-def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, color, tmp_path):
+def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, tmp_path):
     """Read normally, OIIO turns the inks back into RGB (R = (1 − C)(1 − K)): exactly the
     8-bit colour that was converted, so within half a step of the screen's; alpha is gone."""
     linear = colours(8, 8)
@@ -158,8 +188,8 @@ def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, color, tmp_path):
     path = tmp_path / "inks.tif"
     assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
     back = files.read_pixels(path)
-    shown = color.srgb_encode(linear[..., :3])
-    assert np.abs(color.srgb_encode(back[..., :3]) - shown).max() <= 0.5 * STEP + 1e-6
+    shown = srgb_encoded(linear[..., :3])
+    assert np.abs(srgb_encoded(back[..., :3]) - shown).max() <= 0.5 * STEP + 1e-6
     np.testing.assert_array_equal(back[..., 3], 1.0)
 
 
@@ -168,7 +198,7 @@ def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, color, tmp_path):
 
 @pytest.mark.parametrize(("file_format", "name"), [("EXR", "out.exr"), ("PNG", "out.png"), ("TIFF", "out.tif"),
                                                    ("TIFF", "out.TIFF")])
-def test_float_image_round_trip(files, color, tmp_path, file_format, name):
+def test_float_image_round_trip(files, tmp_path, file_format, name):
     pixels = colours()
     pixels[1, :3, :3] = [[-0.5, 2.0, 1e-6]] * 3  # out of [0, 1]: EXR keeps it, 8-bit clamps
     image = new_image("Float", pixels, float_buffer=True)
@@ -180,7 +210,7 @@ def test_float_image_round_trip(files, color, tmp_path, file_format, name):
         np.testing.assert_array_less(np.abs(back - pixels), HALF_EPS * np.abs(pixels) + HALF_TINY + 1e-12)
     else:
         clamped = np.clip(pixels, 0.0, 1.0)
-        error = np.abs(color.srgb_encode(back[..., :3]) - color.srgb_encode(clamped[..., :3]))
+        error = np.abs(srgb_encoded(back[..., :3]) - srgb_encoded(clamped[..., :3]))
         assert error.max() <= 0.5 * STEP + 1e-6
         assert np.abs(back[..., 3] - clamped[..., 3]).max() <= 0.5 * STEP + 1e-6
     np.testing.assert_array_equal(image_pixels(image), pixels, "the image is not changed")
@@ -201,13 +231,13 @@ def test_byte_image_keeps_its_bytes_in_8_bit_files(oiio, tmp_path, file_format, 
     np.testing.assert_array_equal(np.round(image_pixels(image) * 255.0), stored, "the image is not changed")
 
 
-def test_byte_image_to_exr_is_decoded_to_linear(files, color, tmp_path):
+def test_byte_image_to_exr_is_decoded_to_linear(files, tmp_path):
     stored = np.random.default_rng(6).integers(0, 256, (8, 8, 4))
     image = new_image("Bytes", stored / 255.0, float_buffer=False)
     path = tmp_path / "linear.exr"
     assert export(image=image.name, filepath=str(path), format="EXR") == {"FINISHED"}
     back = files.read_pixels(path)
-    expected = np.concatenate([color.srgb_decode(stored[..., :3] / 255.0), stored[..., 3:] / 255.0], axis=-1)
+    expected = np.concatenate([srgb_decoded(stored[..., :3] / 255.0), stored[..., 3:] / 255.0], axis=-1)
     np.testing.assert_array_less(np.abs(back - expected), HALF_EPS * expected + HALF_TINY + 1e-12)
 
 

@@ -3,6 +3,11 @@
 The module is taken from the installed extension, and OpenImageIO from the bpy wheel
 through the add-on's own ``open_image_io()``; files are checked both through
 ``read_pixels`` and raw with OpenImageIO, so one cannot hide the other's mistake.
+
+The sRGB expectations never come from the add-on's own ``srgb_encode``/``srgb_decode``
+(a wrong curve there would move the files and the expectation together): they come from
+the formula written out below, from exact values, and from OpenImageIO's own
+linear → sRGB conversion.
 """
 
 from __future__ import annotations
@@ -25,6 +30,27 @@ CASE_IDS = [f"{fmt}-{depth}{ext}" for fmt, depth, ext in CASES]
 STEPS = {"8": 255, "16": 65535}
 HALF_EPS = 2.0**-11  # half's relative rounding error (10-bit mantissa, round to nearest)
 HALF_TINY = 2.0**-25  # half's absolute rounding error among subnormals (below 2**-14)
+
+
+def srgb_encoded(linear):
+    """IEC 61966-2-1, written out from the spec: 12.92·x up to 0.0031308, else
+    1.055·x^(1/2.4) − 0.055; x clamped to [0, 1]."""
+    x = np.clip(np.asarray(linear, np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1.0 / 2.4) - 0.055)
+
+
+def srgb_decoded(encoded):
+    """Its inverse: v/12.92 up to 0.04045, else ((v + 0.055)/1.055)^2.4."""
+    v = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+# Linear → sRGB-encoded, worked out by hand from the formula: the toe (12.92·x), its end,
+# 18 % grey, half, and the ends.
+SRGB_SPOT_VALUES = [
+    (0.0, 0.0), (0.001, 0.01292), (0.0031308, 0.040449936), (0.18, 0.461356129500),
+    (0.5, 0.735356983052), (1.0, 1.0),
+]
 
 
 def gradient(height: int = 16, width: int = 300) -> np.ndarray:
@@ -112,7 +138,7 @@ def test_depth_may_be_an_int_and_defaults_to_the_first_choice(files, oiio, tmp_p
 
 
 @pytest.mark.parametrize(("file_format", "depth", "ext"), CASES, ids=CASE_IDS)
-def test_round_trip(files, color, tmp_path, file_format, depth, ext):
+def test_round_trip(files, tmp_path, file_format, depth, ext):
     pixels = gradient()
     path = files.save_pixels(pixels, tmp_path / f"gradient{ext}", file_format, depth)
     back = files.read_pixels(path)
@@ -125,7 +151,7 @@ def test_round_trip(files, color, tmp_path, file_format, depth, ext):
         # Quantised in encoded space: each encoded value is within half a step.
         step = 1.0 / STEPS[depth]
         clamped = np.clip(pixels, 0.0, 1.0)
-        encoded_error = np.abs(color.srgb_encode(back[..., :3]) - color.srgb_encode(clamped[..., :3]))
+        encoded_error = np.abs(srgb_encoded(back[..., :3]) - srgb_encoded(clamped[..., :3]))
         assert encoded_error.max() <= 0.5 * step + 1e-6
         assert np.abs(back[..., 3] - clamped[..., 3]).max() <= 0.5 * step + 1e-6
     assert folder_names(tmp_path) == [path.name], "no temporary file left"
@@ -147,17 +173,44 @@ def test_bottom_row_first_in_blender_top_row_first_in_the_file(files, oiio, tmp_
 
 @pytest.mark.parametrize(("file_format", "depth", "ext"), [c for c in CASES if c[1] in STEPS],
                          ids=[i for c, i in zip(CASES, CASE_IDS, strict=True) if c[1] in STEPS])
-def test_integer_files_store_srgb_encoded_colour_and_linear_alpha(files, oiio, color, tmp_path,
-                                                                   file_format, depth, ext):
+def test_integer_files_store_srgb_encoded_colour_and_linear_alpha(files, oiio, tmp_path, file_format, depth, ext):
     pixels = gradient()
     path = files.save_pixels(pixels, tmp_path / f"encoded{ext}", file_format, depth)
     _, raw = read_raw(oiio, path)
     stored = raw[::-1].astype(np.float64)  # back to Blender's row order
     clamped = np.clip(pixels.astype(np.float64), 0.0, 1.0)
-    expected = np.concatenate([color.srgb_encode(clamped[..., :3]), clamped[..., 3:]], axis=-1) * STEPS[depth]
+    expected = np.concatenate([srgb_encoded(clamped[..., :3]), clamped[..., 3:]], axis=-1) * STEPS[depth]
     # Rounded to nearest, not truncated: within half a step, and never a full step off.
     assert np.abs(stored - expected).max() <= 0.5 + 1e-6 * STEPS[depth]
     np.testing.assert_array_equal(stored, np.round(expected))
+
+
+def test_the_stored_values_of_exact_srgb_spot_values(files, oiio, tmp_path):
+    linear = np.array([v for v, _ in SRGB_SPOT_VALUES])
+    encoded = np.array([e for _, e in SRGB_SPOT_VALUES])
+    np.testing.assert_allclose(srgb_encoded(linear), encoded, rtol=1e-9, atol=1e-12)  # the formula above
+    np.testing.assert_allclose(srgb_decoded(encoded), linear, rtol=1e-7, atol=1e-12)
+    pixels = np.ones((1, len(linear), 4), np.float32)
+    pixels[0, :, :3] = linear[:, None]
+    _, raw = read_raw(oiio, files.save_pixels(pixels, tmp_path / "spots.png", depth="16"))
+    np.testing.assert_array_equal(raw[0, :, :3], np.round(encoded * 65535)[:, None].repeat(3, axis=1))
+    np.testing.assert_array_equal(raw[0, :, 3], 65535)
+
+
+@pytest.mark.parametrize("depth", ["8", "16"])
+def test_integer_files_agree_with_openimageio_s_own_srgb_conversion(files, oiio, tmp_path, depth):
+    """OIIO's colorconvert lin_rec709 → sRGB (float32, within 1e-5 of the formula, measured)."""
+    linear = np.linspace(0.0, 1.0, 4001, dtype=np.float32)
+    source = oiio.ImageBuf(oiio.ImageSpec(len(linear), 1, 3, "float"))
+    assert source.set_pixels(oiio.ROI(0, len(linear), 0, 1), np.repeat(linear[None, :, None], 3, axis=2))
+    converted = oiio.ImageBufAlgo.colorconvert(source, "lin_rec709", "sRGB")
+    assert not converted.has_error, converted.geterror()
+    theirs = converted.get_pixels(oiio.FLOAT)[0, :, 0].astype(np.float64) * STEPS[depth]
+    pixels = np.ones((1, len(linear), 4), np.float32)
+    pixels[0, :, :3] = linear[:, None]
+    _, raw = read_raw(oiio, files.save_pixels(pixels, tmp_path / f"ramp-{depth}.png", depth=depth))
+    stored = raw[0, :, 0].astype(np.float64)
+    assert np.abs(stored - theirs).max() <= 0.5 + 1e-5 * STEPS[depth]
 
 
 def test_png_clamps_out_of_range_and_nan(files, oiio, tmp_path):
@@ -195,7 +248,7 @@ def test_colour_space_and_storage_metadata(files, oiio, tmp_path, file_format, d
         assert spec.get_string_attribute("compression") == "zip"
 
 
-def test_read_pixels_of_a_grey_file_written_elsewhere(files, oiio, color, tmp_path):
+def test_read_pixels_of_a_grey_file_written_elsewhere(files, oiio, tmp_path):
     path = tmp_path / "grey.png"
     spec = oiio.ImageSpec(3, 2, 1, "uint8")
     output = oiio.ImageOutput.create(str(path))
@@ -204,7 +257,9 @@ def test_read_pixels_of_a_grey_file_written_elsewhere(files, oiio, color, tmp_pa
     assert output.close()
     back = files.read_pixels(path)
     assert back.shape == (2, 3, 4)
-    np.testing.assert_allclose(back[1, :, 0], color.srgb_decode(np.array([0, 128, 255]) / 255), rtol=1e-6)
+    # 128/255 decodes to ((128/255 + 0.055)/1.055)^2.4 = 0.2158605001 (worked out by hand).
+    np.testing.assert_allclose(back[1, :, 0], [0.0, 0.2158605001, 1.0], rtol=1e-6)
+    np.testing.assert_allclose(back[0, :, 0], srgb_decoded(np.array([10, 20, 30]) / 255), rtol=1e-6)
     np.testing.assert_array_equal(back[..., 0], back[..., 2])
     np.testing.assert_array_equal(back[..., 3], 1.0)
 

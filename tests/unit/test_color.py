@@ -7,7 +7,14 @@ from addon.shading.color import cmyk_to_rgb, readout, rgb_to_cmyk, srgb_decode, 
 
 
 def test_srgb_known_values_and_round_trip():
-    np.testing.assert_allclose(srgb_encode([0.0, 0.0031308, 0.5, 1.0]), [0.0, 0.04045, 0.735357, 1.0], atol=1e-5)
+    # Worked out by hand from IEC 61966-2-1: 12.92·x up to 0.0031308, else 1.055·x^(1/2.4) − 0.055.
+    linear = [0.0, 0.001, 0.0031308, 0.18, 0.5, 1.0]
+    encoded = [0.0, 0.01292, 0.040449936, 0.4613561295, 0.7353569831, 1.0]
+    np.testing.assert_allclose(srgb_encode(linear), encoded, rtol=1e-9, atol=1e-12)
+    # And back: v/12.92 up to 0.04045, else ((v + 0.055)/1.055)^2.4.
+    np.testing.assert_allclose(
+        srgb_decode([0.04045, 0.5, 128 / 255, 1.0]), [0.003130804954, 0.2140411405, 0.2158605001, 1.0], rtol=1e-9
+    )
     values = np.linspace(0, 1, 1001)
     np.testing.assert_allclose(srgb_decode(srgb_encode(values)), values, atol=1e-12)
     np.testing.assert_allclose(srgb_encode([-1.0, 2.0]), [0.0, 1.0], atol=1e-15)
