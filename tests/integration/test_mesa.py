@@ -5,7 +5,9 @@ colours interpolated linearly across each triangle: the spec's GOURAUD with the 
 specular model, written by other people in other code. Mesa's software renderer
 (llvmpipe, through OSMesa: no display, no GPU) runs it in this process beside bpy.
 
-Every convention difference is mapped explicitly in :func:`gl_lighting` and listed in
+The helpers hold the machinery: ``mesa_gl.py`` the OSMesa context, drawing, rendering and
+feedback mode; ``fixed_function.py`` Blender's scene in fixed-function terms, every
+convention difference mapped explicitly (in ``gl_lighting``) and listed in
 docs/crosschecks.md, which also records the statistics these tests measure (they are
 printed in the terminal summary too).
 
@@ -16,11 +18,8 @@ venv. When Mesa cannot be set up these tests fail, saying why; they skip only wh
 
 from __future__ import annotations
 
-import ctypes
 import importlib
 import math
-import os
-import sys
 
 import bpy
 import numpy as np
@@ -28,12 +27,11 @@ import pytest
 from mathutils import Vector
 
 import scenes
+from fixed_function import local_viewer, prepare, specular_from_behind, spot_cone
+from mesa_gl import draw_triangles, last_vertex_provokes, lit_colours, open_mesa, render
 from scenes import colors, select_only
 
-SKIP_VARIABLE = "SHADING_MODELS_SKIP_MESA"
 WIDTH = 160  # preview width in pixels; the render's 4:3 aspect gives 120 rows
-MAX_GL_LIGHTS = 8
-GL_MAX_SHININESS = 128.0
 
 # Tolerances, each a few times the worst value measured (docs/crosschecks.md).
 VERTEX_TOLERANCE = 2e-6  # GL's per-vertex colour (feedback) vs our Gouraud vertex colour
@@ -43,91 +41,9 @@ FLAT_TOLERANCE = 2e-6  # GL_FLAT pixels vs our FLAT tile, inside faces
 EDGE_SHARE = 0.01  # share of pixels on triangle edges the two rasterisers may give to different triangles
 
 
-# --- Mesa through PyOpenGL ------------------------------------------------------------------
-
-
-class Mesa:
-    """One OSMesa context (software llvmpipe) with a float RGBA colour buffer."""
-
-    def __init__(self):
-        _load_osmesa()
-        os.environ["PYOPENGL_PLATFORM"] = "osmesa"
-        imported = sys.modules.get("OpenGL.platform")
-        if imported is not None and type(imported.PLATFORM).__name__ != "OSMesaPlatform":
-            raise RuntimeError(f"PyOpenGL was imported with another platform ({type(imported.PLATFORM).__name__})")
-        from OpenGL import GL, osmesa
-        from OpenGL.raw.GL.VERSION import GL_1_0
-
-        self.GL, self.osmesa, self.raw = GL, osmesa, GL_1_0
-        self.context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
-        if not self.context:
-            raise RuntimeError("OSMesaCreateContextExt returned no context")
-        self._buffer = None
-        self.make_current(4, 4)
-        self.renderer = GL.glGetString(GL.GL_RENDERER).decode()
-        self.version = GL.glGetString(GL.GL_VERSION).decode()
-
-    def make_current(self, width: int, height: int) -> None:
-        """Bind a fresh float colour buffer of this size (also re-binds before each use)."""
-        self._buffer = (ctypes.c_float * (width * height * 4))()
-        if not self.osmesa.OSMesaMakeCurrent(self.context, self._buffer, self.GL.GL_FLOAT, width, height):
-            raise RuntimeError("OSMesaMakeCurrent failed")
-        self.GL.glViewport(0, 0, width, height)
-
-    def read_pixels(self, width: int, height: int) -> np.ndarray:
-        """glReadPixels as GL_FLOAT RGBA: (H, W, 4), row 0 at the bottom (as our tiles)."""
-        pixels = np.zeros((height, width, 4), np.float32)
-        self.GL.glPixelStorei(self.GL.GL_PACK_ALIGNMENT, 1)
-        self.raw.glReadPixels(0, 0, width, height, self.GL.GL_RGBA, self.GL.GL_FLOAT, pixels.ctypes.data_as(ctypes.c_void_p))
-        return pixels
-
-    def feedback(self, draw, size: int) -> list[float]:
-        """Run ``draw()`` in feedback mode (GL_3D_COLOR); the buffer's used part.
-
-        PyOpenGL 3.1.10's wrapped glRenderMode fails in feedback mode, so the raw
-        bindings are used with a ctypes buffer.
-        """
-        GL = self.GL
-        buffer = (ctypes.c_float * size)()
-        self.raw.glFeedbackBuffer(size, GL.GL_3D_COLOR, buffer)
-        self.raw.glRenderMode(GL.GL_FEEDBACK)
-        draw()
-        count = self.raw.glRenderMode(GL.GL_RENDER)
-        if count < 0:
-            raise RuntimeError(f"the feedback buffer of {size} floats overflowed")
-        return list(buffer[:count])
-
-    def destroy(self) -> None:
-        self.osmesa.OSMesaDestroyContext(self.context)
-
-
-def _load_osmesa() -> None:
-    """Load libOSMesa by the names PyOpenGL's osmesa platform tries (it logs, not raises,
-    when none loads, and fails later with a confusing error)."""
-    for name in ["libOSMesa.so"] + [f"libOSMesa.so.{i}" for i in range(9, -1, -1)]:
-        try:
-            ctypes.CDLL(name)
-            return
-        except OSError:
-            continue
-    raise RuntimeError("libOSMesa cannot be loaded (Debian package libosmesa6)")
-
-
 @pytest.fixture(scope="module")
 def mesa(request):
-    if os.environ.get(SKIP_VARIABLE) == "1":
-        pytest.skip(f"{SKIP_VARIABLE}=1: the Mesa cross-check is switched off")
-    try:
-        gl = Mesa()
-    except Exception as error:  # ImportError, OSError, RuntimeError: all mean "no Mesa"
-        pytest.fail(
-            f"Mesa's software OpenGL is not usable here: {type(error).__name__}: {error}. "
-            "tools/setup_venv.sh installs it (apt: libosmesa6; pip: PyOpenGL) - run `make venv`; "
-            f"set {SKIP_VARIABLE}=1 to skip these tests.",
-            pytrace=False,
-        )
-    if "llvmpipe" not in gl.renderer and "softpipe" not in gl.renderer:
-        pytest.fail(f"OSMesa runs on '{gl.renderer}', not Mesa's software rasteriser", pytrace=False)
+    gl = open_mesa()
     _report(request.config, f"renderer: {gl.renderer}, OpenGL {gl.version}")
     yield gl
     gl.destroy()
@@ -273,197 +189,6 @@ def our_visible_triangles(addon_module, obj):
 # --- the GL side: Blender's scene in fixed-function terms ---------------------------------------
 
 
-def gl_view(scene):
-    """Blender's camera as GL's view volume and modelview matrix.
-
-    Returns ``(kind, (half_x, half_y, near, far), view, (width, height))``: for ORTHO the
-    half sizes of glOrtho's box, for PERSP those of glFrustum's near rectangle.
-    """
-    cam = scene.camera
-    data = cam.data
-    assert data.shift_x == 0 and data.shift_y == 0 and data.type in ("ORTHO", "PERSP")
-    render = scene.render
-    aspect = (render.resolution_y * render.pixel_aspect_y) / (render.resolution_x * render.pixel_aspect_x)
-    width, height = WIDTH, max(int(round(WIDTH * aspect)), 1)
-    near, far = data.clip_start, data.clip_end
-    if data.type == "ORTHO":
-        half = data.ortho_scale / 2.0  # across the larger image side
-    else:
-        assert data.sensor_fit == "AUTO"
-        half = near * data.sensor_width / (2.0 * data.lens)  # the sensor across the larger side
-    half_x, half_y = (half, half * height / width) if width >= height else (half * width / height, half)
-    view = np.linalg.inv(np.array(cam.matrix_world, np.float64))  # camera looks down -Z, +Y up: GL's eye space
-    return data.type, (half_x, half_y, near, far), view, (width, height)
-
-
-def gl_lighting(gl: Mesa, scene, material, kind, volume, view) -> None:
-    """Projection, modelview, lights and material, each convention mapped (docs/crosschecks.md)."""
-    GL = gl.GL
-    half_x, half_y, near, far = volume
-    GL.glMatrixMode(GL.GL_PROJECTION)
-    GL.glLoadIdentity()
-    if kind == "ORTHO":
-        GL.glOrtho(-half_x, half_x, -half_y, half_y, near, far)
-    else:
-        GL.glFrustum(-half_x, half_x, -half_y, half_y, near, far)
-    GL.glMatrixMode(GL.GL_MODELVIEW)
-    # GL takes column-major matrices: numpy's row-major view, transposed. Lights are
-    # given in world space now, transformed to eye space by GL with this matrix.
-    GL.glLoadMatrixd(np.ascontiguousarray(view.T).ravel())
-    GL.glEnable(GL.GL_LIGHTING)
-    GL.glDisable(GL.GL_NORMALIZE)  # our normals are unit and the modelview is a rotation
-    GL.glDisable(GL.GL_COLOR_MATERIAL)
-    # Orthographic camera: our V is the camera's +Z everywhere, which is GL's infinite
-    # viewer (V = (0, 0, 1) in eye space). GL's local viewer puts the eye at the eye-space
-    # origin, the camera's position: our V for a perspective camera.
-    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, local_viewer(GL, kind))
-    GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, GL.GL_FALSE)
-    GL.glLightModeli(GL.GL_LIGHT_MODEL_COLOR_CONTROL, GL.GL_SINGLE_COLOR)
-    settings = scene.shading_models
-    ia = [c * settings.ambient_intensity for c in settings.ambient_color]
-    # Ambient: GL adds a_cm·a_cs (global) + Σ a_cm·a_cli (per light). Per-light ambient 0,
-    # global ambient Ia, material ambient ka·Od: together ka·Od·Ia.
-    GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, (*ia, 1.0))
-    s = material.shading_models
-    if s.specular_model != "BLINN":
-        raise AssertionError("fixed-function GL has Blinn's (N·H)^n only: use the BLINN specular model")
-    if s.shininess > GL_MAX_SHININESS:
-        raise AssertionError(f"GL_SHININESS is at most {GL_MAX_SHININESS}")
-    od, os_ = Vector(s.diffuse_color), Vector(s.specular_color)
-    face = GL.GL_FRONT_AND_BACK
-    GL.glMaterialfv(face, GL.GL_AMBIENT, (*(s.ka * od), 1.0))
-    GL.glMaterialfv(face, GL.GL_DIFFUSE, (*(s.kd * od), 1.0))  # its alpha is the lit alpha
-    GL.glMaterialfv(face, GL.GL_SPECULAR, (*(s.ks * os_), 1.0))
-    GL.glMaterialfv(face, GL.GL_EMISSION, (0.0, 0.0, 0.0, 1.0))
-    GL.glMaterialf(face, GL.GL_SHININESS, s.shininess)
-    c0, c1, c2 = settings.attenuation
-    if c0 < 1.0 or c1 < 0.0 or c2 < 0.0:
-        raise AssertionError("GL's attenuation has no min(1, ...): keep c0 >= 1 and c1, c2 >= 0 so f_att <= 1")
-    lights = [obj for obj in scene.objects if obj.type == "LIGHT" and obj.visible_get()]
-    assert len(lights) <= MAX_GL_LIGHTS
-    for index in range(MAX_GL_LIGHTS):
-        GL.glDisable(GL.GL_LIGHT0 + index)
-    for index, obj in enumerate(lights):
-        light, data = GL.GL_LIGHT0 + index, obj.data
-        il = Vector(data.color) * data.shading_models.intensity
-        axis = obj.matrix_world.col[2].xyz.normalized()
-        GL.glEnable(light)
-        GL.glLightfv(light, GL.GL_AMBIENT, (0.0, 0.0, 0.0, 1.0))
-        GL.glLightfv(light, GL.GL_DIFFUSE, (*il, 1.0))
-        GL.glLightfv(light, GL.GL_SPECULAR, (*il, 1.0))
-        if data.type == "SUN":
-            # w = 0: a directional light toward +axis; GL never attenuates it (our f_att = 1).
-            GL.glLightfv(light, GL.GL_POSITION, (*axis, 0.0))
-            GL.glLightf(light, GL.GL_SPOT_CUTOFF, 180.0)
-            continue
-        if data.type not in ("POINT", "SPOT"):
-            raise AssertionError(f"no GL mapping for a {data.type} light")
-        GL.glLightfv(light, GL.GL_POSITION, (*obj.matrix_world.translation, 1.0))
-        GL.glLightf(light, GL.GL_CONSTANT_ATTENUATION, c0)
-        GL.glLightf(light, GL.GL_LINEAR_ATTENUATION, c1)
-        GL.glLightf(light, GL.GL_QUADRATIC_ATTENUATION, c2)
-        if data.type == "SPOT":
-            # GL: inside the cone (cos ≥ cos cutoff) (cos)^exponent. Exponent 0 is a hard
-            # cone, our spot_blend = 0; a blended edge (smoothstep) has no GL form.
-            if data.spot_blend != 0.0 or data.spot_size > math.pi:
-                raise AssertionError("GL spots: spot_blend 0 and spot_size <= 180° only")
-            GL.glLightfv(light, GL.GL_SPOT_DIRECTION, tuple(-axis))
-            GL.glLightf(light, GL.GL_SPOT_CUTOFF, math.degrees(data.spot_size / 2.0))
-            GL.glLightf(light, GL.GL_SPOT_EXPONENT, 0.0)
-        else:
-            GL.glLightf(light, GL.GL_SPOT_CUTOFF, 180.0)
-
-
-def spot_cone(scene, positions: np.ndarray) -> tuple[float, int, int]:
-    """Smallest |cos(angle to the spot axis) − cos(half cone)| over the vertices (the cone
-    test must not be decided by rounding), and the vertices inside and outside the cones."""
-    margin, inside, outside = math.inf, 0, 0
-    for obj in scene.objects:
-        if obj.type == "LIGHT" and obj.data.type == "SPOT":
-            to_point = positions - np.array(obj.matrix_world.translation)
-            cosine = to_point @ -np.array(obj.matrix_world.col[2].xyz.normalized())
-            cosine /= np.linalg.norm(to_point, axis=1)
-            edge = math.cos(obj.data.spot_size / 2.0)
-            margin = min(margin, float(np.abs(cosine - edge).min()))
-            inside, outside = inside + int((cosine > edge).sum()), outside + int((cosine <= edge).sum())
-    return margin, inside, outside
-
-
-def specular_from_behind(scene, material, positions: np.ndarray, normals: np.ndarray) -> int:
-    """Vertices where some light is behind the surface (N·L < 0) while (N·H)^n would still
-    add a visible highlight: the GL 1.x spec's f_i ("1 if n·VP ≠ 0") read literally would
-    light them; our spec and Mesa (ARB_vertex_program's LIT) give no specular there."""
-    s = material.shading_models
-    cam = scene.camera
-    if cam.data.type == "ORTHO":
-        view = np.broadcast_to(np.array(cam.matrix_world.col[2].xyz.normalized()), positions.shape)
-    else:
-        view = np.array(cam.matrix_world.translation) - positions
-        view = view / np.linalg.norm(view, axis=1)[:, None]
-    count = np.zeros(len(positions), bool)
-    for obj in scene.objects:
-        if obj.type != "LIGHT":
-            continue
-        if obj.data.type == "SUN":
-            to_light = np.broadcast_to(np.array(obj.matrix_world.col[2].xyz.normalized()), positions.shape)
-        else:
-            to_light = np.array(obj.matrix_world.translation) - positions
-            to_light = to_light / np.linalg.norm(to_light, axis=1)[:, None]
-        half = to_light + view
-        half /= np.linalg.norm(half, axis=1)[:, None]
-        n_dot_l = np.einsum("ij,ij->i", normals, to_light)
-        n_dot_h = np.einsum("ij,ij->i", normals, half)
-        count |= (n_dot_l < 0) & (s.ks * np.maximum(n_dot_h, 0.0) ** s.shininess > 1e-3)
-    return int(count.sum())
-
-
-def local_viewer(GL, kind: str) -> int:
-    """GL_LIGHT_MODEL_LOCAL_VIEWER for our V: infinite (GL_FALSE) for ortho, the eye for perspective."""
-    return GL.GL_FALSE if kind == "ORTHO" else GL.GL_TRUE
-
-
-def prepare(gl: Mesa, obj, scene):
-    kind, volume, view, (width, height) = gl_view(scene)
-    gl.make_current(width, height)
-    gl_lighting(gl, scene, obj.data.materials[0], kind, volume, view)
-    return width, height
-
-
-def draw_triangles(gl: Mesa, positions, normals, triangles, per_corner_normals=None) -> None:
-    """GL_TRIANGLES in the loop triangles' corner order; the last corner is GL's provoking vertex."""
-    GL = gl.GL
-    GL.glBegin(GL.GL_TRIANGLES)
-    for t, corners in enumerate(triangles):
-        for v in corners:
-            GL.glNormal3dv(normals[v] if per_corner_normals is None else per_corner_normals[t])
-            GL.glVertex3dv(positions[v])
-    GL.glEnd()
-
-
-def render(gl: Mesa, width, height, draw, shade_model) -> np.ndarray:
-    GL = gl.GL
-    GL.glShadeModel(shade_model)
-    GL.glEnable(GL.GL_DEPTH_TEST)
-    GL.glDepthFunc(GL.GL_LESS)
-    GL.glClearColor(0.0, 0.0, 0.0, 0.0)
-    GL.glClearDepth(1.0)
-    GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
-    draw()
-    GL.glFinish()
-    assert GL.glGetError() == GL.GL_NO_ERROR
-    return gl.read_pixels(width, height)
-
-
-def parse_feedback(values: list[float], token: int, per_item: int) -> np.ndarray:
-    """Feedback records of one kind → (K, per_item) floats (GL_3D_COLOR: x, y, z, r, g, b, a)."""
-    items, k = [], 0
-    while k < len(values):
-        assert int(values[k]) == token, f"unexpected feedback token {values[k]} at {k}"
-        items.append(values[k + 1 : k + 1 + per_item])
-        k += 1 + per_item
-    return np.array(items, np.float64)
-
-
 def split_pixels(ours: np.ndarray, theirs: np.ndarray):
     """Pixels both cover, minus a 1-pixel band along the silhouettes; and that band."""
     both = (ours[..., 3] > 0) & (theirs[..., 3] > 0)
@@ -477,10 +202,6 @@ def split_pixels(ours: np.ndarray, theirs: np.ndarray):
     band = both & near_edge
     mismatch = either & ~both
     return interior, band, mismatch
-
-
-def last_vertex_provokes(gl: Mesa) -> bool:
-    return gl.GL.glGetIntegerv(gl.GL.GL_PROVOKING_VERTEX) == gl.GL.GL_LAST_VERTEX_CONVENTION
 
 
 def _same_as_neighbours(tile: np.ndarray) -> np.ndarray:
@@ -511,20 +232,9 @@ def test_gl_vertex_colours_equal_our_gouraud_vertex_colours(mesa, addon_module, 
     assert ours.max() < 0.95, "GL clamps colours to [0, 1]: keep the scene below 1"
     assert ours.min() >= 0.0
 
-    prepare(mesa, sphere, scene)
+    prepare(mesa, sphere, scene, WIDTH)
     GL = mesa.GL
-
-    def points():
-        GL.glBegin(GL.GL_POINTS)
-        for v in range(len(positions)):
-            GL.glNormal3dv(normals[v])
-            GL.glVertex3dv(positions[v])
-        GL.glEnd()
-
-    records = parse_feedback(mesa.feedback(points, 8 * len(positions) + 16), int(GL.GL_POINT_TOKEN), 7)
-    assert len(records) == len(positions), "every vertex lies inside the view volume"
-    theirs = records[:, 3:6]
-    np.testing.assert_array_equal(records[:, 6], 1.0)
+    theirs = lit_colours(mesa, positions, normals)
     difference = np.abs(theirs - ours)
     # The scene exercises every term: lit and unlit vertices, inside and outside the spot.
     assert (ours.min(axis=1) < 0.15).any() and (ours.max(axis=1) > 0.6).any()
@@ -542,7 +252,7 @@ def test_gl_vertex_colours_equal_our_gouraud_vertex_colours(mesa, addon_module, 
     right = local_viewer(GL, projection)
     wrong = GL.GL_TRUE if right == GL.GL_FALSE else GL.GL_FALSE
     GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, wrong)
-    other = parse_feedback(mesa.feedback(points, 8 * len(positions) + 16), int(GL.GL_POINT_TOKEN), 7)[:, 3:6]
+    other = lit_colours(mesa, positions, normals)
     GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, right)
     wrong_viewer = np.abs(other - ours).max()
     _report(
@@ -564,7 +274,7 @@ def test_gl_smooth_pixels_equal_our_gouraud_tile(mesa, addon_module, request, pr
     scene = bpy.context.scene
     positions, normals, triangles, _, _ = geometry(addon_module, sphere)
     ours = our_tiles(addon_module, sphere, {"GOURAUD"})["GOURAUD"]
-    width, height = prepare(mesa, sphere, scene)
+    width, height = prepare(mesa, sphere, scene, WIDTH)
     assert ours.shape == (height, width, 4)
     theirs = render(mesa, width, height, lambda: draw_triangles(mesa, positions, normals, triangles), mesa.GL.GL_SMOOTH)
     covered = theirs[..., 3] > 0
@@ -603,7 +313,7 @@ def test_gl_flat_is_the_provoking_vertex_colour(mesa, addon_module, request):
     ours = our_vertex_colours(sphere)
     pixel, triangle = our_visible_triangles(addon_module, sphere)
     tiles = our_tiles(addon_module, sphere, {"FLAT"})
-    width, height = prepare(mesa, sphere, scene)
+    width, height = prepare(mesa, sphere, scene, WIDTH)
     assert last_vertex_provokes(mesa)
     theirs = render(mesa, width, height, lambda: draw_triangles(mesa, positions, normals, triangles), mesa.GL.GL_FLAT)
     provoking = np.zeros((height * width, 4), np.float32)
@@ -640,7 +350,7 @@ def test_gl_flat_pixels_equal_our_flat_tile_under_a_sun(mesa, addon_module, requ
     scene = bpy.context.scene
     positions, normals, triangles, triangle_face, face_normals = geometry(addon_module, sphere)
     ours = our_tiles(addon_module, sphere, {"FLAT"})["FLAT"]
-    width, height = prepare(mesa, sphere, scene)
+    width, height = prepare(mesa, sphere, scene, WIDTH)
     per_triangle = face_normals[triangle_face]
     theirs = render(
         mesa, width, height, lambda: draw_triangles(mesa, positions, normals, triangles, per_triangle), mesa.GL.GL_FLAT
