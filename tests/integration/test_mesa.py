@@ -126,6 +126,102 @@ def build_scene(lights: str = "ALL", projection: str = "ORTHO"):
     return sphere
 
 
+PHI = (1.0 + math.sqrt(5.0)) / 2.0
+ICOSAHEDRON = (
+    [(-1, PHI, 0), (1, PHI, 0), (-1, -PHI, 0), (1, -PHI, 0), (0, -1, PHI), (0, 1, PHI),
+     (0, -1, -PHI), (0, 1, -PHI), (PHI, 0, -1), (PHI, 0, 1), (-PHI, 0, -1), (-PHI, 0, 1)],
+    [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6),
+     (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10),
+     (8, 6, 7), (9, 8, 1)],
+)
+
+
+def frustum(apex=(0.35, 0.25, 1.4), base=1.0, z=-0.6, top=0.6):
+    """A square frustum whose top is the base scaled toward ``apex``: planar trapezoid
+    sides, whose mean of corners is not their area centroid. Outward-wound faces."""
+    bottom = [(-base, -base, z), (base, -base, z), (base, base, z), (-base, base, z)]
+    t = (top - apex[2]) / (z - apex[2])
+    upper = [tuple(a + t * (b - a) for a, b in zip(apex, corner, strict=True)) for corner in bottom]
+    faces = [(3, 2, 1, 0), (4, 5, 6, 7)] + [(i, (i + 1) % 4, 4 + (i + 1) % 4, 4 + i) for i in range(4)]
+    return bottom + upper, faces
+
+
+def big_faces_mesh(name="Facets"):
+    """An icosahedron (20 triangles) and a frustum (6 quads) in one mesh, each face with
+    its own cell of a UV grid (corners well inside it), so a face's texels are easy to find."""
+    (ico_verts, ico_faces), (box_verts, box_faces) = ICOSAHEDRON, frustum()
+    verts = [(0.42 * x - 0.75, 0.42 * y, 0.42 * z) for x, y, z in ico_verts]
+    verts += [(0.45 * x + 0.8, 0.45 * y, 0.45 * z) for x, y, z in box_verts]
+    faces = ico_faces + [tuple(len(ico_verts) + i for i in face) for face in box_faces]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    assert not mesh.validate()
+    uv = mesh.uv_layers.new(name="UVMap")
+    for face in mesh.polygons:
+        column, row = face.index % UV_COLUMNS, face.index // UV_COLUMNS
+        corners = UV_CORNERS[face.loop_total]
+        for loop, (u, v) in zip(face.loop_indices, corners, strict=True):
+            uv.data[loop].uv = ((column + u) / UV_COLUMNS, (row + v) / UV_ROWS)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+UV_COLUMNS, UV_ROWS = 6, 5
+UV_CORNERS = {3: [(0.1, 0.1), (0.9, 0.1), (0.1, 0.9)], 4: [(0.1, 0.1), (0.9, 0.1), (0.9, 0.9), (0.1, 0.9)]}
+
+
+def build_near_light_scene():
+    """Big faces close to a point light and to a perspective camera, so that L, V and the
+    light's distance change across every face; rotated and non-uniformly scaled."""
+    obj = big_faces_mesh()
+    obj.rotation_euler = (0.3, -0.2, 0.5)
+    obj.scale = (1.1, 0.9, 1.0)
+    obj.data.materials.append(
+        scenes.material(
+            "Blinn", ka=0.3, kd=0.6, ks=0.5, shininess=12.0, diffuse_color=(0.7, 0.5, 0.35),
+            specular_color=(1.0, 0.95, 0.9), specular_model="BLINN",
+        )
+    )
+    scene = bpy.context.scene
+    scene.shading_models.ambient_color = (0.2, 0.2, 0.25)
+    scene.shading_models.ambient_intensity = 1.0
+    scene.shading_models.attenuation = (1.0, 0.1, 0.05)  # c0 >= 1: f_att <= 1, as GL needs
+    scenes.point_light((0.1, -1.1, 0.9), color=(1.0, 0.9, 0.8), intensity=1.0)
+    cam = scenes.camera((0.6, -2.6, 1.5), look_at=(0.0, 0.0, 0.0))
+    cam.data.lens = 24.0
+    scene.render.resolution_x, scene.render.resolution_y = 400, 300
+    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+    scenes.update()
+    select_only(obj)
+    return obj
+
+
+def face_points(obj):
+    """Per face, from bpy alone, in world space: the centroid (mean of its vertex positions),
+    the unit face normal (Newell: the sum of consecutive corners' cross products), the last
+    corner (GL_TRIANGLES' provoking vertex, for a triangle drawn in its own order), the
+    area centroid (of a fan of triangles) and the mean of its corners' UVs (inside the
+    face's UV cell)."""
+    matrix = np.array(obj.matrix_world, np.float64)
+    mesh = obj.data
+    local = np.array([v.co for v in mesh.vertices], np.float64)
+    world = local @ matrix[:3, :3].T + matrix[:3, 3]
+    uv = mesh.uv_layers.active.data
+    centroids, normals, last, by_area, uv_centres = [], [], [], [], []
+    for face in mesh.polygons:
+        corners = world[list(face.vertices)]
+        newell = np.cross(corners, np.roll(corners, -1, axis=0)).sum(axis=0)
+        centroids.append(corners.mean(axis=0))
+        normals.append(newell / np.linalg.norm(newell))
+        last.append(corners[-1])
+        fan = [(corners[0], corners[k], corners[k + 1]) for k in range(1, len(corners) - 1)]
+        areas = np.array([np.linalg.norm(np.cross(b - a, c - a)) for a, b, c in fan])
+        by_area.append(sum(w * (a + b + c) / 3.0 for w, (a, b, c) in zip(areas, fan, strict=True)) / areas.sum())
+        uv_centres.append(np.mean([uv[loop].uv for loop in face.loop_indices], axis=0))
+    return tuple(np.array(values) for values in (centroids, normals, last, by_area, uv_centres))
+
+
 # --- the add-on's side ---------------------------------------------------------------------------
 
 
@@ -172,6 +268,23 @@ def our_vertex_colours(obj) -> np.ndarray:
     attribute = obj.data.color_attributes["Gouraud"]
     assert (attribute.domain, attribute.data_type) == ("POINT", "FLOAT_COLOR")
     return colors(obj.data, "Gouraud")[:, :3].astype(np.float64)
+
+
+def our_flat_texels(obj, uv_centres, resolution=256) -> np.ndarray:
+    """Our FLAT image bake, through the operator (float image): the texel under each UV point."""
+    assert bpy.ops.shading_models.bake(
+        model="FLAT", target="IMAGE", name="Flat check", resolution=resolution, float_image=True
+    ) == {"FINISHED"}
+    image = bpy.data.images["Flat check"]
+    width, height = image.size
+    pixels = np.empty(width * height * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    pixels = pixels.reshape(height, width, 4)  # row 0 at the bottom, as UV v = 0
+    columns = np.floor(uv_centres[:, 0] * width).astype(int)
+    rows = np.floor(uv_centres[:, 1] * height).astype(int)
+    texels = pixels[rows, columns]
+    np.testing.assert_array_equal(texels[:, 3], 1.0)
+    return texels[:, :3].astype(np.float64)
 
 
 def our_visible_triangles(addon_module, obj):
@@ -371,3 +484,48 @@ def test_gl_flat_pixels_equal_our_flat_tile_under_a_sun(mesa, addon_module, requ
     assert inside_faces.sum() > 1000
     assert difference[inside_faces].max() < FLAT_TOLERANCE
     assert (difference[edge_pixels] > FLAT_TOLERANCE).mean() < EDGE_SHARE
+
+
+def test_our_flat_is_lit_at_the_face_centroid_with_the_face_normal(mesa, request):
+    """A point light and a perspective camera close to big faces: L, V and the distance
+    change across each face, so where FLAT is evaluated shows. Our FLAT image bake (through
+    the operator) equals, on every face, GL's lighting of one point at the face's centroid
+    with the face normal (feedback mode) and the spec's equation written out in scenes.py.
+    Lit at the provoking vertex (GL_FLAT's point), even with the same normal, or at the
+    area centroid, the faces would have other colours, and the test tells them apart."""
+    obj = build_near_light_scene()
+    scene = bpy.context.scene
+    material = obj.data.materials[0]
+    centroids, face_normals, last_corners, area_centroids, uv_centres = face_points(obj)
+    for part in (slice(0, len(ICOSAHEDRON[1])), slice(len(ICOSAHEDRON[1]), None)):  # each solid's faces
+        outward = np.einsum("ij,ij->i", face_normals[part], centroids[part] - centroids[part].mean(axis=0))
+        assert (outward > 0).all(), "the faces are wound outward"
+    ours = our_flat_texels(obj, uv_centres)
+    assert 0.0 <= ours.min() and ours.max() < 0.95, "GL clamps colours to [0, 1]: keep the scene below 1"
+
+    prepare(mesa, obj, scene, WIDTH)
+    at_centroid = lit_colours(mesa, centroids, face_normals)
+    at_provoking = lit_colours(mesa, last_corners, face_normals)  # the same normal: only the position moves
+    written_out = np.array([scenes.reference_color(scene, material, Vector(c), Vector(n)) for c, n in zip(centroids, face_normals, strict=True)])
+
+    light = np.array(next(o for o in scene.objects if o.type == "LIGHT").matrix_world.translation)
+    lit = np.einsum("ij,ij->i", face_normals, light - centroids) > 0  # the same sign all over a planar face
+    to_gl = np.abs(ours - at_centroid).max(axis=1)
+    to_spec = np.abs(ours - written_out).max(axis=1)
+    off_centre = np.abs(ours - at_provoking).max(axis=1)
+    _report(
+        request.config,
+        f"FLAT image bake vs GL at the centroid with the face normal, point light and perspective ({len(ours)} faces, "
+        f"{lit.sum()} lit): lit faces {_stats(to_gl[lit])}, all {_stats(to_gl)}; vs the spec written out: {_stats(to_spec)}; "
+        f"vs GL at the provoking vertex, lit faces: {_stats(off_centre[lit])}, smallest {off_centre[lit].min():.2e}",
+    )
+    assert lit.sum() >= 8 and (~lit).sum() >= 3
+    assert to_gl.max() < VERTEX_TOLERANCE
+    assert to_spec.max() < 1e-5  # mathutils works in float32
+    # Away from the centroid every lit face has another colour: the test can tell the two rules apart.
+    assert off_centre[lit].min() > 1000 * VERTEX_TOLERANCE
+    np.testing.assert_allclose(at_provoking[~lit], at_centroid[~lit], atol=VERTEX_TOLERANCE)  # ambient only
+    # And it is the mean of the corners, not the area centroid, which differs on trapezoids.
+    trapezoids = lit & (np.linalg.norm(area_centroids - centroids, axis=1) > 1e-2)
+    off_area = np.abs(ours - lit_colours(mesa, area_centroids, face_normals)).max(axis=1)
+    assert trapezoids.sum() >= 2 and off_area[trapezoids].min() > 100 * VERTEX_TOLERANCE
