@@ -94,18 +94,10 @@ def build_scene(lights: str = "ALL", projection: str = "ORTHO"):
     or ``"SUN"`` (a sun only: then lighting depends on the normal alone).
     """
     sphere = scenes.uv_sphere(segments=20, rings=10)
-    sphere.rotation_euler = (0.4, -0.2, 0.3)
-    sphere.scale = (1.1, 1.0, 0.85)
-    sphere.data.materials.append(
-        scenes.material(
-            "Blinn", ka=0.3, kd=0.55, ks=0.35, shininess=37.5, diffuse_color=(0.8, 0.5, 0.3),
-            specular_color=(0.9, 0.95, 1.0), specular_model="BLINN",
-        )
+    blinn_setup(
+        sphere, (0.4, -0.2, 0.3), (1.1, 1.0, 0.85), ambient=(0.3, 0.3, 0.4), attenuation=(1.0, 0.05, 0.02),
+        ka=0.3, kd=0.55, ks=0.35, shininess=37.5, diffuse_color=(0.8, 0.5, 0.3), specular_color=(0.9, 0.95, 1.0),
     )
-    scene = bpy.context.scene
-    scene.shading_models.ambient_color = (0.3, 0.3, 0.4)
-    scene.shading_models.ambient_intensity = 1.0
-    scene.shading_models.attenuation = (1.0, 0.05, 0.02)  # c0 >= 1: f_att <= 1, min(1, ...) is idle
     scenes.sun((-0.5, -0.3, 1.0), color=(0.3, 0.35, 0.5), intensity=0.9)
     if lights == "ALL":
         scenes.point_light((2.0, -3.0, 3.0), color=(0.9, 0.8, 0.7), intensity=1.2)
@@ -119,11 +111,30 @@ def build_scene(lights: str = "ALL", projection: str = "ORTHO"):
     cam = scenes.camera((1.5, -4.0, 3.0), ortho=projection == "ORTHO")
     cam.data.ortho_scale = 3.2
     cam.data.lens = 40.0  # sensor 36 mm (fit AUTO: the larger side)
-    scene.render.resolution_x, scene.render.resolution_y = 400, 300
-    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
-    scenes.update()
-    select_only(sphere)
+    render_and_select(sphere)
     return sphere
+
+
+def blinn_setup(obj, rotation, scale, ambient, attenuation, **material) -> None:
+    """``obj`` rotated and non-uniformly scaled, with one BLINN material; the scene's
+    ambient light and attenuation (c0 >= 1: f_att <= 1, so the spec's min(1, ...), which GL
+    lacks, is idle)."""
+    obj.rotation_euler = rotation
+    obj.scale = scale
+    obj.data.materials.append(scenes.material("Blinn", specular_model="BLINN", **material))
+    settings = bpy.context.scene.shading_models
+    settings.ambient_color = ambient
+    settings.ambient_intensity = 1.0
+    settings.attenuation = attenuation
+
+
+def render_and_select(obj) -> None:
+    """A 400 × 300 render (4:3, square pixels); ``obj`` selected and active."""
+    render = bpy.context.scene.render
+    render.resolution_x, render.resolution_y = 400, 300
+    render.pixel_aspect_x = render.pixel_aspect_y = 1.0
+    scenes.update()
+    select_only(obj)
 
 
 PHI = (1.0 + math.sqrt(5.0)) / 2.0
@@ -175,25 +186,14 @@ def build_near_light_scene():
     """Big faces close to a point light and to a perspective camera, so that L, V and the
     light's distance change across every face; rotated and non-uniformly scaled."""
     obj = big_faces_mesh()
-    obj.rotation_euler = (0.3, -0.2, 0.5)
-    obj.scale = (1.1, 0.9, 1.0)
-    obj.data.materials.append(
-        scenes.material(
-            "Blinn", ka=0.3, kd=0.6, ks=0.5, shininess=12.0, diffuse_color=(0.7, 0.5, 0.35),
-            specular_color=(1.0, 0.95, 0.9), specular_model="BLINN",
-        )
+    blinn_setup(
+        obj, (0.3, -0.2, 0.5), (1.1, 0.9, 1.0), ambient=(0.2, 0.2, 0.25), attenuation=(1.0, 0.1, 0.05),
+        ka=0.3, kd=0.6, ks=0.5, shininess=12.0, diffuse_color=(0.7, 0.5, 0.35), specular_color=(1.0, 0.95, 0.9),
     )
-    scene = bpy.context.scene
-    scene.shading_models.ambient_color = (0.2, 0.2, 0.25)
-    scene.shading_models.ambient_intensity = 1.0
-    scene.shading_models.attenuation = (1.0, 0.1, 0.05)  # c0 >= 1: f_att <= 1, as GL needs
     scenes.point_light((0.1, -1.1, 0.9), color=(1.0, 0.9, 0.8), intensity=1.0)
     cam = scenes.camera((0.6, -2.6, 1.5), look_at=(0.0, 0.0, 0.0))
     cam.data.lens = 24.0
-    scene.render.resolution_x, scene.render.resolution_y = 400, 300
-    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
-    scenes.update()
-    select_only(obj)
+    render_and_select(obj)
     return obj
 
 
@@ -513,11 +513,15 @@ def test_our_flat_is_lit_at_the_face_centroid_with_the_face_normal(mesa, request
     to_gl = np.abs(ours - at_centroid).max(axis=1)
     to_spec = np.abs(ours - written_out).max(axis=1)
     off_centre = np.abs(ours - at_provoking).max(axis=1)
+    # The area centroid is another point than the mean of the corners on trapezoids.
+    trapezoids = lit & (np.linalg.norm(area_centroids - centroids, axis=1) > 1e-2)
+    off_area = np.abs(ours - lit_colours(mesa, area_centroids, face_normals)).max(axis=1)
     _report(
         request.config,
         f"FLAT image bake vs GL at the centroid with the face normal, point light and perspective ({len(ours)} faces, "
         f"{lit.sum()} lit): lit faces {_stats(to_gl[lit])}, all {_stats(to_gl)}; vs the spec written out: {_stats(to_spec)}; "
-        f"vs GL at the provoking vertex, lit faces: {_stats(off_centre[lit])}, smallest {off_centre[lit].min():.2e}",
+        f"vs GL at the provoking vertex, lit faces: {_stats(off_centre[lit])}, smallest {off_centre[lit].min():.2e}; "
+        f"vs GL at the area centroid, {trapezoids.sum()} lit trapezoids: smallest {off_area[trapezoids].min():.2e}",
     )
     assert lit.sum() >= 8 and (~lit).sum() >= 3
     assert to_gl.max() < VERTEX_TOLERANCE
@@ -525,7 +529,5 @@ def test_our_flat_is_lit_at_the_face_centroid_with_the_face_normal(mesa, request
     # Away from the centroid every lit face has another colour: the test can tell the two rules apart.
     assert off_centre[lit].min() > 1000 * VERTEX_TOLERANCE
     np.testing.assert_allclose(at_provoking[~lit], at_centroid[~lit], atol=VERTEX_TOLERANCE)  # ambient only
-    # And it is the mean of the corners, not the area centroid, which differs on trapezoids.
-    trapezoids = lit & (np.linalg.norm(area_centroids - centroids, axis=1) > 1e-2)
-    off_area = np.abs(ours - lit_colours(mesa, area_centroids, face_normals)).max(axis=1)
+    # And it is the mean of the corners, not the area centroid.
     assert trapezoids.sum() >= 2 and off_area[trapezoids].min() > 100 * VERTEX_TOLERANCE
