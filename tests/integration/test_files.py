@@ -1,4 +1,4 @@
-"""Image files (addon/blender/files.py): formats, depths, orientation, colour, atomicity.
+"""Image files (addon/blender/files.py, written through atomic.py): formats, depths, orientation, colour, atomicity.
 
 The module is taken from the installed extension, and OpenImageIO from the bpy wheel
 through the add-on's own ``open_image_io()``; files are checked both through
