@@ -62,6 +62,13 @@ def weighting_property(description: str = "How faces are weighted when averaging
     return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default="UNIFORM")
 
 
+def file_property(description: str):
+    """A file to write: '//' relative to the .blend, as Blender's own path properties."""
+    return StringProperty(
+        name="File", description=description, default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+    )
+
+
 def color_type_property():
     return EnumProperty(
         name="Colour Type", description="Storage of the colour attribute", items=COLOR_TYPE_ITEMS, default="FLOAT_COLOR",

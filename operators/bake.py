@@ -65,12 +65,9 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     float_image: BoolProperty(
         name="Float Image", description="32-bit float linear image (off: 8-bit sRGB-encoded)", default=True,
     )
-    filepath: StringProperty(
-        name="File", description=(
-            "Also save the image here (.exr, .png, .tif; '//' is relative to the .blend; {object} and {model} are "
-            "filled in); an existing file is replaced"
-        ),
-        default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+    filepath: properties.file_property(
+        "Also save the image here (.exr, .png, .tif; '//' is relative to the .blend; {object} and {model} are "
+        "filled in); an existing file is replaced"
     )
     file_depth: EnumProperty(name="File Depth", description="Bit depth of the saved file", items=FILE_DEPTH_ITEMS, default="DEFAULT")
     shared: BoolProperty(

@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, StringProperty
 
+from ..addon import properties
 from ..addon.blender import files
 from ..addon.blender.cmyk import save_cmyk
 
@@ -146,12 +147,9 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
         name="Image", description="Image to export; empty uses the image shown in the active Image Editor",
         default="", search=lambda self, context, edit_text: sorted(i.name for i in bpy.data.images),
     )
-    filepath: StringProperty(
-        name="File", description=(
-            "File to write (.exr, .png, .tif or .tiff, to fit the format; '//' is relative to the .blend); "
-            "an existing file is replaced"
-        ),
-        default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+    filepath: properties.file_property(
+        "File to write (.exr, .png, .tif or .tiff, to fit the format; '//' is relative to the .blend); "
+        "an existing file is replaced"
     )
     format: EnumProperty(name="Format", description="File format and colour model", items=FORMAT_ITEMS, default="PNG")
     filter_glob: StringProperty(default="*.exr;*.png;*.tif;*.tiff", options={"HIDDEN"})

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import EnumProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, IntProperty
 
 from ..addon import properties
 from ..addon.targets import preview
@@ -28,10 +28,7 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
     extras: EnumProperty(name="Extras", description="Difference maps to add", items=properties.EXTRA_ITEMS, options={"ENUM_FLAG"}, default=set())
     normal_source: properties.normal_source_property("Which vertex normals to shade with")
     weighting: properties.weighting_property()
-    filepath: StringProperty(
-        name="File", description="Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)",
-        default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
-    )
+    filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod
     def poll(cls, context):

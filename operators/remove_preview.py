@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import bpy
 
+from ..addon.blender.scene import PREVIEW_STASH
 from ..addon.blender.write import remove_preview
 from ..addon.targets.base import plural
-from .common import poll_selected_meshes, selected_meshes
+from .common import selected_meshes, selected_objects
 
 
 class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
@@ -18,7 +19,10 @@ class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return poll_selected_meshes(cls, context)
+        if context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context)):
+            return True
+        cls.poll_message_set("No selected object shows the bake preview material (in Object Mode)")
+        return False
 
     def execute(self, context):
         restored = [obj.name for obj in selected_meshes(self, context) if remove_preview(obj)]
