@@ -16,8 +16,9 @@ import numpy as np
 from bpy.props import EnumProperty, StringProperty
 
 from ..addon import properties
-from ..addon.blender import files
+from ..addon.blender import files, paths
 from ..addon.blender.cmyk import save_cmyk
+from ..addon.errors import BakeError
 
 # Export format → the file format it writes, at that format's default depth (files.py
 # holds the extensions, depths and names); TIFF_CMYK writes separated inks (cmyk.py).
@@ -84,9 +85,7 @@ def absolute_path(filepath: str) -> Path:
     """``filepath`` with ``//`` resolved against the .blend file's folder."""
     if not filepath:
         raise ExportError("Name a file to export to (filepath)")
-    if filepath.startswith("//") and not bpy.data.filepath:
-        raise ExportError(f"{filepath}: '//' is relative to the .blend file, which is not saved yet: save it or give a full path")
-    return Path(os.path.abspath(bpy.path.abspath(filepath)))
+    return paths.absolute(filepath)
 
 
 def context_image(context):
@@ -184,14 +183,18 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
             image = find_image(self.image, context)
             path = absolute_path(self.filepath)
             check_extension(str(path), self.format)
+            paths.missing_folder(path)
             pixels = linear_pixels(image)
+            created = paths.make_folder(path)
             if self.format == CMYK:
                 save_cmyk(pixels, path)
             else:
                 files.save_pixels(pixels, path, *file_format_and_depth(self.format))
-        except (ExportError, OSError, ValueError) as error:
+        except (BakeError, ExportError, OSError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        if created:
+            self.report({"INFO"}, created)
         width, height = image.size
         shown = f"{files.label(FILE_FORMATS[self.format])} ({holds(self.format)})"
         self.report({"INFO"}, f"Exported '{image.name}' ({width}×{height}) as {shown} to {path}")

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import bpy
 import numpy as np
 
 from ..errors import BakeError
 from ..shading.color import srgb_encode
-from . import files
+from . import files, paths
 
 LINEAR = "Linear Rec.709"  # Blender's name for linear sRGB primaries (4.5 and 5.x)
 SRGB = "sRGB"
@@ -149,13 +147,14 @@ def _new_image(plan: ImagePlan):
     return image
 
 
-def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[tuple[object, str]]:
+def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[tuple[object, str, str]]:
     """Write every (plan, linear RGBA, file path, file depth): all of them or, on any failure, none.
 
     Each image is created (with a fake user) or resized and filled in place, so materials
     using it keep working; then each file is saved. Images without a file are marked to be
     packed into the .blend when it is saved (``pack_unsaved``), so no bake is lost by saving.
-    Returns (image, saved path or "") per write.
+    A missing folder is created (``paths``). Returns (image, saved path or "", report line
+    of a created folder or "") per write.
     """
     done: list[tuple[object, _Backup | None]] = []
     results = []
@@ -170,14 +169,15 @@ def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[
                 _resize(image, plan.width, plan.height)
             write_image(image, rgba, plan.srgb)
         for (plan, rgba, path, depth), (image, _) in zip(writes, done, strict=True):
-            saved = ""
+            saved = created = ""
             if path:
+                created = paths.make_folder(paths.absolute(path))
                 saved = save_image(image, rgba.reshape(plan.height, plan.width, 4), path, depth)
                 if UNSAVED in image:
                     del image[UNSAVED]
             else:
                 image[UNSAVED] = True  # packed on save; a packed image's old bytes are replaced then
-            results.append((image, saved))
+            results.append((image, saved, created))
     except BaseException:
         for image, backup in reversed(done):
             if backup is None:
@@ -231,7 +231,7 @@ def save_image(image, pixels: np.ndarray, path: str, file_depth: str = "") -> st
     was written (linear for float files, sRGB for 8- and 16-bit ones).
     """
     check_output(path, file_depth)
-    absolute = Path(bpy.path.abspath(path))
+    absolute = paths.absolute(path)
     file_format = files.format_from_path(absolute)
     depth = file_depth or files.depth_choices(file_format)[0]
     files.save_pixels(pixels, absolute, file_format, depth)
@@ -251,19 +251,13 @@ def save_image(image, pixels: np.ndarray, path: str, file_depth: str = "") -> st
 
 def check_output(path: str, file_depth: str = "") -> None:
     """Fail before any baking when ``path`` cannot be written as asked (``file_depth``
-    empty: the format's default)."""
-    absolute = Path(bpy.path.abspath(path))
+    empty: the format's default). A missing folder is fine: it is created on saving."""
+    target = paths.absolute(path)
     try:
-        file_format = files.format_from_path(absolute)
+        file_format = files.format_from_path(target)
     except ValueError as error:
         raise BakeError(str(error)) from None
     depth = file_depth or files.depth_choices(file_format)[0]
     if depth not in files.depth_choices(file_format):
         raise BakeError(f"{file_format} files cannot be {depth}: choose one of {', '.join(files.depth_choices(file_format))}")
-    folder = absolute.parent
-    if absolute.is_dir():
-        raise BakeError(f"{absolute} is a folder, not a file")
-    if not folder.is_dir():
-        raise BakeError(f"Cannot save {absolute}: the folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise BakeError(f"Cannot save {absolute}: the folder {folder} is not writable")
+    paths.missing_folder(target)

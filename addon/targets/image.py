@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blender import images, write
+from ..blender import images, paths, write
 from ..errors import BakeError
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
@@ -105,17 +105,16 @@ def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]
 
 
 def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> str:
-    """The file for one image: ``{object}`` and ``{model}`` are filled in; with several
-    images and no ``{object}``, the object's name is added before the extension."""
+    """The file for one image: ``{object}``, ``{model}`` and ``{blend}`` are filled in (made
+    safe: they cannot leave the folder they stand in); with several images and no
+    ``{object}``, the object's name is added before the extension."""
     if not options.filepath:
         return ""
-    path = options.filepath.replace("{model}", options.model.lower())
-    if "{object}" in path:
-        return path.replace("{object}", "_".join(obj_names))
-    if several:
-        root, ext = os.path.splitext(path)
-        return f"{root}_{'_'.join(obj_names)}{ext}"
-    return path
+    template = options.filepath
+    if several and "{object}" not in template:
+        root, ext = os.path.splitext(template)
+        template = f"{root}_{{object}}{ext}"
+    return paths.fill(template, {"object": "_".join(obj_names), "model": options.model.lower(), "blend": paths.blend_name()})
 
 
 def steps(inputs: Inputs, options: ImageOptions) -> Steps:
@@ -157,7 +156,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, (image, saved), (_, covered, grown, degenerate, clock) in zip(
+    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, clock) in zip(
         groups, plans, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -166,7 +165,8 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 write.show_preview(obj, write.preview_material(image, uv_map))
         clock.lap("write image")
         results.append(ImageResult(
-            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved, plan.notes,
+            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved,
+            plan.notes + ((created,) if created else ()),
             clock.stages,
         ))
     return results
@@ -192,6 +192,7 @@ def shade_object_texels(
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
+    clock.lap("read arrays")
     shader = model.shader(prepared.surface)
     clock.lap("model set-up")
     raster = UVRaster(uv[prepared.surface.triangles], *size)

@@ -12,10 +12,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import bpy
 import numpy as np
 
-from ..blender import files, images
+from ..blender import files, images, paths
 from ..blender import scene as read
 from ..errors import BakeError
 from ..shading.maps import heat_scale, heat_tile
@@ -94,6 +93,7 @@ class Preview:
     size: tuple[int, int]
     image: str = ""
     filepath: str = ""
+    created: str = ""  # the report line of a folder created for the file
 
 
 def render(inputs: Inputs, options: PreviewOptions) -> Steps:
@@ -131,9 +131,13 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
     preview = yield from render(inputs, options)
     height, width = preview.sheet.shape[:2]
     plan = images.plan_image(PREVIEW_IMAGE, width, height, True)
-    [(image, _)] = images.commit_images([(plan, preview.sheet.reshape(-1, 4), "", "")])
-    saved = str(files.save_pixels(preview.sheet, bpy.path.abspath(options.filepath))) if options.filepath else ""
-    return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved)
+    [(image, _, _)] = images.commit_images([(plan, preview.sheet.reshape(-1, 4), "", "")])
+    saved = created = ""
+    if options.filepath:
+        target = paths.absolute(options.filepath)
+        created = paths.make_folder(target)
+        saved = str(files.save_pixels(preview.sheet, target))
+    return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved, created)
 
 
 def model_tile(model: str, views: list[ObjectView], cam: Camera) -> np.ndarray:
@@ -151,7 +155,7 @@ def model_tile(model: str, views: list[ObjectView], cam: Camera) -> np.ndarray:
 
 def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
     total = sum(preview.seconds.values())
-    return [(
+    return [("INFO", preview.created)] * bool(preview.created) + [(
         "INFO",
         f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]} in {total:.2f} s "
         f"→ image '{preview.image}'" + (f", saved {preview.filepath}" if preview.filepath else ""),

@@ -292,12 +292,27 @@ def test_an_extension_that_does_not_fit_the_format(tmp_path, file_format, name, 
 
 
 @pytest.mark.parametrize("file_format", ["EXR", "PNG", "TIFF", "TIFF_CMYK"])
-def test_a_missing_folder(tmp_path, file_format):
+def test_a_missing_folder_is_created_and_said(tmp_path, file_format, capfd):
+    """The one rule for every file the add-on writes (docs/faults.md): created, with a report line."""
     new_image("Img", np.zeros((2, 2, 4)), float_buffer=True)
     name = {"EXR": "a.exr", "PNG": "a.png"}.get(file_format, "a.tif")
-    with pytest.raises(RuntimeError, match=r"the folder .*nowhere does not exist"):
-        export(image="Img", filepath=str(tmp_path / "nowhere" / name), format=file_format)
-    assert folder_names(tmp_path) == []
+    assert export(image="Img", filepath=str(tmp_path / "new" / "folder" / name), format=file_format) == {"FINISHED"}
+    assert f"Created folder {tmp_path / 'new' / 'folder'}" in capfd.readouterr().out
+    assert folder_names(tmp_path / "new" / "folder") == [name]
+
+
+def test_a_folder_inside_a_file_is_refused(tmp_path):
+    new_image("Img", np.zeros((2, 2, 4)), float_buffer=True)
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(RuntimeError, match="is a file, not a folder"):
+        export(image="Img", filepath=str(tmp_path / "a_file" / "sub" / "a.png"), format="PNG")
+    assert folder_names(tmp_path) == ["a_file"]
+
+
+def test_a_relative_path_in_an_unsaved_file_says_save_first(tmp_path):
+    new_image("Img", np.zeros((2, 2, 4)), float_buffer=True)
+    with pytest.raises(RuntimeError, match="not saved yet: save it first"):
+        export(image="Img", filepath="//a.png", format="PNG")
 
 
 def test_a_name_no_image_has(tmp_path):

@@ -142,8 +142,9 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path):
     select_only(plane)
     with pytest.raises(RuntimeError, match="needs about .* GiB"):
         bake(resolution=16384)
-    with pytest.raises(RuntimeError, match="does not exist"):
-        bake(filepath=str(tmp_path / "missing" / "x.png"))
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(RuntimeError, match="is a file, not a folder"):
+        bake(filepath=str(tmp_path / "a_file" / "x.png"))
     with pytest.raises(RuntimeError, match="unknown image extension"):
         bake(filepath=str(tmp_path / "x.jpeg"))
     assert "Gouraud" not in bpy.data.images
