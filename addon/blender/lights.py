@@ -1,52 +1,306 @@
-"""Read the scene's lights, ambient light, attenuation and camera into the core's :class:`Lighting`."""
+"""Read the scene's lights, ambient light, attenuation and camera into the core's :class:`Lighting`.
+
+Which lights count (spec, "Illumination"): those Blender's own bake (Cycles) counts, that
+is the lights of the scene as a *render* evaluates it. Measured with bpy 5.0.1 (Cycles
+vertex bakes and the viewport depsgraph, docs/theory.md "Which lights count"):
+
+- counted: a light enabled for render, wherever the viewport hides it (eye icon
+  ``hide_set``, monitor icon ``hide_viewport``, on the light, its collection or the
+  layer collection), lights in linked (library) collections, and lights inside
+  collection instances (nested too), at the instancer's matrix × the light's matrix
+  shifted by the collection's instance offset;
+- not counted: ``hide_render`` on the light, on a collection on its path, or on the
+  instancing object; a collection excluded from the view layer.
+
+The context's depsgraph is a viewport one and Python cannot build a render one, so it
+cannot be asked which lights render: it leaves out what the viewport hides with the
+monitor icon and keeps what is disabled for render. So the render rule is applied here to
+the original data (layer collections, collections, instancers), and the depsgraph serves
+only for the evaluated matrix and light data of each light it holds. A light it does not
+hold (hidden with the monitor icon, itself or through a collection) is placed from its own
+transform and its parents'; its constraints and animation are not evaluated, which is said
+in a warning when it has any.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from ..shading.illumination import Light, Lighting, Viewer
-from .scene import world_matrix
+
+# Blender stops instancing collections inside instanced collections at this depth
+# (MAX_DUPLI_RECUR in object_dupli.cc).
+MAX_INSTANCE_DEPTH = 8
+
+KINDS = ("POINT", "SUN", "SPOT", "AREA")
 
 
 @dataclass
 class SceneLighting:
-    """The scene's lights and camera, before a mesh's materials are added."""
+    """The scene's lights and camera, before a mesh's materials are added.
+
+    ``light_names``: the lights counted, in the order of ``lighting.lights``; a light
+    inside a collection instance is named with its instancers, ``"Empty › Light"``.
+    ``viewer_problem``: why there is no viewer (``lighting.viewer`` is None), as the
+    start of a sentence (see :func:`missing_viewer_reason`), or None when there is one.
+    """
 
     lighting: Lighting
     warnings: list[str]
+    light_names: list[str] = field(default_factory=list)
+    viewer_problem: str | None = None
+
+
+@dataclass(frozen=True)
+class _Found:
+    obj: object  # the original light object
+    matrix: np.ndarray | None  # world matrix for an instance; None: the object's own
+    name: str
 
 
 def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
-    """Lights (visible light objects of the view layer), ambient, attenuation, camera."""
+    """Lights (those a render of ``view_layer`` counts), ambient, attenuation, camera."""
     settings = scene.shading_models
     warnings: list[str] = []
     lights: list[Light] = []
+    names: list[str] = []
     area_lights: list[str] = []
-    for obj in view_layer.objects:
-        if obj.type != "LIGHT" or not obj.visible_get(view_layer=view_layer):
-            continue
-        data = obj.data
-        matrix = world_matrix(obj.evaluated_get(depsgraph))
+    unevaluated: list[str] = []
+    evaluated = Evaluated(depsgraph)
+    for found in render_lights(view_layer, evaluated):
+        obj = found.obj
+        held = evaluated.get(obj)
+        if held is not None:
+            data = held.data
+            own = np.array(held.matrix_world, np.float64)
+        else:
+            data = obj.data
+            own = _unevaluated_world(obj, evaluated)
+            if _has_motion(obj) and obj.name not in unevaluated:
+                unevaluated.append(obj.name)
+        matrix = own if found.matrix is None else found.matrix @ own
         color = tuple(float(c) * data.shading_models.intensity for c in data.color)
-        kind = data.type if data.type in ("POINT", "SUN", "SPOT", "AREA") else "POINT"
+        kind = data.type if data.type in KINDS else "POINT"
         if kind == "AREA":
-            area_lights.append(obj.name)
+            area_lights.append(found.name)
         spot = {"spot_size": data.spot_size, "spot_blend": data.spot_blend} if kind == "SPOT" else {}
         lights.append(
             Light(kind=kind, color=color, position=tuple(matrix[:3, 3]), axis=tuple(matrix[:3, 2]), **spot)
         )
+        names.append(found.name)
     if area_lights:
-        warnings.append(f"Area light{'s' if len(area_lights) > 1 else ''} {', '.join(area_lights)} treated as point lights")
+        warnings.append(_area_warning(area_lights))
+    if unevaluated:
+        warnings.append(_unevaluated_warning(unevaluated))
     if not lights:
-        warnings.append("No visible lights in the view layer: ambient light only")
-    viewer = None
-    camera = scene.camera
-    if camera is not None:
-        matrix = world_matrix(camera.evaluated_get(depsgraph))
-        if camera.type == "CAMERA" and camera.data.type == "ORTHO":
-            viewer = Viewer(direction=tuple(matrix[:3, 2]))
-        else:
-            viewer = Viewer(position=tuple(matrix[:3, 3]))
+        warnings.append("No lights enabled for render: ambient light only")
+    viewer, problem = read_viewer(scene, evaluated)
     ambient = tuple(float(c) * settings.ambient_intensity for c in settings.ambient_color)
     lighting = Lighting(lights=tuple(lights), ambient=ambient, attenuation=tuple(settings.attenuation), viewer=viewer)
-    return SceneLighting(lighting, warnings)
+    return SceneLighting(lighting, warnings, names, problem)
+
+
+# --- which lights a render counts ----------------------------------------------------------
+
+
+def render_lights(view_layer, evaluated: Evaluated) -> Iterator[_Found]:
+    """Every light a render of ``view_layer`` counts, each instance once (see the module doc).
+
+    ``evaluated`` only places collection instances (their instancers' evaluated matrices).
+    """
+    for obj in _enabled_objects(view_layer.layer_collection):
+        yield from _lights_of(obj, None, obj.name, evaluated, 0)
+
+
+def _enabled_objects(layer_collection) -> list:
+    """Objects of the view layer enabled for render, each once, in outliner order."""
+    seen: set[int] = set()
+    objects: list = []
+
+    def visit(layer):
+        if layer.exclude or layer.collection.hide_render:
+            return  # and the whole subtree with it, as in Blender
+        _add_objects(layer.collection, seen, objects)
+        for child in layer.children:
+            visit(child)
+
+    visit(layer_collection)  # the scene collection can be neither excluded nor disabled
+    return objects
+
+
+def _collection_objects(collection) -> list:
+    """Objects of an instanced collection and its children enabled for render, each once."""
+    seen: set[int] = set()
+    objects: list = []
+
+    def visit(coll):
+        if coll.hide_render:
+            return
+        _add_objects(coll, seen, objects)
+        for child in coll.children:
+            visit(child)
+
+    visit(collection)
+    return objects
+
+
+def _add_objects(collection, seen: set[int], objects: list) -> None:
+    for obj in collection.objects:
+        key = obj.as_pointer()
+        if key not in seen:
+            seen.add(key)
+            objects.append(obj)
+
+
+def _lights_of(obj, placement, name: str, evaluated: Evaluated, depth: int) -> Iterator[_Found]:
+    """``obj`` itself if it is a light, or the lights it instances.
+
+    ``placement`` is None for an object of the view layer, else the matrix that takes an
+    instanced collection's space to the world (instancers' matrices and offsets).
+    """
+    if obj.hide_render:
+        return
+    if obj.type == "LIGHT":
+        yield _Found(obj, placement, name)
+        return
+    collection = obj.instance_collection if obj.instance_type == "COLLECTION" else None
+    if collection is None or depth >= MAX_INSTANCE_DEPTH:
+        return
+    offset = np.eye(4)
+    offset[:3, 3] = -np.array(collection.instance_offset, np.float64)
+    inner = _world(obj, evaluated) @ offset
+    if placement is not None:
+        inner = placement @ inner
+    for child in _collection_objects(collection):
+        yield from _lights_of(child, inner, f"{name} › {child.name}", evaluated, depth + 1)
+
+
+# --- world matrices --------------------------------------------------------------------------
+
+
+class Evaluated:
+    """The objects a depsgraph has evaluated, looked up by original object.
+
+    ``evaluated_get`` is no test of that: for a light in a collection instance hidden with
+    the monitor icon it returns a copy that claims ``is_evaluated`` but was never
+    evaluated (its matrix is zero; measured, bpy 5.0.1). Membership of ``depsgraph.ids``
+    is: it holds every object evaluated, those hidden with the eye icon and those inside
+    collection instances included (``depsgraph.objects`` leaves both out).
+    """
+
+    def __init__(self, depsgraph):
+        self.depsgraph = depsgraph
+        self._held = {
+            id_.original.as_pointer() for id_ in depsgraph.ids if getattr(id_, "id_type", None) == "OBJECT"
+        } if depsgraph is not None else set()
+
+    def get(self, obj):
+        """The evaluated ``obj``, or None when the depsgraph did not evaluate it."""
+        if obj.as_pointer() not in self._held:
+            return None
+        return obj.evaluated_get(self.depsgraph)
+
+
+def _world(obj, evaluated: Evaluated) -> np.ndarray:
+    """``obj``'s world matrix: evaluated when the depsgraph holds it, else from its transform."""
+    held = evaluated.get(obj)
+    if held is not None:
+        return np.array(held.matrix_world, np.float64)
+    return _unevaluated_world(obj, evaluated)
+
+
+def _unevaluated_world(obj, evaluated: Evaluated) -> np.ndarray:
+    """World matrix of an object the depsgraph does not hold: parent × parent inverse × basis.
+
+    Its stored ``matrix_world`` is whatever an earlier evaluation left (the identity for a
+    light that was never shown), so it is rebuilt from the transform. A parent other than
+    an object (a bone, vertices) cannot be followed without evaluation: the stored matrix
+    is kept then.
+    """
+    basis = np.array(obj.matrix_basis, np.float64)
+    parent = obj.parent
+    if parent is None:
+        return basis
+    if obj.parent_type != "OBJECT":
+        return np.array(obj.matrix_world, np.float64)
+    return _world(parent, evaluated) @ np.array(obj.matrix_parent_inverse, np.float64) @ basis
+
+
+def _has_motion(obj) -> bool:
+    """True when an unevaluated placement may differ from what a render shows."""
+    animation = obj.animation_data
+    animated = animation is not None and (animation.action is not None or len(animation.drivers) > 0)
+    return animated or len(obj.constraints) > 0 or (obj.parent is not None and obj.parent_type != "OBJECT")
+
+
+# --- the viewer ----------------------------------------------------------------------------------
+
+
+def missing_viewer_reason(scene) -> str | None:
+    """Why the scene has no viewer for ``V``, as the start of a sentence; None when it has one.
+
+    "The scene has no camera", or "The scene camera 'Empty' is an EMPTY, not a camera"
+    (Blender lets any object be the scene camera; only a camera has a lens to view through).
+    """
+    camera = scene.camera
+    if camera is None:
+        return "The scene has no camera"
+    if camera.type != "CAMERA":
+        return f"The scene camera '{camera.name}' is {'an' if camera.type[0] in 'AEIOU' else 'a'} {camera.type}, not a camera"
+    return None
+
+
+def specular_viewer_error(reason: str, object_name: str) -> str:
+    """The bake's error when a material of ``object_name`` has ks > 0 and there is no viewer."""
+    remedy = "add a camera to view it from" if "no camera" in reason else "make a camera the scene camera"
+    return (
+        f"{reason}, and '{object_name}' has a material with a specular term (ks > 0): {remedy}, or set ks to 0"
+    )
+
+
+def preview_camera_error(reason: str) -> str:
+    """The preview's error when the scene camera cannot be looked through."""
+    if "no camera" in reason:
+        return "The preview looks through the scene camera: add a camera and make it active"
+    return f"{reason}: the preview looks through the scene camera; make a camera the scene camera"
+
+
+def read_viewer(scene, evaluated: Evaluated) -> tuple[Viewer | None, str | None]:
+    """The viewer from the scene camera, or None and the reason (:func:`missing_viewer_reason`)."""
+    problem = missing_viewer_reason(scene)
+    if problem is not None:
+        return None, problem
+    camera = scene.camera
+    matrix = _world(camera, evaluated)
+    if camera.data.type == "ORTHO":
+        return Viewer(direction=tuple(matrix[:3, 2])), None
+    return Viewer(position=tuple(matrix[:3, 3])), None
+
+
+# --- messages ------------------------------------------------------------------------------------
+
+
+def _listed(names: list[str]) -> str:
+    quoted = [f"'{name}'" for name in names]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} and {quoted[-1]}"
+
+
+def _unevaluated_warning(names: list[str]) -> str:
+    if len(names) == 1:
+        return (
+            f"The light {_listed(names)} is hidden in the viewport (monitor icon), so Blender does not "
+            "evaluate it: it is lit from its own transform, without its constraints, drivers or animation"
+        )
+    return (
+        f"The lights {_listed(names)} are hidden in the viewport (monitor icon), so Blender does not "
+        "evaluate them: they are lit from their own transforms, without their constraints, drivers or animation"
+    )
+
+
+def _area_warning(names: list[str]) -> str:
+    if len(names) == 1:
+        return f"The area light {_listed(names)} is lit as a point light at its centre"
+    return f"The area lights {_listed(names)} are lit as point lights at their centres"
