@@ -6,7 +6,7 @@ import math
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 
 def select_only(*objects) -> None:
@@ -121,18 +121,121 @@ def attribute_snapshot(mesh) -> dict:
 # --- An independent evaluation of the spec, one sample at a time with mathutils -------------
 
 
-def world_lights(scene):
-    lights = []
-    for obj in scene.objects:
-        if obj.type != "LIGHT" or not obj.visible_get():
+def spot_factor(cosine: float, spot_size: float, spot_blend: float) -> float:
+    """The spec's S (docs/theory.md), written out: 0 outside the cone, smoothstep over the band.
+
+    ``cosine``: cos of the angle between the spot's axis (its −Z) and the direction from the
+    light to the point; the cone's edge is at ``cos(spot_size/2)``, the band is
+    ``(1 − edge)·spot_blend`` wide inside it.
+    """
+    edge = math.cos(spot_size / 2)
+    width = (1 - edge) * spot_blend
+    if cosine <= edge:
+        return 0.0
+    if width <= 0:
+        return 1.0
+    t = min(1.0, (cosine - edge) / width)
+    return t * t * (3 - 2 * t)
+
+
+def attenuation(d: float, c0: float, c1: float, c2: float) -> float:
+    """The spec's f_att(d) = min(1, 1/(c0 + c1·d + c2·d²)); a denominator <= 0 is no attenuation."""
+    denominator = c0 + c1 * d + c2 * d * d
+    return min(1.0, 1.0 / denominator) if denominator > 0 else 1.0
+
+
+def transform_world(obj) -> Matrix:
+    """An object's world matrix from its own transform and its parents' (no constraints).
+
+    Not ``matrix_world``: for an object Blender has not evaluated (hidden with the monitor
+    icon) that is stale, the identity for one never shown.
+    """
+    local = Matrix.LocRotScale(obj.location, obj.rotation_euler if obj.rotation_mode != "QUATERNION"
+                               else obj.rotation_quaternion, obj.scale)
+    if obj.parent is None:
+        return local
+    return transform_world(obj.parent) @ obj.matrix_parent_inverse @ local
+
+
+def _layer_paths(layer, path=()):
+    """(layer collection, collections from the scene's down to it) for every non-excluded one."""
+    if layer.exclude:
+        return
+    path = path + (layer.collection,)
+    yield layer, path
+    for child in layer.children:
+        yield from _layer_paths(child, path)
+
+
+def _render_objects(collection):
+    """Objects of a collection and of its children, where no collection on the way is disabled for render."""
+    if collection.hide_render:
+        return []
+    objects = list(collection.objects)
+    for child in collection.children:
+        objects += [obj for obj in _render_objects(child) if obj not in objects]
+    return objects
+
+
+def _instanced_lights(collection, instancer_world: Matrix, label: str, depth=0):
+    """Lights a render finds in a collection instanced by an object at ``instancer_world``.
+
+    Each object of the collection lands at ``instancer_world · T(−instance_offset) · its own matrix``.
+    """
+    if depth > 8:
+        return
+    placement = instancer_world @ Matrix.Translation(-Vector(collection.instance_offset))
+    for obj in _render_objects(collection):
+        if obj.hide_render:
             continue
+        world = placement @ transform_world(obj)
+        if obj.type == "LIGHT":
+            yield obj, world, f"{label} › {obj.name}"
+        elif obj.instance_type == "COLLECTION" and obj.instance_collection is not None:
+            yield from _instanced_lights(obj.instance_collection, world, f"{label} › {obj.name}", depth + 1)
+
+
+def counted_lights(scene, view_layer=None):
+    """The lights the spec counts, as (object, world matrix, label): its words, followed literally.
+
+    "Every light of the evaluated scene that is enabled for render, lights inside collection
+    instances included; a light disabled for render, in a collection disabled for render or
+    excluded from the view layer does not count; hiding in the viewport does not remove it."
+    Viewport flags (``hide_viewport``, ``hide_get``) are never looked at here.
+    """
+    view_layer = view_layer or bpy.context.view_layer
+    found, seen = [], set()
+    for _layer, path in _layer_paths(view_layer.layer_collection):
+        if any(collection.hide_render for collection in path):
+            continue
+        for obj in path[-1].objects:
+            if obj.name_full in seen or obj.hide_render:
+                continue
+            seen.add(obj.name_full)
+            if obj.type == "LIGHT":
+                found.append((obj, transform_world(obj), obj.name))
+            elif obj.instance_type == "COLLECTION" and obj.instance_collection is not None:
+                found.extend(_instanced_lights(obj.instance_collection, transform_world(obj), obj.name))
+    return found
+
+
+def world_lights(scene, lights=None):
+    """(kind, position, +Z axis, Il, light data) of each counted light, or of ``lights``
+    given as (object, world matrix) pairs."""
+    if lights is None:
+        lights = [(obj, matrix) for obj, matrix, _ in counted_lights(scene)]
+    result = []
+    for obj, matrix in lights:
         color = Vector(obj.data.color) * obj.data.shading_models.intensity
-        lights.append((obj.data.type, obj.matrix_world.translation.copy(), obj.matrix_world.col[2].xyz.normalized(), color, obj.data))
-    return lights
+        result.append((obj.data.type, matrix.translation.copy(), matrix.col[2].xyz.normalized(), color, obj.data))
+    return result
 
 
-def reference_color(scene, mat, point: Vector, normal: Vector) -> Vector:
-    """The spec's equation for one point, written out plainly (no add-on code)."""
+def reference_color(scene, mat, point: Vector, normal: Vector, lights=None) -> Vector:
+    """The spec's equation for one point, written out plainly (no add-on code).
+
+    ``lights``: (object, world matrix) pairs to light with instead of :func:`counted_lights`.
+    """
     s = mat.shading_models if mat is not None else None
     ka, kd, ks = (s.ka, s.kd, s.ks) if s else (0.2, 0.8, 0.5)
     n_exp = s.shininess if s else 32.0
@@ -141,27 +244,19 @@ def reference_color(scene, mat, point: Vector, normal: Vector) -> Vector:
     blinn = s is not None and s.specular_model == "BLINN"
     settings = scene.shading_models
     ia = Vector(settings.ambient_color) * settings.ambient_intensity
-    c0, c1, c2 = settings.attenuation
+    c = tuple(settings.attenuation)
     result = Vector((ka * od.x * ia.x, ka * od.y * ia.y, ka * od.z * ia.z))
     cam = scene.camera
-    for kind, position, axis, color, data in world_lights(scene):
+    for kind, position, axis, color, data in world_lights(scene, lights):
         if kind == "SUN":
             to_light, f = axis, 1.0
-        else:
+        else:  # point, spot, and area (a point at its centre)
             to_light = position - point
             d = to_light.length
             to_light.normalize()
-            denominator = c0 + c1 * d + c2 * d * d
-            f = min(1.0, 1.0 / denominator) if denominator > 0 else 1.0
+            f = attenuation(d, *c)
             if kind == "SPOT":
-                cosine = (-to_light).dot(-axis)
-                c_edge = math.cos(data.spot_size / 2)
-                width = (1 - c_edge) * data.spot_blend
-                if cosine <= c_edge:
-                    f = 0.0
-                elif width > 0:
-                    t = min(1.0, (cosine - c_edge) / width)
-                    f *= t * t * (3 - 2 * t)
+                f *= spot_factor((-to_light).dot(-axis), data.spot_size, data.spot_blend)
         n_dot_l = normal.dot(to_light)
         diffuse = kd * max(n_dot_l, 0.0)
         spec = 0.0

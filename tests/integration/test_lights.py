@@ -1,0 +1,332 @@
+"""Which lights count and how each is read: through ``shading_models.bake``, against the spec.
+
+Expectations come from tests/integration/scenes.py (the spec's equation, its smoothstep
+spot and attenuation written out) with each case's light placed by hand, and, for which
+lights count at all, from Cycles' own bake of the same scene (the spec says: the lights
+Blender's bake counts).
+"""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Euler, Matrix, Vector
+
+import scenes
+from scenes import colors, reference_color, select_only
+
+# Cycles point lights of power P are the spec's point light of Il = P/(4π) under
+# attenuation (0, 0, 1) wherever d > 1 (facts.md): every light here is 2 or more above the plane.
+WATTS = 4 * math.pi
+
+
+def grid(subdivisions=8, size=2.0):
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=subdivisions, y_subdivisions=subdivisions, size=size)
+    return bpy.context.object
+
+
+def light(name, location, collection=None, kind="POINT"):
+    data = bpy.data.lights.new(name, kind)
+    data.energy = WATTS
+    data.shadow_soft_size = 0.0
+    data.shading_models.intensity = 1.0
+    obj = bpy.data.objects.new(name, data)
+    obj.location = location
+    (collection or bpy.context.scene.collection).objects.link(obj)
+    return obj
+
+
+def collection(name, parent=None, linked=True):
+    coll = bpy.data.collections.new(name)
+    if linked:
+        (parent or bpy.context.scene.collection).children.link(coll)
+    return coll
+
+
+def instancer(name, coll, location=(0, 0, 0), rotation=(0, 0, 0)):
+    obj = bpy.data.objects.new(name, None)
+    obj.instance_type = "COLLECTION"
+    obj.instance_collection = coll
+    obj.location = location
+    obj.rotation_euler = rotation
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def layer(name):
+    bpy.context.view_layer.update()
+    return bpy.context.view_layer.layer_collection.children[name]
+
+
+def linked_collection(tmp_path, name="Library Lights", location=(0.3, 0.2, 2.5)):
+    """A collection with a light, written to a .blend and linked back from it."""
+    coll = bpy.data.collections.new(name)
+    lamp = light("Library Lamp", location, coll)
+    path = tmp_path / "lights.blend"
+    bpy.data.libraries.write(str(path), {coll}, fake_user=True)
+    data = lamp.data
+    bpy.data.objects.remove(lamp)
+    bpy.data.lights.remove(data)
+    bpy.data.collections.remove(coll)
+    with bpy.data.libraries.load(str(path), link=True) as (source, target):
+        target.collections = [name]
+    linked = target.collections[0]
+    assert linked.library is not None
+    return linked
+
+
+# Each case builds its light in one of Blender's ways and returns where the spec puts it
+# (world position), or None when the light must not count.
+
+
+def plain(tmp_path):
+    light("Lamp", (0.4, -0.3, 2.2))
+    return Vector((0.4, -0.3, 2.2))
+
+
+def disabled_for_render(tmp_path):
+    light("Lamp", (0.4, -0.3, 2.2)).hide_render = True
+    return None
+
+
+def hidden_with_the_eye(tmp_path):
+    lamp = light("Lamp", (0.4, -0.3, 2.2))
+    bpy.context.view_layer.update()
+    lamp.hide_set(True)
+    assert lamp.hide_get()
+    return Vector((0.4, -0.3, 2.2))
+
+
+def hidden_with_the_monitor(tmp_path):
+    # Made hidden: Blender never evaluates it, so its matrix_world stays the identity.
+    light("Lamp", (0.4, -0.3, 2.2)).hide_viewport = True
+    return Vector((0.4, -0.3, 2.2))
+
+
+def hidden_with_the_monitor_under_a_parent(tmp_path):
+    parent = bpy.data.objects.new("Parent", None)
+    parent.location = (0.5, 0, 1)
+    parent.rotation_euler = (0, 0, math.pi / 2)
+    bpy.context.scene.collection.objects.link(parent)
+    lamp = light("Lamp", (0.3, 0.2, 1.5))
+    lamp.parent = parent
+    lamp.hide_viewport = True
+    return Vector((0.5 - 0.2, 0.3, 2.5))  # rotated a quarter turn about z, then moved
+
+
+def in_a_collection_disabled_for_render(tmp_path):
+    coll = collection("Off")
+    coll.hide_render = True
+    light("Lamp", (0.4, -0.3, 2.2), coll)
+    return None
+
+
+def in_a_child_of_a_collection_disabled_for_render(tmp_path):
+    outer = collection("Off")
+    outer.hide_render = True
+    light("Lamp", (0.4, -0.3, 2.2), collection("Inner", outer))
+    return None
+
+
+def in_a_collection_hidden_with_the_monitor(tmp_path):
+    coll = collection("Hidden")
+    coll.hide_viewport = True
+    light("Lamp", (0.4, -0.3, 2.2), coll)
+    return Vector((0.4, -0.3, 2.2))
+
+
+def in_a_collection_hidden_with_the_eye(tmp_path):
+    coll = collection("Hidden")
+    light("Lamp", (0.4, -0.3, 2.2), coll)
+    layer("Hidden").hide_viewport = True
+    return Vector((0.4, -0.3, 2.2))
+
+
+def in_a_collection_excluded_from_the_view_layer(tmp_path):
+    coll = collection("Excluded")
+    light("Lamp", (0.4, -0.3, 2.2), coll)
+    layer("Excluded").exclude = True
+    return None
+
+
+def in_a_collection_instance(tmp_path):
+    coll = collection("Rig", linked=False)
+    coll.instance_offset = (1, 0, 0)
+    light("Lamp", (1, 1, 0.5), coll)
+    instancer("Instance", coll, (0.5, 0, 2), (0, 0, math.pi / 2))
+    # (1, 1, 0.5) − offset = (0, 1, 0.5); a quarter turn: (−1, 0, 0.5); moved: (−0.5, 0, 2.5).
+    return Vector((-0.5, 0, 2.5))
+
+
+def in_a_nested_collection_instance(tmp_path):
+    inner = collection("Inner", linked=False)
+    light("Lamp", (0, 0.5, 0), inner)
+    outer = collection("Outer", linked=False)
+    nested = bpy.data.objects.new("Nested", None)
+    nested.instance_type = "COLLECTION"
+    nested.instance_collection = inner
+    nested.location = (0.2, 0, 1)
+    outer.objects.link(nested)
+    instancer("Instance", outer, (0, 0, 1.5))
+    return Vector((0.2, 0.5, 2.5))
+
+
+def in_an_instanced_collection_hidden_with_the_monitor(tmp_path):
+    coll = collection("Rig", linked=False)
+    coll.hide_viewport = True
+    light("Lamp", (0, 0, 1), coll)
+    instancer("Instance", coll, (0.3, 0.3, 1.2))
+    return Vector((0.3, 0.3, 2.2))
+
+
+def from_an_instancer_hidden_with_the_monitor(tmp_path):
+    coll = collection("Rig", linked=False)
+    light("Lamp", (0, 0, 1), coll)
+    instancer("Instance", coll, (0.3, 0.3, 1.2)).hide_viewport = True
+    return Vector((0.3, 0.3, 2.2))
+
+
+def from_an_instancer_disabled_for_render(tmp_path):
+    coll = collection("Rig", linked=False)
+    light("Lamp", (0, 0, 1), coll)
+    instancer("Instance", coll, (0.3, 0.3, 1.2)).hide_render = True
+    return None
+
+
+def in_an_instanced_collection_disabled_for_render(tmp_path):
+    coll = collection("Rig", linked=False)
+    coll.hide_render = True
+    light("Lamp", (0, 0, 1), coll)
+    instancer("Instance", coll, (0.3, 0.3, 1.2))
+    return None
+
+
+def disabled_for_render_inside_an_instance(tmp_path):
+    coll = collection("Rig", linked=False)
+    light("Lamp", (0, 0, 1), coll).hide_render = True
+    instancer("Instance", coll, (0.3, 0.3, 1.2))
+    return None
+
+
+def in_a_linked_collection(tmp_path):
+    bpy.context.scene.collection.children.link(linked_collection(tmp_path))
+    return Vector((0.3, 0.2, 2.5))
+
+
+def in_an_instance_of_a_linked_collection(tmp_path):
+    instancer("Instance", linked_collection(tmp_path), (-0.5, 0, 0.5))
+    return Vector((-0.2, 0.2, 3.0))
+
+
+CASES = [
+    plain, disabled_for_render, hidden_with_the_eye, hidden_with_the_monitor,
+    hidden_with_the_monitor_under_a_parent, in_a_collection_disabled_for_render,
+    in_a_child_of_a_collection_disabled_for_render, in_a_collection_hidden_with_the_monitor,
+    in_a_collection_hidden_with_the_eye, in_a_collection_excluded_from_the_view_layer,
+    in_a_collection_instance, in_a_nested_collection_instance,
+    in_an_instanced_collection_hidden_with_the_monitor, from_an_instancer_hidden_with_the_monitor,
+    from_an_instancer_disabled_for_render, in_an_instanced_collection_disabled_for_render,
+    disabled_for_render_inside_an_instance, in_a_linked_collection, in_an_instance_of_a_linked_collection,
+]
+
+
+def cycles(obj) -> np.ndarray:
+    """π × Cycles' DIFFUSE/DIRECT vertex bake of ``obj`` (1 sample): the spec's diffuse term."""
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    attributes = obj.data.color_attributes
+    attributes.active_color = attributes.new("Cycles", "FLOAT_COLOR", "POINT")
+    assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="VERTEX_COLORS") == {"FINISHED"}
+    return math.pi * colors(obj.data, "Cycles")[:, :3]
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda case: case.__name__)
+def test_the_lights_that_count_are_those_cycles_bakes_with(case, tmp_path, capfd):
+    plane = grid()
+    white = scenes.cycles_white(plane)
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    expected_at = case(tmp_path)
+    select_only(plane)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    out = capfd.readouterr().out
+    got = colors(plane.data, "Gouraud")[:, :3]
+    positions = [plane.matrix_world @ v.co for v in plane.data.vertices]
+    up = Vector((0, 0, 1))
+    if expected_at is None:
+        np.testing.assert_array_equal(got, 0.0)
+        assert "No lights enabled for render: ambient light only" in out
+    else:
+        lamp = next(obj for obj in bpy.data.objects if obj.type == "LIGHT")
+        placed = [(lamp, Matrix.Translation(expected_at))]
+        expected = np.array([reference_color(bpy.context.scene, white, p, up, lights=placed) for p in positions])
+        assert expected.min() > 0.05  # the light reaches every vertex: a wrong place shows
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+        assert "ambient light only" not in out
+    # scenes.counted_lights (used by every other test's reference) agrees with the case.
+    counted = scenes.counted_lights(bpy.context.scene)
+    assert [tuple(round(x, 6) for x in m.translation) for _, m, _ in counted] == (
+        [] if expected_at is None else [tuple(round(x, 6) for x in expected_at)]
+    )
+    # And the spec's rule is Cycles' rule: Cycles lights the plane exactly when we do, as much.
+    np.testing.assert_allclose(cycles(plane), got, atol=2e-4)
+
+
+def test_a_blended_spot_softens_its_edge_by_the_smoothstep_of_the_spec():
+    plane = grid(subdivisions=60, size=3.0)
+    shiny = scenes.material("Shiny", ka=0.1, kd=0.7, ks=0.4, shininess=8, diffuse_color=(0.9, 0.7, 0.5))
+    plane.data.materials.append(shiny)
+    spot = scenes.point_light((0.1, -0.05, 1.2), name="Spot", kind="SPOT", color=(1, 0.9, 0.8), intensity=1.5)
+    spot.data.spot_size = math.radians(60)
+    spot.data.spot_blend = 0.5
+    spot.rotation_euler = (math.radians(12), math.radians(-8), 0)  # tilted: its axis is read too
+    scenes.camera((0.5, -3, 2))
+    scene = bpy.context.scene
+    scene.shading_models.attenuation = (1, 0.3, 0.2)
+    scenes.update()
+    select_only(plane)
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    got = colors(plane.data, "Gouraud")[:, :3]
+    positions = [plane.matrix_world @ v.co for v in plane.data.vertices]
+    up = Vector((0, 0, 1))
+    # Where each vertex lies: outside the cone, in the blend band, inside it (S from the formula).
+    axis = -(Euler(spot.rotation_euler).to_matrix() @ up)
+    factors = np.array([
+        scenes.spot_factor((p - spot.location).normalized().dot(axis), spot.data.spot_size, spot.data.spot_blend)
+        for p in positions
+    ])
+    band = (factors > 0.02) & (factors < 0.98)
+    assert band.sum() > 100 and (factors == 0).sum() > 100 and (factors == 1).sum() > 100
+    expected = np.array([reference_color(scene, shiny, p, up) for p in positions])
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+    # A hard cone (spot_blend read as 0) would be off by much more than the tolerance there.
+    spot.data.spot_blend = 0.0
+    hard = np.array([reference_color(scene, shiny, p, up) for p in positions])
+    assert np.abs(hard[band] - got[band]).max() > 0.1
+
+
+def test_an_area_light_is_lit_as_a_point_light_at_its_centre_and_said_so(capfd):
+    sphere = scenes.uv_sphere(segments=24, rings=12)
+    matte = scenes.material("Matte", ka=0.05, kd=0.8, ks=0.3, shininess=12)
+    sphere.data.materials.append(matte)
+    area = scenes.point_light((1.5, -1.0, 2.0), name="Area", kind="AREA", color=(0.8, 0.9, 1.0), intensity=2.0)
+    area.data.size = 1.5
+    area.rotation_euler = (0.7, 0.2, 0.4)  # an area light's facing plays no part
+    scenes.camera((0, -5, 1))
+    scene = bpy.context.scene
+    scene.shading_models.attenuation = (1, 0.1, 0.05)
+    scenes.update()
+    select_only(sphere)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    assert "The area light 'Area' is lit as a point light at its centre" in capfd.readouterr().out
+    point = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    point.data.color = (0.8, 0.9, 1.0)
+    point.data.shading_models.intensity = 2.0
+    placed = [(point, Matrix.Translation((1.5, -1.0, 2.0)))]
+    normals, positions = scenes.face_average_normals(sphere)
+    expected = np.array([reference_color(scene, matte, p, n, lights=placed) for p, n in zip(positions, normals, strict=True)])
+    np.testing.assert_allclose(colors(sphere.data, "Gouraud")[:, :3], expected, rtol=1e-5, atol=1e-6)
