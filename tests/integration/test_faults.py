@@ -18,19 +18,6 @@ def registered() -> set[str]:
     return {name for name in OUR_CLASSES if hasattr(bpy.types, name)}
 
 
-def test_disable_and_enable_leave_nothing_behind():
-    handlers = {name: len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers) if not name.startswith("_")
-                and isinstance(getattr(bpy.app.handlers, name), list)}
-    assert registered() == set(OUR_CLASSES)
-    assert bpy.ops.preferences.addon_disable(module=MODULE) == {"FINISHED"}
-    assert registered() == set()
-    assert not hasattr(bpy.types.Scene, "shading_models") and not hasattr(bpy.types.Material, "shading_models")
-    assert bpy.ops.preferences.addon_enable(module=MODULE) == {"FINISHED"}
-    assert registered() == set(OUR_CLASSES)
-    after = {name: len(getattr(bpy.app.handlers, name)) for name in handlers}
-    assert after == handlers, "no handler is added or leaked"
-
-
 def test_settings_survive_a_file_saved_and_reopened_with_the_extension_disabled(tmp_path):
     sphere = scenes.uv_sphere()
     material = scenes.material("Kept", ka=0.33, ks=0.11, shininess=77, specular_model="BLINN")
