@@ -330,3 +330,127 @@ def test_an_area_light_is_lit_as_a_point_light_at_its_centre_and_said_so(capfd):
     normals, positions = scenes.face_average_normals(sphere)
     expected = np.array([reference_color(scene, matte, p, n, lights=placed) for p, n in zip(positions, normals, strict=True)])
     np.testing.assert_allclose(colors(sphere.data, "Gouraud")[:, :3], expected, rtol=1e-5, atol=1e-6)
+
+
+# --- what read_lighting tells its callers: the lights' names, warnings, the viewer ------------
+
+
+@pytest.fixture(scope="module")
+def lights_module(installed):
+    return installed("addon.blender.lights")
+
+
+def read(lights_module):
+    return lights_module.read_lighting(bpy.context.scene, bpy.context.view_layer, bpy.context.evaluated_depsgraph_get())
+
+
+def test_the_lights_used_are_named_instances_with_their_instancer(lights_module):
+    light("Lamp", (0, 0, 2))
+    light("Off", (0, 0, 3)).hide_render = True
+    rig = collection("Rig", linked=False)
+    light("Bulb", (0, 0, 1), rig)
+    instancer("Left", rig, (-1, 0, 1))
+    instancer("Right", rig, (1, 0, 1))
+    area = light("Panel", (0, 1, 2), kind="AREA")
+    scenes.update()
+    got = read(lights_module)
+    assert sorted(got.light_names) == ["Lamp", "Left › Bulb", "Panel", "Right › Bulb"]
+    positions = {name: tuple(round(x, 6) for x in lamp.position) for name, lamp in zip(got.light_names, got.lighting.lights, strict=True)}
+    assert positions["Left › Bulb"] == (-1, 0, 2) and positions["Right › Bulb"] == (1, 0, 2)
+    assert got.warnings == [f"The area light '{area.name}' is lit as a point light at its centre"]
+    light("Panel 2", (0, 2, 2), kind="AREA")
+    assert read(lights_module).warnings == ["The area lights 'Panel' and 'Panel 2' are lit as point lights at their centres"]
+
+
+def test_no_light_enabled_for_render_is_said_so(lights_module):
+    light("Off", (0, 0, 3)).hide_render = True
+    got = read(lights_module)
+    assert got.lighting.lights == () and got.light_names == []
+    assert got.warnings == ["No lights enabled for render: ambient light only"]
+
+
+def test_a_light_blender_does_not_evaluate_is_placed_by_its_transform_and_its_constraints_are_said_lost(capfd):
+    plane = grid()
+    white = scenes.cycles_white(plane)
+    target = bpy.data.objects.new("Target", None)
+    target.location = (3, 0, 0)
+    bpy.context.scene.collection.objects.link(target)
+    lamp = light("Lamp", (0.2, 0.1, 2.0))
+    lamp.constraints.new("TRACK_TO").target = target  # rotates it: no matter for a point light
+    lamp.hide_viewport = True
+    select_only(plane)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    assert "The light 'Lamp' is hidden in the viewport (monitor icon), so Blender does not evaluate it" in capfd.readouterr().out
+    placed = [(lamp, Matrix.Translation((0.2, 0.1, 2.0)))]
+    up = Vector((0, 0, 1))
+    expected = [reference_color(bpy.context.scene, white, plane.matrix_world @ v.co, up, lights=placed) for v in plane.data.vertices]
+    np.testing.assert_allclose(colors(plane.data, "Gouraud")[:, :3], np.array(expected), rtol=1e-5, atol=1e-6)
+
+
+def not_a_camera(kind):
+    if kind == "EMPTY":
+        obj = bpy.data.objects.new("Empty", None)
+        bpy.context.scene.collection.objects.link(obj)
+    else:
+        obj = light("Light", (0, -5, 1))
+    bpy.context.scene.camera = obj
+    return obj
+
+
+@pytest.mark.parametrize(("kind", "article"), [("EMPTY", "an"), ("LIGHT", "a")])
+def test_a_scene_camera_that_is_not_a_camera_gives_no_viewer_and_says_why(lights_module, kind, article):
+    obj = not_a_camera(kind)
+    scenes.update()
+    got = read(lights_module)
+    assert got.lighting.viewer is None
+    assert got.viewer_problem == f"The scene camera '{obj.name}' is {article} {kind}, not a camera"
+    assert lights_module.missing_viewer_reason(bpy.context.scene) == got.viewer_problem
+    bpy.context.scene.camera = None
+    assert lights_module.missing_viewer_reason(bpy.context.scene) == "The scene has no camera"
+    assert read(lights_module).viewer_problem == "The scene has no camera"
+    scenes.camera()
+    got = read(lights_module)
+    assert got.viewer_problem is None and got.lighting.viewer is not None
+    assert lights_module.missing_viewer_reason(bpy.context.scene) is None
+
+
+def test_a_camera_hidden_with_the_monitor_icon_still_views_from_where_it_is(lights_module):
+    cam = scenes.camera((1, -4, 2))
+    cam.hide_viewport = True
+    got = read(lights_module)
+    assert got.lighting.viewer.position == pytest.approx((1, -4, 2), abs=1e-6)
+
+
+def test_without_a_specular_term_a_scene_camera_that_is_not_a_camera_is_no_problem():
+    sphere = scenes.uv_sphere()
+    sphere.data.materials.append(scenes.material("Matte", ks=0.0))
+    scenes.sun()
+    not_a_camera("EMPTY")
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+
+
+INTEGRATION = ("needs the integrator's one-line change (addon/bake.py require_viewer, addon/preview.py camera) "
+               "to use blender/lights.py's message; then remove this mark")
+
+
+@pytest.mark.xfail(strict=True, reason=INTEGRATION)
+def test_a_specular_bake_through_a_scene_camera_that_is_not_a_camera_is_an_error_that_says_so():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    not_a_camera("EMPTY")
+    select_only(sphere)
+    with pytest.raises(RuntimeError, match="The scene camera 'Empty' is an EMPTY, not a camera"):
+        bpy.ops.shading_models.bake(model="GOURAUD")
+    assert "Gouraud" not in sphere.data.color_attributes
+
+
+@pytest.mark.xfail(strict=True, reason=INTEGRATION)
+def test_the_preview_through_a_scene_camera_that_is_not_a_camera_is_an_error_that_says_so():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    not_a_camera("LIGHT")
+    select_only(sphere)
+    with pytest.raises(RuntimeError, match="The scene camera 'Light' is a LIGHT, not a camera"):
+        bpy.ops.shading_models.preview(resolution=32)
