@@ -56,7 +56,7 @@ class SHADING_MODELS_PT_light(_PropertiesPanel, bpy.types.Panel):
         layout.prop(light.shading_models, "intensity")
         layout.prop(light, "color")
         if light.type == "AREA":
-            layout.label(text="Area lights are treated as point lights", icon="INFO")
+            layout.label(text="An area light is lit as a point light at its centre", icon="INFO")
 
 
 class SHADING_MODELS_PT_scene(_PropertiesPanel, bpy.types.Panel):

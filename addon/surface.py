@@ -17,7 +17,7 @@ import numpy as np
 
 from .blender import images
 from .blender import scene as read
-from .blender.lights import SceneLighting, read_lighting
+from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
 from .shading.normals import WEIGHTINGS, face_normals, vertex_normals
@@ -102,10 +102,7 @@ class Stopwatch:
 def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
     """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
     if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
-        raise BakeError(
-            f"The scene has no camera, and '{obj.name}' has a material with a specular term (ks > 0): "
-            "add a camera to view it from, or set ks to 0"
-        )
+        raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name))
 
 
 def check_writable(obj) -> None:

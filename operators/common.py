@@ -10,6 +10,7 @@ import bpy
 from ..addon.errors import BakeError
 from ..addon.surface import Inputs, gather, mesh_objects
 from ..addon.targets import Target, run
+from ..addon.targets.base import plural
 
 
 def selected_objects(context) -> list:
@@ -101,6 +102,9 @@ def start(operator, context, meshes: list) -> Inputs:
     inputs = gather(context, meshes)
     for message in inputs.lighting.warnings:
         operator.report({"WARNING"}, message)
+    names = inputs.lighting.light_names
+    if names:
+        operator.report({"INFO"}, f"Lit by {plural(len(names), 'light')}: {', '.join(repr(n) for n in names)}")
     return inputs
 
 

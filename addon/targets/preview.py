@@ -16,6 +16,7 @@ import numpy as np
 
 from ..blender import files, images, paths
 from ..blender import scene as read
+from ..blender.lights import missing_viewer_reason, preview_camera_error
 from ..errors import BakeError
 from ..shading.maps import heat_scale, heat_tile
 from ..shading.models import MODEL_IDS, MODELS
@@ -50,9 +51,10 @@ class PreviewOptions(NormalOptions):
 
 def camera(scene, depsgraph, width: int) -> Camera:
     """The scene camera as the projection needs it, at ``width`` pixels and the render's aspect."""
+    reason = missing_viewer_reason(scene)
+    if reason is not None:
+        raise BakeError(preview_camera_error(reason))
     obj = scene.camera
-    if obj is None:
-        raise BakeError("The preview looks through the scene camera: add a camera and make it active")
     data = obj.data
     if data.type == "PANO":
         raise BakeError("Panoramic cameras are not supported by the preview: use a perspective or orthographic one")

@@ -431,11 +431,6 @@ def test_without_a_specular_term_a_scene_camera_that_is_not_a_camera_is_no_probl
     assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
 
 
-INTEGRATION = ("needs the integrator's one-line change (addon/bake.py require_viewer, addon/preview.py camera) "
-               "to use blender/lights.py's message; then remove this mark")
-
-
-@pytest.mark.xfail(strict=True, reason=INTEGRATION)
 def test_a_specular_bake_through_a_scene_camera_that_is_not_a_camera_is_an_error_that_says_so():
     sphere = scenes.uv_sphere()
     scenes.sun()
@@ -446,7 +441,6 @@ def test_a_specular_bake_through_a_scene_camera_that_is_not_a_camera_is_an_error
     assert "Gouraud" not in sphere.data.color_attributes
 
 
-@pytest.mark.xfail(strict=True, reason=INTEGRATION)
 def test_the_preview_through_a_scene_camera_that_is_not_a_camera_is_an_error_that_says_so():
     sphere = scenes.uv_sphere()
     scenes.sun()

@@ -68,9 +68,20 @@ def command_registered(capfd) -> bool:
     return DUPLICATE in capfd.readouterr().err
 
 
-def handler_counts() -> dict[str, int]:
-    return {name: len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers)
+def handler_lists() -> dict[str, list]:
+    return {name: getattr(bpy.app.handlers, name) for name in dir(bpy.app.handlers)
             if not name.startswith("_") and isinstance(getattr(bpy.app.handlers, name), list)}
+
+
+def handler_counts() -> dict[str, int]:
+    return {name: len(handlers) for name, handlers in handler_lists().items()}
+
+
+def our_handlers() -> list[str]:
+    """``list:function`` for every application handler defined in the add-on's modules."""
+    names = {module.__name__ for module in addon_modules()}
+    return sorted(f"{kind}:{h.__name__}" for kind, handlers in handler_lists().items() for h in handlers
+                  if getattr(h, "__module__", None) in names)
 
 
 def state(capfd) -> dict:
@@ -83,6 +94,7 @@ def state(capfd) -> dict:
         "properties": sorted(added_properties()),
         "command": command_registered(capfd),
         "handlers": handler_counts(),
+        "our handlers": our_handlers(),
         "enabled": MODULE in bpy.context.preferences.addons,
     }
 
@@ -111,6 +123,7 @@ def test_what_register_adds_is_found_by_this_test(enabled_state):
         enabled_state["properties"]
     )
     assert enabled_state["command"] is True
+    assert enabled_state["our handlers"] == ["save_pre:pack_bakes_before_saving"]
     assert enabled_state["enabled"] is True
 
 
@@ -126,7 +139,9 @@ def test_disable_removes_everything_and_enable_brings_it_back(enabled_state, cap
     for owner in (bpy.types.Material, bpy.types.Light, bpy.types.Scene):
         assert not hasattr(owner, "shading_models") and "shading_models" not in owner.bl_rna.properties
     assert disabled["command"] is False, "the command-line command is unregistered"
-    assert disabled["handlers"] == enabled_state["handlers"], "no handler is added or leaked"
+    assert disabled["our handlers"] == [], "every handler the add-on added is removed"
+    removed = len(enabled_state["our handlers"])
+    assert sum(disabled["handlers"].values()) == sum(enabled_state["handlers"].values()) - removed, "no other handler leaked"
     assert disabled["enabled"] is False
 
     assert bpy.ops.preferences.addon_enable(module=MODULE) == {"FINISHED"}
