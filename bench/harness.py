@@ -1,0 +1,237 @@
+"""What every part of the benchmark stands on: the start-up (a throwaway Blender user folder,
+the built zip installed), output capture, timing, interleaved runs, the machine's load, and
+the installed add-on's modules and pipeline stages.
+
+Import it before anything imports ``bpy``: it points Blender at the throwaway user folder.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import importlib
+import os
+import platform
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DIST_DIR = REPO_ROOT / "dist"
+EXTENSION_ID = "shading_models"
+REPO_ID = "user_default"
+ADDON_MODULE = f"bl_ext.{REPO_ID}.{EXTENSION_ID}"
+
+# --- a throwaway user folder, before bpy is imported (as tests/integration/conftest.py) ----
+# That conftest cannot be imported here (it imports pytest and raises pytest errors), so
+# the few lines are copied. BLENDER_USER_RESOURCES roots config/, scripts/, extensions/;
+# the more specific BLENDER_USER_* variables would override it, so they are dropped.
+if "bpy" in sys.modules:
+    raise RuntimeError("bpy was imported before harness.py could point Blender at a throwaway user folder")
+USER_DIR = Path(tempfile.mkdtemp(prefix="shading-models-bench-user-"))
+os.environ["BLENDER_USER_RESOURCES"] = str(USER_DIR)
+for _var in ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS", "BLENDER_USER_DATAFILES"):
+    os.environ.pop(_var, None)
+
+import bpy  # noqa: E402
+
+
+def _at_exit() -> None:
+    # Touching bpy.app.driver_namespace makes a bpy 4.5 process hang at exit; clearing it
+    # first avoids that. Registered after `import bpy`, so it runs before bpy's own handler.
+    with contextlib.suppress(Exception):
+        bpy.app.driver_namespace.clear()
+    shutil.rmtree(USER_DIR, ignore_errors=True)
+
+
+atexit.register(_at_exit)
+
+
+class BenchError(Exception):
+    """Something went wrong that makes the numbers meaningless."""
+
+
+# --- installing the extension ------------------------------------------------------------
+def find_zip() -> Path:
+    override = os.environ.get("SHADING_MODELS_ZIP")
+    if override:
+        path = Path(override).resolve()
+        if not path.is_file():
+            raise BenchError(f"SHADING_MODELS_ZIP={override}: no such file")
+        return path
+    zips = sorted(DIST_DIR.glob(f"{EXTENSION_ID}-*.zip"), key=lambda p: p.stat().st_mtime)
+    if not zips:
+        raise BenchError(f"no built extension in {DIST_DIR}: run `make build` (`make bench` builds it)")
+    return zips[-1].resolve()
+
+
+def install_extension(zip_path: Path) -> ModuleType:
+    """Install and enable the zip as a user would; returns the add-on's top-level module."""
+    for kind in ("CONFIG", "SCRIPTS", "EXTENSIONS"):
+        path = Path(bpy.utils.user_resource(kind)).resolve()
+        if not path.is_relative_to(USER_DIR.resolve()):
+            raise BenchError(f"Blender's user {kind} folder is {path}, not under {USER_DIR}")
+    with quiet():
+        result = bpy.ops.extensions.package_install_files(repo=REPO_ID, filepath=str(zip_path), enable_on_install=True)
+    if result != {"FINISHED"} or ADDON_MODULE not in bpy.context.preferences.addons:
+        raise BenchError(f"installing {zip_path} returned {result}; {ADDON_MODULE} is not enabled")
+    return importlib.import_module(ADDON_MODULE)
+
+
+# --- output capture ----------------------------------------------------------------------
+@contextlib.contextmanager
+def quiet() -> Iterator[Callable[[], str]]:
+    """Send fd 1 to a temp file: operators report every run (C and Python prints alike).
+
+    Yields a function returning what was captured, so a failure can still show it.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            yield lambda: _read_sink(sink)
+        finally:
+            sys.stdout.flush()  # Python's buffered prints belong to the captured part
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+def _read_sink(sink) -> str:
+    sys.stdout.flush()
+    sink.seek(0)
+    return sink.read().decode(errors="replace")
+
+
+def run_operator(operator, **props) -> None:
+    with quiet() as captured:
+        result = operator(**props)
+    if result != {"FINISHED"}:
+        raise BenchError(f"{operator.idname_py()}({props}) returned {result}:\n{captured()}")
+
+
+# --- timing ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Case:
+    """One thing to time: ``run`` timed ``runs`` times, ``before`` (if any) untimed before each."""
+
+    run: Callable[[], object]
+    runs: int
+    before: Callable[[], object] | None = None
+
+
+def interleaved_runs(cases: dict[str, Case], warmup: bool = True) -> dict[str, list[float]]:
+    """Seconds of each case's runs, after one untimed warm-up round unless ``warmup`` is off.
+
+    Rounds take every case in turn rather than all runs of one case in a row: this machine's
+    speed drifts over seconds, and interleaving keeps that drift out of the comparisons.
+    """
+    first = 1 if warmup else 0  # round 0 warms caches, imports and Cycles' kernels
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for round_ in range(max(case.runs for case in cases.values()) + first):
+        for name, case in cases.items():
+            if round_ >= case.runs + first:
+                continue
+            if case.before is not None:
+                case.before()
+            start = time.perf_counter()
+            case.run()
+            if round_ >= first:
+                times[name].append(time.perf_counter() - start)
+    return times
+
+
+def median_of(runs: dict[str, list[float]]) -> dict[str, float]:
+    return {name: statistics.median(times) for name, times in runs.items()}
+
+
+# --- the installed add-on's pipeline stages ------------------------------------------------
+def addon_module(addon: ModuleType, name: str) -> ModuleType:
+    """A module of the installed add-on (``addon.bake``), not of the repo's sources."""
+    return importlib.import_module(f"{addon.__name__}.{name}")
+
+
+def clocked_stages(addon: ModuleType, bake: Callable[[object, object], list]) -> tuple[dict[str, float], list]:
+    """Seconds per stage of one ``bake(depsgraph, lighting)`` (a list of results with ``.stages``).
+
+    Reads the depsgraph and lights first, as the operator does; "release arrays" is what is
+    left of the call after the pipeline's own stages: freeing its temporaries.
+    """
+    read = addon_module(addon, "addon.blender.lights")
+    context = bpy.context
+    start = time.perf_counter()
+    depsgraph = context.evaluated_depsgraph_get()
+    lighting = read.read_lighting(context.scene, context.view_layer, depsgraph)
+    prepared = time.perf_counter()
+    results = bake(depsgraph, lighting)
+    elapsed = time.perf_counter() - prepared
+    seconds = {"depsgraph and lights": prepared - start}
+    for result in results:
+        for name, value in result.stages.items():
+            seconds[name] = seconds.get(name, 0.0) + value
+    seconds["release arrays"] = elapsed - sum(r.seconds for r in results)
+    return seconds, results
+
+
+def append_stages(stages: dict[str, list[float]], seconds: dict[str, float]) -> None:
+    for name, value in seconds.items():
+        stages.setdefault(name, []).append(value)
+
+
+# --- machine load -------------------------------------------------------------------------
+def progress(message: str) -> None:
+    print(f"bench: {message}", file=sys.stderr, flush=True)
+
+
+def cpu_seconds() -> tuple[float, float] | None:
+    """Busy core-seconds of the whole machine (since boot) and of this process; None off Linux."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = fields
+    own = os.times()
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK"), own.user + own.system
+
+
+def others_cpu_seconds(before: tuple[float, float] | None) -> float | None:
+    """Core-seconds other processes took since ``before``: what the machine was busy with, less us."""
+    after = cpu_seconds()
+    if before is None or after is None:
+        return None
+    return max((after[0] - before[0]) - (after[1] - before[1]), 0.0)
+
+
+def machine(others_cpu_s: float | None, run_s: float) -> dict[str, object]:
+    cpu = ""
+    with contextlib.suppress(OSError):
+        cpu = next(
+            (
+                line.split(":", 1)[1].strip()
+                for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")
+            ),
+            "",
+        )
+    return {
+        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "cpu": cpu or platform.processor(),
+        "platform": platform.platform(),
+        "bpy": bpy.app.version_string,
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "cycles_threads": bpy.context.scene.render.threads,
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),  # reported, never changed
+        # Other processes on these 2 cores skew every number (Cycles, on both cores, the most):
+        # the core-seconds they took while this ran, against the run's wall-clock seconds.
+        "others_cpu_s": others_cpu_s,
+        "run_s": run_s,
+    }

@@ -1,0 +1,149 @@
+"""The benchmark's scenes: displaced quad grids and a UV sphere built from numpy, the
+material, the sun, camera and Cycles settings.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+
+def grid_arrays(side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (V·3 float32) and quad corners (4F int32) of a displaced side×side grid."""
+    axis = np.linspace(-1.0, 1.0, side, dtype=np.float32)
+    x, y = np.meshgrid(axis, axis, indexing="xy")
+    z = 0.1 * np.sin(5.0 * x) * np.cos(5.0 * y)
+    positions = np.stack([x, y, z], axis=-1).astype(np.float32).ravel()
+    i = np.arange(side - 1)
+    first = (i[None, :] + side * i[:, None]).ravel()  # lower-left vertex of every quad
+    corners = np.stack([first, first + 1, first + 1 + side, first + side], axis=-1)
+    return positions, corners.astype(np.int32).ravel()
+
+
+def grid_mesh(name: str, side: int):
+    """A mesh from numpy through foreach_set: primitive_uv_sphere_add is quadratic at 1M."""
+    positions, corners = grid_arrays(side)
+    return mesh_from_arrays(name, positions, corners, np.arange(0, len(corners), 4, dtype=np.int32))
+
+
+def mesh_from_arrays(name: str, positions: np.ndarray, corners: np.ndarray, face_starts: np.ndarray):
+    """A mesh of V·3 float32 positions, int32 corner vertices and int32 first corner of each face."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(positions) // 3)
+    mesh.loops.add(len(corners))
+    mesh.polygons.add(len(face_starts))
+    mesh.attributes["position"].data.foreach_set("vector", positions)
+    mesh.loops.foreach_set("vertex_index", corners)
+    # Face sizes follow from the offsets (loop_total is read-only since Blender 4.0).
+    mesh.polygons.foreach_set("loop_start", face_starts)
+    mesh.update(calc_edges=True)
+    return mesh
+
+
+def new_material(name: str = "Bench"):
+    """One material with the add-on's default coefficients, and nodes for Cycles to bake."""
+    material = bpy.data.materials.new(name)
+    if material.node_tree is None:  # Blender 4.x; on 5.0 use_nodes is deprecated and always on
+        material.use_nodes = True
+    return material
+
+
+def setup_scene():
+    """Empty scene, sun, camera and Cycles (CPU, 1 sample); returns the material."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    light = bpy.data.lights.new("Sun", "SUN")
+    light.energy = 1.0  # Cycles' DIFFUSE/DIRECT is then cos θ / π, comparable in scale
+    sun = bpy.data.objects.new("Sun", light)
+    sun.rotation_euler = (0.5, 0.3, 0.0)
+    scene.collection.objects.link(sun)
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.location = (0.0, -4.0, 3.0)
+    camera.rotation_euler = (0.93, 0.0, 0.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera  # the default material has ks > 0, which needs a viewer
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    return new_material()
+
+
+def add_grid_object(name: str, side: int, material):
+    mesh = grid_mesh(name, side)
+    mesh.materials.append(material)
+    # Cycles writes its bake into the active colour attribute; ours sets its own active.
+    mesh.color_attributes.new("Cycles", "FLOAT_COLOR", "POINT")
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    return obj
+
+
+def select_only(obj) -> None:
+    bpy.context.view_layer.update()  # objects linked through bpy.data join the view layer on a sync
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+
+
+def remove_object(obj) -> None:
+    # One grid in the scene at a time: Cycles builds its BVH over every visible object.
+    mesh = obj.data
+    bpy.data.objects.remove(obj)
+    bpy.data.meshes.remove(mesh)
+
+
+def sphere_arrays(segments: int, rings: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions (V·3 float32), corner vertices and face starts (int32), corner UVs (C·2 float32)
+    of a unit latitude/longitude sphere with the counts of ``primitive_uv_sphere_add``.
+
+    Quads between the inner rings and a fan of triangles at each pole; u = longitude / 2π,
+    v = 1 − colatitude / π, pole corners at mid-segment. UVs are per corner, so the seam
+    (u = 0 | 1) needs no split vertices: the last column's faces simply use u = 1.
+    """
+    s, r = segments, rings
+    theta = np.pi * np.arange(1, r) / r  # colatitude of the inner rings
+    phi = 2.0 * np.pi * np.arange(s) / s
+    ring = np.stack(
+        [np.outer(np.sin(theta), np.cos(phi)), np.outer(np.sin(theta), np.sin(phi)), np.outer(np.cos(theta), np.ones(s))],
+        axis=-1,
+    )
+    positions = np.concatenate([[(0.0, 0.0, 1.0)], ring.reshape(-1, 3), [(0.0, 0.0, -1.0)]]).astype(np.float32)
+    north, south = 0, len(positions) - 1
+
+    def vertex(k, j):  # inner ring k (1 … r−1), segment j (wrapping round)
+        return 1 + (k - 1) * s + j % s
+
+    def uv(k, j):  # ring k (0 … r), column j (0 … s: the seam's two sides are 0 and s)
+        return np.stack(np.broadcast_arrays(j / s, 1.0 - k / r), axis=-1)
+
+    j = np.arange(s)
+    k, q = (a.ravel() for a in np.meshgrid(np.arange(1, r - 1), j, indexing="ij"))
+    # Each face down its meridian, then east: counter-clockwise from outside and in UV space.
+    faces = [
+        ([np.full(s, north), vertex(1, j), vertex(1, j + 1)], [uv(0, j + 0.5), uv(1, j), uv(1, j + 1)]),
+        (
+            [vertex(k, q), vertex(k + 1, q), vertex(k + 1, q + 1), vertex(k, q + 1)],
+            [uv(k, q), uv(k + 1, q), uv(k + 1, q + 1), uv(k, q + 1)],
+        ),
+        ([vertex(r - 1, j), np.full(s, south), vertex(r - 1, j + 1)], [uv(r - 1, j), uv(r, j + 0.5), uv(r - 1, j + 1)]),
+    ]
+    corners = np.concatenate([np.stack(v, axis=-1).ravel() for v, _ in faces]).astype(np.int32)
+    uvs = np.concatenate([np.stack(t, axis=1).ravel() for _, t in faces]).astype(np.float32)
+    sizes = np.concatenate([np.full(len(v[0]), len(v)) for v, _ in faces])
+    return positions.ravel(), corners, (np.cumsum(sizes) - sizes).astype(np.int32), uvs
+
+
+def add_sphere_object(name: str, segments: int, rings: int, material):
+    """The sphere, smooth, with its UV map: primitive_uv_sphere_add(384, 256) takes ~8 s."""
+    positions, corners, face_starts, uvs = sphere_arrays(segments, rings)
+    mesh = mesh_from_arrays(name, positions, corners, face_starts)
+    # A UV map is a FLOAT2 corner attribute; uv_layers.new makes the first one active for render.
+    mesh.uv_layers.new(name="UVMap")
+    mesh.attributes["UVMap"].data.foreach_set("vector", uvs)
+    mesh.shade_smooth()  # Cycles then interpolates normals, as our Gouraud and Phong do
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    return obj
