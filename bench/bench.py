@@ -17,12 +17,12 @@ interleaved round by round, after one untimed warm-up round):
   1 sample;
 
 and then, to show where the time goes, the floor's parts one by one and the Gouraud bake
-stage by stage, by calling the installed add-on's internals.
+stage by stage, through the installed add-on's own pipeline (``targets.attribute.bake_object``).
 
 For a smooth UV sphere of 98,304 faces (from numpy, with its UV map) it times image bakes at
 1024² and 4096²: ``bake(target='IMAGE')`` for each of the four models against Cycles'
-``bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='IMAGE_TEXTURES')``, ``bake_images``
-stage by stage, and the peak memory above the baseline of a 4096² bake (Linux: VmHWM after
+``bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='IMAGE_TEXTURES')``, the add-on's image
+target (``targets.base.run(targets.image.TARGET, ...)``) stage by stage, and the peak memory above the baseline of a 4096² bake (Linux: VmHWM after
 resetting it through /proc/self/clear_refs).
 
 Prints the tables and the targets with PASS/MISS; writes everything to ``out/bench.json``.

@@ -155,35 +155,51 @@ def median_of(runs: dict[str, list[float]]) -> dict[str, float]:
 
 # --- the installed add-on's pipeline stages ------------------------------------------------
 def addon_module(addon: ModuleType, name: str) -> ModuleType:
-    """A module of the installed add-on (``addon.bake``), not of the repo's sources."""
+    """A module of the installed add-on (``addon.targets.image``), not of the repo's sources."""
     return importlib.import_module(f"{addon.__name__}.{name}")
 
 
-def clocked_stages(addon: ModuleType, bake: Callable[[object, object], list]) -> tuple[dict[str, float], list]:
-    """Seconds per stage of one ``bake(depsgraph, lighting)`` (a list of results with ``.stages``).
+# Stages the bench clocks around the add-on's own: before the call, and what is left of it.
+GATHER = "depsgraph and lights"
+REST = "rest of the call"
 
-    Reads the depsgraph and lights first, as the operator does; "release arrays" is what is
-    left of the call after the pipeline's own stages: freeing its temporaries.
+
+def clocked_stages(addon: ModuleType, objects: list, bake: Callable[[object], list]) -> tuple[dict[str, float], list]:
+    """Seconds per stage of one ``bake(inputs)`` of ``objects`` (a list of results with ``.stages``).
+
+    Gathers the inputs first, as the operator does (``surface.gather``: depsgraph, lights,
+    camera); REST is the call's time less its clocked stages: the checks a target makes
+    before its clock starts, and freeing the temporaries.
     """
-    read = addon_module(addon, "addon.blender.lights")
-    context = bpy.context
+    surface = addon_module(addon, "addon.surface")
     start = time.perf_counter()
-    depsgraph = context.evaluated_depsgraph_get()
-    lighting = read.read_lighting(context.scene, context.view_layer, depsgraph)
-    prepared = time.perf_counter()
-    results = bake(depsgraph, lighting)
-    elapsed = time.perf_counter() - prepared
-    seconds = {"depsgraph and lights": prepared - start}
+    inputs = surface.gather(bpy.context, objects)
+    gathered = time.perf_counter()
+    results = bake(inputs)
+    elapsed = time.perf_counter() - gathered
+    seconds = {GATHER: gathered - start}
     for result in results:
         for name, value in result.stages.items():
             seconds[name] = seconds.get(name, 0.0) + value
-    seconds["release arrays"] = elapsed - sum(r.seconds for r in results)
+    seconds[REST] = elapsed - sum(r.seconds for r in results)
     return seconds, results
 
 
-def append_stages(stages: dict[str, list[float]], seconds: dict[str, float]) -> None:
-    for name, value in seconds.items():
-        stages.setdefault(name, []).append(value)
+def stage_runs(
+    addon: ModuleType, objects: list, bakes: dict[str, Callable[[object], list]], runs: int, warmup: bool = True
+) -> tuple[dict[str, dict[str, list[float]]], dict[str, list]]:
+    """Seconds per stage of every bake's ``runs`` runs (bake → stage → runs), round by round as
+    :func:`interleaved_runs` takes them, after one untimed round unless ``warmup`` is off; and
+    each bake's last results."""
+    stages: dict[str, dict[str, list[float]]] = {name: {} for name in bakes}
+    last: dict[str, list] = {}
+    for round_ in range(runs + warmup):
+        for name, bake in bakes.items():
+            seconds, last[name] = clocked_stages(addon, objects, bake)
+            if round_ >= warmup:
+                for stage, value in seconds.items():
+                    stages[name].setdefault(stage, []).append(value)
+    return stages, last
 
 
 # --- machine load -------------------------------------------------------------------------

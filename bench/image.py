@@ -12,17 +12,7 @@ from types import ModuleType
 
 import bpy
 import numpy as np
-from harness import (
-    BenchError,
-    Case,
-    addon_module,
-    append_stages,
-    clocked_stages,
-    interleaved_runs,
-    median_of,
-    progress,
-    run_operator,
-)
+from harness import BenchError, Case, addon_module, interleaved_runs, median_of, progress, run_operator, stage_runs
 from memory import peak_memory_mib
 from scene import add_sphere_object, new_material, remove_object
 
@@ -85,20 +75,26 @@ def cycles_image_bake() -> None:
 
 
 def image_stage_breakdown(addon: ModuleType, obj, size: int, runs: ImageRuns) -> tuple[dict, dict[str, int]]:
-    """Seconds per stage of ``bake_images`` for every model (model → stage → runs), interleaved
-    round by round as the operator's runs are; and the texels covered and grown by the margin."""
-    bake = addon_module(addon, "addon.bake")
-    bake_image = addon_module(addon, "addon.bake_image")
-    stages: dict[str, dict[str, list[float]]] = {model.lower(): {} for model in IMAGE_MODELS}
-    texels: dict[str, int] = {}
-    for round_ in range(runs.stages + runs.warmup):
-        for model in IMAGE_MODELS:
-            options = bake.BakeOptions(model=model, target="IMAGE", resolution=size, margin=IMAGE_MARGIN)
-            seconds, results = clocked_stages(addon, functools.partial(bake_image.bake_images, [obj], options=options))
-            if round_ >= runs.warmup:
-                append_stages(stages[model.lower()], seconds)
-            texels = {"covered": results[0].covered, "margin": results[0].margin}
-    return stages, texels
+    """Seconds per stage of the installed add-on's image target for every model (model → stage
+    → runs), interleaved round by round as the operator's runs are; and the texels covered and
+    grown by the margin."""
+    base = addon_module(addon, "addon.targets.base")
+    target = addon_module(addon, "addon.targets.image")
+    bakes = {
+        model.lower(): functools.partial(
+            base.run, target.TARGET, options=target.ImageOptions(model=model, resolution=size, margin=IMAGE_MARGIN)
+        )
+        for model in IMAGE_MODELS
+    }
+    stages, last = stage_runs(addon, [obj], bakes, runs.stages, runs.warmup)
+    first = last["flat"][0]
+    return stages, {"covered": first.covered, "margin": first.margin}
+
+
+def output_names(addon: ModuleType) -> dict[str, str]:
+    """The image each model's bake writes (its label, by the add-on's own rule)."""
+    target = addon_module(addon, "addon.targets.image")
+    return {model: target.ImageOptions(model=model).output_name for model in IMAGE_MODELS}
 
 
 def check_images(names: dict[str, str], size: int) -> dict[str, float]:
@@ -135,7 +131,7 @@ def image_memory(names: dict[str, str], size: int) -> tuple[dict[str, float], st
 class ImageSizeResult:
     size: int
     runs: dict[str, list[float]]  # the operator per model ("phong", …) and "cycles"
-    stage_runs: dict[str, dict[str, list[float]]]  # model → bake_images stage → runs
+    stage_runs: dict[str, dict[str, list[float]]]  # model → image-target stage → runs
     texels: dict[str, int]  # covered by the UV triangles, and grown by the margin
     image_means: dict[str, float]  # mean RGB of each image after the bakes
     medians: dict[str, float] = field(init=False)
@@ -169,7 +165,7 @@ def bench_image_size(addon: ModuleType, obj, node, names: dict[str, str], size: 
     cases = {model.lower(): Case(ours_image(model, size), runs.ours) for model in IMAGE_MODELS}
     cases["cycles"] = Case(cycles_image_bake, runs.cycles)
     times = interleaved_runs(cases, runs.warmup)
-    progress(f"image {size}²: timing bake_images' stages per model")
+    progress(f"image {size}²: timing the image target's stages per model")
     stage_runs, texels = image_stage_breakdown(addon, obj, size, runs)
     return ImageSizeResult(size, times, stage_runs, texels, check_images(names, size))
 
@@ -194,7 +190,7 @@ def bench_images(addon: ModuleType) -> ImageBench:
     node = cycles_image_node(mesh.materials[0])
     scene = bpy.context.scene
     scene.render.bake.margin = IMAGE_MARGIN
-    names = {model: addon_module(addon, "addon.bake").DEFAULT_NAMES[model] for model in IMAGE_MODELS}
+    names = output_names(addon)
     sizes = [bench_image_size(addon, obj, node, names, size, runs) for size, runs in IMAGE_SIZES.items()]
     progress(f"image: peak memory of {MEMORY_SIZE}² bakes")
     memory, method = image_memory(names, MEMORY_SIZE)

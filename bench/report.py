@@ -143,7 +143,7 @@ def format_image_report(bench: ImageBench, goals: list[dict]) -> str:
     lines += [f"  {'PASS' if g['pass'] else 'MISS'}  {g['target']}: {g['value']}" for g in goals]
     for r, runs in zip(bench.sizes, IMAGE_SIZES.values(), strict=True):
         columns = [(IMAGE_MODELS[model], r.stage_medians[model.lower()]) for model in IMAGE_MODELS]
-        lines += ["", *format_parts(f"{r.size}² image bake by stage (bake_images, the add-on's internals)", columns, runs.stages)]
+        lines += ["", *format_parts(f"{r.size}² image bake by stage (the add-on's image target)", columns, runs.stages)]
         lines.append(
             f"  {'operator':<22}"
             + "".join(f"{1e3 * r.medians[model.lower()]:>{part_width(label)}.2f}{'':>7}" for model, label in IMAGE_MODELS.items())
@@ -194,7 +194,7 @@ def image_json(images: ImageBench) -> dict[str, object]:
             "interleaved": True,
             "margin": IMAGE_MARGIN,
             "float_image": True,
-            "ours": "bpy.ops.shading_models.bake(target='IMAGE', model=..., resolution=...); stages from bake_images",
+            "ours": "bpy.ops.shading_models.bake(target='IMAGE', model=..., resolution=...); stages from targets.base.run(targets.image.TARGET, ...)",
             "cycles": {
                 "device": "CPU",
                 "samples": 1,

@@ -11,17 +11,7 @@ from types import ModuleType
 
 import bpy
 import numpy as np
-from harness import (
-    BenchError,
-    Case,
-    addon_module,
-    append_stages,
-    clocked_stages,
-    interleaved_runs,
-    median_of,
-    progress,
-    run_operator,
-)
+from harness import BenchError, Case, addon_module, interleaved_runs, median_of, progress, run_operator, stage_runs
 from scene import add_grid_object, remove_object
 
 GRIDS = {"100k": 317, "1M": 1001}  # grid side: 317² = 100,489 and 1001² = 1,002,001 vertices
@@ -75,11 +65,11 @@ def activate_cycles_target(mesh) -> Callable[[], None]:
     return run
 
 
-def check_results(mesh) -> dict[str, float]:
+def check_results(mesh, names: dict[str, str]) -> dict[str, float]:
     """Each bake wrote something plausible: a bench that times a no-op is worse than none."""
     expected = {
-        "Gouraud": ("POINT", len(mesh.vertices)),
-        "Flat": ("CORNER", len(mesh.loops)),
+        names["GOURAUD"]: ("POINT", len(mesh.vertices)),
+        names["FLAT"]: ("CORNER", len(mesh.loops)),
         "Cycles": ("POINT", len(mesh.vertices)),
     }
     means = {}
@@ -96,19 +86,19 @@ def check_results(mesh) -> dict[str, float]:
 
 
 def stage_breakdown(addon: ModuleType, obj, runs: int) -> dict[str, list[float]]:
-    """Seconds per stage of a Gouraud bake, ``runs`` times, as ``bake_object`` clocks them.
+    """Seconds per stage of a Gouraud bake, ``runs`` times after a warm-up, as the installed
+    add-on's ``targets.attribute.bake_object`` clocks them (so the stages are the operator's),
+    with the bench's own GATHER before the call and REST after (see ``harness.clocked_stages``)."""
+    attribute = addon_module(addon, "addon.targets.attribute")
+    options = attribute.AttributeOptions(model="GOURAUD")
+    stages, _ = stage_runs(addon, [obj], {"gouraud": lambda inputs: [attribute.bake_object(obj, inputs, options)]}, runs)
+    return stages["gouraud"]
 
-    Calls the installed add-on's own pipeline (not the repo's sources), so the stages are
-    the operator's; "release arrays" is what is left of the call: freeing the temporaries.
-    """
-    bake = addon_module(addon, "addon.bake")
-    options = bake.BakeOptions(model="GOURAUD")
-    stages: dict[str, list[float]] = {}
-    for i in range(runs + 1):
-        seconds, _ = clocked_stages(addon, lambda depsgraph, lighting: [bake.bake_object(obj, depsgraph, lighting, options)])
-        if i:  # run 0 is the warm-up, as for the operator
-            append_stages(stages, seconds)
-    return stages
+
+def output_names(addon: ModuleType) -> dict[str, str]:
+    """The attribute each model's bake writes (its label, by the add-on's own rule)."""
+    attribute = addon_module(addon, "addon.targets.attribute")
+    return {model: attribute.AttributeOptions(model=model).output_name for model in ("GOURAUD", "FLAT")}
 
 
 @dataclass
@@ -164,7 +154,7 @@ def bench_mesh(label: str, side: int, material, addon: ModuleType) -> MeshResult
         runs,
         floor_runs,
         stage_runs,
-        check_results(mesh),
+        check_results(mesh, output_names(addon)),
     )
     remove_object(obj)
     return result
