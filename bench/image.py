@@ -12,7 +12,18 @@ from types import ModuleType
 
 import bpy
 import numpy as np
-from harness import BenchError, Case, addon_module, interleaved_runs, median_of, progress, run_operator, stage_runs
+from harness import (
+    GATHER,
+    REST,
+    BenchError,
+    Case,
+    addon_module,
+    interleaved_runs,
+    median_of,
+    progress,
+    run_operator,
+    stage_runs,
+)
 from memory import peak_memory_mib
 from scene import add_sphere_object, new_material, remove_object
 
@@ -37,6 +48,13 @@ IMAGE_SIZES = {
 IMAGE_MARGIN = 16  # the operator's default; Cycles' scene.render.bake.margin is set to it too
 MEMORY_SIZE = 4096
 MEMORY_MODELS = ("PHONG", "FAST_PHONG")
+# A model's own work in the image target's stages: its per-surface set-up (fast Phong's Taylor
+# coefficients, Gouraud's vertex lighting, FLAT's face normals and colours) and its per-texel
+# shading. Every other stage is the same work for every model. A stage in neither list stops
+# the bench: say here which it is, rather than let it fall silently on either side.
+OWN_STAGES = ("model set-up", "shading")
+SHARED_STAGES = (GATHER, "read arrays", "normals", "raster", "store texels", "margin", "write image", "save file", REST)
+WORK = ("own work", "shared")  # the parts of a whole bake, in the report and the JSON
 
 
 def cycles_image_node(material):
@@ -97,6 +115,22 @@ def output_names(addon: ModuleType) -> dict[str, str]:
     return {model: target.ImageOptions(model=model).output_name for model in IMAGE_MODELS}
 
 
+def split_work(stages: dict[str, list[float]]) -> dict[str, list[float]]:
+    """Per run of one model (stage → runs): its own work (OWN_STAGES), the shared stages,
+    and the whole bake (their sum). Medians are taken of these per-run sums, so the parts
+    come from the same runs."""
+    unknown = [name for name in stages if name not in OWN_STAGES + SHARED_STAGES]
+    if unknown:
+        raise BenchError(f"the image target's stages {unknown} are neither own work nor shared: add them to "
+                         "OWN_STAGES or SHARED_STAGES in bench/image.py")
+    missing = [name for name in OWN_STAGES if name not in stages]
+    if missing:
+        raise BenchError(f"the image target no longer clocks {missing} (its stages: {list(stages)})")
+    own = [sum(run) for run in zip(*(stages[name] for name in OWN_STAGES), strict=True)]
+    whole = [sum(run) for run in zip(*stages.values(), strict=True)]
+    return {"own work": own, "shared": [w - o for w, o in zip(whole, own, strict=True)], "whole bake": whole}
+
+
 def check_images(names: dict[str, str], size: int) -> dict[str, float]:
     """Every bake filled a size² image with something plausible (mean RGB > 0), by image name."""
     means = {}
@@ -136,10 +170,22 @@ class ImageSizeResult:
     image_means: dict[str, float]  # mean RGB of each image after the bakes
     medians: dict[str, float] = field(init=False)
     stage_medians: dict[str, dict[str, float]] = field(init=False)
+    work_medians: dict[str, dict[str, float]] = field(init=False)  # model → own work | shared | whole bake
 
     def __post_init__(self) -> None:
         self.medians = median_of(self.runs)
         self.stage_medians = {model: median_of(stages) for model, stages in self.stage_runs.items()}
+        self.work_medians = {model: median_of(split_work(stages)) for model, stages in self.stage_runs.items()}
+
+    def fast_over_phong(self) -> dict[str, float]:
+        """Fast Phong's time over Phong's: their own work, their whole bakes (the stages' sum
+        and the operator's)."""
+        fast, phong = self.work_medians["fast_phong"], self.work_medians["phong"]
+        return {
+            "own_work": fast["own work"] / phong["own work"],
+            "whole_bake": fast["whole bake"] / phong["whole bake"],
+            "operator": self.medians["fast_phong"] / self.medians["phong"],
+        }
 
     @property
     def ratios(self) -> dict[str, float]:

@@ -8,14 +8,24 @@ from dataclasses import asdict
 from pathlib import Path
 
 from harness import REPO_ROOT
-from image import IMAGE_MARGIN, IMAGE_MODELS, IMAGE_SIZES, MEMORY_MODELS, MEMORY_SIZE, ImageBench
+from image import (
+    IMAGE_MARGIN,
+    IMAGE_MODELS,
+    IMAGE_SIZES,
+    MEMORY_MODELS,
+    MEMORY_SIZE,
+    OWN_STAGES,
+    WORK,
+    ImageBench,
+    ImageSizeResult,
+)
 from vertex import CYCLES_RUNS, GRIDS, RUNS, MeshResult
 
 OUT_FILE = REPO_ROOT / "out" / "bench.json"
 TARGET_SPEEDUP_100K = 30.0  # Gouraud at least this many times faster than Cycles at 100k
 TARGET_GOURAUD_1M_S = 0.25
 TARGET_PHONG_SPEEDUP_1K = 5.0  # Phong at least this many times faster than Cycles' bake at 1024²
-TARGET_FAST_SHADING = 0.7  # fast Phong's "shading" stage at most this fraction of Phong's
+TARGET_FAST_OWN_WORK = 0.7  # fast Phong's own work (image.OWN_STAGES) at most this fraction of Phong's
 TARGET_MEMORY_GIB = 1.5  # a 4096² bake's peak above the baseline
 
 
@@ -38,7 +48,7 @@ def targets(results: dict[str, MeshResult]) -> list[dict[str, object]]:
 def image_targets(bench: ImageBench) -> list[dict[str, object]]:
     small = bench.at(1024)
     speedup = small.ratios["phong"]
-    shading = small.stage_medians["fast_phong"]["shading"] / small.stage_medians["phong"]["shading"]
+    fast = small.fast_over_phong()
     worst = max(bench.memory_mib, key=bench.memory_mib.get)
     return [
         {
@@ -47,9 +57,10 @@ def image_targets(bench: ImageBench) -> list[dict[str, object]]:
             "pass": speedup >= TARGET_PHONG_SPEEDUP_1K,
         },
         {
-            "target": f"fast Phong's shading stage <= {TARGET_FAST_SHADING:g} of Phong's at 1024²",
-            "value": f"{shading:.2f}",
-            "pass": shading <= TARGET_FAST_SHADING,
+            "target": f"fast Phong's own work ({' + '.join(OWN_STAGES)}) <= {TARGET_FAST_OWN_WORK:g}x Phong's at 1024²",
+            "value": f"{fast['own_work']:.2f} (whole bakes: {fast['whole_bake']:.2f} by stages, "
+            f"{fast['operator']:.2f} by the operator)",
+            "pass": fast["own_work"] <= TARGET_FAST_OWN_WORK,
         },
         {
             "target": f"a {MEMORY_SIZE}² bake < {TARGET_MEMORY_GIB:g} GiB above the baseline memory "
@@ -91,16 +102,22 @@ def format_report(info: dict, results: dict[str, MeshResult], goals: list[dict])
 def format_parts(title: str, columns: list[tuple[str, dict[str, float]]], runs: int = RUNS) -> list[str]:
     """Named parts down, one (milliseconds, share of the column's sum) pair per column across."""
     wide = [(label, parts, part_width(label)) for label, parts in columns]
-    lines = [
-        f"{title}, median of {runs}:",
-        f"  {'part':<22}" + "".join(f"{label + ' ms':>{w}}{'share':>7}" for label, _, w in wide),
-    ]
+    lines = [f"{title}, median of {runs}:", header_row([label for label, _ in columns])]
     for name in columns[0][1]:
         lines.append(
             f"  {name:<22}" + "".join(f"{1e3 * p[name]:>{w}.2f}{p[name] / sum(p.values()):>7.0%}" for _, p, w in wide)
         )
     lines.append(f"  {'sum':<22}" + "".join(f"{1e3 * sum(p.values()):>{w}.2f}{'':>7}" for _, p, w in wide))
     return lines
+
+
+def header_row(labels: list[str]) -> str:
+    return f"  {'part':<22}" + "".join(f"{label + ' ms':>{part_width(label)}}{'share':>7}" for label in labels)
+
+
+def operator_row(seconds: list[float], labels: list[str]) -> str:
+    """The operator's median beside a table of parts (its bakes are separate runs)."""
+    return f"  {'operator':<22}" + "".join(f"{1e3 * t:>{part_width(label)}.2f}{'':>7}" for t, label in zip(seconds, labels, strict=True))
 
 
 def part_width(label: str) -> int:
@@ -111,7 +128,7 @@ def part_width(label: str) -> int:
 def format_stages(results: list[MeshResult]) -> list[str]:
     """The Gouraud bake's stages per mesh, and the operator's own time to compare."""
     lines = format_parts("Gouraud bake by stage (the add-on's internals)", [(r.mesh, r.stage_medians) for r in results])
-    lines.append(f"  {'operator':<22}" + "".join(f"{1e3 * r.medians['gouraud']:>10.2f}{'':>7}" for r in results))
+    lines.append(operator_row([r.medians["gouraud"] for r in results], [r.mesh for r in results]))
     lines.append("  (operator - sum: the operator's own overhead, or noise: they are separate runs)")
     return lines
 
@@ -143,11 +160,9 @@ def format_image_report(bench: ImageBench, goals: list[dict]) -> str:
     lines += [f"  {'PASS' if g['pass'] else 'MISS'}  {g['target']}: {g['value']}" for g in goals]
     for r, runs in zip(bench.sizes, IMAGE_SIZES.values(), strict=True):
         columns = [(IMAGE_MODELS[model], r.stage_medians[model.lower()]) for model in IMAGE_MODELS]
+        operator = operator_row([r.medians[model.lower()] for model in IMAGE_MODELS], list(IMAGE_MODELS.values()))
         lines += ["", *format_parts(f"{r.size}² image bake by stage (the add-on's image target)", columns, runs.stages)]
-        lines.append(
-            f"  {'operator':<22}"
-            + "".join(f"{1e3 * r.medians[model.lower()]:>{part_width(label)}.2f}{'':>7}" for model, label in IMAGE_MODELS.items())
-        )
+        lines += [operator, "", *format_work(r, runs.stages, operator)]
         lines.append(
             f"  ({r.texels['covered']:,} texels covered, {r.texels['margin']:,} grown by the margin; "
             f"Cycles {1e3 * r.medians['cycles']:.0f} ms)"
@@ -155,6 +170,28 @@ def format_image_report(bench: ImageBench, goals: list[dict]) -> str:
     lines += ["", f"peak memory above the baseline, one {MEMORY_SIZE}² operator bake into a new image ({bench.memory_method}):"]
     lines += [f"  {IMAGE_MODELS[model]:<12}{bench.memory_mib[model.lower()]:>8.0f} MiB" for model in MEMORY_MODELS]
     return "\n".join(lines)
+
+
+def format_work(r: ImageSizeResult, runs: int, operator: str) -> list[str]:
+    """Each model's own work (OWN_STAGES) against the stages every model shares, and fast
+    Phong's over Phong's: medians of each run's sums, so a part and its whole are one run's."""
+    labels = list(IMAGE_MODELS.values())
+    work = [r.work_medians[model.lower()] for model in IMAGE_MODELS]
+    lines = [
+        f"{r.size}² each model's own work ({' + '.join(OWN_STAGES)}) and the stages all share, median of {runs} runs' sums:",
+        header_row(labels),
+    ]
+    for part in (*WORK, "whole bake"):
+        lines.append(
+            f"  {part:<22}" + "".join(f"{1e3 * w[part]:>{part_width(label)}.2f}{w[part] / w['whole bake']:>7.0%}" for w, label in zip(work, labels, strict=True))
+        )
+    fast = r.fast_over_phong()
+    lines.append(operator)
+    lines.append(
+        f"  fast Phong / Phong: own work {fast['own_work']:.2f}, whole bake {fast['whole_bake']:.2f} "
+        f"(by the operator {fast['operator']:.2f})"
+    )
+    return lines
 
 
 def write_json(
@@ -203,9 +240,12 @@ def image_json(images: ImageBench) -> dict[str, object]:
                 "target": "IMAGE_TEXTURES",
                 "image": "float, alpha, size², in an active Image Texture node; created outside the timing",
             },
+            "own_stages": list(OWN_STAGES),  # a model's own work; every other stage is shared
             "memory": {"size": MEMORY_SIZE, "models": list(MEMORY_MODELS), "method": images.memory_method},
         },
         "mesh": images.mesh,
-        "sizes": [{**asdict(r), "cycles_over_ours": r.ratios} for r in images.sizes],
+        "sizes": [
+            {**asdict(r), "cycles_over_ours": r.ratios, "fast_phong_over_phong": r.fast_over_phong()} for r in images.sizes
+        ],
         "memory_mib": images.memory_mib,
     }
