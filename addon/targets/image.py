@@ -73,7 +73,8 @@ class ImageResult(Timed):
     margin: int
     degenerate: int
     filepath: str
-    notes: tuple[str, ...]
+    notes: tuple[str, ...]  # where the existing image differs from what was asked
+    created: str  # the report line of a folder created for the file, or ""
     stages: dict[str, float]
 
 
@@ -165,8 +166,8 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 write.show_preview(obj, write.preview_material(image, uv_map))
         clock.lap("write image")
         results.append(ImageResult(
-            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved,
-            plan.notes + ((created,) if created else ()),
+            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved, plan.notes,
+            created,
             clock.stages,
         ))
     return results
@@ -210,6 +211,7 @@ def shade_object_texels(
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
+    lines += [("INFO", r.created) for r in results if r.created]
     lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
         for r in results

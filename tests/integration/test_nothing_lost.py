@@ -281,3 +281,27 @@ def test_a_name_with_a_nul_is_refused_by_the_python_api():
     bake = base.run(attribute.TARGET, surface.gather(bpy.context, [sphere]), attribute.AttributeOptions(name="a\0b"))
     assert bake.results == [] and "NUL" in bake.failures[0]
     assert state.snapshot() == before
+
+
+# --- paths ------------------------------------------------------------------------------
+
+
+def test_object_names_cannot_lead_the_file_out_of_its_folder(tmp_path):
+    obj = quad()
+    obj.name = "../escaped"
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
+    (tmp_path / "escaped.png").write_bytes(b"a file of the user's")
+    assert bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath="//out/{object}_{blend}.png") == {"FINISHED"}
+    assert (tmp_path / "escaped.png").read_bytes() == b"a file of the user's"
+    written = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert written == [".._escaped_scene.png"], "separators in names are replaced; {blend} is the .blend's name"
+
+
+def test_a_missing_folder_is_created_and_said_and_an_unsaved_file_says_save_first(tmp_path, capfd):
+    quad()
+    with pytest.raises(RuntimeError, match="not saved yet: save it first"):
+        bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath="//bakes/x.png")
+    target = tmp_path / "new" / "bakes" / "x.png"
+    assert bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath=str(target)) == {"FINISHED"}
+    assert f"Created folder {target.parent}" in capfd.readouterr().out
+    assert target.is_file()
