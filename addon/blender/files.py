@@ -111,12 +111,29 @@ def file_values(pixels: ArrayLike, file_format: str, depth: str) -> np.ndarray:
     rows = _check_pixels(pixels)[::-1]
     if not is_encoded(file_format, depth):
         return np.ascontiguousarray(rows)  # linear floats as they are (OIIO rounds to half)
-    # NaN would become an arbitrary integer: make it 0 first.
-    clamped = np.clip(np.nan_to_num(rows, nan=0.0), 0.0, 1.0)
-    encoded = np.concatenate([srgb_encode(clamped[..., :3]), clamped[..., 3:]], axis=-1)
-    # Quantised here, not by OIIO, so the rounding is ours and exact to half a step.
     dtype = _INTEGER_TYPES[depth]
-    return np.round(encoded * np.iinfo(dtype).max).astype(dtype)
+    top = np.iinfo(dtype).max
+    out = np.empty(rows.shape, dtype)
+    for part in row_blocks(*rows.shape[:2]):  # float64 temporaries a block at a time
+        # NaN would become an arbitrary integer: make it 0 first.
+        clamped = np.clip(np.nan_to_num(rows[part], nan=0.0), 0.0, 1.0)
+        # Quantised here, not by OIIO, so the rounding is ours and exact to half a step.
+        out[part, :, :3] = np.round(srgb_encode(clamped[..., :3]) * top)
+        out[part, :, 3] = np.round(clamped[..., 3].astype(np.float64) * top)
+    return out
+
+
+# Texels per block where colour is encoded or decoded: srgb_encode and srgb_decode work in
+# float64 with several temporaries (~100 bytes a texel), so a block of 2^20 texels keeps them
+# near 100 MiB whatever the image's size.
+BLOCK_TEXELS = 1 << 20
+
+
+def row_blocks(height: int, width: int):
+    """Slices of rows holding about :data:`BLOCK_TEXELS` texels each."""
+    step = max(BLOCK_TEXELS // max(width, 1), 1)
+    for start in range(0, height, step):
+        yield slice(start, start + step)
 
 
 def decode(values: ArrayLike, encoded_depth: str | None = None) -> NDArray[np.float32]:
@@ -133,7 +150,8 @@ def decode(values: ArrayLike, encoded_depth: str | None = None) -> NDArray[np.fl
     rgba = _to_rgba(data)
     if encoded_depth is not None:
         top = float(np.iinfo(_INTEGER_TYPES[encoded_depth]).max)
-        rgba[..., :3] = srgb_decode(np.round(rgba[..., :3] * top) / top)
+        for part in row_blocks(*rgba.shape[:2]):
+            rgba[part, :, :3] = srgb_decode(np.round(rgba[part, :, :3] * top) / top)
     return rgba
 
 

@@ -207,19 +207,22 @@ def pack_unsaved() -> list[str]:
 
 
 def image_pixels(linear_rgba: np.ndarray, srgb: bool) -> np.ndarray:
-    """What ``Image.pixels`` must hold: sRGB-encoded for 8-bit sRGB images, else linear
-    (Blender stores byte pixels as given, measured: 0.5 reads back as 128/255)."""
+    """What ``Image.pixels`` must hold, (N, 4) float32: sRGB-encoded for 8-bit sRGB images,
+    else linear (Blender stores byte pixels as given, measured: 0.5 reads back as 128/255)."""
     if not srgb:
-        return linear_rgba
-    encoded = linear_rgba.copy()
-    encoded[:, :3] = srgb_encode(linear_rgba[:, :3])
+        return np.asarray(linear_rgba, np.float32)
+    encoded = np.empty(linear_rgba.shape, np.float32)
+    for start in range(0, len(linear_rgba), files.BLOCK_TEXELS):  # float64 temporaries a block at a time
+        part = slice(start, start + files.BLOCK_TEXELS)
+        encoded[part, :3] = srgb_encode(linear_rgba[part, :3])
+        encoded[part, 3] = linear_rgba[part, 3]
     return encoded
 
 
 def write_image(image, linear_rgba: np.ndarray, srgb: bool) -> None:
     """Fill the image with (W·H, 4) linear RGBA, rows from the bottom, in one foreach_set
     (sRGB-encoded first when ``srgb``)."""
-    image.pixels.foreach_set(np.ascontiguousarray(image_pixels(linear_rgba, srgb), np.float32).ravel())
+    image.pixels.foreach_set(np.ascontiguousarray(image_pixels(linear_rgba, srgb)).ravel())
     image.update()
 
 
