@@ -124,9 +124,9 @@ def file_values(pixels: ArrayLike, file_format: str, depth: str) -> np.ndarray:
 
 
 # Texels per block where colour is encoded or decoded: srgb_encode and srgb_decode work in
-# float64 with several temporaries (~100 bytes a texel), so a block of 2^20 texels keeps them
-# near 100 MiB whatever the image's size.
-BLOCK_TEXELS = 1 << 20
+# float64 with several temporaries (~100 bytes a texel), so a block of 2^18 texels keeps them
+# near 25 MiB whatever the image's size.
+BLOCK_TEXELS = 1 << 18
 
 
 def row_blocks(height: int, width: int):

@@ -16,23 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blender import images, paths, write
+from ..blender import files, images, paths, write
 from ..errors import BakeError
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
-from ..shading.raster import CANDIDATES, UVRaster
+from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_viewer, prepare_surface
+from . import memory
 from .base import Report, Steps, Target, Timed, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
-# Working memory a bake may plan for; above it the bake refuses before allocating.
-MEMORY_LIMIT = 8 << 30
-# Bytes per texel: our float32 RGBA and coverage mask, Blender's copy of the pixels
-# (float32 RGBA for a float image), the copy of an existing image's pixels kept to put
-# back if the bake fails, and the file buffer when saving.
-BYTES_PER_TEXEL = 16 + 1 + 16 + 16 + 16
-# The rasteriser's and shader's temporaries for one chunk of candidate texels.
-CHUNK_BYTES = CANDIDATES * 400
 
 
 @dataclass(frozen=True)
@@ -78,25 +71,6 @@ class ImageResult(Timed):
     stages: dict[str, float]
 
 
-def check_memory(width: int, height: int, images: int = 1) -> None:
-    """Refuse, before allocating, a bake whose working memory would pass the limit
-    (every image of the bake is held in memory until all are shaded)."""
-    needed = images * width * height * BYTES_PER_TEXEL + CHUNK_BYTES
-    limit = min(MEMORY_LIMIT, _available_memory())
-    if needed > limit:
-        raise BakeError(
-            f"A {width}×{height} bake needs about {needed / 2**30:.1f} GiB of working memory, more than the "
-            f"{limit / 2**30:.1f} GiB it may use: lower the resolution"
-        )
-
-
-def _available_memory() -> int:
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # not on every platform
-        return MEMORY_LIMIT
-
-
 def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
     """Which objects go into which image: one each (``<name>_<object>`` when several), or all into one."""
     name = options.output_name
@@ -128,16 +102,20 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     """
     width, height = options.size
     groups = image_groups(inputs.objects, options)
-    check_memory(width, height, len(groups))
-    paths = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
+    paths_ = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
     plans = []
-    for path, (name, members) in zip(paths, groups, strict=True):  # fail before anything is shaded
+    for path, (name, members) in zip(paths_, groups, strict=True):  # fail before anything is shaded
         if path:
             images.check_output(path, options.file_depth)
         for obj in members:
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
         plans.append(images.plan_image(name, width, height, options.float_image))
+    formats = [(f, options.file_depth or files.depth_choices(f)[0]) for f in (files.format_from_path(paths.absolute(p)) for p in paths_ if p)]
+    memory.check(
+        memory.image_bake_bytes(width * height, [(p.float_buffer, p.exists) for p in plans], formats),
+        f"A {width}×{height} bake of {len(plans)} image{'s' if len(plans) > 1 else ''}", "lower the resolution",
+    )
     done, total = 0, sum(len(g) for _, g in groups)
     shaded = []
     for members in (m for _, m in groups):
@@ -154,7 +132,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         clock.lap("margin")
         shaded.append((rgba, covered, grown, degenerate, clock))
     written = images.commit_images(
-        [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths, shaded, strict=True)]
+        [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
     for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, clock) in zip(

@@ -22,6 +22,7 @@ from ..shading.maps import heat_scale, heat_tile
 from ..shading.models import MODEL_IDS, MODELS
 from ..shading.screen import Camera, PixelSamples, nearest, rasterize
 from ..surface import Inputs, NormalOptions, ObjectSurface, prepare_surface
+from . import memory
 from .base import Report, Steps, Target
 from .sheet import EXTRAS, contact_sheet, extra_map
 
@@ -103,6 +104,10 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     fraction done after each model, returns a :class:`Preview` (nothing written)."""
     started = time.perf_counter()
     cam = camera(inputs.scene, inputs.depsgraph, options.resolution)
+    memory.check(
+        memory.preview_bytes(cam.width * cam.height, len(options.shaded), len(options.extras)),
+        f"A preview of {cam.width}×{cam.height} pixels a tile", "lower the resolution (the height follows the render's aspect)",
+    )
     views = [object_view(obj, inputs, cam, options) for obj in inputs.objects]
     winners, _ = nearest([v.samples for v in views])
     for view, visible in zip(views, winners, strict=True):
