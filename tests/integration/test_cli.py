@@ -1,4 +1,4 @@
-"""Command-line use (addon/cli.py): ``bin/shading-models`` in subprocesses, ``main()`` in-process.
+"""Command-line use (addon/cli/): ``bin/shading-models`` in subprocesses, ``main()`` in-process.
 
 The subprocess tests run the real launcher (the bpy module, the built zip installed into
 a throwaway user folder) on .blend files made here, and read what it wrote back: images

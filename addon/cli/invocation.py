@@ -1,0 +1,53 @@
+"""How the command is called: ``blender --command`` or ``bin/shading-models``, and its error lines."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import bpy
+
+COMMAND_ID = "shading_models"  # must be a Python identifier (register_cli_command checks)
+
+
+@dataclass(frozen=True)
+class Invocation:
+    """What differs between ``blender --command`` and ``bin/shading-models``."""
+
+    name: str  # prefix of messages: "shading-models: …"
+    prog: str  # usage of a one-file command, before COMMAND
+    batch_prog: str  # usage of batch, before its options
+    # argv of a process that runs ``COMMAND [options]`` on one file; None: no batch.
+    worker: Callable[[str, list[str]], list[str]] | None
+
+
+def blender_invocation() -> Invocation:
+    """Inside Blender (``--command``): workers are the same Blender binary."""
+    binary = bpy.app.binary_path
+
+    def worker(path: str, argv: list[str]) -> list[str]:
+        return [binary, "-b", path, "--command", COMMAND_ID, *argv]
+
+    return Invocation(
+        name=COMMAND_ID,
+        prog=f"blender -b FILE.blend --command {COMMAND_ID}",
+        batch_prog=f"blender --command {COMMAND_ID} batch",
+        worker=worker if binary else None,  # the bpy module has no binary to start
+    )
+
+
+def launcher_invocation(python: str, script: str) -> Invocation:
+    """``bin/shading-models``: workers are the launcher again, one process per file."""
+    return Invocation(
+        name="shading-models",
+        prog="shading-models FILE.blend",
+        batch_prog="shading-models batch",
+        worker=lambda path, argv: [python, script, path, *argv],
+    )
+
+
+def error(invocation: Invocation, message: str, command: str = "") -> None:
+    """One line on stderr, in argparse's style."""
+    prefix = f"{invocation.name} {command}".strip()
+    print(f"{prefix}: error: {message}", file=sys.stderr, flush=True)

@@ -1,0 +1,84 @@
+"""The parser: the whole command line, one subparser per registered command, and ``batch``."""
+
+from __future__ import annotations
+
+import argparse
+
+from .commands import COMMANDS, Command
+from .exit_codes import EXIT_CODES, EXIT_USAGE
+from .invocation import Invocation
+from .options import add_operator_options, ranged
+
+
+def _epilog() -> str:
+    lines = ["exit codes:"] + [f"  {code}  {text}" for code, text in EXIT_CODES.items()]
+    return "\n".join(lines)
+
+
+def _command_parser(subparsers, invocation: Invocation, command: Command, props: list):
+    parser = subparsers.add_parser(
+        command.name, prog=f"{invocation.prog} {command.name}", help=command.help, description=f"{command.help[0].upper()}{command.help[1:]} "
+        f"(bpy.ops.{command.operator}).", epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    if command.uses_objects:
+        parser.add_argument(
+            "--objects", nargs="+", metavar="NAME",
+            help="objects to work on (default: every visible mesh object of the view layer)",
+        )
+    parser.add_argument(
+        "--save", action="store_true",
+        help="write the .blend back afterwards (Blender keeps the previous file as FILE.blend1); "
+        "without it the .blend on disk is left untouched",
+    )
+    add_operator_options(parser, command, props)
+    return parser
+
+
+def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
+    parser = subparsers.add_parser(
+        "batch", prog=invocation.batch_prog, help="run one command over many .blend files in worker processes",
+        usage=f"{invocation.batch_prog} [--jobs N] [--verbose] COMMAND [options] FILE.blend [FILE.blend ...]",
+        description="Run COMMAND with the same options on every file, each in its own process, and end "
+        "with a summary. The files are the trailing arguments ending in .blend, or everything after '--'. "
+        "A failing file does not stop the others; the exit code is 1 if any failed.",
+        epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--jobs", "-j", type=ranged(int, 1, 256), default=1, metavar="N",
+                        help="worker processes run at once (default: 1)")
+    parser.add_argument("--verbose", "-v", action="store_true", help="print each worker's output when it ends")
+    # Not dest="command": that is the top-level subcommand ("batch") itself.
+    parser.add_argument("batch_command", choices=commands, metavar="COMMAND", help=", ".join(commands))
+    parser.add_argument("args", nargs=argparse.REMAINDER, help="the command's options, then the files")
+    return parser
+
+
+def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
+    parser = argparse.ArgumentParser(
+        prog=invocation.prog,
+        usage=f"{invocation.prog} COMMAND [options]\n       {invocation.batch_prog} [--jobs N] COMMAND [options] "
+        f"FILE.blend [FILE.blend ...]\n       {invocation.prog} COMMAND --help",
+        description="Shading Models from the command line: bake and recompute normals "
+        "in a .blend file without the user interface. COMMAND --help lists a command's options.",
+        epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parsers = {}
+    for command in COMMANDS.values():
+        props = command.properties()
+        if props is not None:
+            parsers[command.name] = _command_parser(subparsers, invocation, command, props)
+    parsers["batch"] = _batch_parser(subparsers, invocation, list(parsers))
+    return parser, parsers
+
+
+def parse(argv: list[str], invocation: Invocation) -> argparse.Namespace | int:
+    """The parsed arguments, or the exit code when argparse stopped (0 after --help, 2 on an error)."""
+    parser, parsers = build_parser(invocation)
+    try:
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:  # parse_args() would blame the top-level parser and print its usage
+            parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+        return args
+    except SystemExit as stop:  # argparse exits; inside Blender a command must return instead
+        return stop.code if isinstance(stop.code, int) else EXIT_USAGE
