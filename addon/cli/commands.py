@@ -85,16 +85,17 @@ def _prepare_file(props: dict, objects: list) -> None:
             Path(bpy.path.abspath(props["filepath"])).parent.mkdir(parents=True, exist_ok=True)
 
 
+# The operator's filepath as --output, whose missing folders the command's prepare() creates.
+_OUTPUT = {"renames": {"filepath": "output"}, "notes": {"filepath": "On the command line missing folders are created."}}
+
 # A new subcommand is one more entry here; a command whose operator is not registered is
 # left out of the command line rather than failing it.
 COMMANDS: dict[str, Command] = {
     command.name: command
     for command in (
         Command(
-            "bake", "shading_models.bake",
-            "bake a shading model into colour attributes or image textures",
-            renames={"filepath": "output"}, prepare=_prepare_bake,
-            notes={"filepath": "On the command line missing folders are created."},
+            "bake", "shading_models.bake", "bake a shading model into colour attributes or image textures",
+            prepare=_prepare_bake, **_OUTPUT,
         ),
         Command(
             "normals", "shading_models.recompute_normals",
@@ -103,14 +104,12 @@ COMMANDS: dict[str, Command] = {
         Command(
             "preview", "shading_models.preview",
             "render the four models (and difference maps) side by side through the scene camera",
-            renames={"filepath": "output"}, prepare=_prepare_file,
-            notes={"filepath": "On the command line missing folders are created."},
+            prepare=_prepare_file, **_OUTPUT,
         ),
         Command(
             "export", "shading_models.export_image",
             "write an image (a bake, the preview sheet) as EXR, PNG, TIFF or CMYK TIFF",
-            renames={"filepath": "output"}, prepare=_prepare_file, uses_objects=False,
-            notes={"filepath": "On the command line missing folders are created."},
+            prepare=_prepare_file, uses_objects=False, **_OUTPUT,
         ),
     )
 }
