@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import blender_env  # noqa: E402
 
-bpy = blender_env.start()
+bpy = blender_env.start_or_exit("make_pictures")
 import showcase  # noqa: E402
 
 IMAGES = blender_env.REPO / "docs" / "images"

@@ -15,7 +15,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import blender_env  # noqa: E402
 
-bpy = blender_env.start()
+bpy = blender_env.start_or_exit("demo")
 import showcase  # noqa: E402
 
 OUT = blender_env.REPO / "out"
