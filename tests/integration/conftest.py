@@ -1,6 +1,7 @@
 """Integration tests: the built extension, installed into real Blender (the bpy module).
 
-Session: a throwaway Blender user folder is made *before* ``import bpy`` (so nothing
+Session (through tools/blender_env.py, the start-up bench, tools and bin/shading-models
+share): a throwaway Blender user folder is made *before* ``import bpy`` (so nothing
 touches ~/.config/blender), the newest ``dist/shading_models-*.zip`` is installed
 into its ``user_default`` repository and enabled, and the add-on is checked to have
 registered its operators.
@@ -16,12 +17,9 @@ Environment: ``SHADING_MODELS_ZIP`` picks a zip instead of the newest one in dis
 
 from __future__ import annotations
 
-import atexit
 import importlib
 import os
-import shutil
 import sys
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,63 +27,31 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-DIST_DIR = REPO_ROOT / "dist"
-EXTENSION_ID = "shading_models"
-REPO_ID = "user_default"
-ADDON_MODULE = f"bl_ext.{REPO_ID}.{EXTENSION_ID}"
+sys.path.insert(0, str(REPO_ROOT / "tools"))
+import blender_env  # noqa: E402  (the one start-up of tests, bench, tools and bin/shading-models)
+
+ADDON_MODULE = blender_env.MODULE
 
 # --- a throwaway user folder, before bpy is imported ----------------------------------
-# BLENDER_USER_RESOURCES is the root of config/, scripts/, extensions/, datafiles/.
-# The more specific BLENDER_USER_* variables would override it, so they are dropped:
-# then every user path derives from the temp folder (checked below).
-if "bpy" in sys.modules:
+# BLENDER_USER_RESOURCES is the root of config/, scripts/, extensions/, datafiles/; the
+# more specific BLENDER_USER_* variables are dropped, so every user path derives from the
+# temp folder (checked below). Removed at exit, on SIGTERM, and in pytest_unconfigure.
+try:
+    USER_DIR = blender_env.user_folder("shading-models-blender-user-")
+    bpy = blender_env.import_bpy()
+    blender_env.check_user_folder(bpy, USER_DIR)
+except blender_env.SetupError as failure:
     raise pytest.UsageError(
-        "bpy was imported before tests/integration/conftest.py could point Blender at a "
-        "throwaway user folder; do not import bpy in tests/unit or in a root conftest."
-    )
-USER_DIR = Path(tempfile.mkdtemp(prefix="shading-models-blender-user-"))
-os.environ["BLENDER_USER_RESOURCES"] = str(USER_DIR)
-for _var in ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS",
-             "BLENDER_USER_DATAFILES"):
-    os.environ.pop(_var, None)
-
-import bpy  # noqa: E402
-
-
-def _clear_driver_namespace() -> None:
-    # Touching bpy.app.driver_namespace (even reading it) makes a bpy 4.5 process hang
-    # at exit; clearing it first avoids that. Registered after `import bpy` so this
-    # atexit handler runs before bpy's own.
-    try:
-        bpy.app.driver_namespace.clear()
-    except Exception:
-        pass
-
-
-atexit.register(_clear_driver_namespace)
-
-for _kind in ("CONFIG", "SCRIPTS", "EXTENSIONS"):
-    _path = Path(bpy.utils.user_resource(_kind)).resolve()
-    if not _path.is_relative_to(USER_DIR.resolve()):
-        raise pytest.UsageError(f"Blender's user {_kind} folder is {_path}, not under {USER_DIR}")
+        f"tests/integration/conftest.py: {failure}; do not import bpy in tests/unit or in a root conftest."
+    ) from None
 
 
 # --- the zip ---------------------------------------------------------------------------
 def _find_zip() -> Path:
-    override = os.environ.get("SHADING_MODELS_ZIP")
-    if override:
-        zip_path = Path(override).resolve()
-        if not zip_path.is_file():
-            pytest.fail(f"SHADING_MODELS_ZIP={override}: no such file", pytrace=False)
-        return zip_path
-    zips = sorted(DIST_DIR.glob(f"{EXTENSION_ID}-*.zip"), key=lambda p: p.stat().st_mtime)
-    if not zips:
-        pytest.fail(
-            f"no built extension in {DIST_DIR} ({EXTENSION_ID}-*.zip): run `make build` first "
-            "(`make test` builds it for you)",
-            pytrace=False,
-        )
-    return zips[-1].resolve()
+    try:
+        return blender_env.find_zip()
+    except blender_env.SetupError as failure:
+        pytest.fail(str(failure), pytrace=False)
 
 
 _NOT_PACKAGED_TOP = {"tests", "docs", "tools", "bench", "bin", "out", "dist", "__pycache__"}
@@ -102,10 +68,6 @@ def _newest_source_mtime() -> float:
             if name.endswith((".py", ".toml")):
                 newest = max(newest, os.stat(os.path.join(dirpath, name)).st_mtime)
     return newest
-
-
-def _operator_names() -> list[str]:
-    return sorted(dir(getattr(bpy.ops, EXTENSION_ID)))
 
 
 @dataclass(frozen=True)
@@ -133,16 +95,10 @@ def extension() -> ExtensionInfo:
             "build; run `make build` (or `make test`)",
             stacklevel=1,
         )
-    result = bpy.ops.extensions.package_install_files(
-        repo=REPO_ID, filepath=str(zip_path), enable_on_install=True,
-    )
-    if result != {"FINISHED"}:
-        pytest.fail(f"installing {zip_path} returned {result}", pytrace=False)
-    if ADDON_MODULE not in bpy.context.preferences.addons or ADDON_MODULE not in sys.modules:
-        pytest.fail(f"{zip_path} installed but {ADDON_MODULE} is not enabled", pytrace=False)
-    if not _operator_names():
-        pytest.fail(f"{ADDON_MODULE} is enabled but registered no bpy.ops.{EXTENSION_ID} operators",
-                    pytrace=False)
+    try:
+        blender_env.install(bpy, zip_path)
+    except blender_env.SetupError as failure:
+        pytest.fail(str(failure), pytrace=False)
     return ExtensionInfo(zip_path=zip_path, module_name=ADDON_MODULE, user_dir=USER_DIR)
 
 
@@ -282,12 +238,8 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    _clear_driver_namespace()
-    shutil.rmtree(USER_DIR, ignore_errors=True)
-    if bpy.app.version < (5, 0, 0) and _EXIT_STATUS:
-        # bpy 4.5 can deadlock in its own exit handlers after a session that opened and
-        # saved .blend files (GlobalState's destructor waits on its delayed-close thread,
-        # seen in CI): everything is reported by now, so leave without running them.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])
+    blender_env.clean_up()
+    if blender_env.hangs_at_exit() and _EXIT_STATUS:
+        # bpy 4.5 can deadlock in its own exit handlers (seen in CI): everything is
+        # reported by now, so leave without running them.
+        blender_env.leave(_EXIT_STATUS[-1])
