@@ -31,7 +31,6 @@ Exits 0 when a target is missed (this is a report, not a test); non-zero only on
 
 from __future__ import annotations
 
-import atexit
 import contextlib
 import functools
 import gc
@@ -39,7 +38,6 @@ import importlib
 import json
 import os
 import platform
-import shutil
 import statistics
 import sys
 import tempfile
@@ -90,29 +88,12 @@ TARGET_PHONG_SPEEDUP_1K = 5.0  # Phong at least this many times faster than Cycl
 TARGET_FAST_SHADING = 0.7  # fast Phong's "shading" stage at most this fraction of Phong's
 TARGET_MEMORY_GIB = 1.5  # a 4096² bake's peak above the baseline
 
-# --- a throwaway user folder, before bpy is imported (as tests/integration/conftest.py) ----
-# That conftest cannot be imported here (it imports pytest and raises pytest errors), so
-# the few lines are copied. BLENDER_USER_RESOURCES roots config/, scripts/, extensions/;
-# the more specific BLENDER_USER_* variables would override it, so they are dropped.
-if "bpy" in sys.modules:
-    raise RuntimeError("bpy was imported before bench.py could point Blender at a throwaway user folder")
-USER_DIR = Path(tempfile.mkdtemp(prefix="shading-models-bench-user-"))
-os.environ["BLENDER_USER_RESOURCES"] = str(USER_DIR)
-for _var in ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS", "BLENDER_USER_DATAFILES"):
-    os.environ.pop(_var, None)
+# --- a throwaway user folder, before bpy is imported (tools/blender_env.py) ----------------
+sys.path.insert(0, str(REPO_ROOT / "tools"))
+import blender_env  # noqa: E402  (the one start-up of tests, bench, tools and bin/shading-models)
 
-import bpy  # noqa: E402
-
-
-def _at_exit() -> None:
-    # Touching bpy.app.driver_namespace makes a bpy 4.5 process hang at exit; clearing it
-    # first avoids that. Registered after `import bpy`, so it runs before bpy's own handler.
-    with contextlib.suppress(Exception):
-        bpy.app.driver_namespace.clear()
-    shutil.rmtree(USER_DIR, ignore_errors=True)
-
-
-atexit.register(_at_exit)
+USER_DIR = blender_env.user_folder("shading-models-bench-user-")  # removed at exit
+bpy = blender_env.import_bpy()
 
 
 class BenchError(Exception):
@@ -121,29 +102,20 @@ class BenchError(Exception):
 
 # --- installing the extension ------------------------------------------------------------
 def find_zip() -> Path:
-    override = os.environ.get("SHADING_MODELS_ZIP")
-    if override:
-        path = Path(override).resolve()
-        if not path.is_file():
-            raise BenchError(f"SHADING_MODELS_ZIP={override}: no such file")
-        return path
-    zips = sorted(DIST_DIR.glob(f"{EXTENSION_ID}-*.zip"), key=lambda p: p.stat().st_mtime)
-    if not zips:
-        raise BenchError(f"no built extension in {DIST_DIR}: run `make build` (`make bench` builds it)")
-    return zips[-1].resolve()
+    try:
+        return blender_env.find_zip()
+    except blender_env.SetupError as error:
+        raise BenchError(str(error)) from None
 
 
 def install_extension(zip_path: Path) -> ModuleType:
     """Install and enable the zip as a user would; returns the add-on's top-level module."""
-    for kind in ("CONFIG", "SCRIPTS", "EXTENSIONS"):
-        path = Path(bpy.utils.user_resource(kind)).resolve()
-        if not path.is_relative_to(USER_DIR.resolve()):
-            raise BenchError(f"Blender's user {kind} folder is {path}, not under {USER_DIR}")
-    with quiet():
-        result = bpy.ops.extensions.package_install_files(repo=REPO_ID, filepath=str(zip_path), enable_on_install=True)
-    if result != {"FINISHED"} or ADDON_MODULE not in bpy.context.preferences.addons:
-        raise BenchError(f"installing {zip_path} returned {result}; {ADDON_MODULE} is not enabled")
-    return importlib.import_module(ADDON_MODULE)
+    try:
+        blender_env.check_user_folder(bpy, USER_DIR)
+        with quiet():
+            return blender_env.install(bpy, zip_path)
+    except blender_env.SetupError as error:
+        raise BenchError(str(error)) from None
 
 
 # --- output capture ----------------------------------------------------------------------
