@@ -14,8 +14,11 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import bpy
@@ -24,7 +27,8 @@ import pytest
 
 import scenes
 
-LAUNCHER = Path(__file__).resolve().parents[2] / "bin" / "shading-models"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+LAUNCHER = REPO_ROOT / "bin" / "shading-models"
 EXIT_FAILED, EXIT_USAGE, EXIT_NO_FILE = 1, 2, 3
 
 
@@ -33,19 +37,56 @@ def cli(addon_module):
     return importlib.import_module(addon_module.__name__ + ".addon.cli")
 
 
+def launcher_command(extension, args, through_sh: bool = False, tmpdir: Path | None = None) -> tuple[list[str], dict]:
+    """argv and environment of ``bin/shading-models ARGS`` with this Python and this session's zip."""
+    # The sh part of the launcher picks the Python: make it this one (.venv or .venv-4.5 …).
+    env = {**os.environ, "SHADING_MODELS_ZIP": str(extension.zip_path), "SHADING_MODELS_PYTHON": sys.executable}
+    if tmpdir is not None:  # where its user folder (and Blender's session folder) go
+        env["TMPDIR"] = str(tmpdir)
+    command = [str(LAUNCHER)] if through_sh else [sys.executable, str(LAUNCHER)]
+    return [*command, *args], env
+
+
 @pytest.fixture
 def run(extension, tmp_path):
-    """Run ``bin/shading-models ARGS`` with this Python and this session's zip, in ``tmp_path``."""
+    """Run ``bin/shading-models ARGS`` in ``tmp_path``."""
 
-    def run(*args: str, through_sh: bool = False) -> subprocess.CompletedProcess:
-        # The sh part of the launcher picks the Python: make it this one (.venv or .venv-4.5 …).
-        env = {**os.environ, "SHADING_MODELS_ZIP": str(extension.zip_path), "SHADING_MODELS_PYTHON": sys.executable}
-        command = [str(LAUNCHER)] if through_sh else [sys.executable, str(LAUNCHER)]
-        return subprocess.run(
-            [*command, *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False,
-        )
+    def run(*args: str, through_sh: bool = False, tmpdir: Path | None = None) -> subprocess.CompletedProcess:
+        command, env = launcher_command(extension, args, through_sh, tmpdir)
+        return subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
 
     return run
+
+
+@pytest.fixture
+def start(extension, tmp_path):
+    """Start ``bin/shading-models ARGS`` in ``tmp_path`` with $TMPDIR an empty ``tmp_path/"tmp"``;
+    returns the process and that folder. A process still running at the end is killed."""
+    processes = []
+
+    def start(*args: str) -> tuple[subprocess.Popen, Path]:
+        tmpdir = tmp_path / "tmp"
+        tmpdir.mkdir(exist_ok=True)
+        command, env = launcher_command(extension, args, tmpdir=tmpdir)
+        processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                                          stderr=subprocess.PIPE, text=True))
+        return processes[-1], tmpdir
+
+    yield start
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+
+
+def wait_for(condition: Callable[[], bool], process: subprocess.Popen, seconds: float = 120) -> bool:
+    """Poll ``condition`` while ``process`` runs; False when it ended (or time ran out) first."""
+    deadline = time.monotonic() + seconds
+    while not condition():
+        if process.poll() is not None or time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def make_scene(path: Path, keep_open: bool = False) -> Path:
@@ -169,6 +210,31 @@ def test_batch_keeps_going_past_a_missing_file_prints_a_summary_and_exits_1(run,
     assert (tmp_path / "bakes" / "scene_gouraud.png").is_file()  # {blend} filled in by the CLI
 
 
+def test_the_launcher_removes_its_user_folder_when_it_ends(start, run, blend, tmp_path):
+    process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save")  # opens and saves: bpy 4.5's hard exit
+    seen = wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process)
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, out + err
+    assert seen, "no shading-models-cli-* user folder appeared under $TMPDIR while the launcher ran"
+    assert sorted(p.name for p in tmpdir.iterdir()) == []  # nor Blender's own blender_* session folder
+    done = run("missing.blend", "bake", tmpdir=tmpdir)  # a failure leaves the same way
+    assert done.returncode == EXIT_NO_FILE, done.stderr
+    assert sorted(p.name for p in tmpdir.iterdir()) == []
+
+
+def test_sigterm_mid_run_removes_the_user_folder(start, blend):
+    process, tmpdir = start(str(blend), "bake", "--target", "image", "--resolution", "4096", "--margin", "0",
+                            "--output", "//big.exr")
+    # Once the extension is being unpacked into the user folder, bpy has started.
+    installed = "shading-models-cli-*/extensions/user_default/shading_models/addon/cli"
+    if not wait_for(lambda: any(tmpdir.glob(installed)), process):
+        pytest.fail("the launcher ended before it installed the extension: " + "".join(process.communicate()))
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == -signal.SIGTERM, out + err  # it still dies of the signal
+    assert sorted(p.name for p in tmpdir.iterdir()) == []
+
+
 # --- main(), as Blender's --command calls it -----------------------------------------------------
 
 
@@ -240,3 +306,18 @@ def test_preview_writes_the_sheet_and_export_writes_cmyk(run, tmp_path, addon_mo
     assert done.returncode == 0, done.stdout + done.stderr
     inks = files.read_cmyk(tmp_path / "out" / "red.tif")
     np.testing.assert_allclose(inks.reshape(-1, 4).mean(axis=0), [0, 1, 1, 0], atol=1 / 255)
+
+
+def test_every_module_of_the_cli_package_is_installed_and_imports(cli):
+    installed = Path(cli.__file__).parent
+    assert installed != REPO_ROOT / "addon" / "cli"  # the zip's copy, not the sources
+    names = sorted(p.stem for p in installed.glob("*.py"))
+    assert names == sorted(p.stem for p in (REPO_ROOT / "addon" / "cli").glob("*.py"))
+    for name in names:
+        if name == "__init__":
+            continue
+        module = importlib.import_module(f"{cli.__name__}.{name}")
+        assert Path(module.__file__).parent == installed
+    for name in cli.__all__:  # what bin/shading-models, the root __init__ and these tests use
+        assert callable(getattr(cli, name)) or name in ("COMMANDS", "COMMAND_ID"), name
+    assert set(cli.COMMANDS) == {"bake", "normals", "preview", "export"}
