@@ -1,0 +1,75 @@
+"""The subcommand table: which operator each subcommand runs, and how its options differ."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import bpy
+
+# Operator properties that a command line cannot express.
+_SKIPPED_TYPES = {"POINTER", "COLLECTION"}
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: the operator it runs and how its options differ from the operator's."""
+
+    name: str
+    operator: str  # "shading_models.bake"
+    help: str
+    renames: Mapping[str, str] = field(default_factory=dict)  # property → option name (without --)
+    # Called with the operator's keyword arguments and the objects about to be selected,
+    # just before the operator runs: the place for side work (folders to create …).
+    prepare: Callable[[dict, list], None] | None = None
+    notes: Mapping[str, str] = field(default_factory=dict)  # property → what the command line adds
+    # Whether it works on selected objects (--objects); an image export would not.
+    uses_objects: bool = True
+
+    def operator_function(self):
+        module, name = self.operator.split(".")
+        return getattr(getattr(bpy.ops, module), name)
+
+    def properties(self) -> list | None:
+        """The operator's RNA properties, or None when the operator is not registered."""
+        try:
+            rna = self.operator_function().get_rna_type()
+        except (KeyError, AttributeError, RuntimeError):
+            return None
+        # Hidden properties (a file browser's filter_glob …) are no user options.
+        return [
+            p for p in rna.properties
+            if p.identifier != "rna_type" and p.type not in _SKIPPED_TYPES and not p.is_hidden
+        ]
+
+
+# The operator's filepath as --output. Missing folders are created by the operators
+# themselves, under the same rule as in the UI (docs/batch.md, addon/blender/paths.py).
+_OUTPUT = {"renames": {"filepath": "output"}}
+
+
+# A new subcommand is one more entry here; a command whose operator is not registered is
+# left out of the command line rather than failing it.
+COMMANDS: dict[str, Command] = {
+    command.name: command
+    for command in (
+        Command(
+            "bake", "shading_models.bake", "bake a shading model into colour attributes or image textures",
+            **_OUTPUT,
+        ),
+        Command(
+            "normals", "shading_models.recompute_normals",
+            "recompute face-averaged vertex normals and store them as custom normals",
+        ),
+        Command(
+            "preview", "shading_models.preview",
+            "render the four models (and difference maps) side by side through the scene camera",
+            **_OUTPUT,
+        ),
+        Command(
+            "export", "shading_models.export_image",
+            "write an image (a bake, the preview sheet) as EXR, PNG, TIFF or CMYK TIFF",
+            uses_objects=False, **_OUTPUT,
+        ),
+    )
+}
