@@ -180,8 +180,9 @@ def test_an_image_bake_writes_the_output_file_relative_to_the_blend(run, blend, 
         "--output", "//bakes/{object}_{model}.exr",
     )
     assert done.returncode == 0, done.stdout + done.stderr
-    written = tmp_path / "bakes" / "Sphere_phong.exr"  # the folder did not exist: created
+    written = tmp_path / "bakes" / "Sphere_phong.exr"  # the folder did not exist: created, and said
     assert written.is_file(), done.stdout
+    assert f"Created folder {tmp_path / 'bakes'}" in done.stdout
     files = importlib.import_module(addon_module.__name__ + ".addon.blender.files")
     pixels = files.read_pixels(written)
     assert pixels.shape == (64, 64, 4)
@@ -189,6 +190,25 @@ def test_an_image_bake_writes_the_output_file_relative_to_the_blend(run, blend, 
     rgb = pixels[..., :3]
     assert np.isfinite(rgb).all() and rgb.max() > 0.2 and rgb.min() < rgb.max() / 4  # lit and shaded sides
     assert not blend.with_name("scene.blend1").exists()
+
+
+def test_an_image_bake_saved_without_a_file_reopens_with_the_bake_and_export_finds_it(run, blend, tmp_path, addon_module):
+    """Issue 8, case 3: the bake lives only in the .blend; saving packs it; a later export finds it."""
+    done = run(str(blend), "bake", "--model", "Phong", "--target", "image", "--resolution", "64", "--save")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with bpy.data.libraries.load(str(blend)) as (source, target):
+        assert "Phong" in source.images
+        target.images = ["Phong"]
+    image = target.images[0]
+    assert image.packed_file is not None, "the bake is packed into the saved .blend"
+    stored = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(stored)
+    assert stored.reshape(-1, 4)[:, :3].max() > 0.2, "the reopened image holds the bake, not black"
+    done = run(str(blend), "export", "--image", "Phong", "--format", "EXR", "--output", str(tmp_path / "out" / "phong.exr"))
+    assert done.returncode == 0, done.stdout + done.stderr
+    files = importlib.import_module(addon_module.__name__ + ".addon.blender.files")
+    exported = files.read_pixels(tmp_path / "out" / "phong.exr")
+    np.testing.assert_allclose(exported.reshape(-1, 4), stored.reshape(-1, 4), atol=1e-3)  # EXR half; both rows from the bottom
 
 
 def test_batch_keeps_going_past_a_missing_file_prints_a_summary_and_exits_1(run, blend, tmp_path):
