@@ -22,6 +22,13 @@ def selected_objects(context) -> list:
     return objects
 
 
+def allowed(cls, reason: str | None) -> bool:
+    """A ``poll`` result: True when there is no ``reason`` against, else False with the reason shown."""
+    if reason is not None:
+        cls.poll_message_set(reason)
+    return reason is None
+
+
 def poll_selected_meshes(cls, context) -> bool:
     """Shared ``poll``: a mesh must be selected, in object or edit mode."""
     if context.mode not in ("OBJECT", "EDIT_MESH"):

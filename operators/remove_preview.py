@@ -7,7 +7,11 @@ import bpy
 from ..addon.blender.scene import PREVIEW_STASH
 from ..addon.blender.write import remove_preview
 from ..addon.targets.base import plural
-from .common import selected_meshes, selected_objects
+from .common import allowed, selected_meshes, selected_objects
+
+
+def showing_preview(context) -> bool:
+    return context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context))
 
 
 class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
@@ -19,10 +23,7 @@ class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context)):
-            return True
-        cls.poll_message_set("No selected object shows the bake preview material (in Object Mode)")
-        return False
+        return allowed(cls, None if showing_preview(context) else "No selected object shows the bake preview material")
 
     def execute(self, context):
         restored = [obj.name for obj in selected_meshes(self, context) if remove_preview(obj)]
