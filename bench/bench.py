@@ -23,7 +23,8 @@ For a smooth UV sphere of 98,304 faces (from numpy, with its UV map) it times im
 1024² and 4096²: ``bake(target='IMAGE')`` for each of the four models against Cycles'
 ``bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='IMAGE_TEXTURES')``, the add-on's image
 target (``targets.base.run(targets.image.TARGET, ...)``) stage by stage, and the peak memory above the baseline of a 4096² bake (Linux: VmHWM after
-resetting it through /proc/self/clear_refs).
+resetting it through /proc/self/clear_refs), and each target's memory estimate beside the
+peak it reaches (``estimates.py``, each case in a fresh process).
 
 Prints the tables and the targets with PASS/MISS; writes everything to ``out/bench.json``.
 Exits 0 when a target is missed (this is a report, not a test); non-zero only on errors.
@@ -36,6 +37,7 @@ import sys
 import time
 import traceback
 
+import estimates
 import harness  # first: it points Blender at a throwaway user folder before bpy is imported
 import image
 import report
@@ -56,7 +58,9 @@ def main() -> int:
     goals, image_goals = report.targets(results), report.image_targets(images)
     print(report.format_report(info, results, goals))
     print("\n" + report.format_image_report(images, image_goals))
-    report.write_json(info, results, images, goals + image_goals, zip_path)
+    memory_rows = estimates.all_cases()  # each case in a process of its own
+    print("\n" + estimates.format_rows(memory_rows))
+    report.write_json(info, results, images, goals + image_goals, zip_path, memory_rows)
     print(f"\nwrote {report.OUT_FILE.relative_to(harness.REPO_ROOT)}; total {time.perf_counter() - started:.0f} s")
     return 0
 

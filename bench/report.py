@@ -195,7 +195,8 @@ def format_work(r: ImageSizeResult, runs: int, operator: str) -> list[str]:
 
 
 def write_json(
-    info: dict, results: dict[str, MeshResult], images: ImageBench, goals: list[dict], zip_path: Path
+    info: dict, results: dict[str, MeshResult], images: ImageBench, goals: list[dict], zip_path: Path,
+    memory_estimates: list[dict],
 ) -> None:
     OUT_FILE.parent.mkdir(parents=True, exist_ok=True)
     data = {
@@ -219,6 +220,7 @@ def write_json(
         "meshes": [{**asdict(r), "cycles_over_gouraud": r.ratio} for r in results.values()],
         "image": image_json(images),
         "targets": goals,  # the vertex-colour targets, then the image ones
+        "memory_estimates": memory_estimates,  # estimate beside peak, per case and size
     }
     OUT_FILE.write_text(json.dumps(data, indent=2) + "\n")
 

@@ -92,6 +92,12 @@ def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> s
     return paths.fill(template, {"object": "_".join(obj_names), "model": options.model.lower(), "blend": paths.blend_name()})
 
 
+def _format(path: str, depth: str) -> tuple[str, str]:
+    """(format, depth) of a file to save, the depth defaulting to the format's own."""
+    file_format = files.format_from_path(paths.absolute(path))
+    return file_format, depth or files.depth_choices(file_format)[0]
+
+
 def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     """Bake every object's texels into its image, yielding the fraction done after each
     chunk of texels; returns one :class:`ImageResult` per image.
@@ -111,7 +117,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
         plans.append(images.plan_image(name, width, height, options.float_image))
-    formats = [(f, options.file_depth or files.depth_choices(f)[0]) for f in (files.format_from_path(paths.absolute(p)) for p in paths_ if p)]
+    formats = [_format(p, options.file_depth) if p else None for p in paths_]
     memory.check(
         memory.image_bake_bytes(width * height, [(p.float_buffer, p.exists) for p in plans], formats),
         f"A {width}×{height} bake of {len(plans)} image{'s' if len(plans) > 1 else ''}", "lower the resolution",

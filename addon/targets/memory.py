@@ -1,19 +1,21 @@
 """How much memory a bake will take at its peak, checked before anything is allocated.
 
-The figures are bytes per texel (or preview pixel) of what each step holds at once,
-counted from the code and checked against peaks measured by ``make bench``
-(``bench/memory.py``: each case in a fresh process, VmHWM above the baseline; bpy 5.0.1):
+Bytes per texel (or preview pixel) of what each step holds at once, counted from the code
+and fitted to peaks measured by ``make bench`` (``bench/estimates.py``: each case in a
+fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 
-- every image bake: our float32 RGBA (16) and coverage mask (1), for every image of the
-  bake at once (all are shaded before any is written), plus Blender's pixels (16 for a
-  float image, 4 for 8-bit, which also needs a float32 sRGB-encoded copy: 16);
-- an existing image: the copy of its pixels kept to put back on failure (16);
-- saving, one file at a time: EXR the flipped float copy (16) and OpenImageIO's half
-  buffer (8); PNG or TIFF the integer copy (4 for 8-bit, 8 for 16-bit);
-- fixed: a chunk's shading temporaries (``CANDIDATES`` × 200) and the sRGB blocks'
-  float64 temporaries (``files.BLOCK_TEXELS`` × 100).
+- held by every image of the bake at once (all are shaded before any is written): our
+  float32 RGBA, its coverage mask and the rasteriser's slack (20), and Blender's pixels
+  (16 for a float image, 4 for 8-bit) — for an existing image those are in the baseline
+  already, and the copy kept to put it back on failure (16) is held instead;
+- then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
+  is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
+  OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
+- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB).
 
-The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 35 for
+The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
+
+The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 50 for
 each model shaded, 64 for each extra (its map, heat colours and tile).
 """
 
@@ -21,37 +23,43 @@ from __future__ import annotations
 
 import os
 
-from ..blender import files
 from ..errors import BakeError
-from ..shading.raster import CANDIDATES
 
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
-FIXED = CANDIDATES * 200 + files.BLOCK_TEXELS * 100
+FIXED = 40 << 20
+HEADROOM = 1.05
+EXR_FIXED = 80 << 20
 
 
-def image_texel_bytes(float_buffer: bool, existing: bool) -> int:
-    """Bytes per texel one image holds until the bake ends (not counting its file)."""
-    return 17 + (16 if float_buffer else 4 + 16) + (16 if existing else 0)
+def held_texel_bytes(float_buffer: bool, existing: bool) -> int:
+    """Bytes per texel one image holds from its shading to the end of the bake."""
+    blender = 16 if float_buffer else 4
+    return 20 + (16 if existing else blender)
 
 
-def file_texel_bytes(file_format: str, depth: str) -> int:
-    """Bytes per texel while one image's file is written."""
-    if file_format == "EXR":
-        return 16 + (8 if depth == "HALF" else 0)
-    return 8 if depth == "16" else 4
+def write_texel_bytes(float_buffer: bool, file_format: str | None, depth: str) -> int:
+    """Bytes per texel while one image is written into Blender and, if asked, into its file."""
+    encoded = 0 if float_buffer else 16
+    if file_format is None:
+        return encoded
+    return max(encoded, 12 if file_format == "EXR" or depth == "16" else 4)
 
 
-def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files_: list[tuple[str, str]]) -> int:
-    """Peak of a bake of ``images`` (float?, existing?) of ``texels`` each, saving ``files_``
-    (format, depth) one after the other once all are written."""
-    held = sum(image_texel_bytes(*image) for image in images)
-    saving = max((file_texel_bytes(*f) for f in files_), default=0)
-    return FIXED + texels * (held + saving)
+def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[tuple[str, str] | None]) -> int:
+    """Peak of a bake of ``images`` ((float?, existing?) each) of ``texels`` each, the file
+    of each image ((format, depth) or None) saved one after the other once all are shaded."""
+    held = sum(held_texel_bytes(*image) for image in images)
+    files = list(files) + [None] * (len(images) - len(files))
+    writing = max(
+        (write_texel_bytes(image[0], *(f or (None, ""))) for image, f in zip(images, files, strict=True)), default=0
+    )
+    exr = EXR_FIXED if any(f is not None and f[0] == "EXR" for f in files) else 0
+    return int(HEADROOM * (FIXED + exr + texels * (held + writing)))
 
 
 def preview_bytes(pixels: int, models: int, extras: int) -> int:
     """Peak of a preview whose tiles have ``pixels`` pixels each."""
-    return FIXED + pixels * (65 + 35 * models + 64 * extras)
+    return int(HEADROOM * (FIXED + pixels * (65 + 50 * models + 64 * extras)))
 
 
 def available() -> int:
