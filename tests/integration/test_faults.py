@@ -181,3 +181,33 @@ def test_undo_and_redo_of_an_image_bake_and_of_diffuse_from_base(undo):
     assert "Gouraud" not in bpy.data.images
     undo.redo()
     assert "Gouraud" in bpy.data.images
+
+
+def test_any_exception_in_the_modal_bake_ends_the_timer_progress_and_edit_mode(capfd):
+    """The UI's modal handler, driven with a timer event (the bpy module has a window, but
+    runs as background, so invoke() takes the direct path): whatever the steps raise, the
+    timer is removed, the progress ended, edit mode restored, and the error reported."""
+    sphere = scenes.uv_sphere()
+    select_only(sphere)
+    operator = bpy.types.SHADING_MODELS_OT_bake
+    context = bpy.context
+
+    def steps():
+        raise KeyError("injected")
+        yield 0.0
+
+    reports = []
+    fake = type("Modal", (), {})()
+    fake.target, fake._was_edit, fake._options = "IMAGE", True, None
+    fake._steps = steps()
+    fake._timer = context.window_manager.event_timer_add(10.0, window=context.window)
+    fake.report = lambda level, message: reports.append((level, message))
+    ended = []
+    fake._end_modal = lambda ctx: (ended.append(True), operator._end_modal(fake, ctx))
+    fake._restore_mode = lambda: operator._restore_mode(fake)
+    result = operator.modal(fake, context, type("Event", (), {"type": "TIMER"})())
+    assert result == {"CANCELLED"}
+    assert reports == [({"ERROR"}, "Bake failed: KeyError: 'injected'")]
+    assert ended == [True], "the timer and the progress bar are ended (the operator's own _end_modal)"
+    assert context.mode == "EDIT_MESH", "edit mode is restored"
+    bpy.ops.object.mode_set(mode="OBJECT")
