@@ -10,8 +10,10 @@ from ..addon.targets.base import plural
 from .common import allowed, selected_meshes, selected_objects
 
 
-def showing_preview(context) -> bool:
-    return context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context))
+def poll_showing_preview(cls, context) -> bool:
+    """``poll``: a selected object shows the bake preview material, in Object Mode."""
+    showing = context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context))
+    return allowed(cls, None if showing else "No selected object shows the bake preview material")
 
 
 class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
@@ -20,10 +22,7 @@ class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
     bl_idname = "shading_models.remove_preview"
     bl_label = "Remove Preview Material"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return allowed(cls, None if showing_preview(context) else "No selected object shows the bake preview material")
+    poll = classmethod(poll_showing_preview)
 
     def execute(self, context):
         restored = [obj.name for obj in selected_meshes(self, context) if remove_preview(obj)]
