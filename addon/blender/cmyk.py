@@ -2,7 +2,7 @@
 
 OpenImageIO does the conversion (``tiff:ColorSpace`` = ``CMYK`` on a 3-channel RGB spec),
 from the sRGB-encoded colour quantised to 8 bits here; alpha is dropped. OIIO's inks are
-the spec's naive formula (``color.rgb_to_cmyk``) of those 8-bit values, rounded to nearest
+the naive formula of docs/theory.md, "Colour" (``color.rgb_to_cmyk``) of those 8-bit values, rounded to nearest
 (measured on all 2²⁴ of them, OIIO 3.0.9, 3.0.19, 3.1.16: within half a step; K exact).
 Against the formula of the unquantised colour, K is within half a step and C, M, Y within
 ``0.5 + 1/m`` steps, ``m`` the quantised max(R, G, B): at most 2.5 (measured 2.23) where
@@ -28,7 +28,7 @@ from .oiio import open_image_io
 def save_cmyk(pixels: ArrayLike, path: str | os.PathLike, *, overwrite: bool = True) -> Path:
     """Write (H, W, 4) linear RGBA pixels, bottom row first, as an 8-bit CMYK TIFF; return the Path.
 
-    The inks are the naive CMYK (spec, "Colour models") of the sRGB-encoded colour, clamped
+    The inks are the naive CMYK (docs/theory.md, "Colour") of the sRGB-encoded colour, clamped
     to [0, 1] and quantised to 8 bits, as OpenImageIO converts it on write; alpha is dropped.
     ``path`` must end in ``.tif`` or ``.tiff``. Errors as ``files.save_pixels``; an OSError
     also if OpenImageIO did not write four ink channels.

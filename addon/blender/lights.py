@@ -1,6 +1,6 @@
 """Read the scene's lights, ambient light, attenuation and camera into the core's :class:`Lighting`.
 
-Which lights count (spec, "Illumination"): those Blender's own bake (Cycles) counts, that
+Which lights count (docs/theory.md, "Which lights count"): those Blender's own bake (Cycles) counts, that
 is the lights of the scene as a *render* evaluates it. Measured with bpy 5.0.1 (Cycles
 vertex bakes and the viewport depsgraph, docs/theory.md "Which lights count"):
 
