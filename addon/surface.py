@@ -102,7 +102,8 @@ class Stopwatch:
 def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
     """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
     if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
-        raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name))
+        no_material = all(slot.material is None for slot in obj.material_slots)
+        raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name, no_material))
 
 
 def check_writable(obj) -> None:
@@ -111,7 +112,8 @@ def check_writable(obj) -> None:
 
 
 def check_single_users(objects: list, what: str) -> None:
-    """Refuse objects that share a mesh: the mesh can hold one lighting, not one per object."""
+    """Refuse objects that share a mesh: the mesh holds one ``what`` (a lighting, a set of
+    normals), not one per object, and each object sees it from elsewhere."""
     users: dict[str, list[str]] = {}
     for obj in objects:
         users.setdefault(obj.data.name, []).append(obj.name)
@@ -119,8 +121,8 @@ def check_single_users(objects: list, what: str) -> None:
     if shared:
         mesh, names = next(iter(shared.items()))
         raise BakeError(
-            f"{', '.join(repr(n) for n in names)} share the mesh '{mesh}', which can hold one lighting in "
-            f"{what}: select one of them, or give each its own mesh (Object → Relations → Make Single User)"
+            f"{', '.join(repr(n) for n in names)} share the mesh '{mesh}', which holds one {what} for all of "
+            "them: select one of them, or give each its own mesh (Object → Relations → Make Single User)"
         )
 
 

@@ -28,7 +28,7 @@ class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
     def execute(self, context):
         meshes = selected_meshes(self, context)
         try:
-            check_single_users(meshes, "its custom normals")
+            check_single_users(meshes, "set of custom normals")
         except BakeError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}

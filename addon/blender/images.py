@@ -50,6 +50,7 @@ def corner_uvs(mesh, name: str) -> np.ndarray:
     return buffer.reshape(-1, 2).astype(np.float64)
 
 
+MAX_NAME_BYTES = 63  # a datablock's name, without the terminating NUL
 UNSAVED = "shading_models_unsaved"  # custom property: pixels baked here and held by no file yet
 
 
@@ -73,8 +74,14 @@ class ImagePlan:
     notes: tuple[str, ...] = ()
 
 
-def plan_image(name: str, width: int, height: int, float_buffer: bool) -> ImagePlan:
-    """Check that ``name`` can take the bake, and how; raises BakeError, writes nothing."""
+def plan_image(name: str, width: int, height: int, float_buffer: bool, file: str = "") -> ImagePlan:
+    """Check that ``name`` can take the bake, and how (``file``: where it will be saved, if
+    anywhere); raises BakeError, writes nothing."""
+    if len(name.encode("utf-8")) > MAX_NAME_BYTES:
+        raise BakeError(
+            f"The image name '{name[:24]}…' is {len(name.encode('utf-8'))} bytes long: Blender's names hold "
+            f"{MAX_NAME_BYTES} bytes at most; give a shorter name"
+        )
     image = bpy.data.images.get(name)
     if image is None:
         return ImagePlan(name, width, height, float_buffer, False, not float_buffer)
@@ -88,9 +95,19 @@ def plan_image(name: str, width: int, height: int, float_buffer: bool) -> ImageP
             "fix its file path, or bake into another name"
         )
     notes = []
-    if image.is_float != float_buffer:
+    if file:
+        pass  # the image will read the file the bake saves, at that file's depth
+    elif image.is_float != float_buffer:
         depth = "a float" if image.is_float else "an 8-bit"
         notes.append(f"'{image.name}' is {depth} image: baked at its depth to fit it")
+    if not file and image.source == "FILE":
+        notes.append(
+            f"'{image.name}' reads {image.filepath or 'a file'}: that file is not changed; the bake is packed into "
+            "the .blend when it is saved (unpacking it to the original file would replace the bake by the file)"
+        )
+    # Blender's undo keeps no image pixels (measured: after undo the bake is still shown,
+    # and dropped when the .blend is saved): say so rather than let undo look complete.
+    notes.append(f"Undo will not bring back the previous pixels of '{image.name}'")
     colour_space = image.colorspace_settings.name
     if not image.is_float and colour_space not in BYTE_SPACES:
         raise BakeError(

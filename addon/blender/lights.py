@@ -253,9 +253,15 @@ def missing_viewer_reason(scene) -> str | None:
     return None
 
 
-def specular_viewer_error(reason: str, object_name: str) -> str:
-    """The bake's error when a material of ``object_name`` has ks > 0 and there is no viewer."""
+def specular_viewer_error(reason: str, object_name: str, default_material: bool = False) -> str:
+    """The bake's error when a material of ``object_name`` has ks > 0 and there is no viewer
+    (``default_material``: the object has no material, so the default's ks 0.5 applies)."""
     remedy = "add a camera to view it from" if "no camera" in reason else "make a camera the scene camera"
+    if default_material:
+        return (
+            f"{reason}, and '{object_name}' has no material, so it uses the default material (ks 0.5), which has "
+            f"a specular term: {remedy}, or give it a material with ks 0"
+        )
     return (
         f"{reason}, and '{object_name}' has a material with a specular term (ks > 0): {remedy}, or set ks to 0"
     )

@@ -42,7 +42,11 @@ def absolute(path: str) -> Path:
 
 def fill(template: str, values: dict[str, str]) -> str:
     """``template`` with each ``{key}`` replaced by its value made safe (:func:`safe_part`);
-    the result is checked to lie inside the folder the template names before its first placeholder."""
+    the result is checked to lie inside the folder the template names before its first placeholder.
+    A ``{word}`` that is no placeholder (``{Object}``, ``{modle}``) is an error, not a file name."""
+    unknown = sorted(set(re.findall(r"\{[A-Za-z_]+\}", template)) - set(PLACEHOLDERS))
+    if unknown:
+        raise BakeError(f"{template}: {', '.join(unknown)} is no placeholder; use {', '.join(PLACEHOLDERS)}")
     path = template
     for key, value in values.items():
         path = path.replace("{" + key + "}", safe_part(value))

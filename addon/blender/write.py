@@ -170,16 +170,24 @@ def show_preview(obj, material) -> None:
 
 
 def remove_preview(obj) -> bool:
-    """Put back what the slots showed before :func:`show_preview`; False when there was no preview."""
+    """Put back what the slots showed before :func:`show_preview`; False when there was no preview.
+
+    Only a slot whose object-level material is still the preview is changed: a slot the
+    user re-linked or re-assigned since, or added, is left as the user made it. Every
+    assignment is made with the slot linked to the object, so the mesh's own materials
+    are never written.
+    """
     stash = obj.get(PREVIEW_STASH)
     if stash is None:
         return False
     links = [link for link in stash["links"].split(",") if link]
-    for index, slot in enumerate(obj.material_slots):
-        own = stash.get(str(index))
-        slot.material = own if own is not None else None  # the object-level material, before the link
-        if index < len(links):
-            slot.link = links[index]
+    for index, slot in enumerate(obj.material_slots[: len(links)]):
+        now = slot.link
+        slot.link = "OBJECT"
+        if is_preview_material(slot.material):
+            slot.material = stash.get(str(index))  # the user's own object material, or none
+            now = links[index]
+        slot.link = now
     if stash.get("added") and len(obj.data.materials) == 1 and obj.data.materials[0] is None:
         obj.data.materials.clear()
     del obj[PREVIEW_STASH]

@@ -82,7 +82,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     """Light every object, yielding the fraction done; then, only if all succeeded, write
     all their attributes. Returns an :class:`AttributeBake`: a failing object is named and
     nothing is written."""
-    check_single_users(inputs.objects, "its colour attribute")
+    check_single_users(inputs.objects, "lighting in its colour attribute")
     shaded, failures = [], []
     for index, obj in enumerate(inputs.objects):
         try:

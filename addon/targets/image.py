@@ -65,6 +65,7 @@ class ImageResult(Timed):
     covered: int
     margin: int
     degenerate: int
+    overlapped: int
     filepath: str
     notes: tuple[str, ...]  # where the existing image differs from what was asked
     created: str  # the report line of a folder created for the file, or ""
@@ -72,11 +73,15 @@ class ImageResult(Timed):
 
 
 def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
-    """Which objects go into which image: one each (``<name>_<object>`` when several), or all into one."""
-    name = options.output_name
-    if options.shared or len(objects) == 1:
-        return [(name, list(objects))]
-    return [(f"{name}_{obj.name}", [obj]) for obj in objects]
+    """Which objects go into which image. One rule, whatever the selection's size: without
+    a name each object gets its own image '<Model>_<object>'; a name given is used as it is
+    for one object and as '<name>_<object>' for several; Shared Image bakes all of them
+    into the one image '<name or Model>'."""
+    if options.shared:
+        return [(options.output_name, list(objects))]
+    if options.name and len(objects) == 1:
+        return [(options.name, list(objects))]
+    return [(f"{options.output_name}_{obj.name}", [obj]) for obj in objects]
 
 
 def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> str:
@@ -90,6 +95,22 @@ def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> s
         root, ext = os.path.splitext(template)
         template = f"{root}_{{object}}{ext}"
     return paths.fill(template, {"object": "_".join(obj_names), "model": options.model.lower(), "blend": paths.blend_name()})
+
+
+def _check_distinct(paths_: list[str], groups: list[tuple[str, list]]) -> None:
+    """Two images must not be saved to one file (object names that differ only in characters
+    a path cannot hold, like 'a/b' and 'a_b', fill {object} alike)."""
+    seen: dict[str, str] = {}
+    for path, (name, _) in zip(paths_, groups, strict=True):
+        if not path:
+            continue
+        key = str(paths.absolute(path))
+        if key in seen:
+            raise BakeError(
+                f"The images '{seen[key]}' and '{name}' would both be saved as {key}: "
+                "rename one of the objects, or put {object} where their names differ"
+            )
+        seen[key] = name
 
 
 def _format(path: str, depth: str) -> tuple[str, str]:
@@ -109,6 +130,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     width, height = options.size
     groups = image_groups(inputs.objects, options)
     paths_ = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
+    _check_distinct(paths_, groups)
     plans = []
     for path, (name, members) in zip(paths_, groups, strict=True):  # fail before anything is shaded
         if path:
@@ -116,7 +138,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         for obj in members:
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
-        plans.append(images.plan_image(name, width, height, options.float_image))
+        plans.append(images.plan_image(name, width, height, options.float_image, path))
     formats = [_format(p, options.file_depth) if p else None for p in paths_]
     memory.check(
         memory.image_bake_bytes(width * height, [(p.float_buffer, p.exists) for p in plans], formats),
@@ -128,20 +150,21 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         clock = Stopwatch()
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
-        degenerate = 0
+        degenerate = overlapped = 0
         for obj in members:
             texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock)
-            degenerate += yield from scaled(texels, done, total)
+            counts = yield from scaled(texels, done, total)
+            degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
             done += 1
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
         clock.lap("margin")
-        shaded.append((rgba, covered, grown, degenerate, clock))
+        shaded.append((rgba, covered, grown, degenerate, overlapped, clock))
     written = images.commit_images(
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, clock) in zip(
+    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, overlapped, clock) in zip(
         groups, plans, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -150,11 +173,17 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 write.show_preview(obj, write.preview_material(image, uv_map))
         clock.lap("write image")
         results.append(ImageResult(
-            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved, plan.notes,
-            created,
+            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
+            plan.notes, created,
             clock.stages,
         ))
     return results
+
+
+@dataclass(frozen=True)
+class TexelCounts:
+    degenerate: int  # UV triangles with no area, skipped
+    overlapped: int  # texels covered by more than one triangle (the last one shaded wins)
 
 
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
@@ -173,7 +202,7 @@ def shade_object_texels(
     obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch
 ) -> Steps:
     """Shade every texel that ``obj``'s UV triangles cover, yielding the fraction done;
-    returns the number of degenerate UV triangles."""
+    returns the counts of degenerate UV triangles and of texels covered twice."""
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
@@ -182,15 +211,18 @@ def shade_object_texels(
     clock.lap("model set-up")
     raster = UVRaster(uv[prepared.surface.triangles], *size)
     clock.lap("raster")
+    # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
+    writes, covered_before = 0, int(np.count_nonzero(filled))
     for chunk in raster.chunks():
         clock.lap("raster")
         colors = shader(chunk.triangle, chunk.bary)
         clock.lap("shading")
+        writes += len(chunk.texel)
         store_texels(rgba, chunk.texel, colors)
         filled[chunk.texel] = True
         clock.lap("store texels")
         yield raster.tested / max(raster.total_rows, 1)
-    return raster.degenerate
+    return TexelCounts(raster.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before))
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
@@ -200,6 +232,12 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
         for r in results
         if r.degenerate
+    ]
+    lines += [
+        ("WARNING", f"'{r.image}': {plural(r.overlapped, 'texel')} covered by more than one triangle (overlapping "
+                    "UVs, e.g. a Mirror or Array modifier): each shows the last triangle shaded")
+        for r in results
+        if r.overlapped
     ]
     seconds = sum(r.seconds for r in results)
     first = results[0]

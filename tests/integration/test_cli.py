@@ -197,14 +197,14 @@ def test_an_image_bake_saved_without_a_file_reopens_with_the_bake_and_export_fin
     done = run(str(blend), "bake", "--model", "Phong", "--target", "image", "--resolution", "64", "--save")
     assert done.returncode == 0, done.stdout + done.stderr
     with bpy.data.libraries.load(str(blend)) as (source, target):
-        assert "Phong" in source.images
-        target.images = ["Phong"]
+        assert "Phong_Sphere" in source.images
+        target.images = ["Phong_Sphere"]
     image = target.images[0]
     assert image.packed_file is not None, "the bake is packed into the saved .blend"
     stored = np.empty(len(image.pixels), np.float32)
     image.pixels.foreach_get(stored)
     assert stored.reshape(-1, 4)[:, :3].max() > 0.2, "the reopened image holds the bake, not black"
-    done = run(str(blend), "export", "--image", "Phong", "--format", "EXR", "--output", str(tmp_path / "out" / "phong.exr"))
+    done = run(str(blend), "export", "--image", "Phong_Sphere", "--format", "EXR", "--output", str(tmp_path / "out" / "phong.exr"))
     assert done.returncode == 0, done.stdout + done.stderr
     files = importlib.import_module(addon_module.__name__ + ".addon.blender.files")
     exported = files.read_pixels(tmp_path / "out" / "phong.exr")

@@ -64,7 +64,7 @@ def test_a_flat_shaded_mesh_bakes_its_face_normals_as_cycles_does(model):
     normals = "MESH" if model == "PHONG" else "FACE_AVERAGE"
     assert bpy.ops.shading_models.bake(model=model, target="IMAGE", normal_source=normals, resolution=size, margin=0) == {"FINISHED"}
     ours = np.empty(size * size * 4, np.float32)
-    bpy.data.images[model.title()].pixels.foreach_get(ours)
+    bpy.data.images[f"{model.title()}_Sphere"].pixels.foreach_get(ours)
     target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
     material = sphere.data.materials[0]
     node = material.node_tree.nodes.new("ShaderNodeTexImage")

@@ -80,7 +80,7 @@ def test_fast_phong_equals_the_equation_at_every_triangle_centroid():
     scenes.update()
     select_only(patch)
     assert bpy.ops.shading_models.bake(target="IMAGE", model="FAST_PHONG", resolution=RESOLUTION, margin=0) == {"FINISHED"}
-    image = bpy.data.images["Fast Phong"]
+    image = bpy.data.images[f"Fast Phong_{patch.name}"]
     pixels = np.empty(RESOLUTION * RESOLUTION * 4, np.float32)
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(RESOLUTION, RESOLUTION, 4)

@@ -48,7 +48,7 @@ def test_an_exception_inside_the_pipeline_is_reported_and_writes_nothing(broken_
     scenes.sun()
     scenes.camera()
     select_only(sphere)
-    existing = bpy.data.images.new("Phong", 64, 64, float_buffer=True)
+    existing = bpy.data.images.new("Phong_Sphere", 64, 64, float_buffer=True)
     existing.pixels.foreach_set(np.full(64 * 64 * 4, 0.5, np.float32))
     for target in ("VERTEX_COLORS", "IMAGE"):
         with pytest.raises(RuntimeError, match="ZeroDivisionError: injected"):
@@ -172,15 +172,15 @@ def test_undo_and_redo_of_an_image_bake_and_of_diffuse_from_base(undo):
     select_only(sphere)
     undo.baseline()
     assert undo.call(bpy.ops.shading_models.bake, target="IMAGE", resolution=64) == {"FINISHED"}
-    assert "Gouraud" in bpy.data.images
+    assert "Gouraud_Sphere" in bpy.data.images
     assert undo.call(bpy.ops.shading_models.diffuse_from_base) == {"FINISHED"}
     assert round(bpy.data.materials["Base"].shading_models.diffuse_color[2], 6) == 0.3
     undo.undo()
     assert round(bpy.data.materials["Base"].shading_models.diffuse_color[2], 6) == 0.8
     undo.undo()
-    assert "Gouraud" not in bpy.data.images
+    assert "Gouraud_Sphere" not in bpy.data.images
     undo.redo()
-    assert "Gouraud" in bpy.data.images
+    assert "Gouraud_Sphere" in bpy.data.images
 
 
 def test_any_exception_in_the_modal_bake_ends_the_timer_progress_and_edit_mode(capfd):

@@ -43,7 +43,7 @@ def test_phong_texels_match_the_spec_at_their_centres_and_uncovered_texels_stay_
     bpy.context.scene.shading_models.attenuation = (1, 0.2, 0.1)
     select_only(plane)
     assert bake(model="PHONG", resolution=64, margin=2) == {"FINISHED"}
-    image = bpy.data.images["Phong"]
+    image = bpy.data.images["Phong_Quad"]  # no name given: '<Model>_<object>', whatever the selection
     assert tuple(image.size) == (64, 64) and image.is_float and image.colorspace_settings.name == "Linear Rec.709"
     got = pixels(image)
     # Covered: the UV square [0, 0.5]² = texels 0..31; margin: 2 more; the rest clear.
@@ -63,7 +63,7 @@ def test_every_model_bakes_a_uv_sphere(model):
     scenes.camera()
     select_only(sphere)
     assert bake(model=model, resolution=128) == {"FINISHED"}
-    got = pixels(bpy.data.images[{"FAST_PHONG": "Fast Phong"}.get(model, model.title())])
+    got = pixels(bpy.data.images[{"FAST_PHONG": "Fast Phong"}.get(model, model.title()) + "_Sphere"])
     assert np.all(np.isfinite(got)) and got[..., 3].min() == 1.0  # the sphere's UVs fill the square
     assert got[..., :3].max() > 0.5
 
@@ -147,7 +147,7 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path):
         bake(filepath=str(tmp_path / "a_file" / "x.png"))
     with pytest.raises(RuntimeError, match="unknown image extension"):
         bake(filepath=str(tmp_path / "x.jpeg"))
-    assert "Gouraud" not in bpy.data.images
+    assert not bpy.data.images
 
 
 def test_degenerate_uv_triangles_are_skipped_and_counted(capfd):
@@ -173,7 +173,7 @@ def test_phong_image_bake_equals_pi_times_cycles_diffuse_direct():
     select_only(sphere)
     size = 256
     assert bake(model="PHONG", normal_source="MESH", resolution=size, margin=0) == {"FINISHED"}
-    ours = pixels(bpy.data.images["Phong"])
+    ours = pixels(bpy.data.images["Phong_Sphere"])
 
     target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
     node = material.node_tree.nodes.new("ShaderNodeTexImage")
@@ -206,9 +206,9 @@ def test_preview_material_shows_the_baked_image_in_renders(tmp_path, addon_modul
     size = 64
     assert bake(model="PHONG", resolution=size, preview_material=True, margin=0) == {"FINISHED"}
     slot = plane.material_slots[0]
-    assert slot.link == "OBJECT" and slot.material.name == "Shading Models Preview: Phong"
+    assert slot.link == "OBJECT" and slot.material.name == "Shading Models Preview: Phong_Quad"
     assert list(plane.data.materials)[0].name == "Own"
-    texture = pixels(bpy.data.images["Phong"])
+    texture = pixels(bpy.data.images["Phong_Quad"])
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 1
@@ -234,7 +234,7 @@ def test_cancelling_a_bake_midway_leaves_the_image_as_it_was(addon_module):
     sphere = scenes.uv_sphere(segments=64, rings=32)
     scenes.sun()
     scenes.camera()
-    existing = bpy.data.images.new("Phong", 1024, 1024, float_buffer=True)
+    existing = bpy.data.images.new("Phong_Sphere", 1024, 1024, float_buffer=True)
     existing.pixels.foreach_set(np.full(1024 * 1024 * 4, 0.25, np.float32))
     inputs = surface.gather(bpy.context, [sphere])
     options = image.ImageOptions(model="PHONG", resolution=1024)

@@ -103,9 +103,9 @@ def test_a_bake_without_a_file_survives_saving_and_reopening(tmp_path, kind):
 def test_a_bake_new_image_nobody_uses_yet_survives_saving(tmp_path):
     quad()
     assert bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE) == {"FINISHED"}
-    baked = pixels(bpy.data.images["Gouraud"]).copy()
+    baked = pixels(bpy.data.images["Gouraud_Quad"]).copy()
     reopen(tmp_path)
-    np.testing.assert_array_equal(pixels(bpy.data.images["Gouraud"]), baked)
+    np.testing.assert_array_equal(pixels(bpy.data.images["Gouraud_Quad"]), baked)
 
 
 def test_a_packed_image_baked_to_a_file_shows_and_keeps_the_bake(tmp_path):
@@ -305,3 +305,81 @@ def test_a_missing_folder_is_created_and_said_and_an_unsaved_file_says_save_firs
     assert bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath=str(target)) == {"FINISHED"}
     assert f"Created folder {target.parent}" in capfd.readouterr().out
     assert target.is_file()
+
+
+# --- found by trying the add-on on artists' files -----------------------------------------
+
+
+def test_remove_preview_leaves_slots_the_user_changed_and_never_writes_the_mesh():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    red, green, blue, own = (scenes.material(n) for n in ("Red", "Green", "Blue", "ObjOnly"))
+    for material in (red, green, blue, None):
+        sphere.data.materials.append(material)
+    sphere.material_slots[1].link = "OBJECT"
+    sphere.material_slots[1].material = own
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(preview_material=True) == {"FINISHED"}
+    sphere.material_slots[2].link = "DATA"  # to edit the mesh material's ka, kd, ks
+    added = scenes.material("AddedLater")
+    sphere.data.materials.append(added)
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    assert [m and m.name for m in sphere.data.materials] == ["Red", "Green", "Blue", None, "AddedLater"]
+    assert [(s.link, s.material and s.material.name) for s in sphere.material_slots] == [
+        ("DATA", "Red"), ("OBJECT", "ObjOnly"), ("DATA", "Blue"), ("DATA", None), ("DATA", "AddedLater"),
+    ]
+
+
+def test_two_objects_baked_one_after_the_other_keep_their_own_images():
+    first, second = scenes.uv_sphere("First"), scenes.uv_sphere("Second", location=(3, 0, 0))
+    scenes.sun()
+    scenes.camera()
+    for obj in (first, second):
+        select_only(obj)
+        assert bpy.ops.shading_models.bake(target="IMAGE", model="PHONG", resolution=SIZE, preview_material=True) == {"FINISHED"}
+    assert {"Phong_First", "Phong_Second"} <= set(bpy.data.images.keys())
+    assert first.material_slots[0].material.name == "Shading Models Preview: Phong_First"
+
+
+def test_objects_whose_names_fill_one_file_are_refused(tmp_path):
+    one, other = scenes.uv_sphere("a/b"), scenes.uv_sphere("a_b", location=(3, 0, 0))
+    scenes.sun()
+    scenes.camera()
+    select_only(one, other)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="would both be saved as .*a_b.png"):
+        bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath=str(tmp_path / "{object}.png"))
+    assert state.snapshot(tmp_path) == before
+
+
+def test_a_placeholder_typo_is_an_error_not_a_file_name(tmp_path):
+    quad()
+    with pytest.raises(RuntimeError, match=r"\{Object\}, \{modle\} is no placeholder"):
+        bpy.ops.shading_models.bake(target="IMAGE", resolution=SIZE, filepath=str(tmp_path / "{Object}_{modle}.png"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_overlapping_uvs_of_a_mirror_modifier_are_said(capfd):
+    sphere = scenes.uv_sphere()
+    sphere.modifiers.new("Mirror", "MIRROR")
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(target="IMAGE", resolution=64) == {"FINISHED"}
+    assert "covered by more than one triangle (overlapping UVs" in capfd.readouterr().out
+
+
+def test_no_material_and_no_camera_names_the_default_material():
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    select_only(sphere)
+    with pytest.raises(RuntimeError, match=r"has no material, so it uses the default material \(ks 0.5\)"):
+        bpy.ops.shading_models.bake()
+
+
+def test_baking_into_an_existing_image_says_undo_will_not_restore_it(capfd):
+    quad()
+    bpy.data.images.new("Target", SIZE, SIZE, float_buffer=True)
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE) == {"FINISHED"}
+    assert "Undo will not bring back the previous pixels of 'Target'" in capfd.readouterr().out
