@@ -89,6 +89,8 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         layout.prop(settings, "target")
         layout.prop(settings, "attribute_name")
         layout.prop(settings, "color_type")
+        layout.prop(settings, "light_only")
+        layout.prop(settings, "scale")
         layout.prop(settings, "preview_material")
         column = layout.column(heading="Normals")
         column.prop(settings, "normal_source")
@@ -96,13 +98,14 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         operator = layout.operator("shading_models.recompute_normals", icon="NORMALS_VERTEX")
         operator.weighting = settings.weighting
         operator = layout.operator("shading_models.bake", icon="RENDER_STILL")
-        for name in ("model", "target", "normal_source", "weighting", "color_type", "preview_material"):
+        for name in ("model", "target", "normal_source", "weighting", "light_only", "scale", "color_type", "preview_material"):
             setattr(operator, name, getattr(settings, name))
         operator.name = settings.attribute_name
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
         operator.normal_source, operator.weighting = settings.normal_source, settings.weighting
+        operator.light_only = settings.light_only
         sheet = bpy.data.images.get("Shading Models Preview")
         if sheet is not None and sheet.preview is not None:
             layout.template_icon(icon_value=sheet.preview.icon_id, scale=8.0)

@@ -62,6 +62,25 @@ def weighting_property(description: str = "How faces are weighted when averaging
     return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default="UNIFORM")
 
 
+def light_only_property():
+    return BoolProperty(
+        name="Light Only",
+        description=(
+            "The light reaching the surface: the equation with Od = Os = 1, for engines that multiply vertex "
+            "colours by their own albedo texture"
+        ),
+        default=False,
+    )
+
+
+def scale_property():
+    return FloatProperty(
+        name="Scale",
+        description="Multiply the values by this before they are stored (0.5 for engines that double vertex colours)",
+        default=1.0, min=0.0, soft_max=4.0, step=10,
+    )
+
+
 def file_property(description: str):
     """A file to write: '//' relative to the .blend, as Blender's own path properties."""
     return StringProperty(
@@ -131,6 +150,8 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     target: target_property()
     normal_source: normal_source_property()
     weighting: weighting_property()
+    light_only: light_only_property()
+    scale: scale_property()
     color_type: color_type_property()
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",

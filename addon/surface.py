@@ -32,10 +32,12 @@ def _check_choice(value: str, allowed, what: str) -> None:
 
 @dataclass(frozen=True)
 class NormalOptions:
-    """Which normals the surface is shaded with (docs/theory.md, "Normals")."""
+    """How every target shades a surface: which normals (docs/theory.md, "Normals"), and
+    ``light_only``: the equation with ``Od = Os = (1, 1, 1)``."""
 
     normal_source: str = "FACE_AVERAGE"
     weighting: str = "UNIFORM"
+    light_only: bool = False
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
@@ -48,10 +50,13 @@ class BakeOptions(NormalOptions):
 
     model: str = "GOURAUD"
     name: str = ""
+    scale: float = 1.0  # values are multiplied by it before they are stored (0.5: 2x overbright engines)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _check_choice(self.model, MODELS, "shading model")
+        if not (np.isfinite(self.scale) and self.scale >= 0.0):
+            raise BakeError(f"scale {self.scale} must be a number of 0 or more")
 
     @property
     def output_name(self) -> str:
@@ -181,7 +186,6 @@ def prepare_surface(
         faces = face_normals(arrays.mesh)
         normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
     clock.lap("normals")
-    surface = Surface(
-        arrays.mesh, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces
-    )
+    materials = arrays.materials.light_only() if options.light_only else arrays.materials
+    surface = Surface(arrays.mesh, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces)
     return ObjectSurface(obj, mesh, arrays, surface)

@@ -28,6 +28,7 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
     extras: EnumProperty(name="Extras", description="Difference maps to add", items=properties.EXTRA_ITEMS, options={"ENUM_FLAG"}, default=set())
     normal_source: properties.normal_source_property("Which vertex normals to shade with")
     weighting: properties.weighting_property()
+    light_only: properties.light_only_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod

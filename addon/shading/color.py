@@ -48,3 +48,20 @@ def readout(linear_rgb: ArrayLike) -> str:
     r, g, b = to_bytes(encoded).tolist()
     c, m, y, k = np.round(rgb_to_cmyk(encoded) * 100.0).astype(int).tolist()
     return f"RGB {r} {g} {b} · CMYK {c} {m} {y} {k} %"
+
+
+def byte_cost(linear: ArrayLike, counted: ArrayLike | None = None, block: int = 1 << 18) -> tuple[float, float]:
+    """What storing linear RGB (N, 3) in 8-bit sRGB costs: the share of the values of the
+    ``counted`` rows (all when None) outside [0, 1], which are clipped, and the largest
+    error of a value inside it, ``|decode(round(255·encode(v))/255) − v|``."""
+    rows = np.asarray(linear, np.float32).reshape(-1, 3)
+    counted = np.ones(len(rows), bool) if counted is None else np.asarray(counted, bool)
+    total, clipped, worst = 0, 0, 0.0
+    for start in range(0, len(rows), block):  # float64 temporaries a block at a time
+        values = rows[start : start + block][counted[start : start + block]]
+        total += values.size
+        clipped += int(np.count_nonzero((values < 0.0) | (values > 1.0) | ~np.isfinite(values)))
+        v = np.clip(np.nan_to_num(values), 0.0, 1.0).astype(np.float64)
+        if v.size:
+            worst = max(worst, float(np.abs(srgb_decode(np.round(srgb_encode(v) * 255.0) / 255.0) - v).max()))
+    return (clipped / total if total else 0.0), worst

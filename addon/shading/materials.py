@@ -8,7 +8,7 @@ table and each sample's row (and, where a texture gives ``Od``, each sample's ow
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,6 +56,11 @@ class Materials:
 
     def __len__(self) -> int:
         return len(self.ka)
+
+    def light_only(self) -> Materials:
+        """The same table with ``Od = Os = (1, 1, 1)``: the light reaching the surface, for
+        engines that multiply vertex colours by their own albedo (the ``light_only`` option)."""
+        return replace(self, diffuse=np.ones_like(self.diffuse), specular=np.ones_like(self.specular))
 
     def at(self, rows: IntArray) -> SampleMaterials:
         """Each sample's material: row ``rows[k]`` of this table."""

@@ -13,12 +13,15 @@ from __future__ import annotations
 import traceback
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..blender import scene as read
 from ..blender import write
 from ..errors import BakeError
+from ..shading.color import byte_cost
 from ..shading.models import MODELS, VertexColors
 from ..surface import BakeOptions, Inputs, Stopwatch, check_single_users, check_writable, prepare_surface
-from .base import Report, Steps, Target, Timed, plural
+from .base import Report, Steps, Target, Timed, describe_byte_cost, plural
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,7 @@ class AttributeBake:
 
     results: list[AttributeResult]
     failures: list[str]
+    byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
 
 
 def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch]:
@@ -64,6 +68,8 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
     values = model.at_vertices(prepared.surface)
+    if options.scale != 1.0:
+        values = VertexColors(values.domain, values.colors * np.float32(options.scale))
     clock.lap("shading")
     return values, clock
 
@@ -105,6 +111,9 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         for attribute in staged:
             attribute.discard()
         raise
+    cost = None
+    if options.color_type == "BYTE_COLOR":
+        cost = byte_cost(np.concatenate([values.colors for _, values, _ in shaded]))
     results = []
     for (obj, values, clock), attribute in zip(shaded, staged, strict=True):
         name = attribute.commit().name
@@ -112,7 +121,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
             write.show_preview(obj, write.preview_material())
         clock.lap("write")
         results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages))
-    return AttributeBake(results, [])
+    return AttributeBake(results, [], cost)
 
 
 def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
@@ -128,6 +137,8 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
         f"Baked {model.label} into '{baked[0].attribute}' on {plural(len(baked), 'object')} "
         f"({plural(values, domains + ' value')}, {seconds:.2f} s)"
     )
+    if bake.byte_cost is not None:
+        text += "; 8-bit: " + describe_byte_cost(*bake.byte_cost)
     if model.per_sample:
         text += (
             f". {model.label} on vertex colours equals Gouraud (it is evaluated at the vertices); "

@@ -71,6 +71,11 @@ def scaled(steps: Steps, done: int, total: int) -> Steps:
         yield (done + fraction) / total
 
 
+def describe_byte_cost(clipped: float, worst: float) -> str:
+    """What 8-bit storage cost, for a report: the share of values clipped and the largest error."""
+    return f"{100 * clipped:.2f} % of values clipped to 0–1, largest quantisation error {worst:.2g}"
+
+
 def plural(count: int, word: str, words: str | None = None) -> str:
     """``1 object``, ``3 objects``; ``words`` for irregular plurals (``vertices``)."""
     return f"{count:,} {word if count == 1 else (words or word + 's')}"

@@ -18,12 +18,13 @@ import numpy as np
 
 from ..blender import files, images, paths, write
 from ..errors import BakeError
+from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
 from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_viewer, prepare_surface
 from . import memory
-from .base import Report, Steps, Target, Timed, plural, scaled
+from .base import Report, Steps, Target, Timed, describe_byte_cost, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
 
@@ -69,6 +70,7 @@ class ImageResult(Timed):
     filepath: str
     notes: tuple[str, ...]  # where the existing image differs from what was asked
     created: str  # the report line of a folder created for the file, or ""
+    byte_cost: tuple[float, float] | None  # 8-bit image or file: (share clipped, largest error)
     stages: dict[str, float]
 
 
@@ -158,24 +160,27 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
             done += 1
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
+        if options.scale != 1.0:
+            rgba[:, :3] *= np.float32(options.scale)
         clock.lap("margin")
         shaded.append((rgba, covered, grown, degenerate, overlapped, clock))
     written = images.commit_images(
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, overlapped, clock) in zip(
-        groups, plans, written, shaded, strict=True
+    for (_, members), plan, path, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock) in zip(
+        groups, plans, paths_, written, shaded, strict=True
     ):
         if options.preview_material:
             for obj in members:
                 uv_map = images.uv_map_name(obj.data, options.uv_map)
                 write.show_preview(obj, write.preview_material(image, uv_map))
+        eight_bit = not plan.float_buffer or (bool(path) and _format(path, options.file_depth)[1] == "8")
+        cost = byte_cost(rgba[:, :3], rgba[:, 3] > 0) if eight_bit else None
         clock.lap("write image")
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
-            plan.notes, created,
-            clock.stages,
+            plan.notes, created, cost, clock.stages,
         ))
     return results
 
@@ -228,6 +233,7 @@ def shade_object_texels(
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
     lines += [("INFO", r.created) for r in results if r.created]
+    lines += [("INFO", f"'{r.image}' in 8 bits: {describe_byte_cost(*r.byte_cost)}") for r in results if r.byte_cost]
     lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
         for r in results

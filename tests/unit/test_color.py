@@ -45,3 +45,20 @@ def test_cmyk_round_trip():
 def test_panel_readout():
     assert readout((0.8, 0.8, 0.8)) == "RGB 231 231 231 · CMYK 0 0 0 9 %"
     assert readout((1.0, 0.0, 0.0)) == "RGB 255 0 0 · CMYK 0 100 100 0 %"
+
+
+def test_byte_cost_counts_the_clipped_values_and_the_largest_quantisation_error():
+    from addon.shading.color import byte_cost
+
+    # Clipped: two of the six values of the counted rows lie outside [0, 1]; the third row is not counted.
+    share, _ = byte_cost(np.array([[1.5, 0.5, 0.25], [-0.1, 0.0, 1.0], [9.0, 9.0, 9.0]]), np.array([True, True, False]))
+    assert share == 2 / 6
+    # Rounding to the nearest code in sRGB's encoded space lands within half a code of the
+    # value there; in linear terms the error is about half of the widest step between two
+    # neighbouring codes decoded (at the top, 254/255 to 1), never a whole step.
+    v = np.linspace(0, 1, 100001)
+    _, worst = byte_cost(np.stack([v, v, v], axis=1))
+    codes = np.arange(256) / 255.0
+    decoded = np.where(codes <= 0.04045, codes / 12.92, ((codes + 0.055) / 1.055) ** 2.4)
+    widest = np.diff(decoded).max()
+    assert 0.45 * widest <= worst <= 0.51 * widest
