@@ -36,6 +36,16 @@ WEIGHTING_ITEMS = [
     ("AREA", "Area", "Faces count by their area"),
     ("ANGLE", "Angle", "Faces count by their corner angle at the vertex (what Blender uses)"),
 ]
+SAMPLES_ITEMS = [
+    ("1", "1", "One sample at each pixel centre: exact pixel-centre values, aliased edges"),
+    ("4", "4", "A rotated 2 × 2 grid: 5 levels along near-vertical and near-horizontal edges, 4× the time"),
+    ("9", "9", "A rotated 3 × 3 grid: 10 levels along edges, 9× the time"),
+    ("16", "16", "A rotated 4 × 4 grid: 17 levels along edges, 16× the time"),
+]
+FRAMING_ITEMS = [
+    ("CAMERA", "Camera", "Exactly the camera's view, as a render shows it"),
+    ("FIT", "Fit Selected", "The camera's view cropped to the selected objects and scaled up, so small objects fill the tile"),
+]
 COLOR_TYPE_ITEMS = [
     ("FLOAT_COLOR", "Float", "32-bit float per channel, linear and unclamped"),
     ("BYTE_COLOR", "Byte", "8-bit per channel, clamped to 0–1 and stored sRGB-encoded"),

@@ -26,6 +26,11 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
         default=set(properties.MODEL_IDS),
     )
     extras: EnumProperty(name="Extras", description="Difference maps to add", items=properties.EXTRA_ITEMS, options={"ENUM_FLAG"}, default=set())
+    samples: EnumProperty(
+        name="Samples", description="Samples per pixel, on a rotated grid: silhouettes and edges are antialiased",
+        items=properties.SAMPLES_ITEMS, default="4",
+    )
+    framing: EnumProperty(name="Framing", description="What each tile shows", items=properties.FRAMING_ITEMS, default="CAMERA")
     normal_source: properties.normal_source_property("Which vertex normals to shade with")
     weighting: properties.weighting_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 # "magma"-like control points for the heat maps: dark, purple, orange, light yellow.
+# How the colour bars are scaled, in words (the sheet and the reports say it).
+SCALE_TEXT = "99.5th percentile"
 HEAT = np.array([[0.0, 0.0, 0.02], [0.23, 0.06, 0.44], [0.72, 0.21, 0.47], [0.99, 0.56, 0.36], [0.99, 0.99, 0.75]])
 
 
@@ -48,6 +50,12 @@ def heat_scale(values: np.ndarray, alpha: np.ndarray) -> float:
     values above it show at the top colour."""
     covered = values[alpha > 0]
     return float(np.percentile(covered, 99.5)) if len(covered) else 0.0
+
+
+def object_scales(values: np.ndarray, alpha: np.ndarray, owner: np.ndarray, count: int) -> list[float]:
+    """:func:`heat_scale` of each object's own pixels (``owner`` (H, W): the object index
+    of each pixel, −1 for none), so one object's large values do not darken another's map."""
+    return [heat_scale(values[owner == k], alpha[owner == k]) for k in range(count)]
 
 
 def heat_tile(values: np.ndarray, alpha: np.ndarray, top: float) -> np.ndarray:

@@ -10,7 +10,7 @@ texels; the tiles and extras are laid out by ``sheet.py``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,14 +18,25 @@ from ..blender import files, images, paths
 from ..blender import scene as read
 from ..blender.lights import missing_viewer_reason, preview_camera_error
 from ..errors import BakeError
-from ..shading.maps import heat_scale, heat_tile
+from ..shading.maps import SCALE_TEXT, heat_tile, object_scales
 from ..shading.models import MODEL_IDS, MODELS
-from ..shading.screen import Camera, PixelSamples, nearest, rasterize
+from ..shading.screen import (
+    SAMPLE_COUNTS,
+    Camera,
+    PixelSamples,
+    fit_window,
+    nearest,
+    rasterize,
+    sample_offsets,
+    view_frame,
+    visible_bounds,
+)
 from ..surface import Inputs, NormalOptions, ObjectSurface, prepare_surface
 from .base import Report, Steps, Target
 from .sheet import EXTRAS, contact_sheet, extra_map
 
 PREVIEW_IMAGE = "Shading Models Preview"
+FRAMINGS = ("CAMERA", "FIT")
 
 
 @dataclass(frozen=True)
@@ -34,9 +45,16 @@ class PreviewOptions(NormalOptions):
     extras: tuple[str, ...] = ()
     resolution: int = 512  # width of each tile; the height follows the render's aspect
     filepath: str = ""
+    samples: int = 4  # per pixel, on a rotated grid: 1 (aliased), 4, 9 or 16
+    framing: str = "CAMERA"  # CAMERA: what a render shows; FIT: cropped to the objects
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        object.__setattr__(self, "samples", int(self.samples))  # the operator's enum gives '4'
+        if self.samples not in SAMPLE_COUNTS:
+            raise BakeError(f"Samples per pixel must be one of {', '.join(map(str, SAMPLE_COUNTS))}, not {self.samples}")
+        if self.framing not in FRAMINGS:
+            raise BakeError(f"'{self.framing}' is not a framing: one of {', '.join(FRAMINGS)}")
         object.__setattr__(self, "models", tuple(m for m in MODEL_IDS if m in self.models))
         object.__setattr__(self, "extras", tuple(e for e in EXTRAS if e in self.extras))
         if not self.models and not self.extras:
@@ -50,25 +68,29 @@ class PreviewOptions(NormalOptions):
 
 
 def camera(scene, depsgraph, width: int) -> Camera:
-    """The scene camera as the projection needs it, at ``width`` pixels and the render's aspect."""
+    """The scene camera as Blender projects through it (lens, sensor fit, shift, ortho scale,
+    the render's resolution and pixel aspect), at ``width`` pixels and the render's aspect."""
     reason = missing_viewer_reason(scene)
     if reason is not None:
         raise BakeError(preview_camera_error(reason))
-    obj = scene.camera
+    obj = scene.camera.evaluated_get(depsgraph)
     data = obj.data
     if data.type == "PANO":
         raise BakeError("Panoramic cameras are not supported by the preview: use a perspective or orthographic one")
     render = scene.render
-    aspect = (render.resolution_y * render.pixel_aspect_y) / (render.resolution_x * render.pixel_aspect_x)
+    resolution = (render.resolution_x, render.resolution_y)
+    pixel_aspect = (render.pixel_aspect_x, render.pixel_aspect_y)
+    aspect = (resolution[1] * pixel_aspect[1]) / (resolution[0] * pixel_aspect[0])
     height = max(int(round(width * aspect)), 1)
-    matrix = np.linalg.inv(read.world_matrix(obj.evaluated_get(depsgraph)))
-    if data.type == "ORTHO":
-        scale = 1.0 / data.ortho_scale
-    else:
-        fit = data.sensor_fit
-        sensor = data.sensor_height if fit == "VERTICAL" else data.sensor_width
-        scale = data.lens / sensor
-    return Camera(matrix, data.type != "ORTHO", scale, width, height, data.clip_start, (data.shift_x, data.shift_y))
+    frame = view_frame(
+        perspective=data.type != "ORTHO", lens=data.lens, sensor=(data.sensor_width, data.sensor_height),
+        sensor_fit=data.sensor_fit, ortho_scale=data.ortho_scale, shift=(data.shift_x, data.shift_y),
+        resolution=resolution, pixel_aspect=pixel_aspect,
+    )
+    # Blender looks through the camera's axes, not its scale (Matrix.normalized()).
+    matrix = read.world_matrix(obj)
+    matrix[:3, :3] /= np.linalg.norm(matrix[:3, :3], axis=0)
+    return Camera(np.linalg.inv(matrix), data.type != "ORTHO", frame, width, height, data.clip_start)
 
 
 @dataclass
@@ -80,50 +102,125 @@ class ObjectView:
     visible: np.ndarray | None = None  # indices into samples, filled by the depth test
 
 
-def object_view(obj, inputs: Inputs, cam: Camera, options: NormalOptions) -> ObjectView:
-    prepared = prepare_surface(obj, inputs, options, triangles=True)
+def world_triangles(prepared: ObjectSurface) -> np.ndarray:
+    """(T, 3, 3) world-space corners of the object's loop triangles."""
     surface = prepared.surface
-    corners = np.take(surface.mesh.positions, surface.mesh.corner_verts[surface.triangles], axis=0)
-    return ObjectView(prepared, rasterize(cam, corners))
+    return np.take(surface.mesh.positions, surface.mesh.corner_verts[surface.triangles], axis=0)
+
+
+def object_view(obj, inputs: Inputs, cam: Camera, options: NormalOptions) -> ObjectView:
+    """``obj``'s surface and its samples at ``cam``'s pixel centres."""
+    prepared = prepare_surface(obj, inputs, options, triangles=True)
+    return ObjectView(prepared, rasterize(cam, world_triangles(prepared)))
 
 
 @dataclass(frozen=True)
 class Preview:
     sheet: np.ndarray  # (H, W, 4) linear RGBA, rows from the bottom
-    tiles: dict[str, np.ndarray]
+    tiles: dict[str, np.ndarray]  # (H, W, 4): straight colour, alpha = share of the samples covered
     seconds: dict[str, float]
     size: tuple[int, int]
     image: str = ""
     filepath: str = ""
     created: str = ""  # the report line of a folder created for the file
+    scales: dict[str, dict[str, float]] = field(default_factory=dict)  # extra → object → its heat map's top
+    owner: np.ndarray | None = None  # (H, W) the object covering most of each pixel's samples, −1 none
+
+
+def framed_camera(inputs: Inputs, options: PreviewOptions, triangles: list[np.ndarray]) -> Camera:
+    """The scene camera, or with ``framing`` FIT its view cropped to the objects' bounds in it."""
+    cam = camera(inputs.scene, inputs.depsgraph, options.resolution)
+    if options.framing == "FIT":
+        bounds = visible_bounds(cam, triangles)
+        if bounds is not None:
+            cam = cam.window(*fit_window(bounds))
+    return cam
+
+
+@dataclass
+class Accumulated:
+    """Per model, the sum of the colours of each pixel's covered samples; per object, how many."""
+
+    colour: dict[str, np.ndarray]  # model → (H·W, 3) float64
+    coverage: np.ndarray  # (objects, H·W) samples covered per pixel
 
 
 def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     """Tiles for the models (and extras), composed into one labelled sheet; yields the
-    fraction done after each model, returns a :class:`Preview` (nothing written)."""
+    fraction done after each pass of samples, returns a :class:`Preview` (nothing written).
+
+    Each pixel is sampled ``options.samples`` times on a rotated grid; each sample is
+    depth-tested and shaded on its own, and the pixel gets the mean colour of its covered
+    samples with the share covered as alpha, so silhouettes are antialiased."""
     started = time.perf_counter()
-    cam = camera(inputs.scene, inputs.depsgraph, options.resolution)
-    views = [object_view(obj, inputs, cam, options) for obj in inputs.objects]
-    winners, _ = nearest([v.samples for v in views])
-    for view, visible in zip(views, winners, strict=True):
-        view.visible = visible
-    seconds = {"samples": time.perf_counter() - started}
-    tiles = {}
+    prepared = [prepare_surface(obj, inputs, options, triangles=True) for obj in inputs.objects]
+    triangles = [world_triangles(p) for p in prepared]
+    cam = framed_camera(inputs, options, triangles)
     shaded = options.shaded
-    for index, model in enumerate(shaded):
+    shaders = {model: [MODELS[model].shader(p.surface) for p in prepared] for model in shaded}
+    pixels = cam.width * cam.height
+    total = Accumulated({m: np.zeros((pixels, 3)) for m in shaded}, np.zeros((len(prepared), pixels), np.int64))
+    seconds = {"samples": time.perf_counter() - started, **dict.fromkeys(shaded, 0.0)}
+    offsets = sample_offsets(options.samples)
+    for index, (dx, dy) in enumerate(offsets):
         start = time.perf_counter()
-        tiles[model] = model_tile(model, views, cam)
-        seconds[model] = time.perf_counter() - start
-        yield (index + 1) / len(shaded)
+        views = [ObjectView(p, rasterize(cam.offset(dx, dy), t)) for p, t in zip(prepared, triangles, strict=True)]
+        winners, _ = nearest([v.samples for v in views])
+        for k, (view, visible) in enumerate(zip(views, winners, strict=True)):
+            view.visible = visible
+            total.coverage[k] += np.bincount(view.samples.pixel[visible], minlength=pixels)
+        seconds["samples"] += time.perf_counter() - start
+        for model in shaded:
+            start = time.perf_counter()
+            add_colours(total.colour[model], views, shaders[model])
+            seconds[model] += time.perf_counter() - start
+        yield (index + 1) / len(offsets)
     start = time.perf_counter()
+    tiles = {m: model_tile(total.colour[m], total.coverage, len(offsets), cam) for m in shaded}
+    owner = owners(total.coverage).reshape(cam.height, cam.width)
+    names = [p.obj.name for p in prepared]
     shown = [(MODELS[m].label, tiles[m], None) for m in options.models]
+    scales = {}
     for extra in options.extras:
         values, alpha = extra_map(extra, tiles)
-        top = heat_scale(values, alpha)
-        shown.append((EXTRAS[extra].title, heat_tile(values, alpha, top), top))
+        tops = object_scales(values, alpha, owner, len(names))
+        scales[EXTRAS[extra].title] = dict(zip(names, tops, strict=True))
+        if len(names) > 1:  # each object against its own scale: the report lists them
+            own = np.asarray(tops)[owner]
+            scaled = np.divide(values, own, out=np.zeros_like(values), where=(owner >= 0) & (own > 0))
+            shown.append((f"{EXTRAS[extra].title}, scale per object", heat_tile(scaled, alpha, 1.0), "≥top"))
+        else:
+            top = tops[0] if tops else 0.0
+            shown.append((EXTRAS[extra].title, heat_tile(values, alpha, top), top))
     sheet = contact_sheet(shown, cam.width, cam.height)
     seconds["sheet"] = time.perf_counter() - start
-    return Preview(sheet, tiles, seconds, (cam.width, cam.height))
+    return Preview(sheet, tiles, seconds, (cam.width, cam.height), scales=scales, owner=owner)
+
+
+def add_colours(colour: np.ndarray, views: list[ObjectView], shaders: list) -> None:
+    """Add one pass's shaded visible samples of every object to ``colour`` (H·W, 3)."""
+    for view, shader in zip(views, shaders, strict=True):
+        if len(view.visible):
+            samples = view.samples
+            values = shader(samples.triangle[view.visible], samples.bary[view.visible])
+            colour[samples.pixel[view.visible]] += values  # one sample per pixel per pass: no repeats
+
+
+def model_tile(colour: np.ndarray, coverage: np.ndarray, samples: int, cam: Camera) -> np.ndarray:
+    """(H, W, 4) linear RGBA: the mean colour of each pixel's covered samples, alpha the share
+    covered (straight alpha, as the preview image stores it); uncovered pixels transparent."""
+    covered = coverage.sum(axis=0)
+    tile = np.zeros((len(covered), 4), np.float32)
+    tile[:, :3] = colour / np.maximum(covered, 1)[:, None]
+    tile[:, 3] = covered / samples
+    return tile.reshape(cam.height, cam.width, 4)
+
+
+def owners(coverage: np.ndarray) -> np.ndarray:
+    """The object with the most covered samples at each pixel (the first on ties), −1 where none."""
+    if not len(coverage):
+        return np.full(coverage.shape[1], -1)
+    return np.where(coverage.max(axis=0) > 0, coverage.argmax(axis=0), -1)
 
 
 def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
@@ -139,29 +236,23 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
         target = paths.absolute(options.filepath)
         created = paths.make_folder(target)
         saved = str(files.save_pixels(preview.sheet, target))
-    return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved, created)
-
-
-def model_tile(model: str, views: list[ObjectView], cam: Camera) -> np.ndarray:
-    """(H, W, 4) linear RGBA of one model; uncovered pixels transparent."""
-    tile = np.zeros((cam.width * cam.height, 4), np.float32)
-    for view in views:
-        if not len(view.visible):
-            continue
-        shader = MODELS[model].shader(view.prepared.surface)
-        samples = view.samples
-        tile[samples.pixel[view.visible], :3] = shader(samples.triangle[view.visible], samples.bary[view.visible])
-        tile[samples.pixel[view.visible], 3] = 1.0
-    return tile.reshape(cam.height, cam.width, 4)
+    return replace(preview, image=image.name, filepath=saved, created=created)
 
 
 def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
     total = sum(preview.seconds.values())
-    return [("INFO", preview.created)] * bool(preview.created) + [(
+    framing = ", framed to the objects" if options.framing == "FIT" else ""
+    lines = [("INFO", preview.created)] * bool(preview.created) + [(
         "INFO",
-        f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]} in {total:.2f} s "
+        f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]}, "
+        f"{options.samples} sample(s) per pixel{framing}, in {total:.2f} s "
         f"→ image '{preview.image}'" + (f", saved {preview.filepath}" if preview.filepath else ""),
     )]
+    for title, tops in preview.scales.items():
+        if len(tops) > 1:
+            each = ", ".join(f"'{name}' {top:.3g}" for name, top in tops.items())
+            lines.append(("INFO", f"{title}: scaled per object, 0 to each object's {SCALE_TEXT}: {each}"))
+    return lines
 
 
 TARGET = Target(

@@ -54,9 +54,10 @@ def extra_map(extra: str, tiles: dict[str, np.ndarray]) -> tuple[np.ndarray, np.
     return np.abs(first[..., :3] - second[..., :3]).max(axis=2) * alpha, alpha
 
 
-def contact_sheet(shown: list[tuple[str, np.ndarray, float | None]], width: int, height: int) -> np.ndarray:
+def contact_sheet(shown: list[tuple[str, np.ndarray, float | str | None]], width: int, height: int) -> np.ndarray:
     """Tiles in a grid of up to four columns, each with its label above and, for heat
-    maps, a colour bar to its right from 0 to the map's scale. Rows from the bottom."""
+    maps, a colour bar to its right from 0 to the map's scale (a number, or a text when
+    the scale is not one number). Rows from the bottom."""
     columns = min(len(shown), 4)
     rows = -(-len(shown) // columns)
     cell_w, cell_h = width + BAR + GAP, height + LABEL + GAP
@@ -81,11 +82,11 @@ def _draw_text(sheet, text: str, x: int, y: int, width: int, height: int, size: 
     region[..., 3:] = np.maximum(region[..., 3:], ink)
 
 
-def _colour_bar(sheet, x: int, y: int, height: int, top: float) -> None:
+def _colour_bar(sheet, x: int, y: int, height: int, top: float | str) -> None:
     bar_w, text_h = 12, 18
     span = height - 2 * text_h
     gradient = heat(np.linspace(1.0, 0.0, span))[:, None, :]
     sheet[y + text_h : y + text_h + span, x : x + bar_w, :3] = gradient
     sheet[y + text_h : y + text_h + span, x : x + bar_w, 3] = 1.0
-    _draw_text(sheet, f"≥{top:.3g}", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
+    _draw_text(sheet, top if isinstance(top, str) else f"≥{top:.3g}", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
     _draw_text(sheet, "0", x - 4, y + height - text_h, BAR - 6, text_h, 13, align="LEFT")

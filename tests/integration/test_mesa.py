@@ -256,7 +256,7 @@ def geometry(addon_module, obj):
 
 def our_tiles(addon_module, obj, models):
     preview, base, surface = (addon(addon_module, n) for n in ("targets.preview", "targets.base", "surface"))
-    options = preview.PreviewOptions(models=tuple(models), resolution=WIDTH)
+    options = preview.PreviewOptions(models=tuple(models), resolution=WIDTH, samples=1)  # GL samples pixel centres
     return base.finish(preview.render(surface.gather(bpy.context, [obj]), options)).tiles
 
 

@@ -30,8 +30,11 @@ def previewer(addon_module):
     base = importlib.import_module(addon_module.__name__ + ".addon.targets.base")
     surface = importlib.import_module(addon_module.__name__ + ".addon.surface")
 
-    def run(objects, models, extras=(), resolution=64):
-        options = preview.PreviewOptions(models=tuple(models), extras=tuple(extras), resolution=resolution)
+    def run(objects, models, extras=(), resolution=64, samples=1, **options):
+        """The preview's result; one sample per pixel unless asked: the values at pixel centres."""
+        options = preview.PreviewOptions(
+            models=tuple(models), extras=tuple(extras), resolution=resolution, samples=samples, **options
+        )
         return base.finish(preview.render(surface.gather(bpy.context, objects), options))
 
     return run

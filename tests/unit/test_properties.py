@@ -499,12 +499,15 @@ def cameras(draw):
     world_to_camera = np.eye(4)
     world_to_camera[:3, :3] = rotation.T
     world_to_camera[:3, 3] = -rotation.T @ position
+    half_width, half_height = 1.0 / draw(st.floats(0.1, 3.0)), 1.0 / draw(st.floats(0.1, 3.0))
+    shift = draw(st.floats(-0.5, 0.5)), draw(st.floats(-0.5, 0.5))
     return Camera(
         world_to_camera,
         perspective=draw(st.booleans()),
-        scale=draw(st.floats(0.1, 3.0)),
+        frame=(shift[0] - half_width, shift[0] + half_width, shift[1] - half_height, shift[1] + half_height),
         width=draw(st.integers(1, 24)),
         height=draw(st.integers(1, 24)),
+        near=draw(st.sampled_from([1e-3, 0.1, 1.0])),
     )
 
 
@@ -520,7 +523,7 @@ def test_the_depth_test_keeps_each_pixel_once_and_the_nearest(camera, objects):
     for s in samples:
         assert np.all((s.pixel >= 0) & (s.pixel < pixels))
         assert np.all(np.isfinite(s.depth)) and np.all(np.isfinite(s.bary))
-        assert np.all(s.depth > 0.0)  # every corner is in front of the near plane
+        assert np.all(s.depth >= camera.near * (1 - 1e-9))  # what lies behind the near plane is clipped away
         assert len(np.unique(s.triangle * pixels + s.pixel)) == len(s.pixel)  # a triangle covers a pixel once
     winners, covered = nearest(samples)
     assert len(np.unique(covered)) == len(covered)
