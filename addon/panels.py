@@ -93,16 +93,21 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         column = layout.column(heading="Normals")
         column.prop(settings, "normal_source")
         column.prop(settings, "weighting")
+        row = column.row()
+        row.active = settings.normal_source == "FACE_AVERAGE"  # the mesh's own normals split already
+        row.prop(settings, "respect_sharp")
         operator = layout.operator("shading_models.recompute_normals", icon="NORMALS_VERTEX")
         operator.weighting = settings.weighting
         operator = layout.operator("shading_models.bake", icon="RENDER_STILL")
-        for name in ("model", "target", "normal_source", "weighting", "color_type", "preview_material"):
+        shared = ("model", "target", "normal_source", "weighting", "respect_sharp", "color_type", "preview_material")
+        for name in shared:
             setattr(operator, name, getattr(settings, name))
         operator.name = settings.attribute_name
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
-        operator.normal_source, operator.weighting = settings.normal_source, settings.weighting
+        for name in ("normal_source", "weighting", "respect_sharp"):
+            setattr(operator, name, getattr(settings, name))
         sheet = bpy.data.images.get("Shading Models Preview")
         if sheet is not None and sheet.preview is not None:
             layout.template_icon(icon_value=sheet.preview.icon_id, scale=8.0)

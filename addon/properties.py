@@ -72,6 +72,17 @@ def weighting_property(description: str = "How faces are weighted when averaging
     return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default="UNIFORM")
 
 
+def respect_sharp_property():
+    return BoolProperty(
+        name="Respect Sharp",
+        description=(
+            "Face Average only within each smooth fan: split at sharp edges and flat faces, as Blender's own "
+            "normals are (a cube shades as a cube); off averages all faces around a vertex (the notes' formula)"
+        ),
+        default=False,
+    )
+
+
 def file_property(description: str):
     """A file to write: '//' relative to the .blend, as Blender's own path properties."""
     return StringProperty(
@@ -141,6 +152,7 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     target: target_property()
     normal_source: normal_source_property()
     weighting: weighting_property()
+    respect_sharp: respect_sharp_property()
     color_type: color_type_property()
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",

@@ -11,7 +11,7 @@ after the checks every target makes. The targets (``targets/``) are siblings on 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.normals import WEIGHTINGS, face_normals, vertex_normals
+from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
 
@@ -36,6 +36,9 @@ class NormalOptions:
 
     normal_source: str = "FACE_AVERAGE"
     weighting: str = "UNIFORM"
+    # FACE_AVERAGE within each smooth fan only (split at sharp edges and flat faces, as
+    # Blender's own normals are); off is the notes' formula, one normal per vertex.
+    respect_sharp: bool = False
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
@@ -175,11 +178,17 @@ def prepare_surface(
         triangle_corners, triangle_face = images.triangles(mesh)
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
+    shaded = arrays.mesh
     if smooth and not mesh_normals:
         faces = face_normals(arrays.mesh)
-        normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
+        if options.respect_sharp:  # a normal per smooth fan: the surface's corner normals
+            fans = smooth_fans(arrays.mesh, *read.read_sharpness(mesh))
+            corners = fan_normals(arrays.mesh, fans, options.weighting, faces, fallback=arrays.fallback_normals)
+            shaded = replace(arrays.mesh, corner_normals=corners)
+        else:
+            normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
     clock.lap("normals")
     surface = Surface(
-        arrays.mesh, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces
+        shaded, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces
     )
     return ObjectSurface(obj, mesh, arrays, surface)

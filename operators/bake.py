@@ -38,6 +38,7 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     )
     normal_source: properties.normal_source_property()
     weighting: properties.weighting_property()
+    respect_sharp: properties.respect_sharp_property()
     color_type: properties.color_type_property()
     preview_material: BoolProperty(
         name="Preview Material",

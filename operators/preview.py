@@ -33,6 +33,7 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
     framing: EnumProperty(name="Framing", description="What each tile shows", items=properties.FRAMING_ITEMS, default="CAMERA")
     normal_source: properties.normal_source_property("Which vertex normals to shade with")
     weighting: properties.weighting_property()
+    respect_sharp: properties.respect_sharp_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod

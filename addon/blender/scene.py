@@ -82,6 +82,24 @@ def blender_vertex_normals(mesh) -> np.ndarray:
     return _floats(mesh.vertex_normals, "vector", len(mesh.vertices), 3)
 
 
+def read_sharpness(mesh) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """What splits Blender's smooth fans: each corner's edge (``.corner_edge``), and the
+    ``sharp_edge`` (E,) and ``sharp_face`` (F,) flags, None where the mesh has no such
+    attribute (nothing sharp, every face smooth)."""
+    attribute = mesh.attributes.get(".corner_edge")
+    corner_edge = _ints(attribute.data, "value", len(mesh.loops)) if attribute is not None else np.zeros(0, np.int32)
+    flags = []
+    for name, domain, count in (("sharp_edge", "EDGE", len(mesh.edges)), ("sharp_face", "FACE", len(mesh.polygons))):
+        attribute = mesh.attributes.get(name)
+        if attribute is None or attribute.domain != domain or attribute.data_type != "BOOLEAN":
+            flags.append(None)
+            continue
+        buffer = np.empty(count, bool)
+        attribute.data.foreach_get("value", buffer)
+        flags.append(buffer)
+    return corner_edge, flags[0], flags[1]
+
+
 @dataclass
 class ObjectArrays:
     """One mesh object as the core sees it."""

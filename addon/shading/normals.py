@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from .mesh import FloatArray, MeshArrays
+from .mesh import FloatArray, IntArray, MeshArrays
 from .vectors import cm_cross, cm_dot, cm_gather, cm_unit, normalize
 
 Weighting = Literal["UNIFORM", "AREA", "ANGLE"]
@@ -125,16 +125,48 @@ def corner_angles(mesh: MeshArrays) -> FloatArray:
     return np.arctan2(np.sqrt(cm_dot(c, c)), cm_dot(to_next, to_prev))
 
 
-def _total_weight(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals) -> FloatArray | float:
-    """Σ w_f around each vertex, the scale a cancelled sum is judged against.
+def _total_weight(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, groups: IntArray, count: int):
+    """Σ w_f in each group (a vertex, or a fan), the scale a cancelled sum is judged against.
 
     UNIFORM and ANGLE weights are at most 1 and π per face, so their sums of unit normals
     are compared with an absolute bound; AREA weights carry the mesh's scale, so each
-    vertex's total area is summed (one more bincount, only for AREA).
+    group's total area is summed (one more bincount, only for AREA).
     """
     if weighting != "AREA":
         return 1.0
-    return np.bincount(mesh.corner_verts, np.repeat(faces.areas, mesh.face_sizes), minlength=mesh.vertex_count)
+    return np.bincount(groups, np.repeat(faces.areas, mesh.face_sizes), minlength=count)
+
+
+def _averaged(
+    mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int
+) -> tuple[FloatArray, np.ndarray]:
+    """``Σ w_f·N_f / |Σ w_f·N_f|`` over the corners of each of ``count`` groups (``groups``:
+    the group of every corner); returns the (count, 3) unit normals (zero where the sum
+    cancelled) and the mask of the groups whose sum cancelled."""
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
+    faces = faces if faces is not None else face_normals(mesh)
+    # Degenerate faces already carry a zero normal, so they drop out of every sum.
+    face_vectors = faces.vectors * faces.areas if weighting == "AREA" else faces.vectors
+    angles = corner_angles(mesh) if weighting == "ANGLE" else None
+    sizes = mesh.face_sizes
+    uniform_size = int(sizes[0]) if mesh.face_count and np.all(sizes == sizes[0]) else sizes
+    sums = np.empty((3, count))
+    for k in range(3):
+        # Spread each face's component over its corners, then add them up per group.
+        weights = np.repeat(face_vectors[k], uniform_size)
+        if angles is not None:
+            weights *= angles
+        sums[k] = np.bincount(groups, weights, minlength=count)
+    unit, length = cm_unit(sums)
+    normals = unit.T
+    cancelled = length <= CANCELLED * _total_weight(mesh, weighting, faces, groups, count)
+    normals[cancelled] = 0.0
+    return normals, cancelled
+
+
+def _fallback(fallback: FloatArray | Callable[[], FloatArray]) -> FloatArray:
+    return normalize(np.asarray(fallback() if callable(fallback) else fallback, np.float64).reshape(-1, 3))
 
 
 def vertex_normals(
@@ -150,27 +182,95 @@ def vertex_normals(
     only degenerate faces around them). Those take ``fallback`` (Blender's vertex normal;
     a callable is only called when needed) where given, else stay zero.
     """
-    if weighting not in WEIGHTINGS:
-        raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
-    faces = faces if faces is not None else face_normals(mesh)
-    # Degenerate faces already carry a zero normal, so they drop out of every sum.
-    face_vectors = faces.vectors * faces.areas if weighting == "AREA" else faces.vectors
-    angles = corner_angles(mesh) if weighting == "ANGLE" else None
-    sizes = mesh.face_sizes
-    uniform_size = int(sizes[0]) if mesh.face_count and np.all(sizes == sizes[0]) else sizes
-    sums = np.empty((3, mesh.vertex_count))
-    for k in range(3):
-        # Spread each face's component over its corners, then add them up per vertex.
-        weights = np.repeat(face_vectors[k], uniform_size)
-        if angles is not None:
-            weights *= angles
-        sums[k] = np.bincount(mesh.corner_verts, weights, minlength=mesh.vertex_count)
-    unit, length = cm_unit(sums)
-    normals = unit.T
-    fell_back = length <= CANCELLED * _total_weight(mesh, weighting, faces)
-    normals[fell_back] = 0.0
+    normals, fell_back = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count)
     if fallback is not None and fell_back.any():
-        if callable(fallback):
-            fallback = fallback()
-        normals[fell_back] = normalize(np.asarray(fallback, np.float64).reshape(-1, 3)[fell_back])
+        normals[fell_back] = _fallback(fallback)[fell_back]
     return normals, fell_back
+
+
+# --- smooth fans: the mesh's sharp edges and flat faces respected -----------------------------
+
+
+def smooth_fans(
+    mesh: MeshArrays, corner_edge: IntArray, sharp_edge: np.ndarray | None = None, sharp_face: np.ndarray | None = None
+) -> IntArray:
+    """The smooth fan of every corner, as Blender groups corners for its own normals.
+
+    The corners around a vertex form one fan where consecutive faces meet across a
+    smooth edge: an edge of exactly two faces that run along it in opposite directions
+    (consistent winding), not marked sharp, with neither face flat (``sharp_face``). A
+    sharp edge, a flat face, a boundary or a non-manifold edge splits the fan there, so a
+    flat face's corners are each a fan of one. ``corner_edge`` (L,) is each corner's edge
+    (from its vertex to the next corner's, Blender's ``.corner_edge``); ``sharp_edge`` (E,)
+    and ``sharp_face`` (F,) are Blender's attributes, None when absent (nothing sharp).
+    Returns (L,) labels: corners with one label are one fan (a label is one of its corners).
+
+    As in Blender, a mesh with no sharp edge and no flat face is not split at all (its
+    corner normals are its vertex normals, non-manifold edges and flipped faces included):
+    then each vertex is one fan.
+    """
+    if not _any(sharp_edge) and not _any(sharp_face):
+        first = np.zeros(mesh.vertex_count, np.int64)
+        first[mesh.corner_verts[::-1]] = np.arange(mesh.corner_count)[::-1]
+        return first[mesh.corner_verts]
+    corner_edge = np.asarray(corner_edge, np.int64)
+    edge_count = int(corner_edge.max()) + 1 if len(corner_edge) else 0
+    if sharp_edge is not None:
+        edge_count = max(edge_count, len(sharp_edge))
+    uses = np.bincount(corner_edge, minlength=edge_count)
+    order = np.argsort(corner_edge, kind="stable")
+    first = np.cumsum(uses) - uses
+    two = np.flatnonzero(uses == 2)
+    c1, c2 = order[first[two]], order[first[two] + 1]
+    f1, f2 = mesh.corner_face[c1], mesh.corner_face[c2]
+    nxt = mesh.next_corner
+    # c1 runs a → b; the other face must run b → a, so c2's next corner is at a.
+    smooth = (mesh.corner_verts[c1] == mesh.corner_verts[nxt[c2]]) & (f1 != f2)
+    if sharp_edge is not None:
+        smooth &= ~np.asarray(sharp_edge, bool)[two]
+    if sharp_face is not None:
+        flat = np.asarray(sharp_face, bool)
+        smooth &= ~flat[f1] & ~flat[f2]
+    c1, c2 = c1[smooth], c2[smooth]
+    # Across the edge a → b: the corners at a are c1 and next(c2), those at b next(c1) and c2.
+    return _components(mesh.corner_count, np.concatenate([c1, nxt[c1]]), np.concatenate([nxt[c2], c2]))
+
+
+def _any(flags: np.ndarray | None) -> bool:
+    return flags is not None and bool(np.any(flags))
+
+
+def _components(count: int, a: IntArray, b: IntArray) -> IntArray:
+    """Connected components of ``count`` nodes joined by the pairs (a[k], b[k]): each node's
+    label is its component's root. Hook the larger root under the smaller, then jump
+    pointers until every node points at its root; repeat until every pair agrees."""
+    label = np.arange(count)
+    while True:
+        la, lb = label[a], label[b]
+        differ = la != lb
+        if not differ.any():
+            return label
+        np.minimum.at(label, np.maximum(la, lb)[differ], np.minimum(la, lb)[differ])
+        while True:
+            jumped = label[label]
+            if np.array_equal(jumped, label):
+                break
+            label = jumped
+
+
+def fan_normals(
+    mesh: MeshArrays,
+    fans: IntArray,
+    weighting: Weighting = "UNIFORM",
+    faces: FaceNormals | None = None,
+    fallback: FloatArray | Callable[[], FloatArray] | None = None,
+) -> FloatArray:
+    """(L, 3) corner normals: ``N = Σ w_f·N_f / |Σ w_f·N_f|`` over the faces of each corner's
+    smooth fan (:func:`smooth_fans`), the face average restricted to the fan. A fan whose
+    sum is zero takes the ``fallback`` normal of its vertex (Blender's), else stays zero."""
+    normals, cancelled = _averaged(mesh, weighting, faces, np.asarray(fans, np.int64), mesh.corner_count)
+    corner = np.take(normals, fans, axis=0)
+    fell_back = cancelled[fans]
+    if fallback is not None and fell_back.any():
+        corner[fell_back] = _fallback(fallback)[mesh.corner_verts[fell_back]]
+    return corner

@@ -30,7 +30,9 @@ class RecordingLayout:
         operator_type = getattr(getattr(bpy.ops, category), name)
         properties = operator_type.get_rna_type().properties
         self.log.append(("operator", idname))
-        return OperatorProperties(properties)
+        recorded = OperatorProperties(properties)
+        self.log.append(("settings", (idname, recorded.values)))
+        return recorded
 
     def label(self, text="", **kwargs):
         self.log.append(("label", text))
@@ -43,11 +45,15 @@ class RecordingLayout:
 
 
 class OperatorProperties:
+    """Stands in for an operator's properties in a layout: checks and records what is set."""
+
     def __init__(self, properties):
         object.__setattr__(self, "_properties", properties)
+        object.__setattr__(self, "values", {})
 
     def __setattr__(self, name, value):
         assert name in self._properties, f"operator has no property {name!r}"
+        self.values[name] = value
 
 
 class Context:
@@ -107,3 +113,13 @@ def test_diffuse_from_base_colour_reads_the_principled_bsdf_else_the_viewport_co
     material.node_tree.nodes.remove(principled)
     assert bpy.ops.shading_models.diffuse_from_base() == {"FINISHED"}
     assert tuple(round(c, 6) for c in material.shading_models.diffuse_color) == (0.7, 0.6, 0.5)
+
+
+def test_the_sidebars_normal_settings_reach_the_bake_and_the_preview(lit_scene):
+    settings = lit_scene.scene.shading_models
+    settings.respect_sharp, settings.weighting = True, "ANGLE"
+    log = draw("SHADING_MODELS_PT_sidebar", lit_scene)
+    assert ("prop", "respect_sharp") in log
+    passed = dict(entry for kind, entry in log if kind == "settings")
+    for operator in ("shading_models.bake", "shading_models.preview"):
+        assert passed[operator]["respect_sharp"] is True and passed[operator]["weighting"] == "ANGLE"

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from addon.shading.mesh import MeshArrays
-from addon.shading.normals import _newell_ngons, face_normals, vertex_normals
+from addon.shading.normals import (
+    _components,
+    _newell_ngons,
+    face_normals,
+    fan_normals,
+    smooth_fans,
+    vertex_normals,
+)
 from addon.shading.vectors import normalize
 
 CUBE_POSITIONS = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
@@ -110,3 +117,105 @@ def test_far_from_the_origin_keeps_precision_and_mirroring_flips():
 def test_unknown_weighting_is_refused():
     with pytest.raises(ValueError, match="weighting"):
         vertex_normals(cube(), "MEDIAN")
+
+
+# --- smooth fans ------------------------------------------------------------------------------
+
+
+def corner_edges(mesh):
+    """Each corner's edge index (its vertex → the next corner's), numbered by first use; the edges' vertex pairs."""
+    ends = zip(mesh.corner_verts, mesh.corner_verts[mesh.next_corner], strict=True)
+    pairs = [tuple(sorted((int(a), int(b)))) for a, b in ends]
+    index = {}
+    for pair in pairs:
+        index.setdefault(pair, len(index))
+    return np.array([index[p] for p in pairs]), list(index)
+
+
+def sharp(edges, *vertex_pairs):
+    return np.array([pair in {tuple(sorted(p)) for p in vertex_pairs} for pair in edges])
+
+
+def test_a_cube_with_flat_faces_has_face_normals_at_its_corners():
+    mesh = cube()
+    corner_edge, _ = corner_edges(mesh)
+    fans = smooth_fans(mesh, corner_edge, sharp_face=np.ones(6, bool))
+    assert len(np.unique(fans)) == 24
+    for weighting in ("UNIFORM", "AREA", "ANGLE"):
+        normals = fan_normals(mesh, fans, weighting)
+        np.testing.assert_allclose(normals, face_normals(mesh).normals[mesh.corner_face], atol=1e-15)
+
+
+def test_with_nothing_sharp_each_vertex_is_one_fan_and_the_average_is_the_notes_formula():
+    mesh = cube()
+    corner_edge, edges = corner_edges(mesh)
+    for flags in ({}, {"sharp_edge": np.zeros(len(edges), bool), "sharp_face": np.zeros(6, bool)}):
+        fans = smooth_fans(mesh, corner_edge, **flags)
+        assert len(np.unique(fans)) == 8
+        np.testing.assert_allclose(fan_normals(mesh, fans), vertex_normals(mesh)[0][mesh.corner_verts], atol=1e-15)
+
+
+def test_sharp_edges_split_a_fan_only_where_they_cut_it_apart():
+    mesh = cube()
+    corner_edge, edges = corner_edges(mesh)
+    faces = face_normals(mesh).normals
+    # One sharp edge (0–1, between x = 0 and y = 0) leaves the closed fans of its ends connected.
+    fans = smooth_fans(mesh, corner_edge, sharp(edges, (0, 1)))
+    assert len(np.unique(fans)) == 8
+    # With 0–2 (between x = 0 and z = 0) too, vertex 0's face x = 0 stands alone: 9 fans.
+    fans = smooth_fans(mesh, corner_edge, sharp(edges, (0, 1), (0, 2)))
+    assert len(np.unique(fans)) == 9
+    normals = fan_normals(mesh, fans)
+    for corner in np.flatnonzero(mesh.corner_verts == 0):
+        own = faces[mesh.corner_face[corner]]
+        expected = own if own[0] < 0 else normalize(faces[2] + faces[4])  # −X alone; −Y with −Z
+        np.testing.assert_allclose(normals[corner], expected, atol=1e-12)
+    others = mesh.corner_verts != 0
+    np.testing.assert_allclose(normals[others], vertex_normals(mesh)[0][mesh.corner_verts[others]], atol=1e-15)
+
+
+def test_an_edge_of_three_faces_or_of_two_faces_wound_apart_splits_once_anything_is_sharp():
+    # Three triangles on the edge 0–1, and one more triangle beside, whose outer edge is sharp.
+    positions = [(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, -1, 0.2), (0.5, 0, 1), (-1, 1, 0)]
+    mesh = MeshArrays.from_faces(positions, [(0, 1, 2), (1, 0, 3), (0, 1, 4), (0, 2, 5)])
+    corner_edge, edges = corner_edges(mesh)
+    joined = smooth_fans(mesh, corner_edge)
+    assert len(np.unique(joined)) == mesh.vertex_count  # nothing sharp: no split at all, as Blender
+    fans = smooth_fans(mesh, corner_edge, sharp(edges, (2, 5)))
+    corner_at_0 = np.flatnonzero(mesh.corner_verts == 0)
+    # At vertex 0: the three faces on 0–1 are each alone; faces 0 and 3 still meet across 0–2.
+    assert len(np.unique(fans[corner_at_0])) == 3
+    flipped = MeshArrays.from_faces(positions[:4], [(0, 1, 2), (0, 1, 3)])  # both run 0 → 1
+    corner_edge, edges = corner_edges(flipped)
+    assert len(np.unique(smooth_fans(flipped, corner_edge))) == 4
+    assert len(np.unique(smooth_fans(flipped, corner_edge, sharp(edges, (1, 2))))) == 6
+
+
+def test_fans_are_the_connected_components_of_their_smooth_edges():
+    rng = np.random.default_rng(5)
+    count = 300
+    a, b = rng.integers(0, count, 200), rng.integers(0, count, 200)
+    labels = _components(count, a, b)
+    parent = list(range(count))  # a plain union-find
+
+    def root(x):
+        while parent[x] != x:
+            x = parent[x]
+        return x
+
+    for x, y in zip(a, b, strict=True):
+        parent[root(x)] = root(y)
+    roots = [root(x) for x in range(count)]
+    for x in range(count):
+        for y in range(x + 1, count):
+            assert (labels[x] == labels[y]) == (roots[x] == roots[y])
+
+
+def test_a_fan_whose_normals_cancel_takes_the_fallback_of_its_vertex():
+    positions = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    mesh = MeshArrays.from_faces(positions, [(0, 1, 2), (0, 2, 1)])  # a double-sided triangle
+    corner_edge, edges = corner_edges(mesh)
+    fans = smooth_fans(mesh, corner_edge, sharp_face=np.array([False, False]), sharp_edge=sharp(edges, (5, 5)))
+    fallback = np.array([[0, 0, 2.0], [0, 1, 0], [1, 0, 0]])
+    normals = fan_normals(mesh, fans, fallback=fallback)
+    np.testing.assert_allclose(normals, normalize(fallback)[mesh.corner_verts], atol=1e-15)
