@@ -137,6 +137,20 @@ def check_finite(obj, arrays: read.ObjectArrays) -> None:
         )
 
 
+def check_not_instances(obj, depsgraph, mesh) -> None:
+    """Refuse an object whose evaluated geometry is only instances (Geometry Nodes'
+    Instance on Points without Realize Instances): its evaluated mesh is empty and the
+    shapes are instances the depsgraph lists under it, which have no mesh to shade."""
+    if len(mesh.polygons):
+        return
+    original = obj.original
+    for instance in depsgraph.object_instances:
+        if instance.is_instance and instance.parent is not None and instance.parent.original == original:
+            raise BakeError(
+                f"'{obj.name}' outputs instances (Geometry Nodes): add a Realize Instances node to bake it"
+            )
+
+
 def check_viewer(obj, lighting: SceneLighting) -> None:
     """:func:`require_viewer` from the object's material slots alone (no mesh arrays read)."""
     materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
@@ -169,6 +183,7 @@ def prepare_surface(
     them. ``mesh`` defaults to the evaluated mesh (modifiers applied)."""
     clock = clock or Stopwatch()
     mesh = read.evaluated_mesh(obj, inputs.depsgraph) if mesh is None else mesh
+    check_not_instances(obj, inputs.depsgraph, mesh)
     mesh_normals = smooth and options.normal_source == "MESH"
     arrays = read.read_object(obj, mesh, corner_normals=mesh_normals)
     check_finite(obj, arrays)

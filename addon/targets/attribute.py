@@ -17,7 +17,15 @@ from ..blender import scene as read
 from ..blender import write
 from ..errors import BakeError
 from ..shading.models import MODELS, VertexColors
-from ..surface import BakeOptions, Inputs, Stopwatch, check_single_users, check_writable, prepare_surface
+from ..surface import (
+    BakeOptions,
+    Inputs,
+    Stopwatch,
+    check_not_instances,
+    check_single_users,
+    check_writable,
+    prepare_surface,
+)
 from .base import Report, Steps, Target, Timed, plural
 
 
@@ -55,6 +63,7 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     check_writable(obj)
     write.check_attribute_name(obj.data, options.output_name)
     evaluated = read.evaluated_mesh(obj, inputs.depsgraph)
+    check_not_instances(obj, inputs.depsgraph, evaluated)
     if not read.same_topology(obj, evaluated):
         raise BakeError(
             f"A modifier of '{obj.name}' changes its topology, so its vertex colours cannot hold the "

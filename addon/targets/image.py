@@ -17,11 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..blender import images, paths, write
+from ..blender import scene as read
 from ..errors import BakeError
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
 from ..shading.raster import CANDIDATES, UVRaster
-from ..surface import BakeOptions, Inputs, Stopwatch, check_viewer, prepare_surface
+from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from .base import Report, Steps, Target, Timed, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
@@ -134,6 +135,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         if path:
             images.check_output(path, options.file_depth)
         for obj in members:
+            check_not_instances(obj, inputs.depsgraph, read.evaluated_mesh(obj, inputs.depsgraph))
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
         plans.append(images.plan_image(name, width, height, options.float_image))
