@@ -84,10 +84,31 @@ def test_a_smooth_sphere_with_one_sharp_seam_splits_exactly_there(weighting):
             np.testing.assert_allclose(got[corner], expected, rtol=1e-5, atol=2e-6)
 
 
-def test_blenders_smooth_by_angle_modifier_is_respected_as_blenders_normals(addon_module):
+def sharp_by_angle(obj, angle):
+    """A Geometry Nodes modifier marking edges sharper than ``angle`` sharp (Blender's Smooth by
+    Angle, built here: its asset does not load in background mode on 4.5)."""
+    bpy.ops.object.shade_smooth()
+    tree = bpy.data.node_groups.new("Sharp by angle", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    edge_angle, compare = tree.nodes.new("GeometryNodeInputMeshEdgeAngle"), tree.nodes.new("FunctionNodeCompare")
+    compare.data_type, compare.operation = "FLOAT", "GREATER_THAN"
+    compare.inputs[1].default_value = angle
+    smooth = tree.nodes.new("GeometryNodeSetShadeSmooth")
+    smooth.domain = "EDGE"
+    smooth.inputs["Shade Smooth"].default_value = False
+    tree.links.new(edge_angle.outputs["Unsigned Angle"], compare.inputs[0])
+    tree.links.new(compare.outputs[0], smooth.inputs["Selection"])
+    tree.links.new(group_in.outputs[0], smooth.inputs["Geometry"])
+    tree.links.new(smooth.outputs["Geometry"], group_out.inputs[0])
+    obj.modifiers.new("Sharp by angle", "NODES").node_group = tree
+
+
+def test_sharp_edges_a_modifier_sets_are_respected_as_blenders_normals(addon_module):
     bpy.ops.mesh.primitive_monkey_add()
     monkey = bpy.context.object
-    bpy.ops.object.shade_auto_smooth(angle=0.6)  # a Geometry Nodes modifier setting sharp_edge
+    sharp_by_angle(monkey, 0.6)
     material = lit(monkey, ks=0.0)
     result = bpy.ops.shading_models.bake(model="GOURAUD", name="Auto", respect_sharp=True, weighting="ANGLE")
     assert result == {"FINISHED"}
