@@ -31,7 +31,8 @@ def _font_id() -> int:
 
 def text_coverage(text: str, width: int, height: int, size: int = 26, align: str = "CENTER") -> np.ndarray | None:
     """(height, width) coverage in 0–1 of ``text`` in a strip, rows from the bottom;
-    None when this Blender cannot draw into an ImBuf."""
+    None when this Blender cannot draw into an ImBuf. Text wider than the strip is drawn
+    smaller (down to 60 % of ``size``) rather than cut off."""
     if not hasattr(blf, "bind_imbuf"):
         return None
     font_id = _font_id()
@@ -40,6 +41,11 @@ def text_coverage(text: str, width: int, height: int, size: int = 26, align: str
         blf.size(font_id, size)
         blf.color(font_id, 1.0, 1.0, 1.0, 1.0)
         text_width, _ = blf.dimensions(font_id, text)
+        smallest = max(round(size * 0.6), 1)
+        while text_width > width - 4 and size > smallest:
+            size -= 1
+            blf.size(font_id, size)
+            text_width, _ = blf.dimensions(font_id, text)
         _, cap_height = blf.dimensions(font_id, "H")
         x = round((width - text_width) / 2) if align == "CENTER" else 4
         blf.position(font_id, x, round((height - cap_height) / 2), 0)
