@@ -36,6 +36,16 @@ WEIGHTING_ITEMS = [
     ("AREA", "Area", "Faces count by their area"),
     ("ANGLE", "Angle", "Faces count by their corner angle at the vertex (what Blender uses)"),
 ]
+SAMPLES_ITEMS = [
+    ("1", "1", "One sample at each pixel centre: exact pixel-centre values, aliased edges"),
+    ("4", "4", "A rotated 2 × 2 grid: 5 levels along near-vertical and near-horizontal edges, 4× the time"),
+    ("9", "9", "A rotated 3 × 3 grid: 10 levels along edges, 9× the time"),
+    ("16", "16", "A rotated 4 × 4 grid: 17 levels along edges, 16× the time"),
+]
+FRAMING_ITEMS = [
+    ("CAMERA", "Camera", "Exactly the camera's view, as a render shows it"),
+    ("FIT", "Fit Selected", "The camera's view cropped to the selected objects and scaled up, so small objects fill the tile"),
+]
 COLOR_TYPE_ITEMS = [
     ("FLOAT_COLOR", "Float", "32-bit float per channel, linear and unclamped"),
     ("BYTE_COLOR", "Byte", "8-bit per channel, clamped to 0–1 and stored sRGB-encoded"),
@@ -68,6 +78,17 @@ def light_only_property():
         description=(
             "The light reaching the surface: the equation with Od = Os = 1, for engines that multiply vertex "
             "colours by their own albedo texture"
+        ),
+        default=False,
+    )
+
+
+def respect_sharp_property():
+    return BoolProperty(
+        name="Respect Sharp",
+        description=(
+            "Face Average only within each smooth fan: split at sharp edges and flat faces, as Blender's own "
+            "normals are (a cube shades as a cube); off averages all faces around a vertex (the notes' formula)"
         ),
         default=False,
     )
@@ -152,6 +173,7 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     weighting: weighting_property()
     light_only: light_only_property()
     scale: scale_property()
+    respect_sharp: respect_sharp_property()
     color_type: color_type_property()
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",

@@ -11,7 +11,7 @@ after the checks every target makes. The targets (``targets/``) are siblings on 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.normals import WEIGHTINGS, face_normals, vertex_normals
+from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
 
@@ -37,6 +37,9 @@ class NormalOptions:
 
     normal_source: str = "FACE_AVERAGE"
     weighting: str = "UNIFORM"
+    # FACE_AVERAGE within each smooth fan only (split at sharp edges and flat faces, as
+    # Blender's own normals are); off is the notes' formula, one normal per vertex.
+    respect_sharp: bool = False
     light_only: bool = False
 
     def __post_init__(self) -> None:
@@ -141,6 +144,20 @@ def check_finite(obj, arrays: read.ObjectArrays) -> None:
         )
 
 
+def check_not_instances(obj, depsgraph, mesh) -> None:
+    """Refuse an object whose evaluated geometry is only instances (Geometry Nodes'
+    Instance on Points without Realize Instances): its evaluated mesh is empty and the
+    shapes are instances the depsgraph lists under it, which have no mesh to shade."""
+    if len(mesh.polygons):
+        return
+    original = obj.original
+    for instance in depsgraph.object_instances:
+        if instance.is_instance and instance.parent is not None and instance.parent.original == original:
+            raise BakeError(
+                f"'{obj.name}' outputs instances (Geometry Nodes): add a Realize Instances node to bake it"
+            )
+
+
 def check_viewer(obj, lighting: SceneLighting) -> None:
     """:func:`require_viewer` from the object's material slots alone (no mesh arrays read)."""
     materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
@@ -173,6 +190,7 @@ def prepare_surface(
     them. ``mesh`` defaults to the evaluated mesh (modifiers applied)."""
     clock = clock or Stopwatch()
     mesh = read.evaluated_mesh(obj, inputs.depsgraph) if mesh is None else mesh
+    check_not_instances(obj, inputs.depsgraph, mesh)
     mesh_normals = smooth and options.normal_source == "MESH"
     arrays = read.read_object(obj, mesh, corner_normals=mesh_normals)
     check_finite(obj, arrays)
@@ -182,10 +200,16 @@ def prepare_surface(
         triangle_corners, triangle_face = images.triangles(mesh)
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
+    shaded = arrays.mesh
     if smooth and not mesh_normals:
         faces = face_normals(arrays.mesh)
-        normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
+        if options.respect_sharp:  # a normal per smooth fan: the surface's corner normals
+            fans = smooth_fans(arrays.mesh, *read.read_sharpness(mesh))
+            corners = fan_normals(arrays.mesh, fans, options.weighting, faces, fallback=arrays.fallback_normals)
+            shaded = replace(arrays.mesh, corner_normals=corners)
+        else:
+            normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
     clock.lap("normals")
     materials = arrays.materials.light_only() if options.light_only else arrays.materials
-    surface = Surface(arrays.mesh, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces)
+    surface = Surface(shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces)
     return ObjectSurface(obj, mesh, arrays, surface)

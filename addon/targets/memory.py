@@ -15,8 +15,9 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 
 The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
 
-The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 50 for
-each model shaded, 64 for each extra (its map, heat colours and tile).
+The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
+each object's coverage count, 75 for each model shaded (its float64 sum of the
+antialiasing samples, its tile and the shading), 64 for each extra (map, heat, tile).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from ..errors import BakeError
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
 HEADROOM = 1.05
+PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 64  # bytes per pixel of one tile
 EXR_FIXED = 80 << 20
 
 
@@ -57,9 +59,9 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     return int(HEADROOM * (FIXED + exr + texels * (held + writing)))
 
 
-def preview_bytes(pixels: int, models: int, extras: int) -> int:
-    """Peak of a preview whose tiles have ``pixels`` pixels each."""
-    return int(HEADROOM * (FIXED + pixels * (65 + 50 * models + 64 * extras)))
+def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> int:
+    """Peak of a preview of ``objects`` whose tiles have ``pixels`` pixels each."""
+    return int(HEADROOM * (FIXED + pixels * (PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras)))
 
 
 def available() -> int:
