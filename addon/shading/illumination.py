@@ -166,7 +166,7 @@ def illuminate(samples: SurfaceSamples, materials: SampleMaterials, lighting: Li
     """Evaluate the illumination equation at each sample; returns (N, 3) float32 linear RGB.
 
     ``samples.normals`` must be unit (or zero: a zero normal receives ambient light only);
-    ``materials`` gives each sample's coefficients.
+    ``materials`` gives each sample's coefficients (and, where a texture gives it, its own ``Od``).
     """
     points = np.asarray(samples.positions, np.float64).reshape(-1, 3)
     normals = np.asarray(samples.normals, np.float64).reshape(-1, 3)
@@ -192,7 +192,7 @@ def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, 
     mats, rows = materials.table, materials.rows
     if rows.min() == rows.max():
         rows = rows[:1]  # one material: its row broadcasts, no per-sample gather
-    od = mats.diffuse[rows].T  # (3, 1) or (3, N)
+    od = mats.diffuse[rows].T if materials.diffuse is None else materials.diffuse.T  # (3, 1) or (3, N)
     color = np.empty(p.shape)
     color[:] = mats.ka[rows] * od * np.asarray(lighting.ambient, np.float64)[:, None]
     if not lighting.lights:

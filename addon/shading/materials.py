@@ -57,9 +57,9 @@ class Materials:
     def __len__(self) -> int:
         return len(self.ka)
 
-    def at(self, rows: IntArray) -> SampleMaterials:
-        """Each sample's material: row ``rows[k]`` of this table."""
-        return SampleMaterials(self, np.asarray(rows, np.int64).ravel())
+    def at(self, rows: IntArray, diffuse: FloatArray | None = None) -> SampleMaterials:
+        """Each sample's material: row ``rows[k]`` of this table (and, if given, its own ``Od``)."""
+        return SampleMaterials(self, np.asarray(rows, np.int64).ravel(), diffuse)
 
     def shiny(self, rows: IntArray | None = None) -> bool:
         """True when a material in use (all, or those of ``rows``) has a specular term."""
@@ -71,13 +71,25 @@ class Materials:
 
 @dataclass(frozen=True, eq=False)
 class SampleMaterials:
-    """The material of each of N samples: a row of ``table`` each."""
+    """The material of each of N samples: a row of ``table`` each.
+
+    ``diffuse``, when given, is each sample's own ``Od`` (N, 3), in place of its row's
+    (a texture's colour at the sample); the other coefficients are always the row's.
+    """
 
     table: Materials
     rows: IntArray  # (N,)
+    diffuse: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.diffuse is not None:
+            diffuse = np.asarray(self.diffuse, np.float64).reshape(-1, 3)
+            if len(diffuse) != len(self.rows):
+                raise ValueError("per-sample diffuse colours must have one row per sample")
+            object.__setattr__(self, "diffuse", diffuse)
 
     def __len__(self) -> int:
         return len(self.rows)
 
     def __getitem__(self, part: slice) -> SampleMaterials:
-        return SampleMaterials(self.table, self.rows[part])
+        return SampleMaterials(self.table, self.rows[part], None if self.diffuse is None else self.diffuse[part])

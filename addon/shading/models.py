@@ -34,6 +34,7 @@ from .materials import Materials
 from .mesh import FloatArray, IntArray, MeshArrays
 from .normals import FaceNormals, face_normals
 from .taylor import FastPhong
+from .texture import SurfaceTextures
 from .vectors import normalize, rows
 
 Domain = Literal["POINT", "CORNER"]
@@ -42,6 +43,9 @@ Domain = Literal["POINT", "CORNER"]
 # custom normals compressed: on a flat-shaded mesh the corners of one vertex read back up
 # to 6.4e-5 apart after the same normal was set on all of them (measured, bpy 5.0.1).
 SAME_NORMAL = 1e-3
+# Corners whose textured Od differ by more than this (per channel, linear) need their own
+# value: a vertex on a UV seam, or where the texture changes. Below it, the same colour.
+SAME_DIFFUSE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,6 +55,9 @@ class Surface:
     ``vertex_normals`` are the face-averaged normals (V, 3), or None to use the mesh's
     own ``corner_normals``. ``triangles`` (T, 3) holds each triangle's face corners and
     ``triangle_face`` (T,) its face: Blender's loop triangles, for samples inside them.
+    ``textures``: the material rows whose ``Od`` is a texture, and the corners' UVs; each
+    model reads ``Od`` where it lights (FLAT at the face centroid's UV, GOURAUD at each
+    corner's, PHONG and FAST_PHONG at each sample's).
     """
 
     mesh: MeshArrays
@@ -60,6 +67,7 @@ class Surface:
     triangles: IntArray | None = None
     triangle_face: IntArray | None = None
     faces: FaceNormals | None = None  # given when already computed; else computed on use
+    textures: SurfaceTextures | None = None
 
     @cached_property
     def face_normals(self) -> FaceNormals:
@@ -78,9 +86,46 @@ class Surface:
     def triangle_material(self) -> IntArray:
         return self.mesh.face_material[self.triangle_face]
 
-    def shade(self, samples: SurfaceSamples, material_rows: IntArray) -> np.ndarray:
-        """Light samples whose materials are rows of this surface's table; (N, 3) float32."""
-        return illuminate(samples, self.materials.at(material_rows), self.lighting)
+    def shade(self, samples: SurfaceSamples, material_rows: IntArray, diffuse: FloatArray | None = None) -> np.ndarray:
+        """Light samples whose materials are rows of this surface's table (``diffuse``: their
+        own ``Od``, where textured); (N, 3) float32."""
+        return illuminate(samples, self.materials.at(material_rows, diffuse), self.lighting)
+
+    # ``Od`` where a texture gives it: None when no sample is textured (the table's ``Od``
+    # then holds everywhere, and nothing was computed).
+
+    def corner_diffuse(self) -> FloatArray | None:
+        """(L, 3) ``Od`` of every face corner, at the corner's UV."""
+        return self._diffuse(self.mesh.corner_material, lambda uv, picked: uv[picked])
+
+    def face_diffuse(self) -> FloatArray | None:
+        """(F, 3) ``Od`` of every face at its centroid's UV: the mean of its corners' UVs
+        (the centroid is the mean of its vertices; for a triangle, exactly its UV)."""
+        mesh = self.mesh
+        return self._diffuse(mesh.face_material, lambda uv, picked: face_means(mesh, uv)[picked])
+
+    def sample_diffuse(self, triangle: IntArray, bary: FloatArray) -> FloatArray | None:
+        """(S, 3) ``Od`` of samples inside triangles, at their barycentrically interpolated UV."""
+        corners = np.asarray(self.triangles, np.int64).reshape(-1, 3)
+
+        def uv_at(uv, picked):
+            at = corners[triangle[picked]]
+            weights = bary[picked]
+            return sum(weights[:, k, None] * uv[at[:, k]] for k in range(3))
+
+        return self._diffuse(self.triangle_material[triangle], uv_at)
+
+    def _diffuse(self, rows: IntArray, uv_at) -> FloatArray | None:
+        if self.textures is None:
+            return None
+        return self.textures.diffuse(rows, self.materials.diffuse, uv_at)
+
+
+def face_means(mesh: MeshArrays, per_corner: FloatArray) -> FloatArray:
+    """(F, k) mean over each face's corners of a per-corner (L, k) array."""
+    if not mesh.face_count:
+        return np.zeros((0, per_corner.shape[1]))
+    return np.add.reduceat(per_corner, mesh.face_starts, axis=0) / mesh.face_sizes[:, None]
 
 
 # --- at the vertices (colour attributes) --------------------------------------------------
@@ -103,7 +148,8 @@ def flat_at_vertices(surface: Surface) -> VertexColors:
 def face_colors(surface: Surface) -> np.ndarray:
     """(F, 3) FLAT colour of every face: lit at the centroid with the face normal."""
     mesh = surface.mesh
-    return surface.shade(SurfaceSamples(mesh.face_centroids, surface.face_normals.normals), mesh.face_material)
+    samples = SurfaceSamples(mesh.face_centroids, surface.face_normals.normals)
+    return surface.shade(samples, mesh.face_material, surface.face_diffuse())
 
 
 def gouraud_at_vertices(surface: Surface) -> VertexColors:
@@ -111,18 +157,28 @@ def gouraud_at_vertices(surface: Surface) -> VertexColors:
 
     With face-averaged normals every corner of a vertex shares its normal; with the
     mesh's own ``corner_normals`` the corners of one vertex may differ (sharp edges,
-    custom normals). Either way, corners whose faces have different materials need their
+    custom normals). Either way, corners whose faces have different materials, or whose
+    textured ``Od`` differs (a UV seam, a texture that changes at the vertex), need their
     own value too; then the whole attribute is written on the CORNER domain.
     """
-    samples, material_rows, domain = vertex_samples(surface.mesh, surface.vertex_normals)
-    return VertexColors(domain, surface.shade(samples, material_rows))
+    mesh = surface.mesh
+    corner_od = surface.corner_diffuse()
+    samples, material_rows, domain = vertex_samples(mesh, surface.vertex_normals, corner_od)
+    diffuse = corner_od
+    if corner_od is not None and domain == "POINT":
+        diffuse = surface.materials.diffuse[material_rows]  # loose vertices: their row's Od
+        diffuse[mesh.corner_verts] = corner_od  # the corners of a vertex agree (checked)
+    return VertexColors(domain, surface.shade(samples, material_rows, diffuse))
 
 
-def vertex_samples(mesh: MeshArrays, vertex_normals: FloatArray | None = None) -> tuple[SurfaceSamples, IntArray, Domain]:
-    """GOURAUD's samples, their material rows and the domain they fill (see :func:`gouraud_at_vertices`)."""
+def vertex_samples(
+    mesh: MeshArrays, vertex_normals: FloatArray | None = None, corner_diffuse: FloatArray | None = None
+) -> tuple[SurfaceSamples, IntArray, Domain]:
+    """GOURAUD's samples, their material rows and the domain they fill (see :func:`gouraud_at_vertices`);
+    ``corner_diffuse``: each corner's textured ``Od``, when a texture gives it."""
     if vertex_normals is None and mesh.corner_normals is None:
         raise ValueError("give vertex normals, or a mesh with corner normals")
-    if _one_value_per_vertex(mesh, vertex_normals is None):
+    if _one_value_per_vertex(mesh, vertex_normals is None, corner_diffuse):
         normals = vertex_normals
         if normals is None:
             normals = np.zeros((mesh.vertex_count, 3))
@@ -136,10 +192,11 @@ def vertex_samples(mesh: MeshArrays, vertex_normals: FloatArray | None = None) -
     return SurfaceSamples(rows(mesh.positions, mesh.corner_verts), normals), mesh.corner_material, "CORNER"
 
 
-def _one_value_per_vertex(mesh: MeshArrays, compare_normals: bool) -> bool:
-    """True when all corners of every vertex share material (and normal, if asked)."""
+def _one_value_per_vertex(mesh: MeshArrays, compare_normals: bool, corner_diffuse: FloatArray | None = None) -> bool:
+    """True when all corners of every vertex share material (and normal, if asked, and
+    textured ``Od``, if given)."""
     several_materials = mesh.face_count and mesh.face_material.min() != mesh.face_material.max()
-    if not several_materials and not compare_normals:
+    if not several_materials and not compare_normals and corner_diffuse is None:
         return True
     representative = np.zeros(mesh.vertex_count, np.int64)
     representative[mesh.corner_verts] = np.arange(mesh.corner_count)
@@ -150,6 +207,8 @@ def _one_value_per_vertex(mesh: MeshArrays, compare_normals: bool) -> bool:
         normals = mesh.corner_normals
         if np.any(np.abs(normals - rows(normals, ref)) > SAME_NORMAL):
             return False
+    if corner_diffuse is not None and np.any(np.abs(corner_diffuse - corner_diffuse[ref]) > SAME_DIFFUSE):
+        return False
     return True
 
 
@@ -211,7 +270,7 @@ class GouraudShader(Shader):
         super().__init__(surface)
         mesh = surface.mesh
         corners = SurfaceSamples(rows(mesh.positions, mesh.corner_verts), surface.corner_normals)
-        self._colors = self.corners(surface.shade(corners, mesh.corner_material))
+        self._colors = self.corners(surface.shade(corners, mesh.corner_material, surface.corner_diffuse()))
 
     def __call__(self, triangle, bary):
         return self.interpolate(self._colors, triangle, bary).astype(np.float32)
@@ -228,7 +287,10 @@ class PhongShader(Shader):
     def __call__(self, triangle, bary):
         points = self.interpolate(self._points, triangle, bary)
         normals = normalize(self.interpolate(self._normals, triangle, bary))
-        return self.surface.shade(SurfaceSamples(points, normals), self.surface.triangle_material[triangle])
+        surface = self.surface
+        return surface.shade(
+            SurfaceSamples(points, normals), surface.triangle_material[triangle], surface.sample_diffuse(triangle, bary)
+        )
 
 
 class FastPhongShader(Shader):
@@ -242,10 +304,11 @@ class FastPhongShader(Shader):
         self._fast_phong = FastPhong(
             np.stack(normals, axis=2).transpose(1, 2, 0), centroids.T, surface.triangle_material,
             surface.materials, surface.lighting,
+            textured=None if surface.textures is None else surface.textures.textured,
         )
 
     def __call__(self, triangle, bary):
-        return self._fast_phong(triangle, bary)
+        return self._fast_phong(triangle, bary, self.surface.sample_diffuse(triangle, bary))
 
 
 # --- the registry -------------------------------------------------------------------------

@@ -256,6 +256,12 @@ class FastPhong:
     ``2(N̂·L)(N̂·V) − L·V``, BLINN's ``N̂·H``); ``spec = 0`` where ``N̂·L ≤ 0``.
     As in illuminate(), a viewer is needed only when a sample lies on a triangle whose
     material has ``ks > 0``: without one, such samples raise ValueError.
+
+    ``textured`` (one bool per material row): rows whose ``Od`` varies per sample (a
+    texture). Then a call may give each sample's ``Od`` (``diffuse``), which multiplies
+    its ambient and diffuse terms; the per-triangle ``ka·Od·Ia`` and ``kd·Od`` are not
+    used for such calls. Without it (or for calls without ``diffuse``) the untextured
+    path runs exactly as before: only textured surfaces pay for the extra rows.
     """
 
     def __init__(
@@ -265,6 +271,7 @@ class FastPhong:
         triangle_material: IntArray,
         materials: Materials,
         lighting: Lighting,
+        textured: np.ndarray | None = None,
     ):
         normals = np.asarray(triangle_normals, np.float64).reshape(-1, 3, 3)
         self.count = len(normals)
@@ -277,15 +284,26 @@ class FastPhong:
         # samples that land on a shiny triangle (checked per call), not for the others.
         blind = lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
         self._shiny = (materials.ks > 0.0) if blind else None
-        plan = _Plan(normals, centroids, self.material, rows_in_use, materials, lighting, not blind) if self.count else None
+        per_sample_od = textured is not None and bool(np.any(np.asarray(textured, bool)[rows_in_use]))
+        plan = (
+            _Plan(normals, centroids, self.material, rows_in_use, materials, lighting, not blind, per_sample_od)
+            if self.count else None
+        )
         self._plan = plan
 
-    def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray) -> np.ndarray:
-        """(S, 3) float32 linear RGB of samples given by triangle and barycentric weights."""
+    def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray, diffuse: FloatArray | None = None) -> np.ndarray:
+        """(S, 3) float32 linear RGB of samples given by triangle and barycentric weights
+        (``diffuse``: each sample's own ``Od``, (S, 3); needs ``textured`` at construction)."""
         sample_triangle = np.asarray(sample_triangle, np.int64).ravel()
         bary = np.asarray(sample_bary, np.float64).reshape(-1, 3)
         if len(bary) != len(sample_triangle):
             raise ValueError("sample triangles and barycentric weights must have one row per sample")
+        if diffuse is not None:
+            diffuse = np.asarray(diffuse, np.float64).reshape(-1, 3)
+            if len(diffuse) != len(sample_triangle):
+                raise ValueError("per-sample diffuse colours must have one row per sample")
+            if self._plan is not None and not self._plan.per_sample_od:
+                raise ValueError("per-sample Od needs the textured rows at construction")
         out = np.empty((len(sample_triangle), 3), np.float32)
         if not len(out):
             return out
@@ -299,7 +317,8 @@ class FastPhong:
             gathered = _gather(plan.table, sample_triangle[start:stop])
             x = bary[start:stop, 1] - _THIRD
             y = bary[start:stop, 2] - _THIRD
-            color = plan.shade(gathered, x, y)
+            od = None if diffuse is None else np.ascontiguousarray(diffuse[start:stop].T)
+            color = plan.shade(gathered, x, y, od)
             for channel in range(3):  # one strided row at a time: 8x faster than out[...] = color.T (measured)
                 out[start:stop, channel] = color[channel]
         return out
@@ -341,6 +360,7 @@ class _Plan:
         mats: Materials,
         lighting: Lighting,
         specular: bool = True,
+        per_sample_od: bool = False,
     ):
         count = len(normals)
         n0, n1, n2 = (np.ascontiguousarray(normals[:, k, :].T) for k in range(3))
@@ -370,6 +390,11 @@ class _Plan:
             self.shininess = table.add(shininess)
             if len(self.models_in_use) > 1:
                 self.model_column = table.add(mats.specular_model[material].astype(np.float64))
+        # Per-sample Od (textures): kd and ka·Ia without Od, which the sample's Od multiplies.
+        self.per_sample_od = per_sample_od
+        if per_sample_od:
+            ka_ia, kd = mats.ka[m] * ia, mats.kd[m]
+            self.ka_ia, self.kd = (ka_ia, float(kd[0])) if self.single else (table.add(ka_ia), table.add(kd))
 
         v = lighting.viewer.vectors(p) if self.specular_on else None  # (3,) orthographic or (3, T)
         self.n_dot_v = table.add(geometry.coefficients(v)) if "n_v" in needed else None
@@ -391,16 +416,58 @@ class _Plan:
             self.terms.append(_LightTerms(table.add(geometry.coefficients(l)), factor, l_dot_v, n_dot_h))
         self.table = table.stack()
 
-    def shade(self, g: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """(3, n) colours of one chunk from its gathered table rows ``g`` and coordinates."""
+    def shade(self, g: FloatArray, x: FloatArray, y: FloatArray, od: FloatArray | None = None) -> FloatArray:
+        """(3, n) colours of one chunk from its gathered table rows ``g`` and coordinates
+        (``od``: each sample's own ``Od``, (3, n), when textured)."""
         n = len(x)
         lights = len(self.terms)
+        if od is not None:
+            return self._shade_per_sample_od(g, self._factors(g, x, y) if lights else None, od)
         if not lights:
             color = np.empty((3, n))
             color[:] = self.ambient if self.single else g[self.ambient]
             return color
-        # Per light one diffuse and one specular factor per sample (f_att·S folded in);
-        # the colours are spread over the channels once, by one matrix product.
+        factors = self._factors(g, x, y)
+        il = np.stack(self.colors, axis=1)  # (3, lights)
+        if self.single:
+            weights = il * self.kd_od[:, None]
+            if self.specular_on:
+                weights = np.concatenate([weights, il * self.ks_os[:, None]], axis=1)
+            color = weights @ factors
+            color += self.ambient
+            return color
+        color = il @ factors[:lights]
+        color *= g[self.kd_od]
+        color += g[self.ambient]
+        if self.specular_on:
+            specular = il @ factors[lights:]
+            specular *= g[self.ks_os]
+            color += specular
+        return color
+
+    def _shade_per_sample_od(self, g: FloatArray, factors: FloatArray | None, od: FloatArray) -> FloatArray:
+        """``(ka·Ia + kd·Σ f·Il·N̂·L)·Od + ks·Os·Σ f·Il·spec`` with each sample's ``Od``."""
+        ka_ia, kd = (self.ka_ia, self.kd) if self.single else (g[self.ka_ia], g[self.kd])
+        if factors is None:
+            return ka_ia * od
+        lights = len(self.terms)
+        il = np.stack(self.colors, axis=1)  # (3, lights)
+        color = il @ factors[:lights]
+        color *= kd
+        color += ka_ia
+        color *= od
+        if self.specular_on:
+            specular = il @ factors[lights:]
+            specular *= self.ks_os[:, None] if self.single else g[self.ks_os]
+            color += specular
+        return color
+
+    def _factors(self, g: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Per light, the diffuse (and specular) factor of each sample, ``f_att·S`` folded in:
+        rows ``0..lights-1`` diffuse, then (if specular) ``lights..2·lights-1`` specular."""
+        n = len(x)
+        lights = len(self.terms)
+        # The colours are spread over the channels afterwards, once, by one matrix product.
         factors = np.empty((2 * lights if self.specular_on else lights, n))
         shininess = _pick(g, self.shininess)
         column = _pick(g, self.model_column)
@@ -427,19 +494,4 @@ class _Plan:
                 diffuse *= factor
                 if spec is not None:
                     spec *= factor
-        il = np.stack(self.colors, axis=1)  # (3, lights)
-        if self.single:
-            weights = il * self.kd_od[:, None]
-            if self.specular_on:
-                weights = np.concatenate([weights, il * self.ks_os[:, None]], axis=1)
-            color = weights @ factors
-            color += self.ambient
-            return color
-        color = il @ factors[:lights]
-        color *= g[self.kd_od]
-        color += g[self.ambient]
-        if self.specular_on:
-            specular = il @ factors[lights:]
-            specular *= g[self.ks_os]
-            color += specular
-        return color
+        return factors
