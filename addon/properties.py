@@ -1,7 +1,8 @@
 """The add-on's settings on Blender's data: materials, lights and the scene.
 
 Names are part of the public interface (batch scripts use them):
-``Material.shading_models.{ka, kd, ks, shininess, diffuse_color, specular_color, specular_model}``,
+``Material.shading_models.{ka, kd, ks, shininess, diffuse_source, diffuse_color, specular_color,
+specular_model, albedo_resolution}``,
 ``Light.shading_models.intensity`` and
 ``Scene.shading_models.{ambient_color, ambient_intensity, attenuation}`` plus the sidebar's
 bake settings. Defaults are those of docs/theory.md.
@@ -10,7 +11,15 @@ bake settings. Defaults are those of docs/theory.md.
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty, StringProperty
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from .shading.materials import Material
 from .shading.models import MODELS
@@ -35,6 +44,15 @@ WEIGHTING_ITEMS = [
     ("UNIFORM", "Uniform", "Every face counts the same (the lecture notes' formula)"),
     ("AREA", "Area", "Faces count by their area"),
     ("ANGLE", "Angle", "Faces count by their corner angle at the vertex (what Blender uses)"),
+]
+DIFFUSE_SOURCE_ITEMS = [
+    ("BASE_COLOR", "Base Color",
+     "The Base Color of the material's Principled BSDF: its value, or the Image Texture driving it, sampled at "
+     "each sample's UV as Cycles samples it (the viewport colour for a material without nodes)"),
+    ("CUSTOM", "Custom", "The Diffuse Colour set here"),
+    ("CYCLES_ALBEDO", "Cycles Albedo",
+     "Any node tree: Cycles bakes the material's albedo (its Diffuse Color pass, specular layer taken out) into a "
+     "temporary image through the active render UV map, and Od is read from it"),
 ]
 COLOR_TYPE_ITEMS = [
     ("FLOAT_COLOR", "Float", "32-bit float per channel, linear and unclamped"),
@@ -92,8 +110,16 @@ class ShadingModelsMaterial(bpy.types.PropertyGroup):
         name="Shininess (n)", description="Specular exponent n: higher is a smaller, sharper highlight",
         default=DEFAULT.shininess, min=1.0, soft_max=512.0, max=10000.0,
     )
+    diffuse_source: EnumProperty(
+        name="Diffuse Source", description="Where the diffuse colour Od comes from",
+        items=DIFFUSE_SOURCE_ITEMS, default="BASE_COLOR",
+    )
+    albedo_resolution: IntProperty(
+        name="Albedo Resolution", description="Size of the temporary image Cycles bakes the albedo into (Cycles Albedo)",
+        default=1024, min=16, max=16384, soft_max=4096,
+    )
     diffuse_color: FloatVectorProperty(
-        name="Diffuse Colour (Od)", description="Colour of the ambient and diffuse reflection (linear)",
+        name="Diffuse Colour (Od)", description="Colour of the ambient and diffuse reflection (linear), when the source is Custom",
         default=DEFAULT.diffuse_color, size=3, min=0.0, max=1.0, subtype="COLOR",
     )
     specular_color: FloatVectorProperty(

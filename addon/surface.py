@@ -11,11 +11,11 @@ after the checks every target makes. The targets (``targets/``) are siblings on 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .blender import images
+from .blender import images, textures
 from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
@@ -61,12 +61,14 @@ class BakeOptions(NormalOptions):
 
 @dataclass
 class Inputs:
-    """What a whole bake reads from the scene once: the objects, depsgraph and lighting."""
+    """What a whole bake reads from the scene once: the objects, depsgraph and lighting
+    (and, as they are first needed, the pixels of the images that textures read)."""
 
     objects: list
     depsgraph: object
     scene: object
     lighting: SceneLighting
+    images: dict = field(default_factory=dict)  # image name → its pixels, read once per bake
 
 
 def gather(context, objects: list) -> Inputs:
@@ -142,12 +144,14 @@ def check_viewer(obj, lighting: SceneLighting) -> None:
 
 @dataclass(frozen=True, eq=False)
 class ObjectSurface:
-    """One object ready to shade: the core's surface and where it came from."""
+    """One object ready to shade: the core's surface and where it came from; ``notes``
+    are warnings for the bake's report (Base Colors the add-on cannot read, by node)."""
 
     obj: object
     mesh: object  # the evaluated bpy Mesh
     arrays: read.ObjectArrays
     surface: Surface
+    notes: tuple[str, ...] = ()
 
 
 def prepare_surface(
@@ -173,6 +177,8 @@ def prepare_surface(
     triangle_corners = triangle_face = None
     if triangles:
         triangle_corners, triangle_face = images.triangles(mesh)
+    row_materials, _ = read.row_materials(obj)
+    surface_textures, notes = textures.surface_textures(row_materials, mesh, arrays.mesh.corner_material, inputs.images)
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
     if smooth and not mesh_normals:
@@ -180,6 +186,12 @@ def prepare_surface(
         normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
     clock.lap("normals")
     surface = Surface(
-        arrays.mesh, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces
+        arrays.mesh, arrays.materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces,
+        surface_textures,
     )
-    return ObjectSurface(obj, mesh, arrays, surface)
+    return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
+
+
+def bake_notes(prepared: list[ObjectSurface]) -> tuple[str, ...]:
+    """The notes of several objects' surfaces, each said once, in order."""
+    return tuple(dict.fromkeys(note for p in prepared for note in p.notes))

@@ -14,6 +14,7 @@ from ..errors import BakeError
 from ..shading.materials import Material, Materials
 from ..shading.mesh import MeshArrays
 from ..shading.vectors import normalize
+from .textures import diffuse_source
 
 
 def _floats(collection, prop: str, count: int, width: int) -> np.ndarray:
@@ -124,7 +125,9 @@ def read_object(obj, mesh, *, corner_normals: bool = False) -> ObjectArrays:
 
 
 def material_settings(material) -> Material:
-    """The add-on's coefficients of one Blender material (``material.shading_models``)."""
+    """The add-on's coefficients of one Blender material (``material.shading_models``);
+    ``Od`` from its diffuse source (``textures.diffuse_source``: where a texture gives it,
+    this one colour stands for it only until the texture is read)."""
     if material is None:
         return Material()
     s = material.shading_models
@@ -133,7 +136,7 @@ def material_settings(material) -> Material:
         kd=s.kd,
         ks=s.ks,
         shininess=s.shininess,
-        diffuse_color=tuple(s.diffuse_color),
+        diffuse_color=diffuse_source(material).color,
         specular_color=tuple(s.specular_color),
         specular_model=s.specular_model,
     )
@@ -145,18 +148,23 @@ def read_materials(obj, face_indices: np.ndarray) -> tuple[Materials, np.ndarray
     A face's material index past the last slot takes the last slot, as Blender renders
     it; empty slots and objects without slots take the default material (``Material()``).
     """
+    materials, lookup = row_materials(obj)
+    rows = lookup[np.clip(face_indices, 0, len(lookup) - 1)]
+    return Materials.from_list([material_settings(m) for m in materials]), rows
+
+
+def row_materials(obj) -> tuple[list, np.ndarray]:
+    """The Blender material of each row of :func:`read_materials`' table (None: the
+    default row, last), and the row of each material slot."""
     slots = [_slot_material(obj, i, slot) for i, slot in enumerate(obj.material_slots)]
-    table = [material_settings(m) for m in slots if m is not None]
-    default_row = len(table)
-    table.append(Material())
-    lookup = np.full(max(len(slots), 1), default_row, np.int64)
+    materials = [m for m in slots if m is not None]
+    lookup = np.full(max(len(slots), 1), len(materials), np.int64)
     row = 0
     for i, m in enumerate(slots):
         if m is not None:
             lookup[i] = row
             row += 1
-    rows = lookup[np.clip(face_indices, 0, len(lookup) - 1)]
-    return Materials.from_list(table), rows
+    return materials + [None], lookup
 
 
 PREVIEW_TAG = "shading_models_preview"  # custom property marking the bake preview material

@@ -39,6 +39,7 @@ class AttributeResult(Timed):
     domain: str
     samples: int
     stages: dict[str, float]
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,8 @@ class AttributeBake:
     failures: list[str]
 
 
-def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch]:
-    """Light one mesh object at its vertices (nothing written)."""
+def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch, tuple[str, ...]]:
+    """Light one mesh object at its vertices (nothing written); with the surface's notes."""
     clock = Stopwatch()
     check_writable(obj)
     write.check_attribute_name(obj.data, options.output_name)
@@ -65,17 +66,17 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
     values = model.at_vertices(prepared.surface)
     clock.lap("shading")
-    return values, clock
+    return values, clock, prepared.notes
 
 
 def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
     """Bake one mesh object's illumination into a colour attribute of its mesh."""
-    values, clock = shade_object(obj, inputs, options)
+    values, clock, notes = shade_object(obj, inputs, options)
     attribute = write.write_color_attribute(obj.data, options.output_name, values.domain, values.colors, options.color_type)
     if options.preview_material:
         write.show_preview(obj, write.preview_material())
     clock.lap("write")
-    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages)
+    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages, notes)
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
@@ -99,19 +100,19 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         return AttributeBake([], failures)
     staged = []
     try:
-        for obj, values, _ in shaded:
+        for obj, values, _, _ in shaded:
             staged.append(write.StagedAttribute(obj.data, options.output_name, values.domain, values.colors, options.color_type))
     except BaseException:
         for attribute in staged:
             attribute.discard()
         raise
     results = []
-    for (obj, values, clock), attribute in zip(shaded, staged, strict=True):
+    for (obj, values, clock, notes), attribute in zip(shaded, staged, strict=True):
         name = attribute.commit().name
         if options.preview_material:
             write.show_preview(obj, write.preview_material())
         clock.lap("write")
-        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages))
+        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages, notes))
     return AttributeBake(results, [])
 
 
@@ -120,6 +121,7 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     baked = bake.results
     if not baked:
         return lines
+    lines += [("WARNING", note) for note in dict.fromkeys(n for r in baked for n in r.notes)]
     model = MODELS[options.model]
     values = sum(r.samples for r in baked)
     seconds = sum(r.seconds for r in baked)

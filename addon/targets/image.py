@@ -144,19 +144,20 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
         degenerate = 0
+        notes: list[str] = []
         for obj in members:
-            texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock)
+            texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock, notes)
             degenerate += yield from scaled(texels, done, total)
             done += 1
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
         clock.lap("margin")
-        shaded.append((rgba, covered, grown, degenerate, clock))
+        shaded.append((rgba, covered, grown, degenerate, clock, tuple(dict.fromkeys(notes))))
     written = images.commit_images(
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, clock) in zip(
+    for (_, members), plan, (image, saved, created), (_, covered, grown, degenerate, clock, notes) in zip(
         groups, plans, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -166,7 +167,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         clock.lap("write image")
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, saved,
-            plan.notes + ((created,) if created else ()),
+            plan.notes + notes + ((created,) if created else ()),
             clock.stages,
         ))
     return results
@@ -185,12 +186,15 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, colors: np.ndarray) -> Non
 
 
 def shade_object_texels(
-    obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch
+    obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch,
+    notes: list[str] | None = None,
 ) -> Steps:
     """Shade every texel that ``obj``'s UV triangles cover, yielding the fraction done;
-    returns the number of degenerate UV triangles."""
+    returns the number of degenerate UV triangles (the surface's notes go into ``notes``)."""
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
+    if notes is not None:
+        notes.extend(prepared.notes)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)

@@ -21,7 +21,7 @@ from ..errors import BakeError
 from ..shading.maps import heat_scale, heat_tile
 from ..shading.models import MODEL_IDS, MODELS
 from ..shading.screen import Camera, PixelSamples, nearest, rasterize
-from ..surface import Inputs, NormalOptions, ObjectSurface, prepare_surface
+from ..surface import Inputs, NormalOptions, ObjectSurface, bake_notes, prepare_surface
 from .base import Report, Steps, Target
 from .sheet import EXTRAS, contact_sheet, extra_map
 
@@ -96,6 +96,7 @@ class Preview:
     image: str = ""
     filepath: str = ""
     created: str = ""  # the report line of a folder created for the file
+    notes: tuple[str, ...] = ()  # warnings of the objects' surfaces (Base Colors not read)
 
 
 def render(inputs: Inputs, options: PreviewOptions) -> Steps:
@@ -123,7 +124,8 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
         shown.append((EXTRAS[extra].title, heat_tile(values, alpha, top), top))
     sheet = contact_sheet(shown, cam.width, cam.height)
     seconds["sheet"] = time.perf_counter() - start
-    return Preview(sheet, tiles, seconds, (cam.width, cam.height))
+    notes = bake_notes([v.prepared for v in views])
+    return Preview(sheet, tiles, seconds, (cam.width, cam.height), notes=notes)
 
 
 def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
@@ -139,7 +141,7 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
         target = paths.absolute(options.filepath)
         created = paths.make_folder(target)
         saved = str(files.save_pixels(preview.sheet, target))
-    return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved, created)
+    return Preview(preview.sheet, preview.tiles, preview.seconds, preview.size, image.name, saved, created, preview.notes)
 
 
 def model_tile(model: str, views: list[ObjectView], cam: Camera) -> np.ndarray:
@@ -157,7 +159,8 @@ def model_tile(model: str, views: list[ObjectView], cam: Camera) -> np.ndarray:
 
 def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
     total = sum(preview.seconds.values())
-    return [("INFO", preview.created)] * bool(preview.created) + [(
+    warnings = [("WARNING", note) for note in preview.notes]
+    return warnings + [("INFO", preview.created)] * bool(preview.created) + [(
         "INFO",
         f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]} in {total:.2f} s "
         f"→ image '{preview.image}'" + (f", saved {preview.filepath}" if preview.filepath else ""),

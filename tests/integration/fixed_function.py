@@ -14,6 +14,7 @@ import math
 import numpy as np
 from mathutils import Vector
 
+import scenes
 from mesa_gl import Mesa
 
 MAX_GL_LIGHTS = 8
@@ -77,7 +78,7 @@ def gl_lighting(gl: Mesa, scene, material, kind, volume, view) -> None:
         raise AssertionError("fixed-function GL has Blinn's (N·H)^n only: use the BLINN specular model")
     if s.shininess > GL_MAX_SHININESS:
         raise AssertionError(f"GL_SHININESS is at most {GL_MAX_SHININESS}")
-    od, os_ = Vector(s.diffuse_color), Vector(s.specular_color)
+    od, os_ = scenes.diffuse_colour(material), Vector(s.specular_color)
     face = GL.GL_FRONT_AND_BACK
     GL.glMaterialfv(face, GL.GL_AMBIENT, (*(s.ka * od), 1.0))
     GL.glMaterialfv(face, GL.GL_DIFFUSE, (*(s.kd * od), 1.0))  # its alpha is the lit alpha

@@ -68,10 +68,29 @@ def camera(location=(0, -6, 2), look_at=(0, 0, 0), ortho=False):
 
 
 def material(name, **coefficients):
+    """A material with the add-on's coefficients; giving ``diffuse_color`` makes it the
+    material's Od (diffuse source CUSTOM), unless a ``diffuse_source`` is given too."""
     mat = bpy.data.materials.new(name)
+    if "diffuse_color" in coefficients:
+        coefficients.setdefault("diffuse_source", "CUSTOM")
     for key, value in coefficients.items():
         setattr(mat.shading_models, key, value)
     return mat
+
+
+def diffuse_colour(mat) -> Vector:
+    """The spec's Od of a material without textures, read plainly: the Custom colour, or
+    the Principled BSDF's Base Color value (the viewport colour when there are no nodes)."""
+    if mat is None:
+        return Vector((0.8, 0.8, 0.8))
+    if mat.shading_models.diffuse_source == "CUSTOM":
+        return Vector(mat.shading_models.diffuse_color)
+    uses_nodes = mat.node_tree is not None and (bpy.app.version >= (5, 0, 0) or mat.use_nodes)
+    if not uses_nodes:
+        return Vector(mat.diffuse_color[:3])
+    principled = [n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"]
+    assert len(principled) == 1 and not principled[0].inputs["Base Color"].is_linked, "one plain Principled BSDF"
+    return Vector(principled[0].inputs["Base Color"].default_value[:3])
 
 
 def cycles_white(obj):
@@ -239,7 +258,7 @@ def reference_color(scene, mat, point: Vector, normal: Vector, lights=None) -> V
     s = mat.shading_models if mat is not None else None
     ka, kd, ks = (s.ka, s.kd, s.ks) if s else (0.2, 0.8, 0.5)
     n_exp = s.shininess if s else 32.0
-    od = Vector(s.diffuse_color) if s else Vector((0.8, 0.8, 0.8))
+    od = diffuse_colour(mat)
     os_ = Vector(s.specular_color) if s else Vector((1, 1, 1))
     blinn = s is not None and s.specular_model == "BLINN"
     settings = scene.shading_models

@@ -1,0 +1,397 @@
+"""Where a material's ``Od`` comes from, read from its node tree; and textures' pixels in.
+
+docs/theory.md, "Textured Od". ``Material.shading_models.diffuse_source``:
+
+- ``BASE_COLOR`` (default): the Base Color of the material's Principled BSDF (the one
+  the active Material Output's Surface is linked to; without such a link, the tree's
+  first Principled BSDF); the material's viewport colour when it has no node tree. An
+  unlinked Base Color is its value; one linked from an Image Texture's Color (through
+  reroutes) is that texture, read through the UV map its Vector input names: a UV Map
+  node's map, a Texture Coordinate node's UV or nothing (the mesh's active render UV
+  map). Anything else (Mix, Hue/Saturation, a node group, a Mapping node on the vector…)
+  cannot be read here: it is reported by name and ``Od`` is the Custom colour.
+- ``CUSTOM``: the panel's ``diffuse_color``.
+- ``CYCLES_ALBEDO``: Cycles bakes the material's albedo into a temporary image (see
+  ``albedo.py``), so any node tree works.
+
+:func:`read_texture` reads an image's pixels once (``foreach_get``; UDIM tiles from their
+packed bytes, their files, or a copy saved from memory) into the core's ``Texture``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..errors import BakeError
+from ..shading.color import srgb_decode
+from ..shading.texture import SurfaceTextures, Texture, missing_tiles
+from .images import corner_uvs as corner_uvs_of
+
+DIFFUSE_SOURCES = ("BASE_COLOR", "CUSTOM", "CYCLES_ALBEDO")
+# 8-bit images Blender hands over as stored: sRGB-encoded (decoded after interpolation,
+# as Cycles does), or linear values as they are. Float images are always linear.
+SRGB = "sRGB"
+LINEAR_SPACES = ("Linear Rec.709", "Non-Color")
+ACTIVE_RENDER = ""  # a texture's uv_map: the mesh's active render UV map
+
+
+@dataclass(frozen=True)
+class DiffuseSource:
+    """What a material's ``Od`` is, as the panel shows it and the bake reads it.
+
+    ``kind``: ``CUSTOM``, ``VALUE`` (the Base Color's value), ``VIEWPORT`` (no node tree:
+    the viewport colour), ``TEXTURE``, ``UNREADABLE`` or ``CYCLES_ALBEDO``. ``color`` is
+    ``Od`` wherever it is one colour (for ``UNREADABLE``, the Custom colour used instead).
+    ``text`` says what is read, ``problem`` (``UNREADABLE``) why it cannot be, by node name.
+    """
+
+    kind: str
+    color: tuple[float, float, float]
+    text: str
+    node: object = None  # TEXTURE: the Image Texture node
+    uv_node: str = ""  # TEXTURE: the node that names its UV map, for messages
+    uv_map: str = ACTIVE_RENDER  # TEXTURE: the UV map it reads
+    problem: str = ""
+
+    @property
+    def textured(self) -> bool:
+        return self.kind == "TEXTURE"
+
+
+def _rgb(values) -> tuple[float, float, float]:
+    return tuple(float(c) for c in tuple(values)[:3])
+
+
+def node_label(node) -> str:
+    """``Mix 'Mix.001'``: a node's kind and name, as messages name nodes."""
+    kind = node.bl_label or node.bl_idname
+    return f"{kind} '{node.name}'" if node.name != kind else f"'{node.name}'"
+
+
+def input_link(socket):
+    """The link into ``socket``, looking through reroutes; None if unlinked or muted."""
+    seen = 0
+    while socket.is_linked and seen < 64:
+        link = socket.links[0]
+        if link.is_muted:
+            return None
+        if link.from_node.type != "REROUTE":
+            return link
+        socket = link.from_node.inputs[0]
+        seen += 1
+    return None
+
+
+def principled_bsdf(material):
+    """(the material's Principled BSDF or None, why not). See the module's docstring."""
+    tree = material.node_tree if material is not None else None
+    if tree is None:
+        return None, "it has no node tree"
+    output = tree.get_output_node("CYCLES")
+    if output is not None:
+        link = input_link(output.inputs["Surface"])
+        if link is not None:
+            if link.from_node.type == "BSDF_PRINCIPLED" and not link.from_node.mute:
+                return link.from_node, ""
+            return None, f"its Surface is {node_label(link.from_node)}, not a Principled BSDF"
+    for node in tree.nodes:
+        if node.type == "BSDF_PRINCIPLED":
+            return node, ""
+    return None, "it has no Principled BSDF"
+
+
+def uses_nodes(material) -> bool:
+    """True when the material renders through its node tree (Blender 4.5's ``use_nodes``;
+    5.x always does, and deprecates the flag)."""
+    if material.node_tree is None:
+        return False
+    if bpy.app.version >= (5, 0, 0):
+        return True
+    return bool(material.use_nodes)
+
+
+def diffuse_source(material) -> DiffuseSource:
+    """Where ``material``'s ``Od`` comes from (``material`` may be None: the default)."""
+    if material is None:
+        return DiffuseSource("VALUE", (0.8, 0.8, 0.8), "No material: the default colour")
+    settings = material.shading_models
+    custom = _rgb(settings.diffuse_color)
+    source = settings.diffuse_source
+    if source == "CUSTOM":
+        return DiffuseSource("CUSTOM", custom, "The Custom colour")
+    if source == "CYCLES_ALBEDO":
+        return DiffuseSource("CYCLES_ALBEDO", custom, "Cycles' albedo bake of the whole node tree")
+    if not uses_nodes(material):
+        return DiffuseSource("VIEWPORT", _rgb(material.diffuse_color), "The viewport colour (the material has no nodes)")
+    bsdf, why = principled_bsdf(material)
+    if bsdf is None:
+        return _unreadable(custom, f"Material '{material.name}' has no Base Color to read: {why}")
+    socket = bsdf.inputs["Base Color"]
+    link = input_link(socket)
+    if link is None:
+        return DiffuseSource("VALUE", _rgb(socket.default_value), f"The Base Color of {node_label(bsdf)}")
+    node = link.from_node
+    where = f"Base Color of material '{material.name}'"
+    if node.type != "TEX_IMAGE":
+        return _unreadable(custom, f"The {where} comes from {node_label(node)}, which the add-on cannot read")
+    problem = _texture_problem(node, link)
+    if problem:
+        return _unreadable(custom, f"The {where} comes from {node_label(node)}, {problem}")
+    uv_node, uv_map, problem = _uv_map(node)
+    if problem:
+        return _unreadable(custom, f"The {where} comes from {node_label(node)}, whose Vector input {problem}")
+    through = f"UV map '{uv_map}'" if uv_map else "the active render UV map"
+    return DiffuseSource(
+        "TEXTURE", custom, f"Image Texture '{node.image.name}' through {through}", node, uv_node, uv_map,
+    )
+
+
+def _unreadable(custom, problem: str) -> DiffuseSource:
+    return DiffuseSource("UNREADABLE", custom, problem, problem=problem)
+
+
+def _texture_problem(node, link) -> str:
+    """Why an Image Texture node cannot be read as ``Od`` (empty when it can)."""
+    if node.mute:
+        return "which is muted"
+    if link.from_socket.identifier != "Color":
+        return f"its {link.from_socket.name} output, not its Color"
+    image = node.image
+    if image is None:
+        return "which has no image (Cycles renders it magenta)"
+    if image.source not in ("FILE", "GENERATED", "TILED"):
+        return f"whose image '{image.name}' is a {image.source.lower()}, not a still image"
+    if node.projection != "FLAT":
+        return f"which uses {node.projection.title()} projection (only Flat is read)"
+    space = image.colorspace_settings.name
+    if not image.is_float and space != SRGB and space not in LINEAR_SPACES and not image.colorspace_settings.is_data:
+        return f"whose 8-bit image '{image.name}' is in colour space '{space}' (read: sRGB, {', '.join(LINEAR_SPACES)})"
+    return ""
+
+
+def _uv_map(node) -> tuple[str, str, str]:
+    """(the node naming the UV map, the map (empty: active render), problem) of an Image Texture."""
+    link = input_link(node.inputs["Vector"])
+    if link is None:
+        return "", ACTIVE_RENDER, ""
+    source = link.from_node
+    if source.type == "UVMAP" and not source.mute:
+        if getattr(source, "from_instancer", False):
+            return "", "", f"comes from {node_label(source)} reading the instancer's UVs"
+        return node_label(source), source.uv_map, ""
+    if source.type == "TEX_COORD" and link.from_socket.identifier == "UV" and not source.mute:
+        if getattr(source, "from_instancer", False):
+            return "", "", f"comes from {node_label(source)} reading the instancer's UVs"
+        return node_label(source), ACTIVE_RENDER, ""
+    return "", "", f"comes from {node_label(source)}, not a UV map"
+
+
+# --- pixels --------------------------------------------------------------------------------
+
+
+def read_texture(source: DiffuseSource, material_name: str, cache: dict | None = None) -> Texture:
+    """The core's texture for a ``TEXTURE`` source: the image's pixels (read once per bake
+    when ``cache`` is given) with the node's interpolation and extension."""
+    node = source.node
+    image = node.image
+    cache = {} if cache is None else cache
+    key = image.name_full
+    if key not in cache:
+        cache[key] = _read_image(image, material_name)
+    pixels, tiles, srgb = cache[key]
+    return Texture(pixels, srgb, node.interpolation, node.extension, tiles, image.name)
+
+
+def _missing(image, material_name: str, path: str = "") -> BakeError:
+    path = path or image.filepath or "no file path"
+    return BakeError(
+        f"The image '{image.name}' (Base Color of material '{material_name}') reads {path}, which cannot be "
+        "loaded: fix its file path, or set the material's Diffuse Source to Custom"
+    )
+
+
+def _read_image(image, material_name: str):
+    """(pixels or None, tiles or None, srgb) of an image, as Blender holds them."""
+    if image.source == "TILED":
+        tiles, srgb = _read_tiles(image, material_name)
+        return None, tiles, srgb
+    pixels = image_pixels(image)
+    if pixels is None:
+        raise _missing(image, material_name)
+    return pixels, None, _stored_srgb(image)
+
+
+def _stored_srgb(image) -> bool:
+    return not image.is_float and image.colorspace_settings.name == SRGB
+
+
+def image_pixels(image) -> np.ndarray | None:
+    """(H, W, 3) float32 RGB as Blender holds the image (rows from the bottom), or None
+    when it has no pixels (a file that cannot be loaded). Asking for them loads the file."""
+    width, height = image.size
+    count = len(image.pixels)
+    if not count or not width or not height:
+        return None
+    buffer = np.empty(count, np.float32)
+    image.pixels.foreach_get(buffer)
+    channels = count // (width * height)
+    buffer = buffer.reshape(height, width, channels)
+    if channels >= 3:
+        return np.ascontiguousarray(buffer[:, :, :3])
+    return np.ascontiguousarray(np.repeat(buffer[:, :, :1], 3, axis=2))  # grey (and alpha)
+
+
+def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool]:
+    """Every UDIM tile's pixels: from the packed files, else the tiles' files, else (8-bit
+    images whose tiles exist only in memory, or have unsaved edits) from a copy saved
+    into a temporary folder. Each is loaded by Blender itself, so it decodes as Blender does."""
+    numbers = [tile.number for tile in image.tiles]
+    with tempfile.TemporaryDirectory(prefix="shading-models-udim-") as folder:
+        files = _packed_tiles(image, folder) if image.packed_files else {}
+        if not files:
+            on_disk = _tile_files(image)
+            complete = all(os.path.isfile(on_disk.get(n, "")) for n in numbers)
+            if complete and not image.is_dirty:
+                files = on_disk
+            elif not image.is_float:
+                files = _save_tiles(image, folder, numbers)
+            else:
+                missing = [n for n in numbers if not os.path.isfile(on_disk.get(n, ""))]
+                if missing:
+                    raise _missing(image, material_name, on_disk.get(missing[0], "") or f"tile {missing[0]}")
+                raise BakeError(
+                    f"The float UDIM image '{image.name}' (Base Color of material '{material_name}') has unsaved "
+                    "tiles: save it (Image → Save All Images) or pack it first"
+                )
+        loaded = {}
+        for number in numbers:
+            path = files.get(number)
+            if path is None or not os.path.isfile(path):
+                raise _missing(image, material_name, path or f"tile {number}")
+            loaded[number] = _load_file(path, image, material_name)
+    floats = {n for n, (_, is_float) in loaded.items() if is_float}
+    srgb = not floats and image.colorspace_settings.name == SRGB
+    tiles = {}
+    for number, (pixels, is_float) in loaded.items():
+        if floats and not is_float and image.colorspace_settings.name == SRGB:
+            pixels = srgb_decode(pixels).astype(np.float32)  # mixed depths: decode the 8-bit tiles first
+        tiles[number] = pixels
+    return tiles, srgb
+
+
+def _save_tiles(image, folder: str, numbers: list[int]) -> dict[int, str]:
+    """A copy of an 8-bit tiled image's tiles as they are in memory, as lossless PNGs."""
+    file_format = image.file_format
+    try:
+        if file_format != "PNG":
+            image.file_format = "PNG"
+        image.save(filepath=os.path.join(folder, "tile.<UDIM>.png"), save_copy=True)
+    finally:
+        if image.file_format != file_format:
+            image.file_format = file_format
+    return {n: os.path.join(folder, f"tile.{n}.png") for n in numbers}
+
+
+def _packed_tiles(image, folder: str) -> dict[int, str]:
+    files = {}
+    for packed in image.packed_files:
+        extension = os.path.splitext(packed.filepath)[1] or ".png"
+        path = os.path.join(folder, f"packed.{packed.tile_number}{extension}")
+        with open(path, "wb") as out:
+            out.write(packed.packed_file.data)
+        files[packed.tile_number] = path
+    return files
+
+
+def _tile_files(image) -> dict[int, str]:
+    """Each tile's file on disk, from the image's ``<UDIM>`` (or ``<UVTILE>``) path."""
+    path = bpy.path.abspath(image.filepath_raw, library=image.library)
+    files = {}
+    for tile in image.tiles:
+        number = tile.number
+        u, v = (number - 1001) % 10 + 1, (number - 1001) // 10 + 1
+        files[number] = path.replace("<UDIM>", str(number)).replace("<UVTILE>", f"u{u}_v{v}")
+    return files
+
+
+def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool]:
+    loaded = bpy.data.images.load(path, check_existing=False)
+    try:
+        pixels = image_pixels(loaded)
+        if pixels is None:
+            raise _missing(image, material_name, path)
+        return pixels, bool(loaded.is_float)
+    finally:
+        bpy.data.images.remove(loaded)
+
+
+# --- one object's textures -------------------------------------------------------------------
+
+
+def surface_textures(materials: list, mesh, corner_rows: np.ndarray, cache: dict | None = None):
+    """(the core's ``SurfaceTextures`` or None, notes) for an object whose table rows are
+    ``materials`` (``scene.row_materials``) and whose face corners take ``corner_rows``.
+
+    Only rows that faces use are read. Notes: Base Colors that cannot be read (by node),
+    and UDIM tiles that corners' UVs fall in but the image lacks (magenta, as in Cycles).
+    """
+    used = set(np.unique(corner_rows).tolist()) if len(corner_rows) else set()
+    notes: list[str] = []
+    textures: list[Texture | None] = [None] * len(materials)
+    uv_maps = [0] * len(materials)
+    names: list[str] = []
+    for row, material in enumerate(materials):
+        if row not in used or material is None:
+            continue
+        source = diffuse_source(material)
+        if source.kind == "UNREADABLE":
+            r, g, b = source.color
+            notes.append(
+                f"{source.problem}: Od is its Custom colour ({r:.3f}, {g:.3f}, {b:.3f}) instead; "
+                "set its Diffuse Source to Cycles Albedo to bake any node setup"
+            )
+        if not source.textured:
+            continue
+        name = texture_uv_map(mesh, source, material.name)
+        if name not in names:
+            names.append(name)
+        textures[row], uv_maps[row] = read_texture(source, material.name, cache), names.index(name)
+    if not names:
+        return None, notes
+    corner_uvs = tuple(corner_uvs_of(mesh, name) for name in names)
+    result = SurfaceTextures(tuple(textures), tuple(uv_maps), corner_uvs)
+    for row, texture in enumerate(textures):
+        if texture is not None and texture.tiles is not None:
+            uv = corner_uvs[uv_maps[row]][corner_rows == row]
+            missing = missing_tiles(texture, uv)
+            if missing:
+                tiles = ", ".join(str(n) if n else "outside 1001–1999" for n in sorted(missing))
+                notes.append(
+                    f"'{mesh.name}': {sum(missing.values()):,} corners of material '{materials[row].name}' lie in UDIM "
+                    f"tiles the image '{texture.name}' does not have ({tiles}): they read magenta, as Cycles shows them"
+                )
+    return result, notes
+
+
+def texture_uv_map(mesh, source: DiffuseSource, material_name: str) -> str:
+    """The UV map a texture source reads on ``mesh``; BakeError when the mesh lacks it."""
+    if source.uv_map:
+        if source.uv_map not in mesh.uv_layers:
+            raise BakeError(
+                f"{source.uv_node} of material '{material_name}' reads the UV map '{source.uv_map}', which "
+                f"'{mesh.name}' does not have (it has: {', '.join(mesh.uv_layers.keys()) or 'none'})"
+            )
+        return source.uv_map
+    for layer in mesh.uv_layers:
+        if layer.active_render:
+            return layer.name
+    raise BakeError(
+        f"Material '{material_name}' reads its Base Color from a texture through a UV map, but '{mesh.name}' has "
+        "none: unwrap it (UV → Unwrap), or set the material's Diffuse Source to Custom"
+    )
+
