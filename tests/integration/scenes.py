@@ -317,3 +317,105 @@ def face_average_normals(obj, weighting="UNIFORM"):
                 weight = 1.0
             sums[v] += weight * face_normal
     return [s.normalized() for s in sums], positions
+
+
+# --- textures ------------------------------------------------------------------------------
+
+
+def pattern(width, height, seed=0) -> np.ndarray:
+    """(H, W, 4) 8-bit values (k/255), rows from the bottom: a checker with a gradient and
+    noise in it, so neighbouring texels differ and no two rows are alike. Alpha 1."""
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(width), np.arange(height))
+    checker = ((i + j) % 2).astype(float)
+    rgb = np.stack([0.15 + 0.7 * checker, (i + 0.5) / width, (j + 0.5) / height], -1)
+    rgb = np.clip(rgb + rng.uniform(-0.1, 0.1, rgb.shape), 0, 1)
+    pixels = np.ones((height, width, 4))
+    pixels[..., :3] = np.round(rgb * 255) / 255
+    return pixels.astype(np.float32)
+
+
+def image(name, pixels, kind="PACKED", folder=None, float_buffer=False, colour_space=None):
+    """An image holding ``pixels`` (H, W, 4): ``GENERATED`` (in memory only), ``PACKED``
+    (generated, then packed into the .blend) or ``FILE`` (an 8-bit PNG, or an EXR when
+    ``float_buffer``, in ``folder``, loaded from there)."""
+    height, width = pixels.shape[:2]
+    img = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
+    img.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
+    if kind == "PACKED":
+        img.pack()
+    elif kind == "FILE":
+        path = str(folder / (name + (".exr" if float_buffer else ".png")))
+        img.filepath_raw = path
+        img.file_format = "OPEN_EXR" if float_buffer else "PNG"
+        img.save()
+        bpy.data.images.remove(img)
+        img = bpy.data.images.load(path)
+        img.name = name
+    if colour_space is not None:
+        img.colorspace_settings.name = colour_space
+    return img
+
+
+def textured_material(name, img, interpolation="Linear", extension="REPEAT", uv_map=None, **coefficients):
+    """A material whose Principled BSDF's Base Color is an Image Texture of ``img``, read
+    through a UV Map node naming ``uv_map`` (none: the Vector input is left unlinked), with
+    the BSDF's Specular IOR Level at 0 (so Cycles' diffuse colour is the Base Color)."""
+    mat = material(name, **coefficients)
+    if mat.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        mat.use_nodes = True
+    tree = mat.node_tree
+    principled = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    principled.inputs["Specular IOR Level"].default_value = 0.0
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.name = "Albedo"
+    node.image = img
+    node.interpolation = interpolation
+    node.extension = extension
+    tree.links.new(node.outputs["Color"], principled.inputs["Base Color"])
+    if uv_map is not None:
+        uv_node = tree.nodes.new("ShaderNodeUVMap")
+        uv_node.uv_map = uv_map
+        tree.links.new(uv_node.outputs["UV"], node.inputs["Vector"])
+    return mat
+
+
+def uv_plane(name="Plane", size=2.0, cuts=1, uv_maps=None):
+    """A square in the XY plane of side ``size`` (``cuts`` × ``cuts`` quads), whose UV map
+    'UVMap' is its position mapped onto the unit square; ``uv_maps``: more maps, each a
+    function of that UV, (L, 2) → (L, 2)."""
+    n = cuts + 1
+    xs = np.linspace(-size / 2, size / 2, n)
+    verts = [(x, y, 0.0) for y in xs for x in xs]
+    faces = [(j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i) for j in range(cuts) for i in range(cuts)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    corner_verts = np.array([v for f in faces for v in f])
+    uv = (np.array(verts)[corner_verts, :2] + size / 2) / size
+    for map_name, fn in {"UVMap": lambda uv: uv, **(uv_maps or {})}.items():
+        layer = mesh.uv_layers.new(name=map_name)
+        layer.data.foreach_set("uv", np.asarray(fn(uv), np.float32).ravel())
+    mesh.uv_layers["UVMap"].active_render = True
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def image_pixels(name) -> np.ndarray:
+    """(H, W, 4) pixels of an image as Blender holds them."""
+    img = bpy.data.images[name]
+    buffer = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(buffer)
+    return buffer.reshape(img.size[1], img.size[0], -1)
+
+
+def srgb_decode(c):
+    """IEC 61966-2-1, sRGB-encoded → linear, written out."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def reopen(path):
+    """Save the open file to ``path`` and open it again (references to data die: fetch by name)."""
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
