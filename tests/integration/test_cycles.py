@@ -3,7 +3,10 @@
 With ka = ks = 0, kd = 1 and white, the add-on's bakes must be π × Cycles' — at vertices
 (colour attributes) and at texel centres (images), on smooth- and flat-shaded meshes, so
 that both interpolated (PHONG) and face (FLAT) normals are compared with what Cycles does
-with the same normals. The figures are printed in the test report.
+with the same normals. With a textured Base Color, PHONG is π × Cycles' DIFFUSE
+{DIRECT, COLOR}; and Od itself (ambient light only: ka = 1, kd = ks = 0, Ia = 1) equals
+Cycles' DIFFUSE {COLOR} for every interpolation and extension, UDIM tiles, float and
+Non-Color images. The figures are printed in the test report (docs/crosschecks.md).
 """
 
 import math
@@ -78,3 +81,149 @@ def test_a_flat_shaded_mesh_bakes_its_face_normals_as_cycles_does(model):
     difference = np.abs(ours[both, 0] - math.pi * theirs[both, 0])
     report(f"{model} image of a flat-shaded sphere vs pi x Cycles", difference)
     assert both.mean() > 0.9 and np.median(difference) < 1e-4 and np.percentile(difference, 99) < 1e-3
+
+
+# --- textured Base Color (facts.md: Cycles' DIFFUSE/COLOR pass is the Base Color when the
+# Principled BSDF's Specular IOR Level is 0) ---------------------------------------------------
+
+
+def cycles_image_bake(obj, size, pass_filter, uv_layer="UVMap"):
+    """Cycles' DIFFUSE bake of ``obj`` into a float image through ``uv_layer``; (size², 4)."""
+    target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
+    for material in obj.data.materials:
+        node = material.node_tree.nodes.new("ShaderNodeTexImage")
+        node.image = target
+        material.node_tree.nodes.active = node
+    assert bpy.ops.object.bake(type="DIFFUSE", pass_filter=pass_filter, target="IMAGE_TEXTURES", uv_layer=uv_layer) == {"FINISHED"}
+    pixels = np.empty(size * size * 4, np.float32)
+    target.pixels.foreach_get(pixels)
+    for material in obj.data.materials:
+        material.node_tree.nodes.remove(material.node_tree.nodes.active)
+    bpy.data.images.remove(target)
+    return pixels.reshape(-1, 4)
+
+
+def ours_image(name):
+    image = bpy.data.images[name]
+    pixels = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(-1, 4)
+
+
+def test_a_textured_base_color_baked_by_phong_is_pi_times_cycles_diffuse_direct_and_colour():
+    sphere = scenes.uv_sphere(segments=40, rings=20)
+    texture = scenes.image("Albedo", scenes.pattern(48, 24, seed=9), "PACKED")
+    sphere.data.materials.append(scenes.textured_material("Textured", texture, "Linear", ka=0.0, kd=1.0, ks=0.0))
+    cycles_scene()
+    select_only(sphere)
+    size = 128
+    assert bpy.ops.shading_models.bake(
+        model="PHONG", target="IMAGE", normal_source="MESH", resolution=size, margin=0
+    ) == {"FINISHED"}
+    ours = ours_image("Phong")
+    theirs = cycles_image_bake(sphere, size, {"DIRECT", "COLOR"})
+    both = (ours[:, 3] == 1) & (theirs[:, 3] == 1)
+    difference = np.abs(ours[both, :3] - math.pi * theirs[both, :3])
+    lit = ours[both, :3].max(axis=1) > 0.0
+    report("PHONG of a textured Base Color (8-bit sRGB, Linear) vs pi x Cycles DIFFUSE {DIRECT, COLOR}", difference.ravel())
+    report("  the same over the lit texels only", difference[lit].ravel())
+    assert both.mean() > 0.9 and lit.mean() > 0.3
+    assert np.median(difference[lit]) < 2e-4 and np.percentile(difference, 99) < 1e-3 and difference.max() < 2e-3
+    assert np.ptp(ours[both, :3], axis=0).max() > 0.3  # the texture shows
+
+
+def sampling_scene(texture, interpolation, extension, texture_uv, cuts=1):
+    """A plane whose texture UV map is ``texture_uv`` of its bake UVs, ambient light only
+    (so each texel of our bake is Od), and Cycles set up for a COLOR-pass bake."""
+    plane = scenes.uv_plane(cuts=cuts, uv_maps={"Tex": texture_uv})
+    plane.data.materials.append(
+        scenes.textured_material("Textured", texture, interpolation, extension, uv_map="Tex", ka=1.0, kd=0.0, ks=0.0)
+    )
+    cycles_scene()
+    select_only(plane)
+    return plane
+
+
+# Texture UVs an affine map of the bake's, off the texel grid, spanning three periods in u
+# and more than two in v, so every border and its neighbours are crossed.
+def skewed(uv):
+    return uv @ np.array([[3.1, 0.37], [-0.23, 2.71]]).T + (-1.13, -0.87)
+
+
+@pytest.mark.parametrize("interpolation", ["Closest", "Linear", "Cubic", "Smart"])
+@pytest.mark.parametrize("extension", ["REPEAT", "EXTEND", "CLIP", "MIRROR"])
+def test_textures_are_sampled_as_cycles_samples_them(interpolation, extension):
+    rng = np.random.default_rng(5)
+    pixels = np.ones((3, 5, 4), np.float32)  # odd sizes, every texel random
+    pixels[..., :3] = np.round(rng.uniform(0, 1, (3, 5, 3)) * 255) / 255
+    plane = sampling_scene(scenes.image("Random", pixels, "PACKED"), interpolation, extension, skewed)
+    size = 64
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0) == {"FINISHED"}
+    ours = ours_image("Phong")[:, :3]
+    theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
+    compare(ours, theirs, interpolation, skewed(texel_centres(size)) * (5, 3),
+            f"Od of an 8-bit sRGB texture, {interpolation}/{extension}, vs Cycles' DIFFUSE COLOR")
+
+
+def texel_centres(size):
+    """(size², 2) UVs of the texel centres of a size × size bake, rows from the bottom."""
+    i, j = np.meshgrid(np.arange(size), np.arange(size))
+    return np.stack([(i + 0.5) / size, (j + 0.5) / size], -1).reshape(-1, 2)
+
+
+# Closest takes the texel a UV lies in; within this many texels of a texel's edge Cycles'
+# bake may fall on either side (its sample positions are off texel centres by up to about
+# 2e-4 texels of the texture here, measured), so those samples are counted, not compared.
+EDGE = 1e-3
+
+
+def compare(ours, theirs, interpolation, texture_texels, what):
+    """Report ours vs Cycles and hold them to the measured figures; ``texture_texels``: each
+    sample's position in texels of the texture (for Closest's ambiguous edge samples)."""
+    difference = np.abs(ours - theirs)
+    if interpolation == "Closest":
+        on_edge = np.abs(texture_texels - np.round(texture_texels)).min(axis=1) < EDGE
+        what += f" ({on_edge.sum()} samples within {EDGE} texel of an edge left out)"
+        assert on_edge.mean() < 0.01
+        difference = difference[~on_edge]
+    difference = difference.ravel()
+    report(what, difference)
+    assert np.median(difference) < 2e-4 and np.percentile(difference, 99) < 1e-3 and difference.max() < 2e-3
+
+
+@pytest.mark.parametrize("interpolation", ["Closest", "Linear"])
+def test_udim_tiles_are_chosen_as_cycles_chooses_them(interpolation, tmp_path):
+    for number, seed in ((1001, 1), (1002, 2), (1011, 3)):
+        bpy.data.images.remove(scenes.image(f"albedo.{number}", scenes.pattern(4, 3, seed), "FILE", tmp_path))
+    tiled = bpy.data.images.load(str(tmp_path / "albedo.1001.png"))
+    tiled.source = "TILED"
+    # u in [-0.5, 2.5), v in [-0.5, 1.5): negative UVs (truncated to tiles 1001, 1011), the three
+    # tiles, and the missing 1003, 1012 and 1013. Cycles loads only tiles that hold a UV
+    # vertex, so the plane is cut finely enough to put vertices in each.
+    def tiles_uv(uv):
+        return uv @ np.array([[3.01, 0.013], [-0.011, 2.03]]).T + (-0.507, -0.5037)
+
+    plane = sampling_scene(tiled, interpolation, "REPEAT", tiles_uv, cuts=12)
+    size = 96
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0) == {"FINISHED"}
+    ours = ours_image("Phong")[:, :3]
+    theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
+    magenta = np.all(theirs == (1.0, 0.0, 1.0), axis=1)
+    assert magenta.mean() > 0.1 and np.array_equal(magenta, np.all(ours == (1.0, 0.0, 1.0), axis=1))
+    compare(ours, theirs, interpolation, tiles_uv(texel_centres(size)) * (4, 3),
+            f"Od of a 3-tile UDIM texture, {interpolation}, vs Cycles ({magenta.sum()} magenta texels)")
+
+
+@pytest.mark.parametrize("kind", ["float", "Non-Color"])
+def test_float_and_non_colour_textures_are_read_as_cycles_reads_them(kind, tmp_path):
+    pixels = scenes.pattern(6, 4, seed=8)
+    if kind == "float":
+        texture = scenes.image("Values", pixels * 1.7, "PACKED", float_buffer=True)
+    else:
+        texture = scenes.image("Values", pixels, "FILE", tmp_path, colour_space="Non-Color")
+    plane = sampling_scene(texture, "Linear", "REPEAT", skewed)
+    size = 64
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0) == {"FINISHED"}
+    ours = ours_image("Phong")[:, :3]
+    theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
+    compare(ours, theirs, "Linear", None, f"Od of a {kind} texture (Linear, REPEAT) vs Cycles")
