@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from .blender.textures import diffuse_source
 from .shading.color import readout
 from .shading.specular import SPECULAR_MODELS, specular_index
 
@@ -21,6 +22,25 @@ class _PropertiesPanel:
         return not cls.owner or getattr(context, cls.owner, None) is not None
 
 
+def draw_diffuse_source(column, material, settings, obj) -> None:
+    """What the diffuse source reads (by node, and through which UV map), or the Custom colour."""
+    source = diffuse_source(material, obj.data if obj is not None and obj.type == "MESH" else None)
+    if source.kind in ("CUSTOM", "UNREADABLE"):
+        if source.kind == "UNREADABLE":
+            column.label(text=source.problem, icon="ERROR")
+            column.label(text="Od is the Custom colour instead:")
+        row = column.row(align=True)
+        row.prop(settings, "diffuse_color")
+        row.operator("shading_models.diffuse_from_base", text="", icon="EYEDROPPER")
+        column.label(text=readout(settings.diffuse_color))
+        return
+    column.label(text=source.text, icon="TEXTURE" if source.kind in ("TEXTURE", "CYCLES_ALBEDO") else "NODE_MATERIAL")
+    if source.kind == "CYCLES_ALBEDO":
+        column.prop(settings, "albedo_resolution")
+    elif not source.textured:
+        column.label(text=readout(source.color))
+
+
 class SHADING_MODELS_PT_material(_PropertiesPanel, bpy.types.Panel):
     bl_context = owner = "material"
 
@@ -33,11 +53,10 @@ class SHADING_MODELS_PT_material(_PropertiesPanel, bpy.types.Panel):
         column.prop(settings, "ka")
         column = layout.column(heading="Diffuse")
         column.prop(settings, "kd")
-        row = column.row(align=True)
-        row.prop(settings, "diffuse_color")
-        row.operator("shading_models.diffuse_from_base", text="", icon="EYEDROPPER")
-        column.label(text=readout(settings.diffuse_color))
+        column.prop(settings, "diffuse_source")
+        draw_diffuse_source(column, context.material, settings, getattr(context, "object", None))
         column = layout.column(heading="Specular")
+        column.operator("shading_models.specular_from_principled", icon="NODE_MATERIAL")
         column.prop(settings, "ks")
         column.prop(settings, "shininess")
         column.prop(settings, "specular_color")

@@ -115,8 +115,9 @@ def uses_nodes(material) -> bool:
     return bool(material.use_nodes)
 
 
-def diffuse_source(material) -> DiffuseSource:
-    """Where ``material``'s ``Od`` comes from (``material`` may be None: the default)."""
+def diffuse_source(material, mesh=None) -> DiffuseSource:
+    """Where ``material``'s ``Od`` comes from (``material`` may be None: the default);
+    ``mesh`` names the active render UV map in the text, where a texture reads it."""
     if material is None:
         return DiffuseSource("VALUE", (0.8, 0.8, 0.8), "No material: the default colour")
     settings = material.shading_models
@@ -145,10 +146,15 @@ def diffuse_source(material) -> DiffuseSource:
     uv_node, uv_map, problem = _uv_map(node)
     if problem:
         return _unreadable(custom, f"The {where} comes from {node_label(node)}, whose Vector input {problem}")
-    through = f"UV map '{uv_map}'" if uv_map else "the active render UV map"
+    through = uv_map or _active_render_uv(mesh) or "the active render UV map"
     return DiffuseSource(
         "TEXTURE", custom, f"Image Texture '{node.image.name}' through {through}", node, uv_node, uv_map,
     )
+
+
+def _active_render_uv(mesh) -> str:
+    layers = getattr(mesh, "uv_layers", None) or ()
+    return next((layer.name for layer in layers if layer.active_render), "")
 
 
 def _unreadable(custom, problem: str) -> DiffuseSource:
@@ -387,9 +393,9 @@ def texture_uv_map(mesh, source: DiffuseSource, material_name: str) -> str:
                 f"'{mesh.name}' does not have (it has: {', '.join(mesh.uv_layers.keys()) or 'none'})"
             )
         return source.uv_map
-    for layer in mesh.uv_layers:
-        if layer.active_render:
-            return layer.name
+    name = _active_render_uv(mesh)
+    if name:
+        return name
     raise BakeError(
         f"Material '{material_name}' reads its Base Color from a texture through a UV map, but '{mesh.name}' has "
         "none: unwrap it (UV → Unwrap), or set the material's Diffuse Source to Custom"

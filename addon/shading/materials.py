@@ -93,3 +93,51 @@ class SampleMaterials:
 
     def __getitem__(self, part: slice) -> SampleMaterials:
         return SampleMaterials(self.table, self.rows[part], None if self.diffuse is None else self.diffuse[part])
+
+
+# --- the specular coefficients of a Principled BSDF ------------------------------------------
+
+MAX_SHININESS = 10000.0  # the material property's maximum
+
+
+@dataclass(frozen=True)
+class PrincipledSpecular:
+    """``ks``, ``n`` and ``Os`` for a Principled BSDF (docs/theory.md, "From Principled BSDF")."""
+
+    ks: float
+    shininess: float
+    specular_color: tuple[float, float, float]
+
+
+def principled_specular(
+    roughness: float,
+    ior: float = 1.5,
+    ior_level: float = 0.5,
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    metallic: float = 0.0,
+    base_color: tuple[float, float, float] = (0.8, 0.8, 0.8),
+    specular_model: str = "PHONG",
+) -> PrincipledSpecular:
+    """The documented mapping from a Principled BSDF's inputs to ``ks``, ``n`` and ``Os``.
+
+    - ``α = roughness²`` (Blender's), and Blinn-Phong's exponent for Beckmann's ``α``:
+      ``n_H = 2/α² − 2`` (Walter et al. 2007), for the BLINN model's ``(N·H)^n``. PHONG's
+      ``(R·V)^n`` measures twice the angle near the highlight, ``cos^n(2θ) ≈ cos^(4n)(θ)``,
+      so there ``n = n_H/4``. Clamped to [1, 10000].
+    - Reflectance at normal incidence: dielectric ``F0 = ((IOR − 1)/(IOR + 1))² · 2·level``
+      (Specular IOR Level 0.5 leaves the IOR's, 0 removes it, 1 doubles it), tinted by
+      Specular Tint; a metal's is its Base Color: ``F = (1 − m)·F0·tint + m·base``.
+    - ``ks = min(1, max(F)·(n_H + 8)/8)``: the normalised Blinn-Phong lobe is
+      ``(n_H + 8)/(8π)·cos^n θ_H``, and the equation's terms are π × radiance (its diffuse
+      ``kd·Od·(N·L)`` is π × Lambert's), so the π goes; ``Os = F / max(F)`` (white if F = 0).
+    """
+    alpha = max(float(roughness), 0.0) ** 2
+    n_h = MAX_SHININESS if alpha <= 0.0 else min(max(2.0 / (alpha * alpha) - 2.0, 1.0), MAX_SHININESS)
+    n = n_h / 4.0 if specular_model == "PHONG" else n_h
+    ior = max(float(ior), 1.0)
+    f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * max(float(ior_level), 0.0), 1.0)
+    m = min(max(float(metallic), 0.0), 1.0)
+    reflectance = np.clip((1.0 - m) * f0 * np.asarray(tint[:3], np.float64) + m * np.asarray(base_color[:3], np.float64), 0, 1)
+    top = float(reflectance.max())
+    specular_color = tuple(float(c) for c in (reflectance / top if top > 0.0 else np.ones(3)))
+    return PrincipledSpecular(min(1.0, top * (n_h + 8.0) / 8.0), max(n, 1.0), specular_color)

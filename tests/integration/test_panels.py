@@ -75,9 +75,40 @@ def lit_scene():
 
 def test_material_panel(lit_scene):
     log = draw("SHADING_MODELS_PT_material", lit_scene)
-    assert [n for kind, n in log if kind == "prop"] == ["ka", "kd", "diffuse_color", "ks", "shininess", "specular_color", "specular_model"]
-    assert ("operator", "shading_models.diffuse_from_base") in log
+    props = [n for kind, n in log if kind == "prop"]
+    assert props == ["ka", "kd", "diffuse_source", "ks", "shininess", "specular_color", "specular_model"]
+    assert ("operator", "shading_models.specular_from_principled") in log
+    # The default source, Base Color: what it reads and its colour (Blender 4.5's new materials have no nodes).
+    reads = "The viewport colour (the material has no nodes)" if lit_scene.material.node_tree is None else "The Base Color of 'Principled BSDF'"
+    assert ("label", reads) in log
     assert ("label", "RGB 231 231 231 · CMYK 0 0 0 9 %") in log
+
+
+def test_material_panel_shows_the_custom_colour_or_what_the_base_color_reads(lit_scene):
+    material = lit_scene.material
+    material.shading_models.diffuse_source = "CUSTOM"
+    log = draw("SHADING_MODELS_PT_material", lit_scene)
+    assert ("prop", "diffuse_color") in log and ("operator", "shading_models.diffuse_from_base") in log
+    material.shading_models.diffuse_source = "BASE_COLOR"
+    image = scenes.image("albedo", scenes.pattern(4, 4))
+    textured = scenes.textured_material("Textured", image)
+    lit_scene.object.data.materials[0] = textured
+    log = draw("SHADING_MODELS_PT_material", scenes_context(lit_scene, textured))
+    assert ("label", "Image Texture 'albedo' through UVMap") in log and ("prop", "diffuse_color") not in log
+    tree = textured.node_tree
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.name = "Blend"
+    tree.links.new(mix.outputs["Result"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    log = draw("SHADING_MODELS_PT_material", scenes_context(lit_scene, textured))
+    assert ("label", "The Base Color of material 'Textured' comes from Mix 'Blend', which the add-on cannot read") in log
+    assert ("prop", "diffuse_color") in log  # what is used instead
+    textured.shading_models.diffuse_source = "CYCLES_ALBEDO"
+    assert ("prop", "albedo_resolution") in draw("SHADING_MODELS_PT_material", scenes_context(lit_scene, textured))
+
+
+def scenes_context(context, material):
+    return Context(scene=context.scene, material=material, light=context.light, object=context.object)
 
 
 def test_light_and_scene_panels(lit_scene):

@@ -281,3 +281,31 @@ def test_the_preview_samples_the_texture_at_each_pixel(addon_module, tmp_path):
     assert np.ptp(tiles["FLAT"][..., :3].reshape(-1, 3), axis=0).max() == 0.0  # one face, one colour
     select_only(bpy.data.objects["Plane"])
     assert bpy.ops.shading_models.preview(models={"PHONG"}, resolution=W) == {"FINISHED"}
+
+
+def test_from_principled_bsdf_sets_ks_n_and_os_by_the_documented_mapping():
+    sphere = scenes.uv_sphere()
+    mat = scenes.material("Shiny", specular_model="BLINN")
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    principled = mat.node_tree.nodes["Principled BSDF"]
+    for name, value in {"Roughness": 0.45, "IOR": 1.45, "Specular IOR Level": 0.6, "Specular Tint": (1.0, 0.8, 0.5, 1.0)}.items():
+        principled.inputs[name].default_value = value
+    sphere.data.materials.append(mat)
+    select_only(sphere)
+    assert (mat.shading_models.ks, mat.shading_models.shininess) == (0.5, 32.0)  # the defaults stay as they are
+    assert bpy.ops.shading_models.specular_from_principled() == {"FINISHED"}
+    alpha = 0.45**2
+    n = 2 / alpha**2 - 2  # Blinn-Phong for Beckmann's α (BLINN: (N·H)^n)
+    f0 = ((1.45 - 1) / (1.45 + 1)) ** 2 * 2 * 0.6
+    settings = mat.shading_models
+    assert settings.shininess == pytest.approx(n, rel=1e-6)
+    assert settings.ks == pytest.approx(f0 * (n + 8) / 8, rel=1e-6)
+    assert tuple(settings.specular_color) == pytest.approx((1.0, 0.8, 0.5), rel=1e-6)
+    settings.specular_model = "PHONG"
+    assert bpy.ops.shading_models.specular_from_principled() == {"FINISHED"}
+    assert settings.shininess == pytest.approx(n / 4, rel=1e-6)  # (R·V)^n: a quarter of N·H's exponent
+    # No Principled BSDF behind the output: the button is greyed out.
+    diffuse = mat.node_tree.nodes.new("ShaderNodeBsdfDiffuse")
+    mat.node_tree.links.new(diffuse.outputs["BSDF"], mat.node_tree.nodes["Material Output"].inputs["Surface"])
+    assert not bpy.ops.shading_models.specular_from_principled.poll()
