@@ -128,6 +128,22 @@ def read_pixels(image) -> np.ndarray:
     return buffer
 
 
+def rgb_pixels(image) -> np.ndarray | None:
+    """(H, W, 3) float32 RGB as Blender holds the image (rows from the bottom), or None
+    when it has no pixels (a file that cannot be loaded). Asking for them loads the file."""
+    width, height = image.size
+    count = len(image.pixels)
+    if not count or not width or not height:
+        return None
+    buffer = np.empty(count, np.float32)
+    image.pixels.foreach_get(buffer)
+    channels = count // (width * height)
+    buffer = buffer.reshape(height, width, channels)
+    if channels >= 3:
+        return np.ascontiguousarray(buffer[:, :, :3])
+    return np.ascontiguousarray(np.repeat(buffer[:, :, :1], 3, axis=2))  # grey (and alpha)
+
+
 def _resize(image, width: int, height: int) -> None:
     if tuple(image.size) == (width, height):
         return

@@ -30,7 +30,9 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.color import srgb_decode
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
+from . import albedo
 from .images import corner_uvs as corner_uvs_of
+from .images import rgb_pixels
 
 DIFFUSE_SOURCES = ("BASE_COLOR", "CUSTOM", "CYCLES_ALBEDO")
 # 8-bit images Blender hands over as stored: sRGB-encoded (decoded after interpolation,
@@ -69,8 +71,7 @@ def _rgb(values) -> tuple[float, float, float]:
 
 def node_label(node) -> str:
     """``Mix 'Mix.001'``: a node's kind and name, as messages name nodes."""
-    kind = node.bl_label or node.bl_idname
-    return f"{kind} '{node.name}'" if node.name != kind else f"'{node.name}'"
+    return f"{node.bl_label or node.bl_idname} '{node.name}'"
 
 
 def input_link(socket):
@@ -135,7 +136,7 @@ def diffuse_source(material, mesh=None) -> DiffuseSource:
     socket = bsdf.inputs["Base Color"]
     link = input_link(socket)
     if link is None:
-        return DiffuseSource("VALUE", _rgb(socket.default_value), f"The Base Color of {node_label(bsdf)}")
+        return DiffuseSource("VALUE", _rgb(socket.default_value), f"The Base Color value of '{bsdf.name}'")
     node = link.from_node
     where = f"Base Color of material '{material.name}'"
     if node.type != "TEX_IMAGE":
@@ -226,7 +227,7 @@ def _read_image(image, material_name: str):
     if image.source == "TILED":
         tiles, srgb = _read_tiles(image, material_name)
         return None, tiles, srgb
-    pixels = image_pixels(image)
+    pixels = rgb_pixels(image)
     if pixels is None:
         raise _missing(image, material_name)
     return pixels, None, _stored_srgb(image)
@@ -234,22 +235,6 @@ def _read_image(image, material_name: str):
 
 def _stored_srgb(image) -> bool:
     return not image.is_float and image.colorspace_settings.name == SRGB
-
-
-def image_pixels(image) -> np.ndarray | None:
-    """(H, W, 3) float32 RGB as Blender holds the image (rows from the bottom), or None
-    when it has no pixels (a file that cannot be loaded). Asking for them loads the file."""
-    width, height = image.size
-    count = len(image.pixels)
-    if not count or not width or not height:
-        return None
-    buffer = np.empty(count, np.float32)
-    image.pixels.foreach_get(buffer)
-    channels = count // (width * height)
-    buffer = buffer.reshape(height, width, channels)
-    if channels >= 3:
-        return np.ascontiguousarray(buffer[:, :, :3])
-    return np.ascontiguousarray(np.repeat(buffer[:, :, :1], 3, axis=2))  # grey (and alpha)
 
 
 def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool]:
@@ -328,7 +313,7 @@ def _tile_files(image) -> dict[int, str]:
 def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool]:
     loaded = bpy.data.images.load(path, check_existing=False)
     try:
-        pixels = image_pixels(loaded)
+        pixels = rgb_pixels(loaded)
         if pixels is None:
             raise _missing(image, material_name, path)
         return pixels, bool(loaded.is_float)
@@ -339,34 +324,46 @@ def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool]:
 # --- one object's textures -------------------------------------------------------------------
 
 
-def surface_textures(materials: list, mesh, corner_rows: np.ndarray, cache: dict | None = None):
-    """(the core's ``SurfaceTextures`` or None, notes) for an object whose table rows are
-    ``materials`` (``scene.row_materials``) and whose face corners take ``corner_rows``.
+def surface_textures(obj, materials: list, mesh, corner_rows: np.ndarray, cache: dict | None = None):
+    """(the core's ``SurfaceTextures`` or None, notes) for ``obj``, whose table rows are
+    ``materials`` (``scene.row_materials``) and whose (evaluated) ``mesh``'s face corners
+    take ``corner_rows``.
 
-    Only rows that faces use are read. Notes: Base Colors that cannot be read (by node),
-    and UDIM tiles that corners' UVs fall in but the image lacks (magenta, as in Cycles).
+    Only rows that faces use are read; rows whose source is Cycles Albedo share one
+    Cycles bake of the object (``albedo.py``). Notes: Base Colors that cannot be read
+    (by node), and UDIM tiles that corners' UVs fall in but the image lacks (magenta, as
+    in Cycles).
     """
+    cache = {} if cache is None else cache
     used = set(np.unique(corner_rows).tolist()) if len(corner_rows) else set()
     notes: list[str] = []
     textures: list[Texture | None] = [None] * len(materials)
     uv_maps = [0] * len(materials)
     names: list[str] = []
-    for row, material in enumerate(materials):
-        if row not in used or material is None:
-            continue
-        source = diffuse_source(material)
+    sources = {row: diffuse_source(m) for row, m in enumerate(materials) if row in used and m is not None}
+    albedo_rows = [row for row, source in sources.items() if source.kind == "CYCLES_ALBEDO"]
+    for row, source in sources.items():
+        material = materials[row]
         if source.kind == "UNREADABLE":
             r, g, b = source.color
             notes.append(
                 f"{source.problem}: Od is its Custom colour ({r:.3f}, {g:.3f}, {b:.3f}) instead; "
                 "set its Diffuse Source to Cycles Albedo to bake any node setup"
             )
-        if not source.textured:
+        if not (source.textured or row in albedo_rows):
             continue
         name = texture_uv_map(mesh, source, material.name)
         if name not in names:
             names.append(name)
-        textures[row], uv_maps[row] = read_texture(source, material.name, cache), names.index(name)
+        if source.textured:
+            textures[row] = read_texture(source, material.name, cache)
+        else:
+            resolution = max(materials[r].shading_models.albedo_resolution for r in albedo_rows)
+            key = ("albedo", obj.name_full, name, resolution)
+            if key not in cache:
+                cache[key] = albedo.bake_albedo(obj, name, resolution)
+            textures[row] = cache[key]
+        uv_maps[row] = names.index(name)
     if not names:
         return None, notes
     corner_uvs = tuple(corner_uvs_of(mesh, name) for name in names)

@@ -227,3 +227,38 @@ def test_float_and_non_colour_textures_are_read_as_cycles_reads_them(kind, tmp_p
     ours = ours_image("Phong")[:, :3]
     theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
     compare(ours, theirs, "Linear", None, f"Od of a {kind} texture (Linear, REPEAT) vs Cycles")
+
+
+def test_the_cycles_albedo_fallback_reads_any_node_tree_as_cycles_renders_its_colour():
+    texture = scenes.image("Albedo", scenes.pattern(16, 16, seed=4), "PACKED")
+    plane = sampling_scene(texture, "Linear", "REPEAT", skewed)
+    material = plane.data.materials[0]
+    tree = material.node_tree
+    principled = tree.nodes["Principled BSDF"]
+    principled.inputs["Specular IOR Level"].default_value = 0.5  # the fallback takes the specular layer out itself
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type, mix.name = "RGBA", "MULTIPLY", "Tint"
+    mix.inputs["Factor"].default_value = 0.8
+    mix.inputs[7].default_value = (0.9, 0.5, 0.2, 1.0)  # B
+    tree.links.new(tree.nodes["Albedo"].outputs["Color"], mix.inputs[6])  # A
+    tree.links.new(mix.outputs[2], principled.inputs["Base Color"])  # Result (colour)
+    material.shading_models.diffuse_source = "CYCLES_ALBEDO"
+    size = 64
+    material.shading_models.albedo_resolution = size
+    engine, nodes = bpy.context.scene.render.engine, len(tree.nodes)
+    bake_settings = bpy.context.scene.render.bake
+    bake_settings.margin, bake_settings.use_clear = 3, False
+    bpy.context.scene.render.engine = "BLENDER_EEVEE_NEXT" if bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0) == {"FINISHED"}
+    # Everything the albedo bake changed is back.
+    assert bpy.context.scene.render.engine != "CYCLES" and len(tree.nodes) == nodes
+    assert principled.inputs["Specular IOR Level"].default_value == 0.5
+    assert "Shading Models albedo (temporary)" not in bpy.data.images
+    assert [o.name for o in bpy.context.selected_objects] == ["Plane"]
+    assert (bake_settings.margin, bake_settings.use_clear) == (3, False)
+    bpy.context.scene.render.engine = engine
+    ours = ours_image("Phong")[:, :3]
+    principled.inputs["Specular IOR Level"].default_value = 0.0
+    theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
+    compare(ours, theirs, "Linear", None, "Od from the Cycles albedo fallback (a Mix node) vs Cycles' DIFFUSE COLOR")
+    assert np.ptp(ours, axis=0).max() > 0.2

@@ -79,7 +79,7 @@ def test_material_panel(lit_scene):
     assert props == ["ka", "kd", "diffuse_source", "ks", "shininess", "specular_color", "specular_model"]
     assert ("operator", "shading_models.specular_from_principled") in log
     # The default source, Base Color: what it reads and its colour (Blender 4.5's new materials have no nodes).
-    reads = "The viewport colour (the material has no nodes)" if lit_scene.material.node_tree is None else "The Base Color of 'Principled BSDF'"
+    reads = "The viewport colour (the material has no nodes)" if lit_scene.material.node_tree is None else "The Base Color value of 'Principled BSDF'"
     assert ("label", reads) in log
     assert ("label", "RGB 231 231 231 · CMYK 0 0 0 9 %") in log
 

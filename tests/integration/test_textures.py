@@ -309,3 +309,30 @@ def test_from_principled_bsdf_sets_ks_n_and_os_by_the_documented_mapping():
     diffuse = mat.node_tree.nodes.new("ShaderNodeBsdfDiffuse")
     mat.node_tree.links.new(diffuse.outputs["BSDF"], mat.node_tree.nodes["Material Output"].inputs["Surface"])
     assert not bpy.ops.shading_models.specular_from_principled.poll()
+
+
+def test_the_cycles_albedo_fallback_works_for_vertex_colours_and_leaves_the_scene_as_it_was(capfd):
+    sphere = scenes.uv_sphere()
+    mat = scenes.material("Mixed", **AMBIENT)
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    tree = mat.node_tree
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["Factor"].default_value = 0.25
+    mix.inputs[6].default_value = (0.8, 0.2, 0.1, 1.0)  # A
+    mix.inputs[7].default_value = (0.0, 0.4, 0.9, 1.0)  # B
+    tree.links.new(mix.outputs[2], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    sphere.data.materials.append(mat)
+    select_only(sphere)
+    assert bake() == {"FINISHED"}
+    assert "comes from Mix 'Mix', which the add-on cannot read" in capfd.readouterr().out
+    mat.shading_models.diffuse_source = "CYCLES_ALBEDO"
+    mat.shading_models.albedo_resolution = 64
+    images, nodes = set(bpy.data.images.keys()), len(tree.nodes)
+    assert bake() == {"FINISHED"}
+    assert "cannot read" not in capfd.readouterr().out
+    mixed = 0.75 * np.array([0.8, 0.2, 0.1]) + 0.25 * np.array([0.0, 0.4, 0.9])  # Mix's linear blend, by hand
+    np.testing.assert_allclose(colors(sphere.data, "Gouraud")[:, :3], np.tile(mixed, (len(sphere.data.vertices), 1)), atol=1e-5)
+    assert set(bpy.data.images.keys()) == images and len(tree.nodes) == nodes
+    assert bpy.context.scene.render.engine != "CYCLES" and bpy.context.view_layer.objects.active == sphere
