@@ -74,11 +74,41 @@ def main() -> int:
     step(log, "save the scene", str(blend.relative_to(blender_env.REPO)),
          bpy.ops.wm.save_as_mainfile, filepath=str(blend), check_existing=False)
     vertices = sum(len(o.data.vertices) for o in objects)
-    print(f"\nShading Models demo: {len(objects)} objects, {vertices:,} vertices, 2 coloured lights")
+    textured_spot(log)
+    print(f"\nShading Models demo: {len(objects)} objects, {vertices:,} vertices, 2 coloured lights; a textured Spot")
     for what, seconds, output in log:
         print(f"  {what:<40} {seconds:7.3f} s  {output}")
     print(f"  {'total':<40} {time.perf_counter() - started:7.3f} s")
     return 0
+
+
+def textured_spot(log: list) -> None:
+    """Spot with a procedural texture (numpy) driving its Base Color, baked with its own
+    colours: vertex colours (per corner where the UV seams split them), a Phong image,
+    the preview sheet and a Cycles render of the image through the preview material."""
+    mesh = showcase.spot_mesh()
+    spot = step(log, "build the textured Spot scene", mesh.name if mesh.is_file() else "UV sphere (spot.obj missing)",
+                showcase.build_spot_scene, mesh, None, RENDER_SIZE)
+    step(log, "texture Spot's Base Color", "512² procedural checker × hue, packed", showcase.texture_spot, spot)
+    showcase.select_only([spot])
+    step(log, "bake GOURAUD (textured) → colour attribute", "'Gouraud'", bpy.ops.shading_models.bake, model="GOURAUD")
+    domain = spot.data.color_attributes["Gouraud"].domain.lower()
+    log[-1] = (log[-1][0], log[-1][1], f"'Gouraud', {domain} domain (the texture differs across UV seams)")
+    image = OUT / "images" / "spot_textured_phong.png"
+    step(log, "bake PHONG (textured) → 1024² image", str(image.relative_to(blender_env.REPO)),
+         showcase.bake_image, spot, "PHONG", image, 1024)
+    preview = OUT / "spot_textured_preview.png"
+    step(log, "preview sheet of textured Spot, 4 models", str(preview.relative_to(blender_env.REPO)),
+         bpy.ops.shading_models.preview, resolution=400, filepath=str(preview))
+    render = OUT / "spot_textured.png"
+    step(log, "Cycles render of the textured Phong image", str(render.relative_to(blender_env.REPO)),
+         showcase.render, render, RENDER_SIZE)
+    blend = OUT / "spot_textured.blend"
+    step(log, "save the textured Spot scene", str(blend.relative_to(blender_env.REPO)),
+         bpy.ops.wm.save_as_mainfile, filepath=str(blend), check_existing=False)
+
+
+RENDER_SIZE = (480, 480)
 
 
 if __name__ == "__main__":

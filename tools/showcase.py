@@ -9,6 +9,7 @@ Cycles' lighting.
 from __future__ import annotations
 
 import importlib
+import os
 import time
 from pathlib import Path
 
@@ -122,6 +123,45 @@ def build_spot_scene(mesh: Path, decimate: float | None = 0.1, size=(400, 400)):
     camera.location = centre + (Vector(location) - centre) * 1.15  # a little room around her
     bpy.context.view_layer.update()
     return obj
+
+
+def albedo_pattern(size: int = 512) -> np.ndarray:
+    """(size, size, 4) 8-bit values (k/255), rows from the bottom: a procedural texture
+    written with numpy, a checker of 16 × 16 squares over a hue sweep in u and a
+    brightness ramp in v, with thin dark rings, so textured shading shows at a glance."""
+    u, v = np.meshgrid((np.arange(size) + 0.5) / size, (np.arange(size) + 0.5) / size)
+    hue = np.stack([np.cos(2 * np.pi * (u - k / 3)) * 0.5 + 0.5 for k in range(3)], -1)
+    checker = ((np.floor(u * 16) + np.floor(v * 16)) % 2)[..., None]
+    rgb = hue * (0.45 + 0.55 * v[..., None]) * (0.55 + 0.45 * checker)
+    rings = np.abs(np.sin(np.hypot(u - 0.5, v - 0.5) * 24 * np.pi)) < 0.15
+    rgb[rings] *= 0.25
+    pixels = np.ones((size, size, 4), np.float32)
+    pixels[..., :3] = np.round(np.clip(rgb, 0, 1) * 255) / 255
+    return pixels
+
+
+def texture_spot(obj, size: int = 512):
+    """Give ``obj`` (Spot) a material whose Principled BSDF's Base Color is an Image
+    Texture of :func:`albedo_pattern` (packed), so the bakes take Od from it."""
+    image = bpy.data.images.new("Spot albedo", size, size, alpha=True)
+    image.pixels.foreach_set(albedo_pattern(size).ravel())
+    image.pack()
+    material = _material("Spot textured", ka=0.15, kd=0.8, ks=0.35, shininess=30)
+    if material.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        material.use_nodes = True
+    tree = material.node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    tree.links.new(node.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    obj.data.materials.clear()
+    obj.data.materials.append(material)
+    return material
+
+
+def spot_mesh() -> Path:
+    """Spot's OBJ: ``$SHADING_MODELS_MESHES/spot.obj``, else ``../shared/meshes/spot.obj`` beside the repo."""
+    folder = os.environ.get("SHADING_MODELS_MESHES")
+    return Path(folder) / "spot.obj" if folder else Path(__file__).resolve().parents[2] / "shared" / "meshes" / "spot.obj"
 
 
 def bake_image(obj, model: str, path: Path, resolution: int = 512) -> Path:
