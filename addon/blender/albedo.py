@@ -2,7 +2,7 @@
 
 For one object: its materials each get a temporary Image Texture node holding a
 temporary float image (the node Cycles bakes into), every Principled BSDF's Specular IOR
-Level is set to 0 (facts.md: Cycles' DIFFUSE/COLOR pass is then the Base Color, not the
+Level is set to 0 (measured: Cycles' DIFFUSE/COLOR pass is then the Base Color, not the
 Base Color darkened by the specular layer), and Cycles bakes ``DIFFUSE`` with
 ``pass_filter={'COLOR'}`` through the mesh's active render UV map, with a margin so that
 bilinear lookups near UV seams stay inside the bake. The pixels are read once; then the

@@ -15,11 +15,12 @@ up at UVs the way Cycles' CPU kernel does (measured against Cycles' own bakes, b
   wraps them, ``EXTEND`` repeats the edge texel, ``CLIP`` reads black (0) outside,
   ``MIRROR`` reflects (``…, 1, 0 | 0, 1, …``);
 - the interpolation is done on the stored values and only then decoded: an 8-bit sRGB
-  texture is interpolated sRGB-encoded (facts.md);
+  texture is interpolated sRGB-encoded (measured: decoding first is off by p99 0.15);
 - UDIM: the tile is ``1001 + ⌊u⌋₀ + 10·⌊v⌋₀`` where ``⌊·⌋₀`` truncates toward zero, as
   Cycles does (so ``u`` in (−1, 0) reads tile 1001, wrapped by the extension); the lookup
   is in the tile's own coordinates ``(u − ⌊u⌋₀, v − ⌊v⌋₀)``; a UV whose tile the image does
-  not have, or with ``u ≥ 10`` or a negative tile, reads Cycles' missing-texture magenta.
+  not have, or with no tile number (``u ≥ 10``, ``u ≤ −1`` or ``v ≤ −1``), reads Cycles'
+  missing-texture magenta.
 
 Everything here is numpy; the bridge (``blender/textures.py``) reads the pixels once.
 """
