@@ -4,8 +4,8 @@ For one object: its materials each get a temporary Image Texture node holding a
 temporary float image (the node Cycles bakes into), every Principled BSDF's Specular IOR
 Level is set to 0 (measured: Cycles' DIFFUSE/COLOR pass is then the Base Color, not the
 Base Color darkened by the specular layer), and Cycles bakes ``DIFFUSE`` with
-``pass_filter={'COLOR'}`` through the mesh's active render UV map, with a margin so that
-bilinear lookups near UV seams stay inside the bake. The pixels are read once; then the
+``pass_filter={'COLOR'}`` through the mesh's active render UV map, with an EXTEND margin
+so that bilinear lookups near UV seams stay inside the bake. The pixels are read once; then the
 nodes, the image, the Specular IOR Levels, the render engine, its sample count and the
 selection are put back as they were, whatever happened. The result is the core's
 ``Texture`` (linear float, Linear, EXTEND), sampled like any texture at each sample's UV.
@@ -20,6 +20,8 @@ from ..shading.texture import Texture
 from .images import rgb_pixels
 
 MARGIN = 16  # texels Cycles extends the albedo beyond the UV islands
+# How: EXTEND. Blender 5.3.1's default ADJACENT_FACES margin darkens texels of a constant
+# albedo on a UV sphere to 0.745 of it (measured; 4.5.17 and 5.0.1 keep it to 1e-7).
 IMAGE_NAME = "Shading Models albedo (temporary)"
 
 
@@ -43,11 +45,11 @@ def bake_albedo(obj, uv_map: str, resolution: int) -> Texture:
         state.prepare(image)
         result = bpy.ops.object.bake(
             type="DIFFUSE", pass_filter={"COLOR"}, target="IMAGE_TEXTURES", uv_layer=uv_map, margin=MARGIN,
-            use_clear=True, use_selected_to_active=False, save_mode="INTERNAL",
+            margin_type="EXTEND", use_clear=True, use_selected_to_active=False, save_mode="INTERNAL",
         )
         if result != {"FINISHED"}:
             raise BakeError(f"Cycles' albedo bake of '{obj.name}' returned {result}")
-        pixels = rgb_pixels(image)
+        pixels, _ = rgb_pixels(image)
     except RuntimeError as error:  # bpy.ops reports Cycles' errors as RuntimeError
         raise BakeError(f"Cycles' albedo bake of '{obj.name}' failed: {str(error).removeprefix('Error: ').strip()}") from None
     finally:

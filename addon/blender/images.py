@@ -128,20 +128,22 @@ def read_pixels(image) -> np.ndarray:
     return buffer
 
 
-def rgb_pixels(image) -> np.ndarray | None:
+def rgb_pixels(image) -> tuple[np.ndarray | None, float]:
     """(H, W, 3) float32 RGB as Blender holds the image (rows from the bottom), or None
-    when it has no pixels (a file that cannot be loaded). Asking for them loads the file."""
+    when it has no pixels (a file that cannot be loaded), and its smallest alpha (1 when
+    it has no alpha channel). Asking for the pixels loads the file."""
     width, height = image.size
     count = len(image.pixels)
     if not count or not width or not height:
-        return None
+        return None, 1.0
     buffer = np.empty(count, np.float32)
     image.pixels.foreach_get(buffer)
     channels = count // (width * height)
     buffer = buffer.reshape(height, width, channels)
+    alpha = float(buffer[:, :, channels - 1].min()) if channels in (2, 4) else 1.0
     if channels >= 3:
-        return np.ascontiguousarray(buffer[:, :, :3])
-    return np.ascontiguousarray(np.repeat(buffer[:, :, :1], 3, axis=2))  # grey (and alpha)
+        return np.ascontiguousarray(buffer[:, :, :3]), alpha
+    return np.ascontiguousarray(np.repeat(buffer[:, :, :1], 3, axis=2)), alpha  # grey (and alpha)
 
 
 def _resize(image, width: int, height: int) -> None:

@@ -201,17 +201,18 @@ def _uv_map(node) -> tuple[str, str, str]:
 # --- pixels --------------------------------------------------------------------------------
 
 
-def read_texture(source: DiffuseSource, material_name: str, cache: dict | None = None) -> Texture:
+def read_texture(source: DiffuseSource, material_name: str, cache: dict | None = None) -> tuple[Texture, float]:
     """The core's texture for a ``TEXTURE`` source: the image's pixels (read once per bake
-    when ``cache`` is given) with the node's interpolation and extension."""
+    when ``cache`` is given) with the node's interpolation and extension; and the image's
+    smallest alpha (alpha is not read: Cycles renders texels with alpha below 1 darker)."""
     node = source.node
     image = node.image
     cache = {} if cache is None else cache
     key = image.name_full
     if key not in cache:
         cache[key] = _read_image(image, material_name)
-    pixels, tiles, srgb = cache[key]
-    return Texture(pixels, srgb, node.interpolation, node.extension, tiles, image.name)
+    pixels, tiles, srgb, alpha = cache[key]
+    return Texture(pixels, srgb, node.interpolation, node.extension, tiles, image.name), alpha
 
 
 def _missing(image, material_name: str, path: str = "") -> BakeError:
@@ -223,21 +224,21 @@ def _missing(image, material_name: str, path: str = "") -> BakeError:
 
 
 def _read_image(image, material_name: str):
-    """(pixels or None, tiles or None, srgb) of an image, as Blender holds them."""
+    """(pixels or None, tiles or None, srgb, smallest alpha) of an image, as Blender holds them."""
     if image.source == "TILED":
-        tiles, srgb = _read_tiles(image, material_name)
-        return None, tiles, srgb
-    pixels = rgb_pixels(image)
+        tiles, srgb, alpha = _read_tiles(image, material_name)
+        return None, tiles, srgb, alpha
+    pixels, alpha = rgb_pixels(image)
     if pixels is None:
         raise _missing(image, material_name)
-    return pixels, None, _stored_srgb(image)
+    return pixels, None, _stored_srgb(image), alpha
 
 
 def _stored_srgb(image) -> bool:
     return not image.is_float and image.colorspace_settings.name == SRGB
 
 
-def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool]:
+def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool, float]:
     """Every UDIM tile's pixels: from the packed files, else the tiles' files, else (8-bit
     images whose tiles exist only in memory, or have unsaved edits) from a copy saved
     into a temporary folder. Each is loaded by Blender itself, so it decodes as Blender does."""
@@ -265,14 +266,14 @@ def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool]
             if path is None or not os.path.isfile(path):
                 raise _missing(image, material_name, path or f"tile {number}")
             loaded[number] = _load_file(path, image, material_name)
-    floats = {n for n, (_, is_float) in loaded.items() if is_float}
+    floats = {n for n, (_, is_float, _) in loaded.items() if is_float}
     srgb = not floats and image.colorspace_settings.name == SRGB
     tiles = {}
-    for number, (pixels, is_float) in loaded.items():
+    for number, (pixels, is_float, _) in loaded.items():
         if floats and not is_float and image.colorspace_settings.name == SRGB:
             pixels = srgb_decode(pixels).astype(np.float32)  # mixed depths: decode the 8-bit tiles first
         tiles[number] = pixels
-    return tiles, srgb
+    return tiles, srgb, min((alpha for _, _, alpha in loaded.values()), default=1.0)
 
 
 def _save_tiles(image, folder: str, numbers: list[int]) -> dict[int, str]:
@@ -310,13 +311,13 @@ def _tile_files(image) -> dict[int, str]:
     return files
 
 
-def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool]:
+def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool, float]:
     loaded = bpy.data.images.load(path, check_existing=False)
     try:
-        pixels = rgb_pixels(loaded)
+        pixels, alpha = rgb_pixels(loaded)
         if pixels is None:
             raise _missing(image, material_name, path)
-        return pixels, bool(loaded.is_float)
+        return pixels, bool(loaded.is_float), alpha
     finally:
         bpy.data.images.remove(loaded)
 
@@ -356,7 +357,13 @@ def surface_textures(obj, materials: list, mesh, corner_rows: np.ndarray, cache:
         if name not in names:
             names.append(name)
         if source.textured:
-            textures[row] = read_texture(source, material.name, cache)
+            textures[row], alpha = read_texture(source, material.name, cache)
+            if alpha < 1.0:
+                notes.append(
+                    f"The image '{textures[row].name}' (Base Color of material '{material.name}') has texels with "
+                    f"alpha down to {alpha:.2f}: Od is their colour as stored, which Cycles renders darker; set the "
+                    "Diffuse Source to Cycles Albedo to follow Cycles"
+                )
         else:
             resolution = max(materials[r].shading_models.albedo_resolution for r in albedo_rows)
             key = ("albedo", obj.name_full, name, resolution)

@@ -218,7 +218,8 @@ def test_udim_tiles_are_chosen_as_cycles_chooses_them(interpolation, tmp_path):
 def test_float_and_non_colour_textures_are_read_as_cycles_reads_them(kind, tmp_path):
     pixels = scenes.pattern(6, 4, seed=8)
     if kind == "float":
-        texture = scenes.image("Values", pixels * 1.7, "PACKED", float_buffer=True)
+        pixels[..., :3] *= 1.7  # colours above 1; alpha stays 1 (Cycles weighs colours by alpha)
+        texture = scenes.image("Values", pixels, "PACKED", float_buffer=True)
     else:
         texture = scenes.image("Values", pixels, "FILE", tmp_path, colour_space="Non-Color")
     plane = sampling_scene(texture, "Linear", "REPEAT", skewed)

@@ -97,7 +97,9 @@ def test_an_image_bake_reads_the_texture_at_each_texel(kind, model, tmp_path):
 def test_a_float_texture_is_read_linear_and_a_non_color_one_as_stored(tmp_path):
     plane = scenes.uv_plane()
     values = scenes.pattern(W, H, seed=3)
-    float_image = scenes.image("Float", values * 1.5, "PACKED", float_buffer=True)
+    bright = values.copy()
+    bright[..., :3] *= 1.5  # colours above 1, alpha 1
+    float_image = scenes.image("Float", bright, "PACKED", float_buffer=True)
     scenes.image("Data", values, "FILE", tmp_path, colour_space="Non-Color").use_fake_user = True
     plane.data.materials.append(scenes.textured_material("FloatTex", float_image, "Closest", **AMBIENT))
     scenes.reopen(tmp_path / "float.blend")
@@ -336,3 +338,14 @@ def test_the_cycles_albedo_fallback_works_for_vertex_colours_and_leaves_the_scen
     np.testing.assert_allclose(colors(sphere.data, "Gouraud")[:, :3], np.tile(mixed, (len(sphere.data.vertices), 1)), atol=1e-5)
     assert set(bpy.data.images.keys()) == images and len(tree.nodes) == nodes
     assert bpy.context.scene.render.engine != "CYCLES" and bpy.context.view_layer.objects.active == sphere
+
+
+def test_a_texture_with_alpha_below_one_is_read_as_stored_with_a_warning(capfd):
+    plane = scenes.uv_plane()
+    pixels = scenes.pattern(W, H)
+    pixels[0, 0, 3] = 0.5
+    plane.data.materials.append(scenes.textured_material("Textured", scenes.image("Albedo", pixels), "Closest", **AMBIENT))
+    select_only(plane)
+    assert bake(target="IMAGE", model="PHONG", width=W, height=H, margin=0) == {"FINISHED"}
+    assert "The image 'Albedo' (Base Color of material 'Textured') has texels with alpha down to 0.50" in capfd.readouterr().out
+    np.testing.assert_allclose(baked_image("Phong"), expected_od("Albedo"), atol=2e-6)
