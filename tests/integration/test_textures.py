@@ -126,11 +126,8 @@ def test_vertex_colours_are_the_texture_at_each_corner_and_split_corners_only_wh
     plane = bpy.data.objects["Plane"]
     select_only(plane)
     assert bake(model="GOURAUD") == {"FINISHED"}
-    attribute = plane.data.color_attributes["Gouraud"]
-    assert attribute.domain == "POINT"
-    uv = np.empty(len(plane.data.loops) * 2, np.float32)
-    plane.data.uv_layers["Tex"].data.foreach_get("uv", uv)
-    uv = uv.reshape(-1, 2).astype(np.float64)
+    assert plane.data.color_attributes["Gouraud"].domain == "POINT"
+    uv = texture_uvs(plane.data)
     corner_verts = np.array([loop.vertex_index for loop in plane.data.loops])
     stored = scenes.image_pixels("Albedo")[..., :3].astype(np.float64)
 
@@ -151,11 +148,8 @@ def test_vertex_colours_are_the_texture_at_each_corner_and_split_corners_only_wh
     for corner in range(first.loop_start, first.loop_start + first.loop_total):
         plane.data.uv_layers["Tex"].data[corner].uv = (uv[corner] * 0.5 + 0.25).tolist()
     assert bake(model="GOURAUD") == {"FINISHED"}
-    attribute = plane.data.color_attributes["Gouraud"]
-    assert attribute.domain == "CORNER"
-    moved = np.empty(len(plane.data.loops) * 2, np.float32)
-    plane.data.uv_layers["Tex"].data.foreach_get("uv", moved)
-    moved = moved.reshape(-1, 2).astype(np.float64)
+    assert plane.data.color_attributes["Gouraud"].domain == "CORNER"
+    moved = texture_uvs(plane.data)
     expected = np.array([bilinear(*moved[c]) for c in range(len(corner_verts))])
     np.testing.assert_allclose(colors(plane.data, "Gouraud")[:, :3], expected, atol=2e-6)
     # FLAT: each face's corners carry its one colour, Od at its centroid's UV.
@@ -164,6 +158,12 @@ def test_vertex_colours_are_the_texture_at_each_corner_and_split_corners_only_wh
     for face in plane.data.polygons:
         corners = list(range(face.loop_start, face.loop_start + face.loop_total))
         np.testing.assert_allclose(flat[corners], np.tile(bilinear(*moved[corners].mean(axis=0)), (4, 1)), atol=2e-6)
+
+
+def texture_uvs(mesh, name="Tex"):
+    uv = np.empty(len(mesh.loops) * 2, np.float32)
+    mesh.uv_layers[name].data.foreach_get("uv", uv)
+    return uv.reshape(-1, 2).astype(np.float64)
 
 
 def test_udim_tiles_are_chosen_by_the_uvs_integer_part(tmp_path):
