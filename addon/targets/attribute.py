@@ -50,6 +50,7 @@ class AttributeResult(Timed):
     domain: str
     samples: int
     stages: dict[str, float]
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -61,8 +62,8 @@ class AttributeBake:
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
 
 
-def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch]:
-    """Light one mesh object at its vertices (nothing written)."""
+def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch, tuple[str, ...]]:
+    """Light one mesh object at its vertices (nothing written); with the surface's notes."""
     clock = Stopwatch()
     check_writable(obj)
     write.check_attribute_name(obj.data, options.output_name)
@@ -80,17 +81,17 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     if options.scale != 1.0:
         values = VertexColors(values.domain, values.colors * np.float32(options.scale))
     clock.lap("shading")
-    return values, clock
+    return values, clock, prepared.notes
 
 
 def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
     """Bake one mesh object's illumination into a colour attribute of its mesh."""
-    values, clock = shade_object(obj, inputs, options)
+    values, clock, notes = shade_object(obj, inputs, options)
     attribute = write.write_color_attribute(obj.data, options.output_name, values.domain, values.colors, options.color_type)
     if options.preview_material:
         write.show_preview(obj, write.preview_material())
     clock.lap("write")
-    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages)
+    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages, notes)
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
@@ -114,7 +115,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         return AttributeBake([], failures)
     staged = []
     try:
-        for obj, values, _ in shaded:
+        for obj, values, _, _ in shaded:
             staged.append(write.StagedAttribute(obj.data, options.output_name, values.domain, values.colors, options.color_type))
     except BaseException:
         for attribute in staged:
@@ -122,14 +123,14 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         raise
     cost = None
     if options.color_type == "BYTE_COLOR":
-        cost = byte_cost(np.concatenate([values.colors for _, values, _ in shaded]))
+        cost = byte_cost(np.concatenate([values.colors for _, values, _, _ in shaded]))
     results = []
-    for (obj, values, clock), attribute in zip(shaded, staged, strict=True):
+    for (obj, values, clock, notes), attribute in zip(shaded, staged, strict=True):
         name = attribute.commit().name
         if options.preview_material:
             write.show_preview(obj, write.preview_material())
         clock.lap("write")
-        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages))
+        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages, notes))
     return AttributeBake(results, [], cost)
 
 
@@ -138,6 +139,7 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     baked = bake.results
     if not baked:
         return lines
+    lines += [("WARNING", note) for note in dict.fromkeys(n for r in baked for n in r.notes)]
     model = MODELS[options.model]
     values = sum(r.samples for r in baked)
     seconds = sum(r.seconds for r in baked)

@@ -155,8 +155,9 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
         degenerate = overlapped = 0
+        notes: list[str] = []
         for obj in members:
-            texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock)
+            texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock, notes)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
             done += 1
@@ -165,12 +166,12 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         if options.scale != 1.0:
             rgba[:, :3] *= np.float32(options.scale)
         clock.lap("margin")
-        shaded.append((rgba, covered, grown, degenerate, overlapped, clock))
+        shaded.append((rgba, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes))))
     written = images.commit_images(
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, path, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock) in zip(
+    for (_, members), plan, path, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes) in zip(
         groups, plans, paths_, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -182,7 +183,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         clock.lap("write image")
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
-            plan.notes, created, cost, clock.stages,
+            plan.notes + notes, created, cost, clock.stages,
         ))
     return results
 
@@ -206,12 +207,16 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, colors: np.ndarray) -> Non
 
 
 def shade_object_texels(
-    obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch
+    obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch,
+    notes: list[str] | None = None,
 ) -> Steps:
     """Shade every texel that ``obj``'s UV triangles cover, yielding the fraction done;
-    returns the counts of degenerate UV triangles and of texels covered twice."""
+    returns the counts of degenerate UV triangles and of texels covered twice (the surface's
+    notes go into ``notes``)."""
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
+    if notes is not None:
+        notes.extend(prepared.notes)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)

@@ -31,7 +31,7 @@ from ..shading.screen import (
     view_frame,
     visible_bounds,
 )
-from ..surface import Inputs, NormalOptions, ObjectSurface, prepare_surface
+from ..surface import Inputs, NormalOptions, ObjectSurface, bake_notes, prepare_surface
 from . import memory
 from .base import Report, Steps, Target
 from .sheet import EXTRAS, contact_sheet, extra_map
@@ -126,6 +126,7 @@ class Preview:
     created: str = ""  # the report line of a folder created for the file
     scales: dict[str, dict[str, float]] = field(default_factory=dict)  # extra → object → its heat map's top
     owner: np.ndarray | None = None  # (H, W) the object covering most of each pixel's samples, −1 none
+    notes: tuple[str, ...] = ()  # warnings of the objects' surfaces (Base Colors not read)
 
 
 def framed_camera(inputs: Inputs, options: PreviewOptions, triangles: list[np.ndarray]) -> Camera:
@@ -199,7 +200,8 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
             shown.append((EXTRAS[extra].title, heat_tile(values, alpha, top), top))
     sheet = contact_sheet(shown, cam.width, cam.height)
     seconds["sheet"] = time.perf_counter() - start
-    return Preview(sheet, tiles, seconds, (cam.width, cam.height), scales=scales, owner=owner)
+    notes = bake_notes(prepared)
+    return Preview(sheet, tiles, seconds, (cam.width, cam.height), scales=scales, owner=owner, notes=notes)
 
 
 def add_colours(colour: np.ndarray, views: list[ObjectView], shaders: list) -> None:
@@ -247,7 +249,8 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
 def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
     total = sum(preview.seconds.values())
     framing = ", framed to the objects" if options.framing == "FIT" else ""
-    lines = [("INFO", preview.created)] * bool(preview.created) + [(
+    warnings = [("WARNING", note) for note in preview.notes]
+    lines = warnings + [("INFO", preview.created)] * bool(preview.created) + [(
         "INFO",
         f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]}, "
         f"{options.samples} sample(s) per pixel{framing}, in {total:.2f} s "

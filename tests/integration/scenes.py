@@ -68,10 +68,29 @@ def camera(location=(0, -6, 2), look_at=(0, 0, 0), ortho=False):
 
 
 def material(name, **coefficients):
+    """A material with the add-on's coefficients; giving ``diffuse_color`` makes it the
+    material's Od (diffuse source CUSTOM), unless a ``diffuse_source`` is given too."""
     mat = bpy.data.materials.new(name)
+    if "diffuse_color" in coefficients:
+        coefficients.setdefault("diffuse_source", "CUSTOM")
     for key, value in coefficients.items():
         setattr(mat.shading_models, key, value)
     return mat
+
+
+def diffuse_colour(mat) -> Vector:
+    """The spec's Od of a material without textures, read plainly: the Custom colour, or
+    the Principled BSDF's Base Color value (the viewport colour when there are no nodes)."""
+    if mat is None:
+        return Vector((0.8, 0.8, 0.8))
+    if mat.shading_models.diffuse_source == "CUSTOM":
+        return Vector(mat.shading_models.diffuse_color)
+    uses_nodes = mat.node_tree is not None and (bpy.app.version >= (5, 0, 0) or mat.use_nodes)
+    if not uses_nodes:
+        return Vector(mat.diffuse_color[:3])
+    principled = [n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"]
+    assert len(principled) == 1 and not principled[0].inputs["Base Color"].is_linked, "one plain Principled BSDF"
+    return Vector(principled[0].inputs["Base Color"].default_value[:3])
 
 
 def cycles_white(obj):
@@ -239,7 +258,7 @@ def reference_color(scene, mat, point: Vector, normal: Vector, lights=None) -> V
     s = mat.shading_models if mat is not None else None
     ka, kd, ks = (s.ka, s.kd, s.ks) if s else (0.2, 0.8, 0.5)
     n_exp = s.shininess if s else 32.0
-    od = Vector(s.diffuse_color) if s else Vector((0.8, 0.8, 0.8))
+    od = diffuse_colour(mat)
     os_ = Vector(s.specular_color) if s else Vector((1, 1, 1))
     blinn = s is not None and s.specular_model == "BLINN"
     settings = scene.shading_models
@@ -298,3 +317,105 @@ def face_average_normals(obj, weighting="UNIFORM"):
                 weight = 1.0
             sums[v] += weight * face_normal
     return [s.normalized() for s in sums], positions
+
+
+# --- textures ------------------------------------------------------------------------------
+
+
+def pattern(width, height, seed=0) -> np.ndarray:
+    """(H, W, 4) 8-bit values (k/255), rows from the bottom: a checker with a gradient and
+    noise in it, so neighbouring texels differ and no two rows are alike. Alpha 1."""
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(width), np.arange(height))
+    checker = ((i + j) % 2).astype(float)
+    rgb = np.stack([0.15 + 0.7 * checker, (i + 0.5) / width, (j + 0.5) / height], -1)
+    rgb = np.clip(rgb + rng.uniform(-0.1, 0.1, rgb.shape), 0, 1)
+    pixels = np.ones((height, width, 4))
+    pixels[..., :3] = np.round(rgb * 255) / 255
+    return pixels.astype(np.float32)
+
+
+def image(name, pixels, kind="PACKED", folder=None, float_buffer=False, colour_space=None):
+    """An image holding ``pixels`` (H, W, 4): ``GENERATED`` (in memory only), ``PACKED``
+    (generated, then packed into the .blend) or ``FILE`` (an 8-bit PNG, or an EXR when
+    ``float_buffer``, in ``folder``, loaded from there)."""
+    height, width = pixels.shape[:2]
+    img = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
+    img.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
+    if kind == "PACKED":
+        img.pack()
+    elif kind == "FILE":
+        path = str(folder / (name + (".exr" if float_buffer else ".png")))
+        img.filepath_raw = path
+        img.file_format = "OPEN_EXR" if float_buffer else "PNG"
+        img.save()
+        bpy.data.images.remove(img)
+        img = bpy.data.images.load(path)
+        img.name = name
+    if colour_space is not None:
+        img.colorspace_settings.name = colour_space
+    return img
+
+
+def textured_material(name, img, interpolation="Linear", extension="REPEAT", uv_map=None, **coefficients):
+    """A material whose Principled BSDF's Base Color is an Image Texture of ``img``, read
+    through a UV Map node naming ``uv_map`` (none: the Vector input is left unlinked), with
+    the BSDF's Specular IOR Level at 0 (so Cycles' diffuse colour is the Base Color)."""
+    mat = material(name, **coefficients)
+    if mat.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        mat.use_nodes = True
+    tree = mat.node_tree
+    principled = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    principled.inputs["Specular IOR Level"].default_value = 0.0
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.name = "Albedo"
+    node.image = img
+    node.interpolation = interpolation
+    node.extension = extension
+    tree.links.new(node.outputs["Color"], principled.inputs["Base Color"])
+    if uv_map is not None:
+        uv_node = tree.nodes.new("ShaderNodeUVMap")
+        uv_node.uv_map = uv_map
+        tree.links.new(uv_node.outputs["UV"], node.inputs["Vector"])
+    return mat
+
+
+def uv_plane(name="Plane", size=2.0, cuts=1, uv_maps=None):
+    """A square in the XY plane of side ``size`` (``cuts`` × ``cuts`` quads), whose UV map
+    'UVMap' is its position mapped onto the unit square; ``uv_maps``: more maps, each a
+    function of that UV, (L, 2) → (L, 2)."""
+    n = cuts + 1
+    xs = np.linspace(-size / 2, size / 2, n)
+    verts = [(x, y, 0.0) for y in xs for x in xs]
+    faces = [(j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i) for j in range(cuts) for i in range(cuts)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    corner_verts = np.array([v for f in faces for v in f])
+    uv = (np.array(verts)[corner_verts, :2] + size / 2) / size
+    for map_name, fn in {"UVMap": lambda uv: uv, **(uv_maps or {})}.items():
+        layer = mesh.uv_layers.new(name=map_name)
+        layer.data.foreach_set("uv", np.asarray(fn(uv), np.float32).ravel())
+    mesh.uv_layers["UVMap"].active_render = True
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def image_pixels(name) -> np.ndarray:
+    """(H, W, 4) pixels of an image as Blender holds them."""
+    img = bpy.data.images[name]
+    buffer = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(buffer)
+    return buffer.reshape(img.size[1], img.size[0], -1)
+
+
+def srgb_decode(c):
+    """IEC 61966-2-1, sRGB-encoded → linear, written out."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def reopen(path):
+    """Save the open file to ``path`` and open it again (references to data die: fetch by name)."""
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
