@@ -112,12 +112,20 @@ PREVIEW_MATERIAL = "Shading Models Preview"
 
 
 def preview_material(image=None, uv_map: str = ""):
-    """The emission material that shows a bake as it is.
+    """The unlit material that shows a bake as it is.
 
     Without ``image``: a Color Attribute node with no name, which reads the mesh's render
     colour attribute; every bake sets that to what it wrote, so one material shows
     whichever colour bake is current. With ``image``: that image through ``uv_map``
     (one material per image, "Shading Models Preview: <image>").
+
+    The colour is linked straight into the output's Surface. Blender renders that as an
+    Emission of strength 1 (EEVEE's ``ntree_shader_implicit_closure_cast`` and Cycles'
+    ``ShaderGraph::connect`` insert the node), and Blender's glTF exporter reads it as
+    unlit (``detect_shadeless_material``: a colour socket into the output), so with its
+    defaults the bake is COLOR_0 (or the base colour texture) of a KHR_materials_unlit
+    material. An explicit Emission node would be lit PBR to the exporter, which then
+    leaves the colour attribute out of COLOR_0 (docs/engines.md).
     """
     name = PREVIEW_MATERIAL if image is None else f"{PREVIEW_MATERIAL}: {image.name}"
     material = bpy.data.materials.get(name)
@@ -139,11 +147,9 @@ def preview_material(image=None, uv_map: str = ""):
         mapping.uv_map = uv_map
         mapping.location = (-650, 0)
         links.new(mapping.outputs["UV"], source.inputs["Vector"])
-    emission = nodes.new("ShaderNodeEmission")
     output = nodes.new("ShaderNodeOutputMaterial")
-    source.location, emission.location, output.location = (-400, 0), (-150, 0), (100, 0)
-    links.new(source.outputs["Color"], emission.inputs["Color"])
-    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    source.location, output.location = (-300, 0), (0, 0)
+    links.new(source.outputs["Color"], output.inputs["Surface"])
     return material
 
 
