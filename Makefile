@@ -3,6 +3,7 @@
 #   make test                 build the zip, run unit + integration tests (Blender 5.0)
 #   make test BLENDER=4.5     the same against Blender 4.5 LTS (venv .venv-4.5)
 #   make test-all             5.0, 4.5 and 5.3 (5.3 skipped when there is no python3.13)
+#   make validator            install Khronos' glTF-Validator (npm, tools/node) for the glTF tests
 #   make lint | build | venv | demo | bench | docs | fuzz | clean | distclean
 
 SHELL := /bin/bash
@@ -29,7 +30,10 @@ EXIT_NO_PYTHON := 3
 run_script = if [[ ! -f $(1) ]]; then echo "make: $(1) does not exist yet" >&2; exit 1; fi; \
 	echo "== $(PY) $(1)"; $(PY) $(1)
 
-.PHONY: venv build test test-all lint demo bench docs fuzz clean distclean help
+# Khronos' glTF-Validator, pinned in tools/node/package-lock.json (tests/integration/test_gltf.py).
+VALIDATOR := tools/node/node_modules/gltf-validator/package.json
+
+.PHONY: venv validator build test test-all lint demo bench docs fuzz clean distclean help
 
 help:
 	@sed -n 's/^#   //p' $(firstword $(MAKEFILE_LIST))
@@ -37,12 +41,20 @@ help:
 venv:
 	@tools/setup_venv.sh $(BLENDER) $(VENV)
 
+validator: $(VALIDATOR)
+
+$(VALIDATOR): tools/node/package.json tools/node/package-lock.json
+	@echo "== npm ci in tools/node (glTF-Validator)"
+	@command -v npm >/dev/null || { echo "make validator: npm is not installed (Debian: apt-get install nodejs npm)" >&2; exit 1; }
+	@cd tools/node && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
 build: venv
 	@echo "== build $(ZIP) with Blender $(BLENDER)"
 	@$(PY) tools/build_extension.py
 
 # pytest exits with 5 when it collected no tests: that is a failure here.
-test: build
+test: build validator
 	@echo "== test with Blender $(BLENDER) ($(VENV))"
 	@rc=0; $(PY) -m pytest tests -q || rc=$$?; \
 	if [[ $$rc -eq 5 ]]; then echo "make test: pytest collected no tests: failing" >&2; exit 1; fi; \
@@ -85,4 +97,4 @@ clean:
 	find . \( -path './.venv*' -o -path ./.git \) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean
-	rm -rf .venv .venv-*
+	rm -rf .venv .venv-* tools/node/node_modules
