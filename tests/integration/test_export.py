@@ -25,6 +25,7 @@ spec's formulas written out, and the patches' inks are written by hand.
 from __future__ import annotations
 
 import importlib
+import math
 
 import bpy
 import numpy as np
@@ -118,6 +119,7 @@ def folder_names(folder):
 
 def test_cmyk_inks_follow_the_spec_formula_of_the_srgb_colour(files, oiio, tmp_path):
     linear = colours()
+    linear[..., 3] = 1.0  # opaque: the inks of the colour itself (over paper: test_cmyk_paper.py)
     image = new_image("Colours", linear, float_buffer=True)
     path = tmp_path / "inks.tif"
     assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
@@ -168,7 +170,7 @@ PATCHES = [  # (name, linear RGB, textbook inks C, M, Y, K in 0-255)
 @pytest.mark.parametrize("float_buffer", [True, False], ids=["float-image", "byte-image"])
 def test_cmyk_patches_give_the_textbook_inks(oiio, tmp_path, float_buffer):
     linear = np.array([[rgb for _, rgb, _ in PATCHES]], np.float64)
-    pixels = np.concatenate([linear, np.full((1, len(PATCHES), 1), 0.5)], axis=-1)  # alpha is dropped
+    pixels = np.concatenate([linear, np.ones((1, len(PATCHES), 1))], axis=-1)  # opaque: the paper shows through none
     if not float_buffer:
         pixels[..., :3] = srgb_encoded(pixels[..., :3])  # what an 8-bit image holds
     image = new_image("Patches", pixels, float_buffer)
@@ -184,6 +186,7 @@ def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, tmp_path):
     """Read normally, OIIO turns the inks back into RGB (R = (1 − C)(1 − K)): exactly the
     8-bit colour that was converted, so within half a step of the screen's; alpha is gone."""
     linear = colours(8, 8)
+    linear[..., 3] = 1.0  # opaque, so the colour is the image's own (over paper: test_cmyk_paper.py)
     image = new_image("Colours", linear, float_buffer=True)
     path = tmp_path / "inks.tif"
     assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
@@ -191,6 +194,89 @@ def test_cmyk_file_reads_back_as_rgb_close_to_the_image(files, tmp_path):
     shown = srgb_encoded(linear[..., :3])
     assert np.abs(srgb_encoded(back[..., :3]) - shown).max() <= 0.5 * STEP + 1e-6
     np.testing.assert_array_equal(back[..., 3], 1.0)
+
+
+# --- CMYK over white paper -----------------------------------------------------------------
+#
+# Print has no alpha: each pixel is composited over white paper first, in linear light with
+# straight alpha, rgb_over_white = rgb·α + (1 − α), then sRGB-encoded and turned into inks.
+# Alpha 0 prints no ink; alpha 1 prints the colour itself.
+
+
+def over_white(linear):
+    """The spec's paper written out: RGB·α + (1 − α), colour and alpha clamped to [0, 1]."""
+    linear = np.clip(np.asarray(linear, np.float64), 0.0, 1.0)
+    alpha = linear[..., 3:]
+    return linear[..., :3] * alpha + (1.0 - alpha)
+
+
+def exported_inks(oiio, tmp_path, pixels, float_buffer=True):
+    """Export ``pixels`` (Image.pixels layout) as CMYK; the raw inks, 0-255, Blender's row order."""
+    image = new_image("Paper", pixels, float_buffer)
+    path = tmp_path / "paper.tif"
+    assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
+    spec, raw = read_raw(oiio, path, raw_color=True)
+    assert (spec.nchannels, tuple(spec.channelnames)) == (4, ("C", "M", "Y", "K")), "no alpha channel"
+    return raw[::-1].astype(np.float64)
+
+
+def inks_of_bytes(encoded):
+    """OIIO's conversion of the quantised sRGB colour (the formula of those bytes), 0-255."""
+    return naive_cmyk(np.round(encoded * 255.0) / 255.0) * 255.0
+
+
+@pytest.mark.parametrize("float_buffer", [True, False], ids=["float-image", "byte-image"])
+def test_cmyk_transparent_pixels_print_no_ink(oiio, tmp_path, float_buffer):
+    """Alpha 0 is bare paper, whatever colour the pixel holds: black, a primary, white."""
+    linear = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [0.2, 0.5, 0.7]]], np.float64)
+    pixels = np.concatenate([linear, np.zeros((1, 6, 1))], axis=-1)
+    inks = exported_inks(oiio, tmp_path, pixels, float_buffer)
+    np.testing.assert_array_equal(inks, 0.0)
+
+
+def test_cmyk_opaque_pixels_are_unchanged_and_partial_alpha_follows_the_formula(oiio, tmp_path):
+    """Alpha 1: the inks of the colour; ½: of rgb·½ + ½; any alpha: of rgb·α + (1 − α), each
+    within half a step of OIIO's conversion of that composite's 8-bit colour."""
+    linear = colours(12, 20, seed=11)
+    linear[:4, :, 3] = 1.0
+    linear[4:8, :, 3] = 0.5
+    linear[0, :2] = [[1, 0, 0, 1], [0, 0, 0, 1]]  # red, black
+    linear[4, 0] = [0, 0, 0, 0.5]  # black at half alpha: a grey
+    inks = exported_inks(oiio, tmp_path, linear)
+
+    opaque = inks_of_bytes(srgb_encoded(linear[:4, :, :3]))
+    assert np.abs(inks[:4] - opaque).max() <= 0.5 + 1e-6, "alpha 1 prints the colour itself"
+    assert inks[0, 0].tolist() == [0, 255, 255, 0] and inks[0, 1].tolist() == [0, 0, 0, 255]
+    half = inks_of_bytes(srgb_encoded(linear[4:8, :, :3] * 0.5 + 0.5))
+    assert np.abs(inks[4:8] - half).max() <= 0.5 + 1e-6, "alpha ½: rgb·½ + ½"
+    # Black at half alpha is linear grey 0.5, sRGB 188/255: K = 1 − 188/255.
+    assert inks[4, 0].tolist() == [0, 0, 0, 255 - round(float(srgb_encoded(0.5)) * 255)]
+    expected = inks_of_bytes(srgb_encoded(over_white(linear)))
+    assert np.abs(inks - expected).max() <= 0.5 + 1e-6, "any alpha: rgb·α + (1 − α)"
+    assert np.abs(printed(inks / 255.0) - srgb_encoded(over_white(linear))).max() <= 1.0 * STEP + 1e-9
+
+
+def test_cmyk_of_a_preview_sheet_prints_its_background_as_paper(oiio, files, tmp_path):
+    """The preview sheet's background is transparent: on paper it is white, not 100 % black."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=0.6)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    bpy.context.scene.collection.objects.link(sun)
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.location = (0, -4, 0)
+    camera.rotation_euler = (math.pi / 2, 0, 0)
+    bpy.context.scene.collection.objects.link(camera)
+    bpy.context.scene.camera = camera
+    assert bpy.ops.shading_models.preview(resolution=32) == {"FINISHED"}
+    path = tmp_path / "sheet.tif"
+    assert export(image="Shading Models Preview", filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
+    alpha = image_pixels(bpy.data.images["Shading Models Preview"])[..., 3]
+    inks = read_raw(oiio, path, raw_color=True)[1][::-1]
+    clear = alpha == 0
+    print(f"sheet {alpha.shape[1]}×{alpha.shape[0]}: {clear.mean():.0%} transparent; "
+          f"K = 100 % on {(inks[..., 3] == 255).mean():.1%} of the sheet")
+    assert clear.mean() > 0.3
+    np.testing.assert_array_equal(inks[clear], 0)
+    assert inks[~clear].max() > 0, "the objects print"
 
 
 # --- EXR, PNG, TIFF ----------------------------------------------------------------------
