@@ -3,11 +3,16 @@
 Builds three objects with their own materials, two coloured lights and a camera, then:
 recomputes normals, bakes every model into colour attributes and into image textures
 (saved as PNG), renders the preview sheet with every extra, exports it as CMYK TIFF,
-renders the colour bakes with Cycles through the preview material, and saves the scene.
+renders the colour bakes with Cycles through the preview material, exports a Gouraud bake
+as a .glb (the bake in COLOR_0 of an unlit material, docs/engines.md; checked by Khronos'
+glTF-Validator when ``make validator`` has installed it), and saves the scene.
 """
 
 from __future__ import annotations
 
+import json
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,6 +25,11 @@ import showcase  # noqa: E402
 
 OUT = blender_env.REPO / "out"
 EXTRAS = {"DIFFERENCE", "FAST_PHONG_ERROR", "MACH_BANDS"}
+# glTF holds vertex colours in [0, 1] and the float bakes pass 1 in the highlights, which the
+# exporter would write as they are into COLOR_0: the .glb carries an 8-bit bake, clamped as
+# the screen shows it (docs/engines.md).
+GLB_ATTRIBUTE = "Gouraud 8-bit"
+VALIDATOR = blender_env.REPO / "tools" / "node"
 
 
 def step(log: list, what: str, output: str, fn, *args, **kwargs):
@@ -29,6 +39,31 @@ def step(log: list, what: str, output: str, fn, *args, **kwargs):
         raise SystemExit(f"demo: {what} returned {result}")
     log.append((what, seconds, output))
     return result
+
+
+def export_glb(objects, path: Path) -> set:
+    """Bake Gouraud as BYTE_COLOR with the preview material, then export the scene as a .glb
+    with the exporter's defaults: that bake is COLOR_0 (the other bakes follow as COLOR_1…)."""
+    showcase.select_only(objects)
+    result = bpy.ops.shading_models.bake(model="GOURAUD", color_type="BYTE_COLOR", name=GLB_ATTRIBUTE,
+                                         preview_material=True)
+    if result != {"FINISHED"}:
+        return result
+    return bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB")
+
+
+def validate(path: Path) -> str:
+    """The validator's counts for ``path``, or why it did not run."""
+    node = shutil.which("node")
+    if node is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
+        return "not checked: `make validator` installs Khronos' glTF-Validator"
+    done = subprocess.run([node, str(VALIDATOR / "validate.js"), str(path)], capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"demo: the glTF-Validator failed on {path}: {done.stderr.strip()}")
+    issues = json.loads(done.stdout)[0]["issues"]
+    if issues["numErrors"]:
+        raise SystemExit(f"demo: the glTF-Validator found {issues['numErrors']} errors in {path}: {issues['messages'][:3]}")
+    return f"{issues['numErrors']} errors, {issues['numWarnings']} warnings, {issues['numInfos']} infos"
 
 
 def main() -> int:
@@ -70,6 +105,11 @@ def main() -> int:
     sheet = OUT / "demo_sheet.png"
     step(log, "contact sheet of the renders", str(sheet.relative_to(blender_env.REPO)),
          showcase.contact_sheet, oiio, tiles, sheet, 2, [showcase.ATTRIBUTES[m] for m in showcase.MODELS])
+    glb = OUT / "demo.glb"
+    step(log, "export the Gouraud bake as glTF", f"{glb.relative_to(blender_env.REPO)} (COLOR_0 = '{GLB_ATTRIBUTE}')",
+         export_glb, objects, glb)
+    checked, seconds = showcase.timed(validate, glb)
+    log.append(("glTF-Validator on the .glb", seconds, checked))
     blend = OUT / "demo.blend"
     step(log, "save the scene", str(blend.relative_to(blender_env.REPO)),
          bpy.ops.wm.save_as_mainfile, filepath=str(blend), check_existing=False)

@@ -148,11 +148,13 @@ def corners_of_gltf_vertices(gltf: Gltf, primitive: dict, mesh) -> tuple[np.ndar
     return np.array(gltf_vertices), np.array(corners), seen
 
 
-def read_back(path: Path, obj) -> dict:
-    """COLOR_0 of ``obj``'s primitives against its render colour attribute, corner by corner."""
+def read_back(path: Path, obj, semantic: str = "COLOR_0", name: str | None = None) -> dict:
+    """``semantic`` of ``obj``'s primitives against a colour attribute (the render colour
+    unless ``name``), corner by corner. Normalised integers hold [0, 1] only: the attribute
+    is compared clamped there (``in_range`` says whether it needed to be)."""
     gltf = Gltf(path)
     mesh = obj.data
-    attribute = mesh.color_attributes[mesh.color_attributes.render_color_index]
+    attribute = mesh.color_attributes[name if name else mesh.color_attributes.render_color_index]
     linear = colors(mesh, attribute.name)
     if attribute.domain == "POINT":
         at_corner = np.empty(len(mesh.loops), np.int32)
@@ -160,7 +162,7 @@ def read_back(path: Path, obj) -> dict:
         linear = linear[at_corner]
     found, expected, steps, seen, materials = [], [], set(), set(), set()
     for primitive in gltf.mesh_of(obj.name)["primitives"]:
-        color, accessor = gltf.accessor(primitive["attributes"]["COLOR_0"])
+        color, accessor = gltf.accessor(primitive["attributes"][semantic])
         steps.add(step_of(accessor))
         gltf_vertices, corners, matched = corners_of_gltf_vertices(gltf, primitive, mesh)
         seen |= matched
@@ -170,9 +172,11 @@ def read_back(path: Path, obj) -> dict:
     assert seen == {frozenset(t.vertices) for t in mesh.loop_triangles}, "every triangle of the mesh is in the file"
     (step,) = steps
     found, expected = np.concatenate(found), np.concatenate(expected)
-    return {"in_range": bool(0.0 <= expected.min() and expected.max() <= 1.0),
-            "gltf": gltf, "found": found, "expected": expected, "step": step, "materials": materials,
-            "difference": float(np.abs(found - expected).max()), "attribute": attribute}
+    in_range = bool(0.0 <= expected.min() and expected.max() <= 1.0)
+    if step > 0:
+        expected = np.clip(expected, 0.0, 1.0)
+    return {"in_range": in_range, "gltf": gltf, "found": found, "expected": expected, "step": step,
+            "materials": materials, "difference": float(np.abs(found - expected).max()), "attribute": attribute}
 
 
 # --- Khronos' glTF-Validator ---------------------------------------------------------------------
@@ -320,7 +324,9 @@ def test_byte_colours_arrive_as_the_linear_decoding_of_their_stored_bytes(tmp_pa
 
 def test_the_render_colour_is_color_0_and_other_bakes_follow(tmp_path, validate):
     """Several bakes on one mesh: COLOR_0 is the last one (the render colour the preview
-    reads); the exporter's default "all vertex colours" adds the others as COLOR_1, …"""
+    reads); the exporter's default "all vertex colours" adds the others as COLOR_1, …, as
+    normalised UNSIGNED_SHORT RGBA, clamped to [0, 1]. ``export_all_vertex_colors=False``
+    leaves them out."""
     sphere, _ = lit_scene("POINT")
     for model in ("FLAT", "GOURAUD"):
         assert bpy.ops.shading_models.bake(model=model, preview_material=True) == {"FINISHED"}
@@ -330,6 +336,18 @@ def test_the_render_colour_is_color_0_and_other_bakes_follow(tmp_path, validate)
     assert back["attribute"].name == "Gouraud" and back["difference"] == 0.0
     (primitive,) = back["gltf"].mesh_of(sphere.name)["primitives"]
     assert sorted(a for a in primitive["attributes"] if a.startswith("COLOR_")) == ["COLOR_0", "COLOR_1"]
+    other = read_back(path, sphere, "COLOR_1", "Flat")
+    print(f"COLOR_1 ('Flat', CORNER): {other['found'].shape[1]} components, step {other['step']:.3g}, "
+          f"max |COLOR_1 − bake| = {other['difference']:.3g}")
+    assert other["found"].shape[1] == 4 and other["step"] == 1 / 65535
+    assert other["difference"] <= other["step"] / 2 + 1e-9
+    assert_valid(validate(path))
+
+    assert bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", export_all_vertex_colors=False) == {"FINISHED"}
+    back = read_back(path, sphere)
+    assert back["attribute"].name == "Gouraud" and back["difference"] == 0.0
+    (primitive,) = back["gltf"].mesh_of(sphere.name)["primitives"]
+    assert [a for a in primitive["attributes"] if a.startswith("COLOR_")] == ["COLOR_0"]
     assert_valid(validate(path))
 
 
