@@ -302,6 +302,34 @@ def test_a_float_bake_brighter_than_white_is_exported_as_it_is_and_glTF_forbids_
     assert_valid(validate(path))
 
 
+def test_an_emission_node_preview_loses_color_0_and_baking_again_rebuilds_it(tmp_path, capfd):
+    """Why the preview links the colour straight into the output: with an Emission node
+    in between (the add-on's earlier preview), the exporter sees a lit material, warns,
+    and writes a white placeholder as COLOR_0. Baking again rebuilds the preview."""
+    sphere, model = lit_scene("POINT")
+    assert bpy.ops.shading_models.bake(model=model, preview_material=True) == {"FINISHED"}
+    tree = sphere.material_slots[0].material.node_tree
+    (source,) = [n for n in tree.nodes if n.type == "VERTEX_COLOR"]
+    (output,) = [n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"]
+    emission = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(source.outputs["Color"], emission.inputs["Color"])
+    tree.links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    path = tmp_path / "emission.glb"
+    capfd.readouterr()
+    export(path, "GLB")
+    assert "The active Vertex Color will not be exported" in capfd.readouterr().out
+    gltf = Gltf(path)
+    (primitive,) = gltf.mesh_of(sphere.name)["primitives"]
+    placeholder, accessor = gltf.accessor(primitive["attributes"]["COLOR_0"])
+    assert accessor["componentType"] == 5121 and np.all(placeholder == 1.0), "white, UNSIGNED_BYTE"
+    assert "KHR_materials_unlit" not in gltf.json["materials"][primitive["material"]].get("extensions", {})
+
+    assert bpy.ops.shading_models.bake(model=model, preview_material=True) == {"FINISHED"}
+    export(path, "GLB")
+    assert "will not be exported" not in capfd.readouterr().out
+    assert read_back(path, sphere)["difference"] == 0.0
+
+
 def test_byte_colours_arrive_as_the_linear_decoding_of_their_stored_bytes(tmp_path):
     """BYTE_COLOR stores sRGB-encoded bytes; COLOR_0 holds their decoding (the spec's formula,
     to float32 rounding), which is what the attribute's ``color`` gives."""
