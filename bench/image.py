@@ -109,10 +109,10 @@ def image_stage_breakdown(addon: ModuleType, obj, size: int, runs: ImageRuns) ->
     return stages, {"covered": first.covered, "margin": first.margin}
 
 
-def output_names(addon: ModuleType) -> dict[str, str]:
-    """The image each model's bake writes (its label, by the add-on's own rule)."""
+def output_names(addon: ModuleType, obj) -> dict[str, str]:
+    """The image each model's bake of ``obj`` writes, by the add-on's own rule ('<Model>_<object>')."""
     target = addon_module(addon, "addon.targets.image")
-    return {model: target.ImageOptions(model=model).output_name for model in IMAGE_MODELS}
+    return {model: target.image_groups([obj], target.ImageOptions(model=model))[0][0] for model in IMAGE_MODELS}
 
 
 def split_work(stages: dict[str, list[float]]) -> dict[str, list[float]]:
@@ -236,7 +236,7 @@ def bench_images(addon: ModuleType) -> ImageBench:
     node = cycles_image_node(mesh.materials[0])
     scene = bpy.context.scene
     scene.render.bake.margin = IMAGE_MARGIN
-    names = output_names(addon)
+    names = output_names(addon, obj)
     sizes = [bench_image_size(addon, obj, node, names, size, runs) for size, runs in IMAGE_SIZES.items()]
     progress(f"image: peak memory of {MEMORY_SIZE}² bakes")
     memory, method = image_memory(names, MEMORY_SIZE)
