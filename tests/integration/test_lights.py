@@ -448,3 +448,25 @@ def test_the_preview_through_a_scene_camera_that_is_not_a_camera_is_an_error_tha
     select_only(sphere)
     with pytest.raises(RuntimeError, match="The scene camera 'Light' is a LIGHT, not a camera"):
         bpy.ops.shading_models.preview(resolution=32)
+
+
+@pytest.mark.parametrize("kind", ["POINT", "SPOT"])
+def test_point_and_spot_lights_are_pi_times_cycles_diffuse_direct(kind):
+    """Il = P/(4π), attenuation (0, 0, 1): π × Cycles' DIFFUSE/DIRECT bake is the spec's
+    diffuse term wherever d > 1 (facts.md); the spot's cone and smoothstep blend included."""
+    plane = grid(subdivisions=40, size=4.0)
+    scenes.cycles_white(plane)
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    lamp = light("Lamp", (0.3, -0.2, 1.6), kind=kind)
+    if kind == "SPOT":
+        lamp.data.spot_size, lamp.data.spot_blend = math.radians(70), 0.4
+        lamp.rotation_euler = (0.25, -0.15, 0.0)  # the cone's edge and blend band cross the plane
+    select_only(plane)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", normal_source="MESH") == {"FINISHED"}
+    ours = colors(plane.data, "Gouraud")[:, :3]
+    theirs = cycles(plane)
+    difference = np.abs(ours - theirs)
+    print(f"[{kind}] π×Cycles vs ours at {len(ours)} vertices: median {np.median(difference):.2g}, "
+          f"p99 {np.percentile(difference, 99):.2g}, max {difference.max():.2g}; lit {np.mean(ours[:, 0] > 1e-4):.0%}")
+    assert 0.1 < np.mean(ours[:, 0] > 1e-4) < 1.0 if kind == "SPOT" else np.all(ours > 0)
+    np.testing.assert_allclose(ours, theirs, atol=2e-4)
