@@ -126,6 +126,8 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
             setattr(operator, name, getattr(settings, name))
         operator.name = settings.attribute_name
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
+        if settings.lights_used:
+            layout.label(text=f"Lit by: {settings.lights_used}", icon="LIGHT")
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
         for name in ("normal_source", "weighting", "respect_sharp", "light_only"):

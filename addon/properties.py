@@ -205,6 +205,10 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",
         default=False,
     )
+    lights_used: StringProperty(
+        name="Lights Used", description="The lights the last bake or preview counted (those Cycles bakes with)",
+        default="",
+    )
     attribute_name: StringProperty(
         name="Name", description="Colour attribute to write; empty uses the model's name", default="",
     )

@@ -112,6 +112,7 @@ def start(operator, context, meshes: list) -> Inputs:
     names = inputs.lighting.light_names
     if names:
         operator.report({"INFO"}, f"Lit by {plural(len(names), 'light')}: {', '.join(repr(n) for n in names)}")
+    context.scene.shading_models.lights_used = ", ".join(names) or "none (ambient light only)"
     return inputs
 
 

@@ -127,6 +127,16 @@ def test_sidebar_panel_passes_its_settings_to_the_operators(lit_scene):
     log = draw("SHADING_MODELS_PT_sidebar", lit_scene)
     assert ("operator", "shading_models.bake") in log and ("operator", "shading_models.recompute_normals") in log
     assert ("operator", "shading_models.preview") in log
+    assert not [text for kind, text in log if kind == "label" and text.startswith("Lit by")], "no bake yet: no lights listed"
+
+
+def test_the_sidebar_lists_the_lights_the_last_bake_used(lit_scene):
+    scenes.point_light((0, 0, 3), name="Hidden")
+    bpy.data.objects["Hidden"].hide_set(True)  # hidden in the viewport: it still counts
+    scenes.camera()
+    scenes.select_only(lit_scene.object)
+    assert bpy.ops.shading_models.bake() == {"FINISHED"}
+    assert ("label", "Lit by: Sun, Hidden") in draw("SHADING_MODELS_PT_sidebar", lit_scene)
 
 
 def test_diffuse_from_base_colour_reads_the_principled_bsdf_else_the_viewport_colour():
