@@ -203,9 +203,7 @@ def prepare_surface(
     if triangles:
         triangle_corners, triangle_face = images.triangles(mesh)
     row_materials, _ = read.row_materials(obj)
-    surface_textures, notes = textures.surface_textures(
-        obj, row_materials, mesh, arrays.mesh.corner_material, inputs.images
-    )
+    surface_textures, notes = textures.surface_textures(obj, row_materials, mesh, arrays.mesh, inputs.images)
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
     shaded = arrays.mesh

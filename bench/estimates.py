@@ -25,6 +25,8 @@ CASES = {  # name: (operator, options, existing image?, its depth float?)
     "float + EXR half": ("bake", {"float_image": True, "filepath": "{tmp}/a.exr"}, None),
     "float + PNG 16": ("bake", {"float_image": True, "filepath": "{tmp}/a.png", "file_depth": "16"}, None),
     "8-bit + PNG 8": ("bake", {"float_image": False, "filepath": "{tmp}/a.png"}, None),
+    "Gouraud colour attribute, grid": ("attribute", {"model": "GOURAUD"}, None),
+    "Flat colour attribute, grid": ("attribute", {"model": "FLAT"}, None),
     "preview, 4 models": ("preview", {}, None),
     "preview, 4 models + 3 extras": ("preview", {"extras": {"DIFFERENCE", "FAST_PHONG_ERROR", "MACH_BANDS"}}, None),
 }
@@ -42,10 +44,19 @@ def run_case(name: str, size: int) -> dict:
 
     addon = harness.install_extension(harness.find_zip())
     material = scene.setup_scene()
+    operator, options, existing = CASES[name]
+    if operator == "attribute":  # size is the grid's side: size² vertices
+        grid = scene.add_grid_object("Grid", size // 4 + 1, material)
+        scene.select_only(grid)
+        mesh = grid.data
+        needed = harness.addon_module(addon, "addon.targets.memory").attribute_bake_bytes([(len(mesh.vertices), len(mesh.loops))])
+        bpy = harness.bpy
+        peak, how = memory.peak_memory_mib(lambda: harness.run_operator(bpy.ops.shading_models.bake, **options))
+        return {"case": f"{name} {len(mesh.vertices):,} vertices", "size": size, "peak_mib": peak,
+                "estimate_mib": needed / 2**20, "measured": how}
     sphere = scene.add_sphere_object("Sphere", 192, 128, material)
     scene.select_only(sphere)
     bpy, estimate = harness.bpy, harness.addon_module(addon, "addon.targets.memory")
-    operator, options, existing = CASES[name]
     options = dict(options)
     with tempfile.TemporaryDirectory() as tmp:
         if "filepath" in options:
@@ -89,11 +100,11 @@ def all_cases() -> list[dict]:
 
 def format_rows(rows: list[dict]) -> str:
     lines = ["memory: estimate beside the peak above the baseline (each case in a fresh process)",
-             f"{'case':32s} {'size':>6s} {'peak MiB':>9s} {'estimate':>9s} {'ratio':>6s}"]
+             f"{'case':44s} {'size':>6s} {'peak MiB':>9s} {'estimate':>9s} {'ratio':>6s}"]
     for r in rows:
         ratio = r["estimate_mib"] / r["peak_mib"] if r["peak_mib"] > 0 else float("inf")
         verdict = "ok" if 1.0 <= ratio <= WITHIN else ("LOW" if ratio < 1.0 else "HIGH")
-        lines.append(f"{r['case']:32s} {r['size']:>6d} {r['peak_mib']:9.0f} {r['estimate_mib']:9.0f} {ratio:6.2f} {verdict}")
+        lines.append(f"{r['case']:44s} {r['size']:>6d} {r['peak_mib']:9.0f} {r['estimate_mib']:9.0f} {ratio:6.2f} {verdict}")
     return "\n".join(lines)
 
 

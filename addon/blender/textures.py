@@ -325,10 +325,10 @@ def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool, 
 # --- one object's textures -------------------------------------------------------------------
 
 
-def surface_textures(obj, materials: list, mesh, corner_rows: np.ndarray, cache: dict | None = None):
+def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = None):
     """(the core's ``SurfaceTextures`` or None, notes) for ``obj``, whose table rows are
-    ``materials`` (``scene.row_materials``) and whose (evaluated) ``mesh``'s face corners
-    take ``corner_rows``.
+    ``materials`` (``scene.row_materials``), of its (evaluated) ``mesh`` and its
+    ``MeshArrays`` (whose faces name the rows; corners are looked at only for textures).
 
     Only rows that faces use are read; rows whose source is Cycles Albedo share one
     Cycles bake of the object (``albedo.py``). Notes: Base Colors that cannot be read
@@ -336,7 +336,8 @@ def surface_textures(obj, materials: list, mesh, corner_rows: np.ndarray, cache:
     in Cycles).
     """
     cache = {} if cache is None else cache
-    used = set(np.unique(corner_rows).tolist()) if len(corner_rows) else set()
+    # The rows faces use, by counting (np.unique would sort every face: 10 ms a million).
+    used = set(np.flatnonzero(np.bincount(arrays.face_material, minlength=len(materials))).tolist())
     notes: list[str] = []
     textures: list[Texture | None] = [None] * len(materials)
     uv_maps = [0] * len(materials)
@@ -377,7 +378,7 @@ def surface_textures(obj, materials: list, mesh, corner_rows: np.ndarray, cache:
     result = SurfaceTextures(tuple(textures), tuple(uv_maps), corner_uvs)
     for row, texture in enumerate(textures):
         if texture is not None and texture.tiles is not None:
-            uv = corner_uvs[uv_maps[row]][corner_rows == row]
+            uv = corner_uvs[uv_maps[row]][arrays.corner_material == row]
             missing = missing_tiles(texture, uv)
             if missing:
                 tiles = ", ".join(str(n) if n else "outside 1001–1999" for n in sorted(missing))

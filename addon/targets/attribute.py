@@ -29,6 +29,7 @@ from ..surface import (
     check_writable,
     prepare_surface,
 )
+from . import memory
 from .base import Report, Steps, Target, Timed, describe_byte_cost, plural
 
 
@@ -99,6 +100,11 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     all their attributes. Returns an :class:`AttributeBake`: a failing object is named and
     nothing is written."""
     check_single_users(inputs.objects, "lighting in its colour attribute")
+    meshes = [(len(obj.data.vertices), len(obj.data.loops)) for obj in inputs.objects]
+    memory.check(
+        memory.attribute_bake_bytes(meshes), f"A colour bake of {plural(sum(v for v, _ in meshes), 'vertex', 'vertices')}",
+        "bake fewer objects at once",
+    )
     shaded, failures = [], []
     for index, obj in enumerate(inputs.objects):
         try:
