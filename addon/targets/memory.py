@@ -15,11 +15,11 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 
 The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
 
-A colour-attribute bake, per object while it is lit: 64 bytes a face corner and 64 a
-vertex (world positions, the corner and face index arrays, face and vertex normals, the
-float64 lighting of a chunk, the staged attribute); and the colours of every object, 16 a
-corner at most, held until all are written. Fitted on displaced quad grids of 251k and
-1M vertices (317–340 bytes a vertex measured).
+A colour-attribute bake, per object while it is lit: 52 bytes a face corner (world
+positions, the corner and face index arrays, face and vertex normals, the lighting, the
+staged attribute); and the colours of every object, 16 a corner at most, held until all
+are written; 16 MiB fixed. Fitted on displaced quad grids of 263k and 1.05M vertices
+(78 and 273 MiB measured, 4 corners a vertex).
 
 The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
 each object's coverage count, 75 for each model shaded (its float64 sum of the
@@ -35,6 +35,7 @@ from ..errors import BakeError
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
 HEADROOM = 1.05
+ATTRIBUTE_FIXED = 16 << 20
 PREVIEW_FIXED = 60 << 20  # the surfaces, textures and shaders of the objects shown
 PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 64  # bytes per pixel of one tile
 EXR_FIXED = 80 << 20
@@ -68,9 +69,9 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
 
 def attribute_bake_bytes(meshes: list[tuple[int, int]]) -> int:
     """Peak of a colour-attribute bake of ``meshes`` ((vertices, corners) each)."""
-    lighting = max((64 * corners + 64 * vertices for vertices, corners in meshes), default=0)
+    lighting = max((52 * corners for _, corners in meshes), default=0)
     held = sum(16 * corners for _, corners in meshes)
-    return int(HEADROOM * (FIXED + lighting + held))
+    return int(HEADROOM * (ATTRIBUTE_FIXED + lighting + held))
 
 
 def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> int:
