@@ -72,9 +72,15 @@ class ImagePlan:
     exists: bool
     srgb: bool
     notes: tuple[str, ...] = ()
+    # PREMUL for pixels written premultiplied (the preview's antialiased sheet): a float
+    # image packed with STRAIGHT alpha reopens with its colour multiplied by alpha once
+    # more (measured, bpy 5.0.1: 0.16 at alpha 0.25 reopened as 0.04); PREMUL round-trips.
+    alpha_mode: str = "STRAIGHT"
 
 
-def plan_image(name: str, width: int, height: int, float_buffer: bool, file: str = "") -> ImagePlan:
+def plan_image(
+    name: str, width: int, height: int, float_buffer: bool, file: str = "", alpha_mode: str = "STRAIGHT"
+) -> ImagePlan:
     """Check that ``name`` can take the bake, and how (``file``: where it will be saved, if
     anywhere); raises BakeError, writes nothing."""
     if len(name.encode("utf-8")) > MAX_NAME_BYTES:
@@ -84,7 +90,7 @@ def plan_image(name: str, width: int, height: int, float_buffer: bool, file: str
         )
     image = bpy.data.images.get(name)
     if image is None:
-        return ImagePlan(name, width, height, float_buffer, False, not float_buffer)
+        return ImagePlan(name, width, height, float_buffer, False, not float_buffer, (), alpha_mode)
     if image.library is not None:
         raise BakeError(f"The image '{image.name}' is linked from a library and cannot be written to")
     if image.source not in ("GENERATED", "FILE"):
@@ -117,7 +123,7 @@ def plan_image(name: str, width: int, height: int, float_buffer: bool, file: str
     if tuple(image.size) != (width, height):
         notes.append(f"'{image.name}' was {image.size[0]}×{image.size[1]}: resized to {width}×{height}")
     srgb = not image.is_float and colour_space == SRGB
-    return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes))
+    return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode)
 
 
 class _Backup:
@@ -126,6 +132,7 @@ class _Backup:
     def __init__(self, image):
         self.size = tuple(image.size)
         self.filepath, self.source = image.filepath_raw, image.source
+        self.fake_user, self.alpha_mode = image.use_fake_user, image.alpha_mode
         self.pixels = read_pixels(image)
 
     def restore(self, image) -> None:
@@ -134,6 +141,9 @@ class _Backup:
         if image.source != self.source:
             image.source = self.source
         _resize(image, *self.size)
+        image.use_fake_user = self.fake_user
+        if image.alpha_mode != self.alpha_mode:
+            image.alpha_mode = self.alpha_mode
         image.pixels.foreach_set(self.pixels)
         image.update()
 
@@ -175,7 +185,7 @@ def _resize(image, width: int, height: int) -> None:
 def _new_image(plan: ImagePlan):
     image = bpy.data.images.new(plan.name, plan.width, plan.height, alpha=True, float_buffer=plan.float_buffer)
     image.use_fake_user = True  # a bake nobody uses yet must survive saving the .blend
-    image.alpha_mode = "STRAIGHT"
+    image.alpha_mode = plan.alpha_mode
     colour_space = LINEAR if plan.float_buffer else SRGB
     if image.colorspace_settings.name != colour_space:
         image.colorspace_settings.name = colour_space
@@ -202,6 +212,10 @@ def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[
             else:
                 done.append((image, _Backup(image)))
                 _resize(image, plan.width, plan.height)
+                if not image.users:  # no material uses it: without a fake user saving would drop the bake
+                    image.use_fake_user = True
+                if plan.alpha_mode == "PREMUL" and image.alpha_mode != "PREMUL":  # asked only for our own sheet
+                    image.alpha_mode = "PREMUL"
             write_image(image, rgba, plan.srgb)
         for (plan, rgba, path, depth), (image, _) in zip(writes, done, strict=True):
             saved = created = ""

@@ -236,8 +236,10 @@ def steps(inputs: Inputs, options: PreviewOptions) -> Steps:
         images.check_output(options.filepath)
     preview = yield from render(inputs, options)
     height, width = preview.sheet.shape[:2]
-    plan = images.plan_image(PREVIEW_IMAGE, width, height, True)
-    [(image, _, _)] = images.commit_images([(plan, preview.sheet.reshape(-1, 4), "", "")])
+    plan = images.plan_image(PREVIEW_IMAGE, width, height, True, alpha_mode="PREMUL")
+    sheet = preview.sheet.reshape(-1, 4).copy()
+    sheet[:, :3] *= sheet[:, 3:]  # stored premultiplied: see ImagePlan.alpha_mode
+    [(image, _, _)] = images.commit_images([(plan, sheet, "", "")])
     saved = created = ""
     if options.filepath:
         target = paths.absolute(options.filepath)

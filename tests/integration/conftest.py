@@ -243,3 +243,40 @@ def pytest_unconfigure(config):
         # bpy 4.5 can deadlock in its own exit handlers (seen in CI): everything is
         # reported by now, so leave without running them.
         blender_env.leave(_EXIT_STATUS[-1])
+
+
+@pytest.fixture
+def survives_reopen(tmp_path_factory):
+    """After the test, save the .blend, open it again and check that every image the add-on
+    wrote (a bake no file holds, marked to be packed on saving, or one saved to a file) comes
+    back with the same size, depth and visible pixels: colour × alpha, and alpha (issue
+    "Nothing lost": what a bake writes survives save and reopen; packed EXR stores colour
+    premultiplied, so colour under alpha 0 is not kept, and nobody sees it). Images the
+    test itself made and filled with no user, which Blender drops on saving, are not the
+    add-on's to keep (a bake into one gives it a fake user).
+    Use with ``pytestmark = pytest.mark.usefixtures("survives_reopen")``."""
+    yield
+    import numpy as np
+
+    def visible(image):
+        buffer = np.empty(len(image.pixels), np.float32)
+        image.pixels.foreach_get(buffer)
+        rgba = buffer.reshape(-1, 4)
+        return np.concatenate([rgba[:, :3] * rgba[:, 3:], rgba[:, 3:]], axis=1)
+
+    ours = [
+        image for image in bpy.data.images
+        if image.source in ("GENERATED", "FILE") and image.has_data and (image.users or image.use_fake_user)
+        and (image.get("shading_models_unsaved") or image.filepath_raw or image.packed_file is not None)
+    ]
+    before = {image.name: (tuple(image.size), image.is_float, visible(image)) for image in ours}
+    if not before:
+        return
+    path = tmp_path_factory.mktemp("reopen") / "reopened.blend"
+    assert bpy.ops.wm.save_as_mainfile(filepath=str(path)) == {"FINISHED"}
+    assert bpy.ops.wm.open_mainfile(filepath=str(path)) == {"FINISHED"}
+    for name, (size, is_float, pixels) in before.items():
+        image = bpy.data.images.get(name)
+        assert image is not None, f"the image '{name}' is gone after saving and reopening"
+        assert (tuple(image.size), image.is_float) == (size, is_float), f"'{name}' changed size or depth on reopening"
+        np.testing.assert_allclose(visible(image), pixels, atol=1e-6, err_msg=f"'{name}' reopened with other pixels")

@@ -62,6 +62,9 @@ def sheet_tile(addon_module, index, count, width, height):
     pixels = np.empty(image.size[0] * image.size[1] * 4, np.float32)
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(image.size[1], image.size[0], 4)
+    assert image.alpha_mode == "PREMUL", "the sheet is stored premultiplied (it survives packing so)"
+    alpha = pixels[..., 3:]
+    pixels[..., :3] = np.divide(pixels[..., :3], alpha, out=np.zeros_like(pixels[..., :3]), where=alpha > 0)
     columns = min(count, 4)
     row, column = divmod(index, columns)
     top = row * (height + sheet.LABEL + sheet.GAP) + sheet.LABEL  # counted from the sheet's top

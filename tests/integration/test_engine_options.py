@@ -3,9 +3,13 @@ multiplied before they are stored), with the report of what 8 bits cost."""
 
 import bpy
 import numpy as np
+import pytest
 
 import scenes
 from scenes import colors, select_only
+
+# Every image these tests make must survive saving the .blend and opening it again.
+pytestmark = pytest.mark.usefixtures("survives_reopen")
 
 
 def lit_sphere(diffuse=(0.2, 0.4, 0.6), specular=(0.5, 0.25, 1.0)):

@@ -13,10 +13,14 @@ import math
 
 import bpy
 import numpy as np
+import pytest
 from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
+
+# Every image these tests make must survive saving the .blend and opening it again.
+pytestmark = pytest.mark.usefixtures("survives_reopen")
 
 RESOLUTION = 128
 CELL = 16  # texels per triangle cell in the UV layout

@@ -10,6 +10,9 @@ from mathutils import Vector
 import scenes
 from scenes import reference_color, select_only
 
+# Every image these tests make must survive saving the .blend and opening it again.
+pytestmark = pytest.mark.usefixtures("survives_reopen")
+
 
 def pixels(image):
     buffer = np.empty(image.size[0] * image.size[1] * 4, np.float32)

@@ -16,6 +16,9 @@ import pytest
 import scenes
 from scenes import colors, select_only
 
+# Every image these tests make must survive saving the .blend and opening it again.
+pytestmark = pytest.mark.usefixtures("survives_reopen")
+
 W, H = 8, 6
 AMBIENT = {"ka": 1.0, "kd": 0.0, "ks": 0.0}
 
