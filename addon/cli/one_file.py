@@ -1,4 +1,8 @@
-"""One file: open or check the .blend, select the objects, run the operator, save."""
+"""One file: open or check the .blend, pick the scene, select the objects, run the operator, save.
+
+A stop signal (``stop``) is looked at before the file is opened and before it is saved,
+and raises only inside the operator; a save that has begun finishes.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +15,9 @@ from pathlib import Path
 
 import bpy
 
+from . import stop
 from .commands import Command
-from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE
+from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE, stop_reason
 from .invocation import Invocation, error
 from .options import PATH_SUBTYPES, PROP_DEST
 
@@ -23,6 +28,13 @@ def check_open_file(invocation: Invocation) -> bool:
     if not path:
         error(invocation, f"no .blend file is open: give it before the command ({invocation.prog} COMMAND …)")
         return False
+    return _is_a_file(invocation, path)
+
+
+def _is_a_file(invocation: Invocation, path: str) -> bool:
+    if os.path.isdir(path):
+        error(invocation, f"is a folder, not a .blend file: {path}")
+        return False
     if not os.path.isfile(path):  # Blender takes a missing FILE.blend for a new, unsaved file
         error(invocation, f"no such file: {path}")
         return False
@@ -32,8 +44,7 @@ def check_open_file(invocation: Invocation) -> bool:
 def open_file(invocation: Invocation, path: str) -> bool:
     """``bin/shading-models``: open the .blend, or say why not."""
     absolute = os.path.abspath(path)
-    if not os.path.isfile(absolute):
-        error(invocation, f"no such file: {path}")
+    if not _is_a_file(invocation, path):
         return False
     try:
         bpy.ops.wm.open_mainfile(filepath=absolute, load_ui=False)
@@ -71,18 +82,52 @@ def operator_props(args: argparse.Namespace, props: list) -> dict:
     return kwargs
 
 
+def find_scene(invocation: Invocation, command: str, name: str | None):
+    """The scene named (the active one when none is), or None after saying which there are."""
+    if name is None:
+        return bpy.context.scene
+    scene = bpy.data.scenes.get(name)
+    if scene is None:
+        names = ", ".join(sorted(map(repr, (s.name for s in bpy.data.scenes))))
+        error(invocation, f"no scene {name!r} in {Path(bpy.data.filepath).name} (scenes: {names})", command)
+    return scene
+
+
+@contextlib.contextmanager
+def active_scene(scene) -> Iterator[None]:
+    """Work in ``scene``; the file's active scene is put back afterwards, so ``--save`` keeps it."""
+    window = bpy.context.window
+    if scene == bpy.context.scene:
+        yield
+    elif window is None:  # no window to switch: the operator sees the scene through the context
+        with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
+            yield
+    else:
+        previous = window.scene
+        window.scene = scene
+        try:
+            yield
+        finally:
+            window.scene = previous
+
+
+def _where() -> str:
+    """``the view layer 'ViewLayer' of scene 'Scene'``, for messages."""
+    return f"the view layer {bpy.context.view_layer.name!r} of scene {bpy.context.scene.name!r}"
+
+
 def find_objects(invocation: Invocation, command: str, names: list[str] | None) -> list | None:
     """The objects named (all visible meshes when none are), or None after saying what is missing."""
     view_layer = bpy.context.view_layer
     if names is None:
         objects = [o for o in view_layer.objects if o.type == "MESH" and o.visible_get()]
         if not objects:
-            error(invocation, "the view layer has no visible mesh objects", command)
+            error(invocation, f"{_where()} has no visible mesh objects", command)
         return objects or None
     missing = [n for n in names if n not in view_layer.objects]
     if missing:
         meshes = ", ".join(sorted(o.name for o in view_layer.objects if o.type == "MESH")) or "none"
-        error(invocation, f"no object {', '.join(map(repr, missing))} in the view layer (mesh objects: {meshes})", command)
+        error(invocation, f"no object {', '.join(map(repr, missing))} in {_where()} (mesh objects: {meshes})", command)
         return None
     objects = [view_layer.objects[n] for n in dict.fromkeys(names)]
     hidden = [o.name for o in objects if not o.visible_get()]
@@ -118,36 +163,77 @@ def selection(objects: list) -> Iterator[None]:
                 bpy.ops.object.mode_set(mode=mode)
 
 
+def stopped(invocation: Invocation, command: str, when: str) -> int:
+    """Say that a stop signal ended the command ``when`` (``before saving: …``); its exit code."""
+    signum = stop.requested()
+    error(invocation, f"stopped by {stop_reason(signum)} {when}", command)
+    return stop.code(signum)
+
+
+def _blend_name() -> str:
+    return Path(bpy.data.filepath).name
+
+
 def run_command(invocation: Invocation, command: Command, args: argparse.Namespace) -> int:
-    """Run the operator on the open file; reports print themselves (``Info: …``, ``Warning: …``)."""
+    """Run the operator on the open file, in the scene asked for, and save if asked."""
+    scene = find_scene(invocation, command.name, args.scene)
+    if scene is None:
+        return EXIT_FAILED
+    with active_scene(scene):
+        code = _run_operator(invocation, command, args)
+    if code != EXIT_OK:
+        return code
+    if args.save:
+        if stop.requested():
+            return stopped(invocation, command.name, f"before saving: {_blend_name()} is unchanged")
+        code = save(invocation, command.name)
+        if code == EXIT_OK and stop.requested():  # it came during the save, which finished
+            return stopped(invocation, command.name, f"while saving: the save finished, {_blend_name()} is saved")
+    return code
+
+
+def _run_operator(invocation: Invocation, command: Command, args: argparse.Namespace) -> int:
+    """The operator on the objects asked for; reports print themselves (``Info: …``, ``Warning: …``)."""
     kwargs = operator_props(args, command.properties() or [])
     objects = []
     if command.uses_objects:
         objects = find_objects(invocation, command.name, args.objects)
         if objects is None:
             return EXIT_FAILED
+    unsaved = f": {_blend_name()} is unchanged" if args.save else ""
     with selection(objects) if objects else contextlib.nullcontext():
         if command.prepare is not None:
             command.prepare(kwargs, objects)
         try:
-            # EXEC_DEFAULT: never the modal, UI-only path of an operator's invoke().
-            result = command.operator_function()("EXEC_DEFAULT", **kwargs)
+            with stop.raising():
+                # EXEC_DEFAULT: never the modal, UI-only path of an operator's invoke().
+                result = command.operator_function()("EXEC_DEFAULT", **kwargs)
+        except stop.Stopped:
+            return stopped(invocation, command.name, f"during {command.name}{unsaved}")
         except RuntimeError as failure:  # bpy.ops raises when the operator reported an error
+            if stop.requested():  # the Stopped raised inside the operator, as Blender passes it on
+                return stopped(invocation, command.name, f"during {command.name}{unsaved}")
             error(invocation, one_line(failure), command.name)
             return EXIT_FAILED
     if "FINISHED" not in result:
         error(invocation, f"bpy.ops.{command.operator} returned {', '.join(sorted(result))}", command.name)
         return EXIT_FAILED
-    if args.save:
-        return save(invocation, command.name)
     return EXIT_OK
 
 
 def save(invocation: Invocation, command: str) -> int:
-    """Write the .blend back as Blender's File → Save does (with its .blend1 backup)."""
+    """Write the .blend back as Blender's File → Save does: beside it as ``FILE.blend@``, then
+    renamed over it, the previous file kept as ``FILE.blend1``. A symbolic link stays a link:
+    its target is written (and backed up beside itself), its relative paths unchanged."""
+    path = bpy.data.filepath
     try:
-        bpy.ops.wm.save_mainfile()
+        if os.path.islink(path):
+            target = os.path.realpath(path)
+            bpy.ops.wm.save_as_mainfile(filepath=target, copy=True, relative_remap=False, check_existing=False)
+            print(f"Info: {Path(path).name} is a symbolic link: saved its target {target}", flush=True)
+        else:
+            bpy.ops.wm.save_mainfile()
     except RuntimeError as failure:
-        error(invocation, f"cannot save {bpy.data.filepath}: {one_line(failure)}", command)
+        error(invocation, f"cannot save {path}: {one_line(failure)}", command)
         return EXIT_SAVE
     return EXIT_OK

@@ -1,4 +1,9 @@
-"""The parser: the whole command line, one subparser per registered command, and ``batch``."""
+"""The parser: the whole command line, one subparser per registered command, and ``batch``.
+
+:func:`parse` needs Blender (the options come from the operators' RNA); :func:`parse_batch`
+does not: the batch parent of ``bin/shading-models`` runs without it, and the workers
+check the command's options.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +16,7 @@ from .options import add_operator_options, ranged
 
 
 def _epilog() -> str:
-    lines = ["exit codes:"] + [f"  {code}  {text}" for code, text in EXIT_CODES.items()]
+    lines = ["exit codes:"] + [f"  {code:>3}  {text}" for code, text in sorted(EXIT_CODES.items())]
     return "\n".join(lines)
 
 
@@ -25,6 +30,11 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
             "--objects", nargs="+", metavar="NAME",
             help="objects to work on (default: every visible mesh object of the view layer)",
         )
+    parser.add_argument(
+        "--scene", metavar="NAME",
+        help="the scene to work in (default: the file's active scene, the one it was saved with); "
+        "the file keeps its active scene when saved",
+    )
     parser.add_argument(
         "--save", action="store_true",
         help="write the .blend back afterwards (Blender keeps the previous file as FILE.blend1); "
@@ -40,7 +50,9 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
         usage=f"{invocation.batch_prog} [--jobs N] [--verbose] COMMAND [options] FILE.blend [FILE.blend ...]",
         description="Run COMMAND with the same options on every file, each in its own process, and end "
         "with a summary. The files are the trailing arguments ending in .blend, or everything after '--'. "
-        "A failing file does not stop the others; the exit code is 1 if any failed.",
+        "A file given twice (by any path or link) runs once. A failing file does not stop the others; "
+        "the exit code is 1 if any failed. Ctrl-C or SIGTERM stops every worker (a save under way "
+        "finishes), and the summary says what was saved, what was not and what never started.",
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--jobs", "-j", type=ranged(int, 1, 256), default=1, metavar="N",
@@ -52,9 +64,8 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     return parser
 
 
-def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
-    parser = argparse.ArgumentParser(
+def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
+    return argparse.ArgumentParser(
         prog=invocation.prog,
         usage=f"{invocation.prog} COMMAND [options]\n       {invocation.batch_prog} [--jobs N] COMMAND [options] "
         f"FILE.blend [FILE.blend ...]\n       {invocation.prog} COMMAND --help",
@@ -62,6 +73,11 @@ def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[
         "in a .blend file without the user interface. COMMAND --help lists a command's options.",
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+
+
+def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
+    parser = _top_parser(invocation)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     parsers = {}
     for command in COMMANDS.values():
@@ -75,6 +91,19 @@ def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[
 def parse(argv: list[str], invocation: Invocation) -> argparse.Namespace | int:
     """The parsed arguments, or the exit code when argparse stopped (0 after --help, 2 on an error)."""
     parser, parsers = build_parser(invocation)
+    return _parse(parser, parsers, argv)
+
+
+def parse_batch(argv: list[str], invocation: Invocation) -> argparse.Namespace | int:
+    """``batch …`` without Blender: the command's name is checked, its options are left to
+    the workers (the first one to fail on them ends the batch with 2)."""
+    parser = _top_parser(invocation)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parsers = {"batch": _batch_parser(subparsers, invocation, list(COMMANDS))}
+    return _parse(parser, parsers, argv)
+
+
+def _parse(parser, parsers, argv: list[str]) -> argparse.Namespace | int:
     try:
         args, unknown = parser.parse_known_args(argv)
         if unknown:  # parse_args() would blame the top-level parser and print its usage

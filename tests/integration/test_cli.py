@@ -282,7 +282,7 @@ def test_main_turns_operator_errors_into_one_line_and_exit_1(cli, tmp_path, caps
         "shading_models bake: error: 'Sphere' has no UV map 'Nope' (it has: UVMap)"
     )
     assert cli.main(["normals", "--objects", "Torus"]) == EXIT_FAILED
-    assert "no object 'Torus' in the view layer (mesh objects: Sphere)" in capsys.readouterr().err
+    assert "no object 'Torus' in the view layer 'ViewLayer' of scene 'Scene' (mesh objects: Sphere)" in capsys.readouterr().err
 
 
 def test_main_refuses_usage_errors_and_an_unsaved_file(cli, capsys):
