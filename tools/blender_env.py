@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
 import importlib
 import os
 import shutil
@@ -144,14 +145,25 @@ def hangs_at_exit() -> bool:
     return bpy is not None and bpy.app.version < (5, 0, 0)
 
 
-def leave(code: int) -> NoReturn:
+def leave(code: int, signum: int | None = None) -> NoReturn:
     """Exit with ``code`` once everything is written: on bpy 4.5 through ``os._exit``, after
-    :func:`clean_up` (no exit handler runs there), else through ``sys.exit``."""
-    if hangs_at_exit():
+    :func:`clean_up` (no exit handler runs there), else through ``sys.exit``.
+
+    ``signum``: end by that signal instead (after the same clean-up), as a process stopped
+    by it should, so that a shell reports 128 + N and a calling script stops too.
+    """
+    if signum is not None or hangs_at_exit():
         clean_up()
         _remove_session_tempdir()
-        sys.stdout.flush()
-        sys.stderr.flush()
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):  # a closed pipe must not change how the process ends
+                stream.flush()
+        with contextlib.suppress(Exception):  # Blender's own C-level prints: neither way out flushes them
+            ctypes.CDLL(None).fflush(None)
+        if signum is not None:
+            signal.signal(signum, signal.SIG_DFL)
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, [signum])
+            os.kill(os.getpid(), signum)
         os._exit(code)
     sys.exit(code)
 
@@ -214,6 +226,18 @@ def start_or_exit(program: str) -> ModuleType:
         return start()
     except SetupError as failure:
         sys.exit(f"{program}: error: {failure}")
+
+
+def cli_without_blender(zip_path: Path) -> ModuleType:
+    """The add-on's ``addon/cli`` package imported from ``zip_path`` without Blender (it
+    imports bpy only to run a command): for a process that only starts others, the batch
+    parent of bin/shading-models. Its modules import one another only."""
+    package = "shading_models_without_blender"
+    if package not in sys.modules:
+        parent = ModuleType(package)
+        parent.__path__ = [os.path.join(os.fspath(zip_path), "addon")]  # zipimport reads inside the zip
+        sys.modules[package] = parent
+    return importlib.import_module(f"{package}.cli")
 
 
 def open_image_io():

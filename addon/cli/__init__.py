@@ -14,7 +14,11 @@ the operator's RNA properties (``options``), so an option added to an operator a
 without code: enums become choices (case-insensitive), booleans ``--flag``/``--no-flag``,
 numbers and strings typed arguments. ``parser`` builds the command line, ``one_file`` runs
 a command on one open .blend, ``batch`` runs one subcommand over many files in worker
-processes; ``invocation`` says what differs between the two front ends.
+processes; ``invocation`` says what differs between the two front ends. ``stop`` stops a
+run in order on Ctrl-C, SIGTERM and SIGHUP; ``stdio`` keeps a closed pipe from failing one.
+
+Only ``one_file`` (and what calls operators) imports bpy, when a command runs: the batch
+parent of ``bin/shading-models`` (:func:`launch_batch`) runs without Blender.
 
 Exit codes (docs/batch.md): see ``exit_codes``.
 """
@@ -23,20 +27,23 @@ from __future__ import annotations
 
 import argparse
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
-import bpy
-
+from . import stop
 from .batch import run_batch, split_files
 from .commands import COMMANDS
-from .exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NO_FILE, EXIT_USAGE
+from .exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NO_FILE, EXIT_OK, EXIT_USAGE, stop_reason
 from .invocation import COMMAND_ID, Invocation, blender_invocation, error, launcher_invocation
-from .one_file import check_open_file, open_file, run_command
-from .parser import parse
+from .parser import parse, parse_batch
+from .stdio import tolerate_closed_pipes
 
 # The names other code uses (bin/shading-models, the root __init__, tests); the rest lives
-# in the submodules.
-__all__ = ["COMMANDS", "COMMAND_ID", "launch", "main", "register", "run", "split_files", "unregister"]
+# in the submodules. Importing this package does not import bpy (the batch parent of
+# bin/shading-models runs without Blender); what runs a command imports it when it runs.
+__all__ = [
+    "COMMANDS", "COMMAND_ID", "launch", "launch_batch", "main", "register", "run", "split_files", "stopped_by",
+    "unregister",
+]
 
 
 def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int:
@@ -45,11 +52,15 @@ def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int
     ``path``: the .blend to open first (bin/shading-models); None when Blender has
     already loaded it (``--command``).
     """
+    from .one_file import check_open_file, open_file, run_command, stopped
+
     args = parse(argv, invocation)
     if not isinstance(args, argparse.Namespace):
         return args
     if args.command == "batch":
         return run_batch(invocation, args)
+    if stop.requested():  # a signal while Blender started: nothing is opened
+        return stopped(invocation, args.command, f"before {path or 'the file'} was opened: nothing was done")
     if path is not None and not open_file(invocation, path):
         return EXIT_NO_FILE
     if path is None and not check_open_file(invocation):
@@ -61,6 +72,8 @@ def _guarded(function: Callable[[], int]) -> int:
     """An unexpected exception becomes exit 1 with its traceback: Blender wants an int back."""
     try:
         return function()
+    except stop.Stopped as stopped:  # a stop outside the places that handle it
+        return stop.code(stopped.signum)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except Exception:
@@ -74,7 +87,10 @@ def main(argv: list[str]) -> int:
 
 
 def launch(argv: list[str], python: str, script: str) -> int:
-    """``bin/shading-models FILE.blend COMMAND [options]``, or ``batch …``, or ``--help``."""
+    """``bin/shading-models FILE.blend COMMAND [options]``, or ``--help``; Blender has started
+    with the stop signals held back (``stop.block``): they are let through now."""
+    stop.install()
+    tolerate_closed_pipes()
     invocation = launcher_invocation(python, script)
 
     def start() -> int:
@@ -88,7 +104,31 @@ def launch(argv: list[str], python: str, script: str) -> int:
             return EXIT_USAGE
         return run(argv[1:], invocation, path=argv[0])
 
+    code = _guarded(start)
+    if code == EXIT_OK and stop.requested():  # bin/shading-models ends by it all the same
+        error(invocation, f"stopped by {stop_reason(stop.requested())} after the command had finished: its work is kept")
+    return code
+
+
+def launch_batch(argv: list[str], python: str, script: str, environment: Mapping[str, str]) -> int:
+    """``bin/shading-models batch …`` without Blender in this process: it only starts workers
+    (``environment``: the variables they get, the zip this process found)."""
+    stop.install()
+    tolerate_closed_pipes()
+    invocation = launcher_invocation(python, script, environment)
+
+    def start() -> int:
+        args = parse_batch(["batch", *argv], invocation)
+        if not isinstance(args, argparse.Namespace):
+            return args
+        return run_batch(invocation, args)
+
     return _guarded(start)
+
+
+def stopped_by() -> int | None:
+    """The stop signal this process received (bin/shading-models ends by it), else None."""
+    return stop.requested()
 
 
 # --- registration ------------------------------------------------------------------------------
@@ -97,11 +137,15 @@ _handle = None
 
 
 def register() -> None:
+    import bpy
+
     global _handle
     _handle = bpy.utils.register_cli_command(COMMAND_ID, main)
 
 
 def unregister() -> None:
+    import bpy
+
     global _handle
     if _handle is not None:
         bpy.utils.unregister_cli_command(_handle)

@@ -1,11 +1,13 @@
-"""The subcommand table: which operator each subcommand runs, and how its options differ."""
+"""The subcommand table: which operator each subcommand runs, and how its options differ.
+
+bpy is imported only when an operator is looked up: the batch parent of
+``bin/shading-models`` needs the names alone, without Blender.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-
-import bpy
 
 # Operator properties that a command line cannot express.
 _SKIPPED_TYPES = {"POINTER", "COLLECTION"}
@@ -27,6 +29,8 @@ class Command:
     uses_objects: bool = True
 
     def operator_function(self):
+        import bpy
+
         module, name = self.operator.split(".")
         return getattr(getattr(bpy.ops, module), name)
 

@@ -1,12 +1,13 @@
-"""How the command is called: ``blender --command`` or ``bin/shading-models``, and its error lines."""
+"""How the command is called: ``blender --command`` or ``bin/shading-models``, and its error lines.
+
+No bpy at import: the batch parent of ``bin/shading-models`` runs without Blender.
+"""
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass
-
-import bpy
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 COMMAND_ID = "shading_models"  # must be a Python identifier (register_cli_command checks)
 
@@ -18,16 +19,21 @@ class Invocation:
     name: str  # prefix of messages: "shading-models: …"
     prog: str  # usage of a one-file command, before COMMAND
     batch_prog: str  # usage of batch, before its options
-    # argv of a process that runs ``COMMAND [options]`` on one file; None: no batch.
-    worker: Callable[[str, list[str]], list[str]] | None
+    # argv of a process that runs ``COMMAND [options]`` on one file (None: on no file, for
+    # ``COMMAND --help``); None: no batch.
+    worker: Callable[[str | None, list[str]], list[str]] | None
+    # Variables the workers get on top of this process's environment.
+    worker_environment: Mapping[str, str] = field(default_factory=dict)
 
 
 def blender_invocation() -> Invocation:
     """Inside Blender (``--command``): workers are the same Blender binary."""
+    import bpy
+
     binary = bpy.app.binary_path
 
-    def worker(path: str, argv: list[str]) -> list[str]:
-        return [binary, "-b", path, "--command", COMMAND_ID, *argv]
+    def worker(path: str | None, argv: list[str]) -> list[str]:
+        return [binary, "-b", *([path] if path is not None else []), "--command", COMMAND_ID, *argv]
 
     return Invocation(
         name=COMMAND_ID,
@@ -37,13 +43,14 @@ def blender_invocation() -> Invocation:
     )
 
 
-def launcher_invocation(python: str, script: str) -> Invocation:
+def launcher_invocation(python: str, script: str, environment: Mapping[str, str] | None = None) -> Invocation:
     """``bin/shading-models``: workers are the launcher again, one process per file."""
     return Invocation(
         name="shading-models",
         prog="shading-models FILE.blend",
         batch_prog="shading-models batch",
-        worker=lambda path, argv: [python, script, path, *argv],
+        worker=lambda path, argv: [python, script, *([path] if path is not None else []), *argv],
+        worker_environment=dict(environment or {}),
     )
 
 
