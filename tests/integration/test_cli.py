@@ -108,6 +108,31 @@ def blend(tmp_path) -> Path:
     return make_scene(tmp_path / "scene.blend")
 
 
+def blend_state(path: Path, before: bytes) -> str:
+    """``"old"`` or ``"new"``: ``path`` opens (Blender reads its objects), holds either the bytes
+    it had (and no backup is made) or a save, with ``FILE.blend1`` holding the old bytes, as
+    docs/batch.md promises."""
+    with bpy.data.libraries.load(str(path)) as (source, _target):
+        assert source.objects, f"{path} opens but has no objects"
+    backup = path.with_name(path.name + "1")
+    if path.read_bytes() == before:
+        assert not backup.exists(), f"{backup} made, but {path} was not saved"
+        return "old"
+    assert backup.read_bytes() == before, f"{backup} is not the file as it was before the run"
+    return "new"
+
+
+def leftovers(*folders: Path) -> list[str]:
+    """What a stopped run must not leave: ``FILE.blend@`` (Blender's save under way), hidden
+    ``.NAME.tmp-PID-….ext`` images (the atomic writer's), anything in a $TMPDIR given."""
+    found = []
+    for folder in folders:
+        for path in folder.rglob("*"):
+            if path.name.endswith(".blend@") or (path.name.startswith(".") and ".tmp-" in path.name):
+                found.append(str(path))
+    return found
+
+
 def appended_object(path: Path, name: str):
     """The object as saved in ``path`` (appended into this process's clean scene)."""
     with bpy.data.libraries.load(str(path)) as (source, target):
