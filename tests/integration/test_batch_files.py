@@ -1,0 +1,193 @@
+"""``bin/shading-models`` and ``batch`` on the files a pipeline hands them: one file by several
+paths, symbolic links, a folder named like a .blend, several scenes, a pipe closed early,
+and the batch parent's own footprint (docs/batch.md).
+
+Every run is the real launcher in a subprocess; every .blend is checked afterwards with
+``blend_state``: it opens, holds its old bytes or a save, and has the backup promised.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import bpy
+
+import scenes
+import test_cli
+from test_cli import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
+
+blend, cli, run = test_cli.blend, test_cli.cli, test_cli.run  # fixtures
+
+EXIT_FAILED, EXIT_NO_FILE = 1, 3
+
+
+def has_attribute(path: Path, obj: str, name: str) -> bool:
+    return name in appended_object(path, obj).data.color_attributes
+
+
+def test_a_file_given_twice_runs_once_and_its_original_is_the_backup(run, blend, tmp_path):
+    """Issue item 1: ``batch --jobs 2 bake --save d.blend ./d.blend`` lost d.blend (4 of 14
+    runs) or, always, the pre-batch original (the second save rotated the first into the
+    backup). Issue item 9: a folder named dir.blend said "no such file"."""
+    before = blend.read_bytes()
+    other = tmp_path / "other.blend"
+    other.write_bytes(before)
+    (tmp_path / "link.blend").symlink_to("scene.blend")
+    os.link(blend, tmp_path / "hard.blend")
+    (tmp_path / "dir.blend").mkdir()
+    done = run("batch", "--jobs", "2", "bake", "--model", "flat", "--name", "Once", "--save",
+               "scene.blend", "./scene.blend", "link.blend", "hard.blend", "other.blend", "dir.blend")
+    assert done.returncode == EXIT_FAILED, done.stdout + done.stderr  # dir.blend failed
+    for duplicate in ("./scene.blend", "link.blend", "hard.blend"):
+        assert f"shading-models batch: {duplicate} is the same file as scene.blend: it runs once" in done.stdout
+    assert "bake on 3 files, 2 at a time" in done.stdout
+    summary = done.stdout.splitlines()[-4:]
+    assert summary[0].split()[:4] == ["scene.blend", "ok", "0", "yes"]
+    assert summary[1].split()[:4] == ["other.blend", "ok", "0", "yes"]
+    assert summary[2].split()[:4] == ["dir.blend", "FAILED", "3", "no"]
+    assert summary[2].endswith("is a folder, not a .blend file: dir.blend")
+    assert summary[3] == "2 ok, 1 failed; 2 saved"
+    assert blend_state(blend, before) == "new"  # and scene.blend1 is the file from before the batch
+    assert blend_state(other, before) == "new"
+    assert has_attribute(blend, "Sphere", "Once")
+    assert (tmp_path / "link.blend").is_symlink()
+    assert (tmp_path / "hard.blend").read_bytes() == before  # the link kept the old inode: Blender renames
+    assert leftovers(tmp_path) == []
+
+
+def test_a_symbolic_link_is_saved_through_to_its_target(run, tmp_path):
+    """Issue item 6: ``--save`` replaced the link with a regular file and never updated the
+    target. The target is written, its backup beside it, its relative paths as they were."""
+    texture = bpy.data.images.new("Texture", 4, 4)
+    texture.source = "FILE"
+    texture.filepath = "//textures/wood.png"
+    texture.use_fake_user = True
+    assets, shot = tmp_path / "assets", tmp_path / "shot"
+    assets.mkdir()
+    shot.mkdir()
+    target = make_scene(assets / "scene.blend")
+    before = target.read_bytes()
+    link = shot / "link.blend"
+    link.symlink_to(target)
+    done = run(str(link), "bake", "--model", "flat", "--name", "Through", "--save")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"Info: link.blend is a symbolic link: saved its target {target}" in done.stdout
+    assert link.is_symlink() and link.resolve() == target
+    assert blend_state(target, before) == "new"  # assets/scene.blend1 holds the old bytes
+    assert not (shot / "link.blend1").exists()
+    assert has_attribute(target, "Sphere", "Through")
+    assert leftovers(tmp_path) == []
+    bpy.ops.wm.open_mainfile(filepath=str(target), load_ui=False)
+    assert bpy.data.images["Texture"].filepath == "//textures/wood.png"  # not remapped to the link's folder
+
+
+def test_scene_picks_the_scene_and_the_saved_file_keeps_its_active_scene(run, cli, tmp_path, capsys):
+    """Issue item 8: the active scene was baked, and the error did not name it."""
+    make_scene(tmp_path / "unused.blend")  # Sphere, sun and camera in 'Scene'
+    other = bpy.data.scenes.new("B")
+    cube = scenes.cube("OnlyB")
+    bpy.context.scene.collection.objects.unlink(cube)
+    other.collection.objects.link(cube)
+    for name in ("Sun", "Camera"):
+        other.collection.objects.link(bpy.data.objects[name])
+    other.camera = bpy.data.objects["Camera"]
+    path = tmp_path / "two.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    before = path.read_bytes()
+    done = run(str(path), "bake", "--objects", "OnlyB", "--model", "flat")
+    assert done.returncode == EXIT_FAILED
+    assert done.stderr.strip().splitlines()[-1] == (
+        "shading-models bake: error: no object 'OnlyB' in the view layer 'ViewLayer' of scene 'Scene' "
+        "(mesh objects: Sphere)"
+    )
+    done = run(str(path), "normals", "--scene", "Nope")
+    assert done.returncode == EXIT_FAILED
+    assert done.stderr.strip().splitlines()[-1] == (
+        "shading-models normals: error: no scene 'Nope' in two.blend (scenes: 'B', 'Scene')"
+    )
+    done = run(str(path), "bake", "--scene", "B", "--objects", "OnlyB", "--model", "flat", "--name", "In B", "--save")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert blend_state(path, before) == "new"
+    assert has_attribute(path, "OnlyB", "In B")
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    assert bpy.context.scene.name == "Scene"  # the file's active scene, as it was
+    for command in cli.COMMANDS:  # every command has it
+        assert cli.main([command, "--help"]) == 0
+        assert "--scene NAME" in capsys.readouterr().out
+
+
+def _bash(command: list[str], env: dict, cwd: Path, pipe_to: str) -> subprocess.CompletedProcess:
+    """``COMMAND | PIPE_TO`` in bash, its exit code the command's own."""
+    line = " ".join(f"'{part}'" for part in command) + f" | {pipe_to}; exit ${{PIPESTATUS[0]}}"
+    return subprocess.run(["bash", "-c", line], cwd=cwd, env=env, capture_output=True, text=True, timeout=300,
+                          check=False)
+
+
+def test_a_pipe_closed_after_the_first_line_fails_nothing(extension, blend, tmp_path):
+    """Issue item 4: ``… | head -1`` ended with exit 1 and BrokenPipeError from a progress print,
+    nothing saved."""
+    before = blend.read_bytes()
+    command, env = launcher_command(extension, [str(blend), "bake", "--target", "image", "--resolution", "1024",
+                                                "--save"])
+    done = _bash(command, env, tmp_path, "head -1")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert len(done.stdout.splitlines()) == 1
+    assert "BrokenPipeError" not in done.stderr and "Exception ignored" not in done.stderr
+    assert blend_state(blend, before) == "new"
+
+
+def _memory(pid: int) -> tuple[int, bool]:
+    """(VmHWM in bytes, whether bpy's library is mapped) of a running process."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+        maps = Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return 0, False
+    peak = next(int(line.split()[1]) * 1024 for line in status.splitlines() if line.startswith("VmHWM"))
+    return peak, "/bpy/" in maps
+
+
+def test_the_batch_parent_runs_without_blender_and_survives_a_closed_pipe(extension, blend, tmp_path):
+    """Issue items 10 and 4: the parent imported all of bpy (283 MB) only to dispatch; its
+    progress lines must not fail a batch when its reader goes away."""
+    paths = [blend, tmp_path / "b.blend"]
+    paths[1].write_bytes(blend.read_bytes())
+    before = blend.read_bytes()
+    command, env = launcher_command(extension, ["batch", "--jobs", "2", "bake", "--model", "flat", "--save",
+                                                *map(str, paths)])
+    process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = process.stdout.readline()
+    process.stdout.close()  # as `| head -1` does
+    peak, loads_bpy = 0, False
+    while process.poll() is None:
+        sample = _memory(process.pid)
+        peak, loads_bpy = max(peak, sample[0]), loads_bpy or sample[1]
+        time.sleep(0.05)
+    err = process.stderr.read().decode()
+    process.stderr.close()
+    assert process.returncode == 0, err
+    assert first.startswith(b"shading-models batch: bake on 2 files")
+    assert "BrokenPipeError" not in err
+    assert not loads_bpy, "the batch parent mapped bpy's library"
+    assert 0 < peak < 100 << 20, f"the batch parent peaked at {peak / 2**20:.0f} MiB"
+    for path in paths:
+        assert blend_state(path, before) == "new"
+
+
+def test_every_exit_code_is_in_help_and_in_the_docs(cli, capsys):
+    """Issue item 9: 130, the workers' -N and 139 were missing from docs/batch.md and --help."""
+    codes = importlib.import_module(cli.__name__ + ".exit_codes")
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    table = (REPO_ROOT / "docs" / "batch.md").read_text()
+    for code in codes.EXIT_CODES:
+        assert f"\n  {code:>3}  " in out, f"exit code {code} missing from --help"
+        assert f"\n| {code} |" in table, f"exit code {code} missing from docs/batch.md's table"
+    assert "| -N |" in table  # a batch worker ended by signal N
+    assert codes.describe(-9) == "killed by SIGKILL" and codes.describe(-11) == "crashed (SIGSEGV)"
+    assert codes.describe(-15) == "stopped by SIGTERM" and codes.describe(3) == "exit 3"
+
