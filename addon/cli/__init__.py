@@ -35,7 +35,7 @@ from .commands import COMMANDS
 from .exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NO_FILE, EXIT_OK, EXIT_USAGE, stop_reason
 from .invocation import COMMAND_ID, Invocation, blender_invocation, error, launcher_invocation
 from .parser import parse, parse_batch
-from .stdio import tolerate_closed_pipes
+from .stdio import closed_pipes_tolerated, tolerate_closed_pipes
 
 # The names other code uses (bin/shading-models, the root __init__, tests); the rest lives
 # in the submodules. Importing this package does not import bpy (the batch parent of
@@ -83,7 +83,8 @@ def _guarded(function: Callable[[], int]) -> int:
 
 def main(argv: list[str]) -> int:
     """``blender -b FILE.blend --command shading_models COMMAND [options]``."""
-    return _guarded(lambda: run(list(argv), blender_invocation()))
+    with closed_pipes_tolerated():
+        return _guarded(lambda: run(list(argv), blender_invocation()))
 
 
 def launch(argv: list[str], python: str, script: str) -> int:

@@ -11,9 +11,11 @@ on: its exit code still says how it went.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import sys
+from collections.abc import Iterator
 
 
 class _Tolerant:
@@ -54,12 +56,26 @@ class _Tolerant:
         return getattr(self._stream, name)
 
 
-def tolerate_closed_pipes() -> None:
-    """Wrap ``sys.stdout`` and ``sys.stderr`` (once)."""
+def tolerate_closed_pipes() -> dict:
+    """Wrap ``sys.stdout`` and ``sys.stderr`` (once); returns the streams replaced."""
+    replaced = {}
     for name in ("stdout", "stderr"):
         stream = getattr(sys, name)
         if stream is not None and not isinstance(stream, _Tolerant) and _has_fd(stream):
+            replaced[name] = stream
             setattr(sys, name, _Tolerant(stream))
+    return replaced
+
+
+@contextlib.contextmanager
+def closed_pipes_tolerated() -> Iterator[None]:
+    """:func:`tolerate_closed_pipes` for a block (``blender --command``: Blender goes on after it)."""
+    replaced = tolerate_closed_pipes()
+    try:
+        yield
+    finally:
+        for name, stream in replaced.items():
+            setattr(sys, name, stream)
 
 
 def _has_fd(stream) -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -138,6 +139,21 @@ def test_a_pipe_closed_after_the_first_line_fails_nothing(extension, blend, tmp_
     assert len(done.stdout.splitlines()) == 1
     assert "BrokenPipeError" not in done.stderr and "Exception ignored" not in done.stderr
     assert blend_state(blend, before) == "new"
+
+
+def test_main_survives_a_closed_pipe_and_gives_the_streams_back(cli, tmp_path, monkeypatch):
+    """Issue item 4 for ``blender --command``: its progress lines go to Blender's stdout."""
+    make_scene(tmp_path / "open.blend", keep_open=True)
+    reader, writer = os.pipe()
+    os.close(reader)
+    closed = os.fdopen(writer, "w")
+    monkeypatch.setattr(sys, "stdout", closed)
+    try:
+        assert cli.main(["bake", "--model", "flat", "--name", "Piped"]) == 0
+        assert sys.stdout is closed  # Blender goes on after the command with its own streams
+    finally:
+        closed.close()
+    assert "Piped" in bpy.data.objects["Sphere"].data.color_attributes
 
 
 def _memory(pid: int) -> tuple[int, bool]:
