@@ -201,12 +201,12 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], jobs
 
     with stop.listening(pass_on):
         while pending or running:
-            signum = stop.requested()
-            while pending and len(running) < jobs and signum is None and not usage_failed:
+            while pending and len(running) < jobs and stop.requested() is None and not usage_failed:
                 worker = _Worker(invocation, pending.popleft(), argv, done)
                 running[worker.path] = worker
                 if stop.requested() is not None:  # came while it started: it gets it too
                     worker.stop(stop.requested())
+            signum = stop.requested()
             if not running:  # stopped, or the options were wrong: the rest never start
                 break
             if signum is not None and not announced:
