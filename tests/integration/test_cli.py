@@ -108,6 +108,31 @@ def blend(tmp_path) -> Path:
     return make_scene(tmp_path / "scene.blend")
 
 
+def blend_state(path: Path, before: bytes) -> str:
+    """``"old"`` or ``"new"``: ``path`` opens (Blender reads its objects), holds either the bytes
+    it had (and no backup is made) or a save, with ``FILE.blend1`` holding the old bytes, as
+    docs/batch.md promises."""
+    with bpy.data.libraries.load(str(path)) as (source, _target):
+        assert source.objects, f"{path} opens but has no objects"
+    backup = path.with_name(path.name + "1")
+    if path.read_bytes() == before:
+        assert not backup.exists(), f"{backup} made, but {path} was not saved"
+        return "old"
+    assert backup.read_bytes() == before, f"{backup} is not the file as it was before the run"
+    return "new"
+
+
+def leftovers(*folders: Path) -> list[str]:
+    """What a stopped run must not leave: ``FILE.blend@`` (Blender's save under way), hidden
+    ``.NAME.tmp-PID-….ext`` images (the atomic writer's), anything in a $TMPDIR given."""
+    found = []
+    for folder in folders:
+        for path in folder.rglob("*"):
+            if path.name.endswith(".blend@") or (path.name.startswith(".") and ".tmp-" in path.name):
+                found.append(str(path))
+    return found
+
+
 def appended_object(path: Path, name: str):
     """The object as saved in ``path`` (appended into this process's clean scene)."""
     with bpy.data.libraries.load(str(path)) as (source, target):
@@ -282,7 +307,7 @@ def test_main_turns_operator_errors_into_one_line_and_exit_1(cli, tmp_path, caps
         "shading_models bake: error: 'Sphere' has no UV map 'Nope' (it has: UVMap)"
     )
     assert cli.main(["normals", "--objects", "Torus"]) == EXIT_FAILED
-    assert "no object 'Torus' in the view layer (mesh objects: Sphere)" in capsys.readouterr().err
+    assert "no object 'Torus' in the view layer 'ViewLayer' of scene 'Scene' (mesh objects: Sphere)" in capsys.readouterr().err
 
 
 def test_main_refuses_usage_errors_and_an_unsaved_file(cli, capsys):
