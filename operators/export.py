@@ -19,6 +19,7 @@ from ..addon import properties
 from ..addon.blender import files, paths
 from ..addon.blender.cmyk import save_cmyk
 from ..addon.errors import BakeError
+from ..addon.targets import memory
 
 # Export format → the file format it writes, at that format's default depth (files.py
 # holds the extensions, depths and names); TIFF_CMYK writes separated inks (cmyk.py).
@@ -181,6 +182,9 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
     def execute(self, context):
         try:
             image = find_image(self.image, context)
+            memory.check(
+                memory.export_bytes(image.size[0] * image.size[1]), f"Exporting '{image.name}'", "export a smaller image"
+            )
             path = absolute_path(self.filepath)
             check_extension(str(path), self.format)
             paths.missing_folder(path)

@@ -74,6 +74,13 @@ def attribute_bake_bytes(meshes: list[tuple[int, int]]) -> int:
     return int(HEADROOM * (ATTRIBUTE_FIXED + lighting + held))
 
 
+def export_bytes(texels: int) -> int:
+    """Peak of exporting an image of ``texels``: its pixels read as float32, decoded and
+    converted for the file, a block of rows at a time (34 bytes a texel, measured 32–36 at
+    4096² for PNG, EXR, TIFF and CMYK TIFF, 32.5 at 8192²)."""
+    return int(HEADROOM * (FIXED + 34 * texels))
+
+
 def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> int:
     """Peak of a preview of ``objects`` whose tiles have ``pixels`` pixels each."""
     return int(HEADROOM * (PREVIEW_FIXED + pixels * (PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras)))

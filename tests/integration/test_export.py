@@ -475,3 +475,16 @@ def test_the_file_browser_keeps_the_extension_in_step_with_the_format(addon_modu
     assert module.with_extension("/a/shot.TIFF", "TIFF") == "/a/shot.TIFF"
     assert module.with_extension("/a/shot.v2", "EXR") == "/a/shot.v2.exr"
     assert module.with_extension("/a/folder/", "EXR") == "/a/folder/"
+
+
+def test_an_export_over_the_memory_limit_is_refused_before_reading_pixels(tmp_path, installed, monkeypatch):
+    """The export's own estimate (34 bytes a texel) against the limit, with the limit lowered
+    rather than a 16384² image made: refused with the size, nothing written."""
+    memory = installed("addon.targets.memory")
+    new_image("Img", np.zeros((64, 64, 4)), float_buffer=True)
+    monkeypatch.setattr(memory, "LIMIT", memory.export_bytes(64 * 64) - 1)
+    with pytest.raises(RuntimeError, match="Exporting 'Img' needs about .* GiB of working memory"):
+        export(image="Img", filepath=str(tmp_path / "a.png"), format="PNG")
+    assert folder_names(tmp_path) == []
+    monkeypatch.setattr(memory, "LIMIT", memory.export_bytes(64 * 64))
+    assert export(image="Img", filepath=str(tmp_path / "a.png"), format="PNG") == {"FINISHED"}
