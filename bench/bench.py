@@ -17,7 +17,7 @@ interleaved round by round, after one untimed warm-up round):
   1 sample;
 
 and then, to show where the time goes, the floor's parts one by one and the Gouraud bake
-stage by stage, through the installed add-on's own pipeline (``targets.attribute.bake_object``).
+stage by stage, through the installed add-on's own pipeline (``targets.run(targets.attribute.TARGET, …)``).
 
 For a smooth UV sphere of 98,304 faces (from numpy, with its UV map) it times image bakes at
 1024² and 4096²: ``bake(target='IMAGE')`` for each of the four models against Cycles'

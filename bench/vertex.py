@@ -87,11 +87,12 @@ def check_results(mesh, names: dict[str, str]) -> dict[str, float]:
 
 def stage_breakdown(addon: ModuleType, obj, runs: int) -> dict[str, list[float]]:
     """Seconds per stage of a Gouraud bake, ``runs`` times after a warm-up, as the installed
-    add-on's ``targets.attribute.bake_object`` clocks them (so the stages are the operator's),
+    add-on's colour-attribute target clocks them (``targets.run``: the operator's own path),
     with the bench's own GATHER before the call and REST after (see ``harness.clocked_stages``)."""
-    attribute = addon_module(addon, "addon.targets.attribute")
+    attribute, targets = addon_module(addon, "addon.targets.attribute"), addon_module(addon, "addon.targets")
     options = attribute.AttributeOptions(model="GOURAUD")
-    stages, _ = stage_runs(addon, [obj], {"gouraud": lambda inputs: [attribute.bake_object(obj, inputs, options)]}, runs)
+    bake = {"gouraud": lambda inputs: targets.run(attribute.TARGET, inputs, options).results}
+    stages, _ = stage_runs(addon, [obj], bake, runs)
     return stages["gouraud"]
 
 

@@ -301,9 +301,10 @@ def save_image(image, pixels: np.ndarray, path: str, file_depth: str = "") -> st
     return str(absolute)
 
 
-def check_output(path: str, file_depth: str = "") -> None:
+def check_output(path: str, file_depth: str = "") -> tuple[str, str]:
     """Fail before any baking when ``path`` cannot be written as asked (``file_depth``
-    empty: the format's default). A missing folder is fine: it is created on saving."""
+    empty: the format's default); returns the file's (format, depth). A missing folder is
+    fine: it is created on saving."""
     target = paths.absolute(path)
     try:
         file_format = files.format_from_path(target)
@@ -313,3 +314,4 @@ def check_output(path: str, file_depth: str = "") -> None:
     if depth not in files.depth_choices(file_format):
         raise BakeError(f"{file_format} files cannot be {depth}: choose one of {', '.join(files.depth_choices(file_format))}")
     paths.missing_folder(target)
+    return file_format, depth

@@ -78,16 +78,6 @@ class StagedAttribute:
         return colors[self.name]
 
 
-def write_color_attribute(mesh, name: str, domain: str, rgb: np.ndarray, color_type: str = "FLOAT_COLOR"):
-    """Store linear RGB as a colour attribute and make it the active and render colour.
-
-    An existing colour attribute of that name is replaced; nothing else on the mesh is
-    touched. BYTE_COLOR is clamped to [0, 1] and stored sRGB-encoded, as Blender stores
-    byte colours. All or nothing (see :class:`StagedAttribute`).
-    """
-    return StagedAttribute(mesh, name, domain, rgb, color_type).commit()
-
-
 def store_colors(attribute, rgba: np.ndarray, color_type: str) -> None:
     """Fill a colour attribute with (N, 4) RGBA: sRGB-encoded values for byte colours."""
     attribute.data.foreach_set("color_srgb" if color_type == "BYTE_COLOR" else "color", rgba.ravel())

@@ -85,16 +85,6 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     return values, clock, prepared.notes
 
 
-def bake_object(obj, inputs: Inputs, options: AttributeOptions) -> AttributeResult:
-    """Bake one mesh object's illumination into a colour attribute of its mesh."""
-    values, clock, notes = shade_object(obj, inputs, options)
-    attribute = write.write_color_attribute(obj.data, options.output_name, values.domain, values.colors, options.color_type)
-    if options.preview_material:
-        write.show_preview(obj, write.preview_material())
-    clock.lap("write")
-    return AttributeResult(obj.name, attribute.name, values.domain, len(values.colors), clock.stages, notes)
-
-
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     """Light every object, yielding the fraction done; then, only if all succeeded, write
     all their attributes. Returns an :class:`AttributeBake`: a failing object is named and

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blender import files, images, paths, write
+from ..blender import images, paths, write
 from ..blender import scene as read
 from ..errors import BakeError
 from ..shading.color import byte_cost
@@ -116,12 +116,6 @@ def _check_distinct(paths_: list[str], groups: list[tuple[str, list]]) -> None:
         seen[key] = name
 
 
-def _format(path: str, depth: str) -> tuple[str, str]:
-    """(format, depth) of a file to save, the depth defaulting to the format's own."""
-    file_format = files.format_from_path(paths.absolute(path))
-    return file_format, depth or files.depth_choices(file_format)[0]
-
-
 def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     """Bake every object's texels into its image, yielding the fraction done after each
     chunk of texels; returns one :class:`ImageResult` per image.
@@ -134,16 +128,14 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     groups = image_groups(inputs.objects, options)
     paths_ = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
     _check_distinct(paths_, groups)
-    plans = []
+    plans, formats = [], []  # formats: each file's (format, depth), or None
     for path, (name, members) in zip(paths_, groups, strict=True):  # fail before anything is shaded
-        if path:
-            images.check_output(path, options.file_depth)
+        formats.append(images.check_output(path, options.file_depth) if path else None)
         for obj in members:
             check_not_instances(obj, inputs.depsgraph, read.evaluated_mesh(obj, inputs.depsgraph))
             images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
         plans.append(images.plan_image(name, width, height, options.float_image, path))
-    formats = [_format(p, options.file_depth) if p else None for p in paths_]
     memory.check(
         memory.image_bake_bytes(width * height, [(p.float_buffer, p.exists) for p in plans], formats),
         f"A {width}×{height} bake of {len(plans)} image{'s' if len(plans) > 1 else ''}", "lower the resolution",
@@ -171,14 +163,14 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, path, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes) in zip(
-        groups, plans, paths_, written, shaded, strict=True
+    for (_, members), plan, file, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes) in zip(
+        groups, plans, formats, written, shaded, strict=True
     ):
         if options.preview_material:
             for obj in members:
                 uv_map = images.uv_map_name(obj.data, options.uv_map)
                 write.show_preview(obj, write.preview_material(image, uv_map))
-        eight_bit = not plan.float_buffer or (bool(path) and _format(path, options.file_depth)[1] == "8")
+        eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
         cost = byte_cost(rgba[:, :3], rgba[:, 3] > 0) if eight_bit else None
         clock.lap("write image")
         results.append(ImageResult(
