@@ -77,6 +77,14 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
         name="Shared Image", description="Bake all selected objects into one image (they must share one UV layout)",
         default=False,
     )
+    udim: BoolProperty(
+        name="UDIM",
+        description=(
+            "Bake each UV tile the UVs reach (1001, 1002, …) into its tile of a tiled image, one file per tile "
+            "(the path gets <UDIM>); an existing tiled image is always baked this way"
+        ),
+        default=False,
+    )
 
     @classmethod
     def poll(cls, context):

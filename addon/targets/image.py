@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blender import images, paths, write
+from ..blender import images, paths, udim, write
 from ..blender import scene as read
 from ..errors import BakeError
+from ..shading import udim as udim_tiles
 from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
@@ -42,6 +43,7 @@ class ImageOptions(BakeOptions):
     file_depth: str = ""  # empty or DEFAULT: the format's default (EXR half, PNG/TIFF 8-bit)
     shared: bool = False
     preview_material: bool = False
+    udim: bool = False  # bake each UV tile into its tile of a tiled image (an existing tiled image always is)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,6 +75,8 @@ class ImageResult(Timed):
     created: str  # the report line of a folder created for the file, or ""
     byte_cost: tuple[float, float] | None  # 8-bit image or file: (share clipped, largest error)
     stages: dict[str, float]
+    tiles: tuple[int, ...] = ()  # UDIM: the tiles baked
+    kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
 
 
 def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
@@ -123,47 +127,84 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     All or nothing: every image is shaded into memory first; only when all are, are the
     images written (and their files saved). Closing the generator before it finishes, or
     a failure while shading, leaves every image and file untouched.
+
+    UDIM: an image is tiled when ``options.udim`` is on or the image of that name is tiled
+    already; each tile its objects' UVs reach is baked from the UVs shifted by the tile's
+    offset (``shading.udim``), with its own margin, and written by ``blender.udim``.
     """
     width, height = options.size
     groups = image_groups(inputs.objects, options)
+    tiled = [options.udim or udim.is_tiled(name) for name, _ in groups]
     paths_ = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
+    paths_ = [udim.udim_path(path) if is_tiled else path for path, is_tiled in zip(paths_, tiled, strict=True)]
     _check_distinct(paths_, groups)
-    plans, formats = [], []  # formats: each file's (format, depth), or None
-    for path, (name, members) in zip(paths_, groups, strict=True):  # fail before anything is shaded
-        formats.append(images.check_output(path, options.file_depth) if path else None)
+    plans, formats, candidates, extra_notes = [], [], [], []  # formats: each file's (format, depth), or None
+    for path, (name, members), is_tiled in zip(paths_, groups, tiled, strict=True):  # fail before anything is shaded
+        notes: list[str] = []
+        reach = []
         for obj in members:
-            check_not_instances(obj, inputs.depsgraph, read.evaluated_mesh(obj, inputs.depsgraph))
-            images.uv_map_name(obj.data, options.uv_map)
+            mesh = read.evaluated_mesh(obj, inputs.depsgraph)
+            check_not_instances(obj, inputs.depsgraph, mesh)
+            uv_map = images.uv_map_name(obj.data, options.uv_map)
             check_viewer(obj, inputs.lighting)
-        plans.append(images.plan_image(name, width, height, options.float_image, path))
+            reach.append(_uv_tiles(mesh, uv_map, obj.name, is_tiled, notes))
+        if is_tiled:
+            plan = udim.plan_tiled(name, width, height, options.float_image, path, options.file_depth)
+            formats.append((plan.file_format, plan.depth))
+            candidates.append(np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64))
+        else:
+            formats.append(images.check_output(path, options.file_depth) if path else None)
+            plan = images.plan_image(name, width, height, options.float_image, path)
+            candidates.append(np.array([udim_tiles.FIRST]))
+        plans.append(plan)
+        extra_notes.append(notes)
+    entries = [(p.float_buffer, p.exists) for p, c in zip(plans, candidates, strict=True) for _ in c]
     memory.check(
-        memory.image_bake_bytes(width * height, [(p.float_buffer, p.exists) for p in plans], formats),
-        f"A {width}×{height} bake of {len(plans)} image{'s' if len(plans) > 1 else ''}", "lower the resolution",
+        memory.image_bake_bytes(width * height, entries, [f for f, c in zip(formats, candidates, strict=True) for _ in c]),
+        f"A {width}×{height} bake of {plural(len(entries), 'image' if not any(tiled) else 'image tile')}",
+        "lower the resolution",
     )
     done, total = 0, sum(len(g) for _, g in groups)
     shaded = []
-    for members in (m for _, m in groups):
+    for (_, members), tiles, notes in zip(groups, candidates, extra_notes, strict=True):
         clock = Stopwatch()
-        rgba = np.zeros((width * height, 4), np.float32)
-        filled = np.zeros(width * height, bool)
+        offsets = [udim_tiles.tile_offset(n) for n in tiles]
+        buffers = [(np.zeros((width * height, 4), np.float32), np.zeros(width * height, bool)) for _ in offsets]
         degenerate = overlapped = 0
-        notes: list[str] = []
         for obj in members:
-            texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock, notes)
+            texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
             done += 1
-        covered = int(filled.sum())
-        grown = extend_margin(rgba, filled, width, height, options.margin)
-        if options.scale != 1.0:
-            rgba[:, :3] *= np.float32(options.scale)
+        covered, grown, baked = 0, 0, {}
+        for number, (rgba, filled) in zip(tiles, buffers, strict=True):
+            tile_covered = int(filled.sum())
+            if not tile_covered and len(tiles) > 1:
+                continue  # a tile only a sliver's box reached: nothing to bake there
+            covered += tile_covered
+            grown += extend_margin(rgba, filled, width, height, options.margin)  # per tile: never across tiles
+            if options.scale != 1.0:
+                rgba[:, :3] *= np.float32(options.scale)
+            baked[int(number)] = rgba
+        del buffers
+        if not baked:
+            raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in members)} cover no texel of any UDIM tile")
         clock.lap("margin")
-        shaded.append((rgba, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes))))
-    written = images.commit_images(
-        [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
-    )
+        shaded.append((baked, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes))))
+    plans = [p.with_tiles(baked) if t else p for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True)]
+    tiled_writes = [(p, baked) for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True) if t]
+    tiled_written, rollback = udim.commit_tiled(tiled_writes) if tiled_writes else ([], lambda: None)
+    try:
+        plain_written = images.commit_images([
+            (plan, baked[udim_tiles.FIRST], path, options.file_depth)
+            for plan, path, t, (baked, *_) in zip(plans, paths_, tiled, shaded, strict=True) if not t
+        ])
+    except BaseException:
+        rollback()
+        raise
+    written = [tiled_written.pop(0) if t else plain_written.pop(0) for t in tiled]
     results = []
-    for (_, members), plan, file, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes) in zip(
+    for (_, members), plan, file, (image, saved, created), (baked, covered, grown, degenerate, overlapped, clock, notes) in zip(
         groups, plans, formats, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -171,13 +212,33 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 uv_map = images.uv_map_name(obj.data, options.uv_map)
                 write.show_preview(obj, write.preview_material(image, uv_map))
         eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
+        rgba = np.concatenate(list(baked.values())) if len(baked) > 1 else next(iter(baked.values()))
         cost = byte_cost(rgba[:, :3], rgba[:, 3] > 0) if eight_bit else None
         clock.lap("write image")
+        is_tiled = isinstance(plan, udim.TiledPlan)
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
             plan.notes + notes, created, cost, clock.stages,
+            tuple(sorted(baked)) if is_tiled else (), plan.kept if is_tiled else (),
         ))
     return results
+
+
+def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
+    """The UDIM tiles the mesh's UV triangles may cover (a UDIM bake), or a note when an
+    ordinary image bake would lose UVs outside 0–1."""
+    uv = images.corner_uvs(mesh, uv_map)
+    if not tiled:
+        if len(uv) and (uv.min() < 0.0 or uv.max() > 1.0):
+            notes.append(f"'{name}': UVs reach outside 0–1, which an ordinary image does not hold: turn on UDIM to bake "
+                         "each UV tile into its tile of a tiled image")
+        return np.array([udim_tiles.FIRST])
+    corners, _ = images.triangles(mesh)
+    tiles, outside = udim_tiles.candidate_tiles(uv[corners])
+    if outside:
+        notes.append(f"'{name}': {plural(outside, 'UV triangle')} reach past the UDIM tiles (u < 0, u > 10 or v < 0): "
+                     "those parts bake nothing")
+    return tiles
 
 
 @dataclass(frozen=True)
@@ -199,12 +260,14 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, colors: np.ndarray) -> Non
 
 
 def shade_object_texels(
-    obj, inputs: Inputs, options: ImageOptions, rgba, filled, size: tuple[int, int], clock: Stopwatch,
-    notes: list[str] | None = None,
+    obj, inputs: Inputs, options: ImageOptions, buffers, size: tuple[int, int], clock: Stopwatch,
+    notes: list[str] | None = None, offsets=((0, 0),),
 ) -> Steps:
-    """Shade every texel that ``obj``'s UV triangles cover, yielding the fraction done;
-    returns the counts of degenerate UV triangles and of texels covered twice (the surface's
-    notes go into ``notes``)."""
+    """Shade every texel that ``obj``'s UV triangles cover, into each (rgba, filled) of
+    ``buffers``: the tile at the matching (u, v) of ``offsets``, rasterised from the UVs
+    shifted by it (clipped to the tile: a texel belongs to one tile). Yields the fraction
+    done; returns the counts of degenerate UV triangles and of texels covered twice (the
+    surface's notes go into ``notes``)."""
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     if notes is not None:
@@ -213,20 +276,25 @@ def shade_object_texels(
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)
     clock.lap("model set-up")
-    raster = UVRaster(uv[prepared.surface.triangles], *size)
-    clock.lap("raster")
-    # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
-    writes, covered_before = 0, int(np.count_nonzero(filled))
-    for chunk in raster.chunks():
+    triangle_uv = uv[prepared.surface.triangles]
+    degenerate = overlapped = 0
+    for index, ((rgba, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
+        raster = UVRaster(triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv, *size)
         clock.lap("raster")
-        colors = shader(chunk.triangle, chunk.bary)
-        clock.lap("shading")
-        writes += len(chunk.texel)
-        store_texels(rgba, chunk.texel, colors)
-        filled[chunk.texel] = True
-        clock.lap("store texels")
-        yield raster.tested / max(raster.total_rows, 1)
-    return TexelCounts(raster.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before))
+        degenerate = raster.degenerate  # the same triangles in every tile
+        # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
+        writes, covered_before = 0, int(np.count_nonzero(filled))
+        for chunk in raster.chunks():
+            clock.lap("raster")
+            colors = shader(chunk.triangle, chunk.bary)
+            clock.lap("shading")
+            writes += len(chunk.texel)
+            store_texels(rgba, chunk.texel, colors)
+            filled[chunk.texel] = True
+            clock.lap("store texels")
+            yield (index + raster.tested / max(raster.total_rows, 1)) / len(buffers)
+        overlapped += writes - (int(np.count_nonzero(filled)) - covered_before)
+    return TexelCounts(degenerate, overlapped)
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
@@ -243,6 +311,13 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
                     "UVs, e.g. a Mirror or Array modifier): each shows the last triangle shaded")
         for r in results
         if r.overlapped
+    ]
+    lines += [
+        ("INFO", f"'{r.image}': {plural(len(r.tiles), 'UDIM tile')} baked ({', '.join(map(str, r.tiles))})"
+                 + (f"; {plural(len(r.kept_tiles), 'tile')} kept as they were ({', '.join(map(str, r.kept_tiles))})"
+                    if r.kept_tiles else ""))
+        for r in results
+        if r.tiles
     ]
     seconds = sum(r.seconds for r in results)
     first = results[0]

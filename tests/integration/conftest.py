@@ -270,13 +270,44 @@ def survives_reopen(tmp_path_factory):
         and (image.get("shading_models_unsaved") or image.filepath_raw or image.packed_file is not None)
     ]
     before = {image.name: (tuple(image.size), image.is_float, visible(image)) for image in ours}
-    if not before:
+    # Tiled (UDIM) images: Image.pixels reaches tile 1001 only, so every tile is read from
+    # its packed bytes or its file (the add-on's reader), before and after.
+    tiled = {
+        image.name: tile_pixels(image, tmp_path_factory.mktemp("tiles")) for image in bpy.data.images
+        if image.source == "TILED" and (image.users or image.use_fake_user) and (image.packed_files or image.filepath_raw)
+    }
+    if not before and not tiled:
         return
     path = tmp_path_factory.mktemp("reopen") / "reopened.blend"
     assert bpy.ops.wm.save_as_mainfile(filepath=str(path)) == {"FINISHED"}
     assert bpy.ops.wm.open_mainfile(filepath=str(path)) == {"FINISHED"}
+    for name, tiles in tiled.items():
+        image = bpy.data.images.get(name)
+        assert image is not None and image.source == "TILED", f"the tiled image '{name}' is gone after saving and reopening"
+        again = tile_pixels(image, tmp_path_factory.mktemp("tiles"))
+        assert sorted(again) == sorted(tiles), f"'{name}' reopened with other tiles"
+        for number, pixels in tiles.items():
+            np.testing.assert_allclose(again[number], pixels, atol=1e-6, err_msg=f"'{name}' tile {number} reopened with other pixels")
     for name, (size, is_float, pixels) in before.items():
         image = bpy.data.images.get(name)
         assert image is not None, f"the image '{name}' is gone after saving and reopening"
         assert (tuple(image.size), image.is_float) == (size, is_float), f"'{name}' changed size or depth on reopening"
         np.testing.assert_allclose(visible(image), pixels, atol=1e-6, err_msg=f"'{name}' reopened with other pixels")
+
+
+def tile_pixels(image, folder: Path) -> dict:
+    """{tile: (H, W, 4) colour × alpha and alpha} of a tiled image, from its packed bytes or files."""
+    import numpy as np
+
+    files = importlib.import_module(f"{ADDON_MODULE}.addon.blender.files")
+    packed = {p.tile_number: p for p in image.packed_files}
+    out = {}
+    for tile in image.tiles:
+        if tile.number in packed:
+            path = folder / f"tile.{tile.number}{os.path.splitext(packed[tile.number].filepath)[1]}"
+            path.write_bytes(packed[tile.number].packed_file.data)
+        else:
+            path = Path(bpy.path.abspath(image.filepath_raw).replace("<UDIM>", str(tile.number)))
+        rgba = files.read_pixels(path)
+        out[tile.number] = np.concatenate([rgba[..., :3] * rgba[..., 3:], rgba[..., 3:]], axis=-1)
+    return out

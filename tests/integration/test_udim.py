@@ -1,0 +1,247 @@
+"""UDIM image bakes: each UV tile into its tile of a tiled image (docs/image-bakes.md, "UDIM").
+
+The reference for every tile is the same bake into an ordinary image through a second UV
+map holding the UVs shifted by the tile's offset: the rasteriser clips both alike, so each
+tile must equal its ordinary bake texel for texel, margin included. UVs are multiples of
+1/8, so the shift is exact in float32 and float64 alike.
+"""
+
+import importlib
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+import state
+from scenes import select_only
+
+pytestmark = pytest.mark.usefixtures("survives_reopen")
+
+SIZE = 64
+TILES = {1001: (0, 0), 1002: (1, 0), 1011: (0, 1), 1012: (1, 1)}
+
+
+def spanning_grid(name="Span"):
+    """A bumpy 7×8 grid whose UVs (i/4 + 1/8, j/4) run over tiles 1001, 1002, 1011 and a corner
+    of 1012; quads straddle the u = 1 border (a triangle crosses tiles), and the quads with
+    u > 1.125, v > 1 are left out (no UV reaches most of 1012)."""
+    columns, rows = 8, 9
+    vertices = [(i / 4 - 1, j / 4 - 1, 0.15 * math.sin(1.7 * i) * math.cos(1.3 * j)) for j in range(rows) for i in range(columns)]
+    faces = [
+        (j * columns + i, j * columns + i + 1, (j + 1) * columns + i + 1, (j + 1) * columns + i)
+        for j in range(rows - 1) for i in range(columns - 1)
+        if not (i >= 4 and j >= 4)
+    ]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(vertices, [], faces)
+    mesh.shade_smooth()
+    uv = mesh.uv_layers.new(name="UVMap")
+    corner_vertex = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    i, j = corner_vertex % columns, corner_vertex // columns
+    coords = np.stack([i / 4 + 1 / 8, j / 4], axis=1).astype(np.float32)
+    uv.data.foreach_set("uv", coords.ravel())
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj, coords
+
+
+def shifted_map(obj, coords, tile):
+    """A UV map holding the UVs shifted by ``tile``'s offset (exact: multiples of 1/8)."""
+    u, v = TILES[tile]
+    layer = obj.data.uv_layers.new(name=f"Shift{tile}")
+    layer.data.foreach_set("uv", (coords - np.array([u, v], np.float32)).ravel())
+    obj.data.uv_layers.active_index = 0
+    for layer in obj.data.uv_layers:
+        layer.active_render = layer.name == "UVMap"
+    return f"Shift{tile}"
+
+
+def reference_tiles(obj, coords, **options):
+    """Each tile's bake into an ordinary image through the shifted UVs: {tile: (H, W, 4)}, covered tiles only."""
+    out = {}
+    for tile in TILES:
+        uv_map = shifted_map(obj, coords, tile)
+        name = f"Ref{tile}"
+        assert bake(name=name, uv_map=uv_map, **options) == {"FINISHED"}
+        image = bpy.data.images[name]
+        pixels = scenes.image_pixels(name)
+        if (pixels[..., 3] > 0).any():
+            out[tile] = pixels
+        bpy.data.images.remove(image)
+        obj.data.uv_layers.remove(obj.data.uv_layers[uv_map])
+    return out
+
+
+def bake(**options):
+    options = {"resolution": SIZE, "margin": 2, **options}
+    return bpy.ops.shading_models.bake(target="IMAGE", **options)
+
+
+def tile_pixels(image, files, folder):
+    """{tile: (H, W, 4) linear RGBA, bottom row first} read from the image's packed bytes or its files."""
+    out = {}
+    packed = {p.tile_number: p for p in image.packed_files}
+    for tile in image.tiles:
+        if tile.number in packed:
+            path = os.path.join(folder, f"tile.{tile.number}{os.path.splitext(packed[tile.number].filepath)[1]}")
+            with open(path, "wb") as stream:
+                stream.write(packed[tile.number].packed_file.data)
+        else:
+            path = bpy.path.abspath(image.filepath_raw).replace("<UDIM>", str(tile.number))
+        out[tile.number] = files.read_pixels(path)
+    return out
+
+
+@pytest.fixture
+def grid():
+    scenes.sun()
+    scenes.camera()
+    obj, coords = spanning_grid()
+    select_only(obj)
+    return obj, coords
+
+
+def visible(rgba):
+    return np.concatenate([rgba[..., :3] * rgba[..., 3:], rgba[..., 3:]], axis=-1)
+
+
+@pytest.mark.parametrize("model", ["PHONG", "GOURAUD"])
+def test_a_new_udim_bake_packs_every_tile_equal_to_its_bake_into_an_ordinary_image(grid, files, tmp_path, model):
+    obj, coords = grid
+    expected = reference_tiles(obj, coords, model=model)
+    assert set(expected) == {1001, 1002, 1011, 1012}, "the grid reaches four tiles (1012 at its corner only)"
+    assert bake(model=model, name="Tiles", udim=True) == {"FINISHED"}
+    image = bpy.data.images["Tiles"]
+    assert image.source == "TILED" and image.is_float
+    assert sorted(t.number for t in image.tiles) == sorted(expected)
+    assert sorted(p.tile_number for p in image.packed_files) == sorted(expected), "packed: the .blend holds the bake"
+    got = tile_pixels(image, files, tmp_path)
+    for tile, pixels in expected.items():
+        np.testing.assert_array_equal(visible(got[tile]), visible(pixels), err_msg=f"tile {tile}")
+    # Tile 1001 is also what Image.pixels holds.
+    np.testing.assert_array_equal(visible(scenes.image_pixels("Tiles")), visible(expected[1001]))
+
+
+def test_margins_stay_inside_their_tile(grid, files, tmp_path):
+    """The grid's u = 1 border cuts quads: tile 1001's texels right of the last covered
+    column get its own margin, and 1002's left column no colour from 1001's side."""
+    obj, coords = grid
+    assert bake(model="PHONG", name="Tiles", udim=True, margin=40) == {"FINISHED"}
+    tiles = tile_pixels(bpy.data.images["Tiles"], files, tmp_path)
+    assert bake(model="PHONG", name="NoMargin", udim=True, margin=0) == {"FINISHED"}
+    bare = tile_pixels(bpy.data.images["NoMargin"], files, tmp_path)
+    for tile, pixels in tiles.items():
+        covered = bare[tile][..., 3] > 0
+        np.testing.assert_array_equal(pixels[covered], bare[tile][covered], err_msg=f"tile {tile}: covered texels")
+        assert (pixels[..., 3] > 0).sum() > covered.sum(), f"tile {tile} got a margin"
+    # Tile 1012 holds the strip u ∈ [1, 1.125] of the straddling quads, columns 0–7 of its
+    # 64: the 40-texel margin reaches column 47 and no further, and nothing comes from 1011.
+    columns = (tiles[1012][..., 3] > 0).any(axis=0)
+    assert (bare[1012][..., 3] > 0).any(axis=0).nonzero()[0].tolist() == list(range(8))
+    assert columns.nonzero()[0].tolist() == list(range(48))
+
+
+def test_the_users_tiled_image_keeps_the_tiles_no_uv_reaches(grid, files, tmp_path):
+    """Image → New with Tiled: 1001 and a tile 1005 no UV reaches, generated blank colour."""
+    obj, coords = grid
+    image = bpy.data.images.new("Mine", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    image.tiles[0].generated_color = (0.2, 0.4, 0.6, 1.0)
+    far = image.tiles.new(1005)
+    far.generated_type = "BLANK"
+    far.generated_color = (0.9, 0.1, 0.1, 1.0)
+    far.generated_width, far.generated_height = 32, 16  # a tile of its own size
+    material = bpy.data.materials.new("UsesMine")  # the user's material reading the image
+    if material.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        material.use_nodes = True
+    node = material.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    obj.data.materials.append(material)
+    expected = reference_tiles(obj, coords, model="PHONG")
+    assert bake(model="PHONG", name="Mine") == {"FINISHED"}, "an existing tiled image is baked tile by tile"
+    assert bpy.data.images["Mine"] is image and node.image is image
+    assert sorted(t.number for t in image.tiles) == sorted([*expected, 1005])
+    got = tile_pixels(image, files, tmp_path)
+    for tile, pixels in expected.items():
+        np.testing.assert_array_equal(visible(got[tile]), visible(pixels), err_msg=f"tile {tile}")
+    far_colour = scenes.srgb_decode(np.array([0.9, 0.1, 0.1]))  # Blender generates float tiles from the sRGB colour
+    assert got[1005].shape == (16, 32, 4)
+    np.testing.assert_allclose(got[1005][..., :3], np.broadcast_to(far_colour, (16, 32, 3)), atol=1e-6)
+    np.testing.assert_array_equal(got[1005][..., 3], 1.0)
+
+
+def test_a_udim_bake_saves_one_file_per_tile_and_keeps_the_files_of_other_tiles(grid, files, tmp_path):
+    obj, coords = grid
+    expected = reference_tiles(obj, coords, model="PHONG")
+    folder = tmp_path / "bakes"
+    folder.mkdir()
+    other = np.full((SIZE, SIZE, 4), 0.5, np.float32)
+    files.save_pixels(other, folder / "old.1003.exr", "OPEN_EXR", "FLOAT")
+    files.save_pixels(other, folder / "old.1001.exr", "OPEN_EXR", "FLOAT")
+    old = bpy.data.images.new("Tiles", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    old.tiles.new(1003)
+    old.filepath_raw = str(folder / "old.<UDIM>.exr")
+    old.source = "TILED"
+    old.reload()
+    untouched = (folder / "old.1003.exr").read_bytes()
+    assert bake(model="PHONG", name="Tiles", filepath=str(folder / "tiles.exr"), file_depth="FLOAT") == {"FINISHED"}
+    image = bpy.data.images["Tiles"]
+    assert image.filepath_raw == str(folder / "tiles.<UDIM>.exr")
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == sorted(["old.1001.exr", "old.1003.exr"] + [f"tiles.{t}.exr" for t in [*expected, 1003]])
+    assert (folder / "old.1003.exr").read_bytes() == untouched, "the user's files are not changed"
+    assert (folder / "tiles.1003.exr").read_bytes() == untouched, "the kept tile is copied as it was"
+    for tile, pixels in expected.items():
+        np.testing.assert_array_equal(visible(files.read_pixels(folder / f"tiles.{tile}.exr")), visible(pixels))
+    assert not image.packed_files
+
+
+def test_an_8_bit_udim_bake_into_png_tiles(grid, files, tmp_path):
+    obj, coords = grid
+    expected = reference_tiles(obj, coords, model="PHONG", float_image=False)
+    assert bake(model="PHONG", name="Bytes", udim=True, float_image=False, filepath=str(tmp_path / "b.<UDIM>.png")) == {"FINISHED"}
+    image = bpy.data.images["Bytes"]
+    assert not image.is_float and image.colorspace_settings.name == "sRGB"
+    for tile, pixels in expected.items():
+        got = files.read_pixels(tmp_path / f"b.{tile}.png")  # decoded; the 8-bit image holds sRGB-encoded values
+        linear = np.concatenate([scenes.srgb_decode(pixels[..., :3]), pixels[..., 3:]], axis=-1)
+        np.testing.assert_allclose(visible(got), visible(linear), atol=1e-6, err_msg=f"tile {tile}")
+
+
+def test_the_report_names_the_tiles_baked_and_kept(grid, capfd):
+    image = bpy.data.images.new("Mine", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    image.tiles.new(1005)
+    capfd.readouterr()
+    assert bake(model="PHONG", name="Mine") == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'Mine': 4 UDIM tiles baked (1001, 1002, 1011, 1012); 1 tile kept as they were (1005)" in out
+
+
+def test_the_memory_check_counts_every_tile(grid, addon_module, monkeypatch):
+    """Refused before anything is shaded when the tiles together pass the limit, though one tile would not."""
+    memory = importlib.import_module(f"{addon_module.__name__}.addon.targets.memory")
+    one = memory.image_bake_bytes(1024 * 1024, [(True, False)], [("OPEN_EXR", "FLOAT")])
+    monkeypatch.setattr(memory, "LIMIT", 2 * one)
+    assert bake(model="PHONG", name="One", resolution=1024) == {"FINISHED"}, "one tile's worth fits"
+    with pytest.raises(RuntimeError, match="bake of 4 image tiles needs about"):
+        bake(model="PHONG", name="Four", resolution=1024, udim=True)
+    assert "Four" not in bpy.data.images
+
+
+def test_uvs_outside_0_1_without_udim_are_named_in_a_warning(grid, capfd):
+    capfd.readouterr()
+    assert bake(model="PHONG", name="Flat") == {"FINISHED"}
+    assert "'Span': UVs reach outside 0–1" in capfd.readouterr().out
+    assert bpy.data.images["Flat"].source == "GENERATED"
+
+
+def test_udim_into_an_ordinary_image_is_refused_and_writes_nothing(grid, tmp_path):
+    image = bpy.data.images.new("Plain", SIZE, SIZE, float_buffer=True)
+    image.pixels.foreach_set(np.full(SIZE * SIZE * 4, 0.25, np.float32))
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="not a tiled"):
+        bake(model="PHONG", name="Plain", udim=True)
+    assert state.snapshot(tmp_path) == before
