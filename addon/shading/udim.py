@@ -1,7 +1,7 @@
 """UDIM tiles: which tiles a set of UV triangles reaches (numpy, no bpy).
 
 Tile ``1001 + u + 10·v`` holds the UV square ``[u, u+1) × [v, v+1)`` for ``0 ≤ u < 10``
-and ``0 ≤ v < 100`` (tiles 1001–1999, as Blender numbers them). A tile is baked like an
+and ``0 ≤ v < 100`` (tiles 1001–2000, as Blender numbers them). A tile is baked like an
 ordinary image from the UVs shifted by its offset, ``uv − (u, v)``; the rasteriser clips
 each shifted triangle to the 0–1 square (``shading.raster``), so a triangle crossing a
 tile border bakes its part into each tile and no texel belongs to two tiles.
@@ -15,7 +15,7 @@ from .mesh import FloatArray, IntArray
 
 FIRST = 1001
 COLUMNS = 10  # tiles per row of the UDIM grid
-ROWS = 100  # 1001–1999
+ROWS = 100  # 1001–2000
 
 
 def tile_number(u: int, v: int) -> int:

@@ -2,8 +2,8 @@
 
 ``snapshot(folder)`` records every mesh's attributes (names, domains, types, bytes), the
 active and render colour, every material slot's link and material, every image's
-source, size, depth, colour space, file path and pixels, every material's name and user
-count, and every file below ``folder`` with its bytes. Two snapshots compare with ``==``.
+source, size, depth, colour space, file path, pixels and UDIM tiles (packed bytes), every
+material's name and user count, and every file below ``folder`` with its bytes. Two snapshots compare with ``==``.
 """
 
 from __future__ import annotations
@@ -25,6 +25,14 @@ def _pixels(image) -> str:
     return hashlib.sha256(buffer.tobytes()).hexdigest()
 
 
+def _tiles(image) -> tuple:
+    """A tiled image's tiles (Image.pixels reaches 1001 only): number, size and packed bytes."""
+    if image.source != "TILED":
+        return ()
+    packed = {p.tile_number: hashlib.sha256(p.packed_file.data).hexdigest() for p in image.packed_files}
+    return tuple((t.number, tuple(t.size), packed.get(t.number)) for t in image.tiles)
+
+
 def _meshes() -> dict:
     out = {}
     for mesh in bpy.data.meshes:
@@ -42,7 +50,7 @@ def _images() -> dict:
     return {
         image.name: (
             image.source, tuple(image.size), image.is_float, image.colorspace_settings.name, image.filepath_raw,
-            image.packed_file is not None, _pixels(image),
+            image.packed_file is not None, _pixels(image), _tiles(image),
         )
         for image in bpy.data.images
     }

@@ -245,3 +245,68 @@ def test_udim_into_an_ordinary_image_is_refused_and_writes_nothing(grid, tmp_pat
     with pytest.raises(RuntimeError, match="not a tiled"):
         bake(model="PHONG", name="Plain", udim=True)
     assert state.snapshot(tmp_path) == before
+
+
+# --- faults: images and files as they were ---------------------------------------------------
+
+
+def fail_on_call(n):
+    from test_faults import fail_on_call as fail
+
+    return fail(n)
+
+
+def test_a_fault_on_the_third_tile_file_leaves_images_and_files_as_they_were(grid, installed, monkeypatch, tmp_path):
+    assert bake(model="GOURAUD", name="Tiles", udim=True) == {"FINISHED"}  # packed, from an earlier bake
+    folder = tmp_path / "bakes"
+    folder.mkdir()
+    installed("addon.blender.files").save_pixels(np.full((SIZE, SIZE, 4), 0.5, np.float32), folder / "t.1001.exr")
+    files = installed("addon.blender.files")
+    injected = fail_on_call(3)(files.save_pixels)
+    monkeypatch.setattr(files, "save_pixels", injected)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bake(model="PHONG", name="Tiles", filepath=str(folder / "t.exr"))
+    assert injected.calls["count"] == 3
+    assert state.snapshot(tmp_path) == before
+
+
+def test_a_fault_on_an_ordinary_image_after_the_tiled_one_puts_the_tiled_one_back(grid, installed, monkeypatch, tmp_path):
+    """Two objects: 'Phong_Span' is tiled already (packed), 'Phong_Other' is ordinary; the
+    ordinary one is written after the tiled one and fails."""
+    obj, _ = grid
+    assert bake(model="GOURAUD", name="Phong_Span", udim=True) == {"FINISHED"}
+    other = scenes.uv_sphere("Other", location=(4, 0, 0))
+    select_only(obj, other)
+    images = installed("addon.blender.images")
+    monkeypatch.setattr(images, "write_image", fail_on_call(1)(images.write_image))
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bake(model="PHONG")
+    assert state.snapshot(tmp_path) == before
+    assert "Phong_Other" not in bpy.data.images
+
+
+def test_a_file_backed_tiled_image_baked_without_a_path_is_packed_and_its_files_stay(grid, files, tmp_path):
+    """The user's tiles on disk (1001 and 1003): the bake packs every tile into the .blend
+    (1003 from its file, unchanged) and leaves the files as they were."""
+    obj, coords = grid
+    expected = reference_tiles(obj, coords, model="PHONG")
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    theirs = scenes.pattern(SIZE, SIZE, seed=3).astype(np.float32)
+    files.save_pixels(theirs, folder / "mine.1001.exr", "OPEN_EXR", "FLOAT")
+    files.save_pixels(theirs, folder / "mine.1003.exr", "OPEN_EXR", "FLOAT")
+    image = bpy.data.images.new("Mine", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    image.tiles.new(1003)
+    image.filepath_raw = str(folder / "mine.<UDIM>.exr")
+    image.reload()
+    before = state.snapshot(folder)
+    assert bake(model="PHONG", name="Mine") == {"FINISHED"}
+    assert state.snapshot(folder)["files"] == before["files"], "the user's files are not changed"
+    assert image.filepath_raw == str(folder / "mine.<UDIM>.exr"), "the image keeps its path (for unpacking)"
+    assert sorted(p.tile_number for p in image.packed_files) == sorted([*expected, 1003])
+    got = tile_pixels(image, files, tmp_path)
+    np.testing.assert_array_equal(got[1003], files.read_pixels(folder / "mine.1003.exr"))
+    for tile, pixels in expected.items():
+        np.testing.assert_array_equal(visible(got[tile]), visible(pixels), err_msg=f"tile {tile}")
