@@ -310,3 +310,40 @@ def test_a_file_backed_tiled_image_baked_without_a_path_is_packed_and_its_files_
     np.testing.assert_array_equal(got[1003], files.read_pixels(folder / "mine.1003.exr"))
     for tile, pixels in expected.items():
         np.testing.assert_array_equal(visible(got[tile]), visible(pixels), err_msg=f"tile {tile}")
+
+
+def test_each_tile_is_pi_times_cycles_bake_into_the_same_tiled_image(files, tmp_path):
+    """Blender's own UDIM convention: Cycles bakes a tiled target tile by tile (DIFFUSE/DIRECT,
+    sun of strength 1: cosθ/π, facts.md); PHONG through the mesh's normals must be π × it
+    in every tile, so each UV tile lands in the tile Blender puts it in, the right way up."""
+    from test_cycles import cycles_scene, report
+
+    obj, _ = spanning_grid()
+    scenes.cycles_white(obj)
+    cycles_scene()
+    select_only(obj)
+    assert bake(model="PHONG", normal_source="MESH", name="Ours", udim=True, margin=0) == {"FINISHED"}
+    ours = tile_pixels(bpy.data.images["Ours"], files, tmp_path)
+    # Cycles refuses generated tiles ("Uninitialized image"): its target reads blank tile files.
+    for number in ours:
+        files.save_pixels(np.zeros((SIZE, SIZE, 4), np.float32), tmp_path / f"blank.{number}.exr", "OPEN_EXR", "FLOAT")
+    target = bpy.data.images.new("Cycles", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    for number in sorted(ours)[1:]:
+        target.tiles.new(number)
+    target.filepath_raw = str(tmp_path / "blank.<UDIM>.exr")
+    target.reload()
+    material = obj.data.materials[0]
+    node = material.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = target
+    material.node_tree.nodes.active = node
+    assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="IMAGE_TEXTURES") == {"FINISHED"}
+    target.save(filepath=str(tmp_path / "cycles.<UDIM>.exr"), save_copy=True)
+    for number, pixels in ours.items():
+        theirs = files.read_pixels(tmp_path / f"cycles.{number}.exr")
+        both = (pixels[..., 3] == 1) & (theirs[..., 3] == 1)
+        difference = np.abs(pixels[both, :3] - math.pi * theirs[both, :3])
+        report(f"UDIM tile {number}: PHONG vs pi x Cycles", difference)
+        assert both.sum() > 0.9 * (pixels[..., 3] == 1).sum()
+        assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 1e-3
+    bpy.data.images.remove(target)
+    material.node_tree.nodes.remove(node)
