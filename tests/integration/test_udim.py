@@ -347,3 +347,24 @@ def test_each_tile_is_pi_times_cycles_bake_into_the_same_tiled_image(files, tmp_
         assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 1e-3
     bpy.data.images.remove(target)
     material.node_tree.nodes.remove(node)
+
+
+def test_a_kept_tile_in_another_format_is_converted_into_the_bakes_format(grid, files, tmp_path):
+    """The user's EXR tiles, baked to PNG files: tile 1003, which no UV reaches, is written
+    as a PNG of the same pixels (within 8-bit sRGB quantisation: half a step at most)."""
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    theirs = scenes.pattern(SIZE, SIZE, seed=5).astype(np.float32)
+    for number in (1001, 1003):
+        files.save_pixels(theirs, folder / f"mine.{number}.exr", "OPEN_EXR", "FLOAT")
+    image = bpy.data.images.new("Mine", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    image.tiles.new(1003)
+    image.filepath_raw = str(folder / "mine.<UDIM>.exr")
+    image.reload()
+    assert bake(model="PHONG", name="Mine", filepath=str(tmp_path / "out" / "baked.png")) == {"FINISHED"}
+    assert image.filepath_raw == str(tmp_path / "out" / "baked.<UDIM>.png")
+    converted = files.read_pixels(tmp_path / "out" / "baked.1003.png")
+    stored = files.file_values(theirs, "PNG", "8")[::-1]  # the bytes a PNG of them holds, bottom row first
+    expected = files.decode(stored.astype(np.float32) / 255, "8")
+    np.testing.assert_allclose(converted, expected, atol=1e-6)
+    assert sorted(t.number for t in image.tiles) == [1001, 1002, 1003, 1011, 1012]
