@@ -325,7 +325,7 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     lines.append((
         "INFO",
         f"Baked {MODELS[options.model].label} into {plural(len(results), 'image')} ('{first.image}'"
-        f"{', …' if len(results) > 1 else ''}) at {first.width}×{first.height}: "
+        f"{', …' if len(results) > 1 else ''}) at {first.width}×{first.height}{' a tile' if first.tiles else ''}: "
         f"{plural(sum(r.covered for r in results), 'texel')} covered, margin {options.margin} px, {seconds:.2f} s"
         + (f"; saved {', '.join(saved)} (undo leaves the file{'s' if len(saved) > 1 else ''} on disk)" if saved else ""),
     ))
