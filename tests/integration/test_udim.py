@@ -368,3 +368,35 @@ def test_a_kept_tile_in_another_format_is_converted_into_the_bakes_format(grid, 
     expected = files.decode(stored.astype(np.float32) / 255, "8")
     np.testing.assert_allclose(converted, expected, atol=1e-6)
     assert sorted(t.number for t in image.tiles) == [1001, 1002, 1003, 1011, 1012]
+
+
+def test_a_fault_while_shading_the_second_tile_writes_nothing(grid, installed, monkeypatch, tmp_path):
+    """At 64² each tile is one chunk, 1001's before 1002's: the fault on 1002's leaves the
+    user's tiled image and the folder as they were."""""
+    image = bpy.data.images.new("Tiles", SIZE, SIZE, alpha=True, float_buffer=True, tiled=True)
+    image.tiles.new(1002)
+    models = installed("addon.shading.models")
+    injected = fail_on_call(2)(models.PhongShader.__call__)
+    monkeypatch.setattr(models.PhongShader, "__call__", injected)
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bake(model="PHONG", name="Tiles", filepath=str(tmp_path / "t.exr"))
+    assert injected.calls["count"] == 2
+    assert state.snapshot(tmp_path) == before
+
+
+def test_undo_and_redo_of_a_new_udim_bake(undo, files, tmp_path):
+    scenes.sun()
+    scenes.camera()
+    obj, _ = spanning_grid()
+    select_only(obj)
+    undo.baseline()
+    assert undo.call(bpy.ops.shading_models.bake, target="IMAGE", resolution=SIZE, name="Tiles", udim=True) == {"FINISHED"}
+    baked = tile_pixels(bpy.data.images["Tiles"], files, tmp_path)
+    undo.undo()
+    assert "Tiles" not in bpy.data.images
+    undo.redo()
+    again = tile_pixels(bpy.data.images["Tiles"], files, tmp_path)
+    assert sorted(again) == sorted(baked)
+    for number, pixels in baked.items():
+        np.testing.assert_array_equal(visible(again[number]), visible(pixels), err_msg=f"tile {number} after redo")
