@@ -24,7 +24,8 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -33,7 +34,7 @@ from ..errors import BakeError
 from ..shading.color import srgb_decode
 from ..shading.udim import tile_offset
 from . import files, paths
-from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB
+from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, check_output
 
 TOKEN = "<UDIM>"
 
@@ -79,7 +80,7 @@ class TiledPlan:
     tiles: tuple[int, ...] = field(default=())  # the tiles baked
 
     def with_tiles(self, tiles) -> TiledPlan:
-        return TiledPlan(**{**self.__dict__, "tiles": tuple(int(t) for t in tiles)})
+        return replace(self, tiles=tuple(int(t) for t in tiles))
 
     @property
     def kept(self) -> tuple[int, ...]:
@@ -127,8 +128,7 @@ def plan_tiled(name: str, width: int, height: int, float_buffer: bool, path: str
 
 
 def _check_template(template: str, file_depth: str) -> tuple[str, str]:
-    from .images import check_output  # one format check for all image files
-
+    """The tiles' (format, depth), by the one format check of all image files."""
     return check_output(tile_path(template, 1001), file_depth)
 
 
@@ -159,7 +159,7 @@ class _Files:
 
     def keep(self, path: str) -> None:
         if path not in self.old:
-            self.old[path] = open(path, "rb").read() if os.path.isfile(path) else None
+            self.old[path] = Path(path).read_bytes() if os.path.isfile(path) else None
 
     def restore(self) -> None:
         for path, data in self.old.items():
@@ -167,8 +167,7 @@ class _Files:
                 if os.path.isfile(path):
                     os.unlink(path)
             else:
-                with open(path, "wb") as out:
-                    out.write(data)
+                Path(path).write_bytes(data)
 
 
 def _extension(file_format: str) -> str:

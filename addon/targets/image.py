@@ -212,8 +212,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 uv_map = images.uv_map_name(obj.data, options.uv_map)
                 write.show_preview(obj, write.preview_material(image, uv_map))
         eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
-        rgba = np.concatenate(list(baked.values())) if len(baked) > 1 else next(iter(baked.values()))
-        cost = byte_cost(rgba[:, :3], rgba[:, 3] > 0) if eight_bit else None
+        cost = _tiles_byte_cost(list(baked.values())) if eight_bit else None
         clock.lap("write image")
         is_tiled = isinstance(plan, udim.TiledPlan)
         results.append(ImageResult(
@@ -222,6 +221,15 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
             tuple(sorted(baked)) if is_tiled else (), plan.kept if is_tiled else (),
         ))
     return results
+
+
+def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
+    """:func:`byte_cost` over every tile's covered texels, a tile at a time (no copy of
+    them all): the clipped share weighted by each tile's values, the largest error over all."""
+    costs = [(byte_cost(rgba[:, :3], rgba[:, 3] > 0), 3 * int(np.count_nonzero(rgba[:, 3] > 0))) for rgba in tiles]
+    values = sum(count for _, count in costs)
+    share = sum(cost[0] * count for cost, count in costs) / values if values else 0.0
+    return share, max(cost[1] for cost, _ in costs)
 
 
 def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np.ndarray:

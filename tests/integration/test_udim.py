@@ -400,3 +400,25 @@ def test_undo_and_redo_of_a_new_udim_bake(undo, files, tmp_path):
     assert sorted(again) == sorted(baked)
     for number, pixels in baked.items():
         np.testing.assert_array_equal(visible(again[number]), visible(pixels), err_msg=f"tile {number} after redo")
+
+
+def test_uvs_in_tile_1002_only_make_an_image_of_that_tile_alone(files, tmp_path):
+    scenes.sun()
+    scenes.camera()
+    obj, coords = spanning_grid()
+    obj.data.uv_layers["UVMap"].data.foreach_set("uv", (coords * 0.5 + np.array([1, 0], np.float32)).ravel())
+    select_only(obj)
+    assert bake(model="PHONG", name="Right", udim=True) == {"FINISHED"}
+    image = bpy.data.images["Right"]
+    assert [t.number for t in image.tiles] == [1002]
+    assert [p.tile_number for p in image.packed_files] == [1002]
+    assert (tile_pixels(image, files, tmp_path)[1002][..., 3] > 0).any()
+
+
+def test_the_preview_material_shows_the_tiled_image(grid):
+    obj, _ = grid
+    assert bake(model="PHONG", name="Tiles", udim=True, preview_material=True) == {"FINISHED"}
+    material = obj.material_slots[0].material
+    assert material.name == "Shading Models Preview: Tiles"
+    [node] = [n for n in material.node_tree.nodes if n.type == "TEX_IMAGE"]
+    assert node.image == bpy.data.images["Tiles"] and node.image.source == "TILED"
