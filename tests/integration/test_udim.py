@@ -422,3 +422,36 @@ def test_the_preview_material_shows_the_tiled_image(grid):
     assert material.name == "Shading Models Preview: Tiles"
     [node] = [n for n in material.node_tree.nodes if n.type == "TEX_IMAGE"]
     assert node.image == bpy.data.images["Tiles"] and node.image.source == "TILED"
+
+
+def test_the_command_line_bakes_udim_tiles_into_files_and_saves_the_blend(extension, files, tmp_path):
+    """``bin/shading-models FILE bake --target IMAGE --udim --output //t.exr --save``: one file
+    a tile, each equal to the same bake done here, and the saved .blend's image reads them."""
+    import subprocess
+
+    from test_cli import launcher_command
+
+    scenes.sun()
+    scenes.camera()
+    obj, _ = spanning_grid()
+    path = tmp_path / "span.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    select_only(obj)
+    assert bake(model="PHONG", name="Here", udim=True) == {"FINISHED"}
+    here = tile_pixels(bpy.data.images["Here"], files, tmp_path)
+    command, env = launcher_command(extension, [
+        str(path), "bake", "--target", "IMAGE", "--model", "PHONG", "--resolution", str(SIZE), "--margin", "2",
+        "--udim", "--output", "//t.exr", "--file-depth", "FLOAT", "--save",
+    ])
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "4 UDIM tiles baked (1001, 1002, 1011, 1012)" in done.stdout + done.stderr
+    for number, pixels in here.items():
+        np.testing.assert_array_equal(visible(files.read_pixels(tmp_path / f"t.{number}.exr")), pixels)
+    with bpy.data.libraries.load(str(path)) as (source, target):
+        assert "Phong_Span" in source.images
+        target.images = ["Phong_Span"]
+    image = target.images[0]
+    # Appended into this unsaved file, its "//t.<UDIM>.exr" is made absolute.
+    assert image.source == "TILED" and image.filepath_raw == str(tmp_path / "t.<UDIM>.exr")
+    assert sorted(t.number for t in image.tiles) == sorted(here)
