@@ -241,7 +241,7 @@ def commit_tiled(writes: list[tuple[TiledPlan, dict[int, np.ndarray]]]):
         for index, job in enumerate(jobs):  # every file first: no image is touched yet
             _write_files(job, kept, os.path.join(staging, str(index)))
         for job in jobs:
-            _point_image(job, staging)
+            _point_image(job)
     except BaseException:
         _rollback(jobs, kept)
         shutil.rmtree(staging, ignore_errors=True)
@@ -252,6 +252,9 @@ def commit_tiled(writes: list[tuple[TiledPlan, dict[int, np.ndarray]]]):
 
 
 def _write_files(job: _Write, kept: _Files, staging: str) -> None:
+    """Write the job's baked tiles, and copies of the image's kept tiles, where its image will
+    read them (the user's folder, or ``staging`` to be packed from); each file's old bytes go
+    into ``kept`` first."""
     plan = job.plan
     os.makedirs(staging)
     if plan.template:
@@ -292,7 +295,7 @@ def _state(image) -> dict:
     }
 
 
-def _point_image(job: _Write, staging: str) -> None:
+def _point_image(job: _Write) -> None:
     """Create the image or point it at the files written, reload it, and pack it when no
     file of the user's holds the bake (or it was packed already)."""
     plan = job.plan

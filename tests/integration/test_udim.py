@@ -455,3 +455,25 @@ def test_the_command_line_bakes_udim_tiles_into_files_and_saves_the_blend(extens
     # Appended into this unsaved file, its "//t.<UDIM>.exr" is made absolute.
     assert image.source == "TILED" and image.filepath_raw == str(tmp_path / "t.<UDIM>.exr")
     assert sorted(t.number for t in image.tiles) == sorted(here)
+
+
+def test_an_8_bit_generated_tile_is_kept_as_blender_generates_it(files, tmp_path):
+    """The user's 8-bit tiled image with a colour grid in tile 1001, which no UV reaches (the
+    UVs are in 1002): the kept 1001 must hold the pixels Blender generated, which
+    Image.pixels gives for tile 1001 (bytes as k/255, sRGB-encoded)."""
+    scenes.sun()
+    scenes.camera()
+    obj, coords = spanning_grid()
+    obj.data.uv_layers["UVMap"].data.foreach_set("uv", (coords * 0.5 + np.array([1, 0], np.float32)).ravel())
+    select_only(obj)
+    image = bpy.data.images.new("Mine", 48, 32, alpha=True, float_buffer=False, tiled=True)
+    image.tiles[0].generated_type = "COLOR_GRID"
+    generated = scenes.image_pixels("Mine")
+    assert len(np.unique(generated.reshape(-1, 4), axis=0)) > 2, "a grid of several colours"
+    assert bake(model="PHONG", name="Mine") == {"FINISHED"}
+    assert sorted(t.number for t in image.tiles) == [1001, 1002]
+    got = tile_pixels(image, files, tmp_path)
+    assert got[1001].shape == (32, 48, 4) and got[1002].shape == (SIZE, SIZE, 4)
+    expected = np.concatenate([scenes.srgb_decode(generated[..., :3]), generated[..., 3:]], axis=-1)
+    np.testing.assert_allclose(got[1001], visible(expected), atol=1e-6)
+    np.testing.assert_array_equal(scenes.image_pixels("Mine"), generated, err_msg="Blender shows the same bytes again")
