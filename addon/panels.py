@@ -110,6 +110,8 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         layout.prop(settings, "color_type")
         layout.prop(settings, "light_only")
         layout.prop(settings, "scale")
+        if settings.model == "FAST_PHONG":
+            layout.prop(settings, "fast_phong_tolerance", text="Tolerance")
         layout.prop(settings, "preview_material")
         column = layout.column(heading="Normals")
         column.prop(settings, "normal_source")
@@ -121,7 +123,7 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         operator.weighting = settings.weighting
         operator = layout.operator("shading_models.bake", icon="RENDER_STILL")
         shared = ("model", "target", "normal_source", "weighting", "respect_sharp", "light_only", "scale", "color_type",
-                  "preview_material")
+                  "preview_material", "fast_phong_tolerance")
         for name in shared:
             setattr(operator, name, getattr(settings, name))
         operator.name = settings.attribute_name
@@ -130,7 +132,7 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
             layout.label(text=f"Lit by: {settings.lights_used}", icon="LIGHT")
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
-        for name in ("normal_source", "weighting", "respect_sharp", "light_only"):
+        for name in ("normal_source", "weighting", "respect_sharp", "light_only", "fast_phong_tolerance"):
             setattr(operator, name, getattr(settings, name))
         sheet = bpy.data.images.get("Shading Models Preview")
         if sheet is not None and sheet.preview is not None:

@@ -101,6 +101,18 @@ def light_only_property():
     )
 
 
+def fast_phong_tolerance_property():
+    return FloatProperty(
+        name="Fast Phong Tolerance",
+        description=(
+            "Largest difference from Phong that Fast Phong may make, per channel: triangles whose Taylor error "
+            "could exceed it are shaded by exact Phong (1/255 = 0.0039, one step of an 8-bit channel; a large "
+            "value shows Bishop & Weimer's method alone)"
+        ),
+        default=1.0 / 255.0, min=0.0, soft_max=0.1, precision=4, step=1,
+    )
+
+
 def respect_sharp_property():
     return BoolProperty(
         name="Respect Sharp",
@@ -199,6 +211,7 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     weighting: weighting_property()
     light_only: light_only_property()
     scale: scale_property()
+    fast_phong_tolerance: fast_phong_tolerance_property()
     respect_sharp: respect_sharp_property()
     color_type: color_type_property()
     preview_material: BoolProperty(

@@ -20,6 +20,7 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
+from .shading.taylor_error import FAST_PHONG_TOLERANCE
 from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
@@ -41,10 +42,15 @@ class NormalOptions:
     # Blender's own normals are); off is the notes' formula, one normal per vertex.
     respect_sharp: bool = False
     light_only: bool = False
+    # FAST_PHONG's largest difference from PHONG (per channel); a triangle whose Taylor error
+    # could exceed it is shaded by exact Phong (spec, "Fast Phong is error-bounded").
+    fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
         _check_choice(self.weighting, WEIGHTINGS, "weighting")
+        if not self.fast_phong_tolerance >= 0.0:  # NaN too
+            raise BakeError(f"fast Phong tolerance {self.fast_phong_tolerance} must be a number of 0 or more")
 
 
 @dataclass(frozen=True)
@@ -221,7 +227,8 @@ def prepare_surface(
     else:
         materials = arrays.materials
     surface = Surface(
-        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures
+        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        options.fast_phong_tolerance,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
 

@@ -120,7 +120,12 @@ def spot_factor(to_light: FloatArray, light: Light) -> FloatArray:
 def spot_cone(to_light: FloatArray, light: Light) -> FloatArray:
     """:func:`spot_factor` on channel-major (3, N) vectors."""
     spot_dir = -normalize(np.asarray(light.axis, np.float64))  # a spot points along −Z
-    c = -(spot_dir @ to_light)
+    return cone_of_cosine(-(spot_dir @ to_light), light)
+
+
+def cone_of_cosine(c: FloatArray, light: Light) -> FloatArray:
+    """``S`` of :func:`spot_factor` as a function of ``c``, the cosine of the angle between
+    the spot axis and the direction to the point: non-decreasing in ``c``."""
     c0 = math.cos(min(light.spot_size, math.pi) / 2.0)
     width = (1.0 - c0) * min(max(light.spot_blend, 0.0), 1.0)
     if width <= 1e-12:  # no blend band to speak of (and no overflow dividing by it)

@@ -34,6 +34,7 @@ from .materials import Materials
 from .mesh import FloatArray, IntArray, MeshArrays
 from .normals import FaceNormals, face_normals
 from .taylor import FastPhong
+from .taylor_error import FAST_PHONG_TOLERANCE, fast_phong_error_bounds
 from .texture import SurfaceTextures
 from .vectors import normalize, rows
 
@@ -68,6 +69,9 @@ class Surface:
     triangle_face: IntArray | None = None
     faces: FaceNormals | None = None  # given when already computed; else computed on use
     textures: SurfaceTextures | None = None
+    # FAST_PHONG's largest difference from PHONG: triangles whose bound exceeds it are
+    # shaded by exact Phong (taylor_error.py).
+    fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
 
     @cached_property
     def face_normals(self) -> FaceNormals:
@@ -242,6 +246,11 @@ class Shader:
         """(S, 3) float32 linear RGB of the samples."""
         raise NotImplementedError
 
+    @property
+    def fallback(self) -> tuple[int, int] | None:
+        """(triangles shaded by exact Phong instead, triangles) for models that fall back."""
+        return None
+
     @staticmethod
     def interpolate(corners: list[FloatArray], triangle: IntArray, bary: FloatArray) -> FloatArray:
         """Σ_k b_k·value_k over the three corners' (3, T) values; (S, 3) as a view of (3, S)."""
@@ -294,21 +303,65 @@ class PhongShader(Shader):
 
 
 class FastPhongShader(Shader):
-    """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py)."""
+    """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py), and
+    exact Phong on the triangles where they could be further from it than the surface's
+    ``fast_phong_tolerance`` (the bound of taylor_error.py)."""
 
     def __init__(self, surface: Surface):
         super().__init__(surface)
         normals = self.corners(surface.corner_normals)
-        centroids = sum(self.corner_points()) / 3.0
-        # The per-triangle Taylor coefficients are built once, then reused by every chunk.
+        points = self.corner_points()
+        largest = None if surface.textures is None else surface.textures.largest_diffuse(surface.materials.diffuse)
+        bound = fast_phong_error_bounds(
+            normals, points, surface.triangle_material, surface.materials, surface.lighting, largest
+        )
+        self.exact = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
+        kept = np.flatnonzero(~self.exact)
+        self._phong = PhongShader(surface) if len(kept) < len(self.exact) else None
+        # Fast Phong's triangles are numbered among the kept ones only, so its per-triangle
+        # work is done for them alone.
+        self._local = None
+        if self._phong is not None:
+            self._local = np.full(len(self.exact), -1, np.int64)
+            self._local[kept] = np.arange(len(kept))
+        stacked = np.stack(normals, axis=2).transpose(1, 2, 0)[kept]
+        centroids = (sum(points) / 3.0).T[kept]
         self._fast_phong = FastPhong(
-            np.stack(normals, axis=2).transpose(1, 2, 0), centroids.T, surface.triangle_material,
-            surface.materials, surface.lighting,
+            stacked, centroids, surface.triangle_material[kept], surface.materials, surface.lighting,
             textured=None if surface.textures is None else surface.textures.textured,
         )
 
     def __call__(self, triangle, bary):
-        return self._fast_phong(triangle, bary, self.surface.sample_diffuse(triangle, bary))
+        surface = self.surface
+        if self._phong is None:
+            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
+        exact = self.exact[triangle]
+        out = np.empty((len(triangle), 3), np.float32)
+        fast = ~exact
+        tri, weights = triangle[fast], bary[fast]
+        out[fast] = self._fast_phong(self._local[tri], weights, surface.sample_diffuse(tri, weights))
+        out[exact] = self._phong(triangle[exact], bary[exact])
+        return out
+
+    @property
+    def fallback(self) -> tuple[int, int]:
+        return int(np.count_nonzero(self.exact)), len(self.exact)
+
+
+def add_fallback(a: tuple[int, int] | None, b: tuple[int, int] | None) -> tuple[int, int] | None:
+    """The fallback counts of two shaders together (None: neither falls back)."""
+    if a is None or b is None:
+        return a or b
+    return a[0] + b[0], a[1] + b[1]
+
+
+def describe_fallback(fell_back: int, triangles: int, tolerance: float) -> str:
+    """The report line of FAST_PHONG's fallback to exact Phong."""
+    share = fell_back / triangles if triangles else 0.0
+    return (
+        f"Fast Phong: {fell_back} of {triangles} triangles ({share:.1%}) shaded by exact Phong, where the "
+        f"Taylor error could exceed the tolerance {tolerance:.3g} ({tolerance * 255:.3g}/255)"
+    )
 
 
 # --- the registry -------------------------------------------------------------------------

@@ -87,6 +87,14 @@ class Texture:
             out[number] = (rgb, width, height)
         return out
 
+    @cached_property
+    def largest(self) -> np.ndarray:
+        """(3,) the largest linear value of each channel anywhere in the image: no sample
+        exceeds it (the interpolations' weights are non-negative and sum to 1)."""
+        tops = np.max([rgb.max(axis=0) if len(rgb) else np.zeros(3) for rgb, _, _ in self._rgb.values()], axis=0)
+        tops = np.where(np.isfinite(tops), tops, np.inf)
+        return _decode(np.maximum(tops.astype(np.float64), 0.0), self.srgb)
+
     def tile_numbers(self, uv: FloatArray) -> IntArray:
         """The UDIM tile each UV reads (``1001 + tu + 10·tv``, truncated), or 0 where none can."""
         uv = np.asarray(uv, np.float64).reshape(-1, 2)
@@ -213,6 +221,13 @@ class SurfaceTextures:
     def textured(self) -> np.ndarray:
         """(M,) True for the material rows whose ``Od`` is a texture."""
         return np.array([t is not None for t in self.textures], bool)
+
+    def largest_diffuse(self, table_diffuse: FloatArray) -> FloatArray:
+        """(M, 3) per material row, the largest ``Od`` a sample of it can have."""
+        out = np.array(table_diffuse, np.float64).reshape(-1, 3)
+        for row in np.flatnonzero(self.textured):
+            out[row] = self.textures[row].largest
+        return out
 
     def diffuse(self, rows: IntArray, table_diffuse: FloatArray, uv_at) -> FloatArray | None:
         """``Od`` of samples of material ``rows``: the texture at their UV, or the table's.

@@ -21,7 +21,7 @@ from ..blender import scene as read
 from ..errors import BakeError
 from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
-from ..shading.models import MODELS
+from ..shading.models import MODELS, add_fallback, describe_fallback
 from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
@@ -73,6 +73,7 @@ class ImageResult(Timed):
     created: str  # the report line of a folder created for the file, or ""
     byte_cost: tuple[float, float] | None  # 8-bit image or file: (share clipped, largest error)
     stages: dict[str, float]
+    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
 
 
 def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
@@ -147,23 +148,26 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         rgba = np.zeros((width * height, 4), np.float32)
         filled = np.zeros(width * height, bool)
         degenerate = overlapped = 0
+        fallback = None
         notes: list[str] = []
         for obj in members:
             texels = shade_object_texels(obj, inputs, options, rgba, filled, (width, height), clock, notes)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
+            fallback = add_fallback(fallback, counts.fallback)
             done += 1
         covered = int(filled.sum())
         grown = extend_margin(rgba, filled, width, height, options.margin)
         if options.scale != 1.0:
             rgba[:, :3] *= np.float32(options.scale)
         clock.lap("margin")
-        shaded.append((rgba, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes))))
+        shaded.append((rgba, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes)), fallback))
     written = images.commit_images(
         [(plan, rgba, path, options.file_depth) for plan, path, (rgba, *_) in zip(plans, paths_, shaded, strict=True)]
     )
     results = []
-    for (_, members), plan, file, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes) in zip(
+    for (_, members), plan, file, (image, saved, created), (rgba, covered, grown, degenerate, overlapped, clock, notes,
+                                                             fallback) in zip(
         groups, plans, formats, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -175,7 +179,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         clock.lap("write image")
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
-            plan.notes + notes, created, cost, clock.stages,
+            plan.notes + notes, created, cost, clock.stages, fallback=fallback,
         ))
     return results
 
@@ -184,6 +188,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
 class TexelCounts:
     degenerate: int  # UV triangles with no area, skipped
     overlapped: int  # texels covered by more than one triangle (the last one shaded wins)
+    fallback: tuple[int, int] | None = None  # the shader's (triangles shaded exactly, triangles)
 
 
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
@@ -226,12 +231,14 @@ def shade_object_texels(
         filled[chunk.texel] = True
         clock.lap("store texels")
         yield raster.tested / max(raster.total_rows, 1)
-    return TexelCounts(raster.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before))
+    return TexelCounts(raster.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before), shader.fallback)
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
     lines += [("INFO", r.created) for r in results if r.created]
+    lines += [("INFO", f"'{r.image}': {describe_fallback(*r.fallback, options.fast_phong_tolerance)}")
+              for r in results if r.fallback]
     lines += [("INFO", f"'{r.image}' in 8 bits: {describe_byte_cost(*r.byte_cost)}") for r in results if r.byte_cost]
     lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")

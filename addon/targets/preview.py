@@ -19,7 +19,7 @@ from ..blender import scene as read
 from ..blender.lights import missing_viewer_reason, preview_camera_error
 from ..errors import BakeError
 from ..shading.maps import SCALE_TEXT, heat_tile, object_scales
-from ..shading.models import MODEL_IDS, MODELS
+from ..shading.models import MODEL_IDS, MODELS, add_fallback, describe_fallback
 from ..shading.screen import (
     SAMPLE_COUNTS,
     Camera,
@@ -127,6 +127,7 @@ class Preview:
     scales: dict[str, dict[str, float]] = field(default_factory=dict)  # extra → object → its heat map's top
     owner: np.ndarray | None = None  # (H, W) the object covering most of each pixel's samples, −1 none
     notes: tuple[str, ...] = ()  # warnings of the objects' surfaces (Base Colors not read)
+    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
 
 
 def framed_camera(inputs: Inputs, options: PreviewOptions, triangles: list[np.ndarray]) -> Camera:
@@ -201,7 +202,12 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     sheet = contact_sheet(shown, cam.width, cam.height)
     seconds["sheet"] = time.perf_counter() - start
     notes = bake_notes(prepared)
-    return Preview(sheet, tiles, seconds, (cam.width, cam.height), scales=scales, owner=owner, notes=notes)
+    fallback = None
+    for shader in (s for each in shaders.values() for s in each):
+        fallback = add_fallback(fallback, shader.fallback)
+    return Preview(
+        sheet, tiles, seconds, (cam.width, cam.height), scales=scales, owner=owner, notes=notes, fallback=fallback
+    )
 
 
 def add_colours(colour: np.ndarray, views: list[ObjectView], shaders: list) -> None:
@@ -258,6 +264,8 @@ def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
         f"{options.samples} sample(s) per pixel{framing}, in {total:.2f} s "
         f"→ image '{preview.image}'" + (f", saved {preview.filepath}" if preview.filepath else ""),
     )]
+    if preview.fallback:
+        lines.append(("INFO", describe_fallback(*preview.fallback, options.fast_phong_tolerance)))
     for title, tops in preview.scales.items():
         if len(tops) > 1:
             each = ", ".join(f"'{name}' {top:.3g}" for name, top in tops.items())

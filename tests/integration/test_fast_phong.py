@@ -1,4 +1,5 @@
-"""FAST_PHONG end to end: texels at triangle centroids, where Bishop & Weimer's method is exact.
+"""FAST_PHONG end to end: texels at triangle centroids, where Bishop & Weimer's method is exact,
+and within its tolerance of PHONG everywhere, on coarse meshes and fine ones.
 
 Per triangle, fast Phong holds ``L``, ``V`` (hence ``H``) and ``f_att`` at the centroid and
 expands the normalised-normal dot products about it (spec, "Fast Phong"). At the centroid
@@ -10,6 +11,7 @@ anything at the wrong place (a vertex) show.
 """
 
 import math
+import re
 
 import bpy
 import numpy as np
@@ -18,6 +20,7 @@ from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
+from test_camera import sheet_tile
 
 # Every image these tests make must survive saving the .blend and opening it again.
 pytestmark = pytest.mark.usefixtures("survives_reopen")
@@ -83,7 +86,10 @@ def test_fast_phong_equals_the_equation_at_every_triangle_centroid():
     scene.shading_models.attenuation = (1.0, 0.6, 0.9)
     scenes.update()
     select_only(patch)
-    assert bpy.ops.shading_models.bake(target="IMAGE", model="FAST_PHONG", resolution=RESOLUTION, margin=0) == {"FINISHED"}
+    # The polynomials alone (no fallback to exact Phong), since they are what is tested here.
+    assert bpy.ops.shading_models.bake(
+        target="IMAGE", model="FAST_PHONG", resolution=RESOLUTION, margin=0, fast_phong_tolerance=1e6
+    ) == {"FINISHED"}
     image = bpy.data.images[f"Fast Phong_{patch.name}"]
     pixels = np.empty(RESOLUTION * RESOLUTION * 4, np.float32)
     image.pixels.foreach_get(pixels)
@@ -113,3 +119,81 @@ def test_fast_phong_equals_the_equation_at_every_triangle_centroid():
                for p in positions]
     assert sum(0.05 < f < 0.95 for f in factors) >= 5
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=2e-6)
+
+
+# --- error-bounded: within the tolerance of PHONG at every texel and pixel ---------------------
+
+TOLERANCE = 1.0 / 255.0
+FELL_BACK = re.compile(r"Fast Phong: (\d+) of (\d+) triangles \(([\d.]+)%\) shaded by exact Phong")
+
+
+def coarse_and_fine(kind):
+    if kind == "cube":  # face-averaged normals 90° apart at every corner
+        return scenes.cube(size=1.6)
+    if kind == "icosphere":
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, radius=0.9)
+        obj = bpy.context.object
+        bpy.ops.object.shade_smooth()
+        return obj
+    segments, rings = {"sphere_12x6": (12, 6), "sphere_96x48": (96, 48)}[kind]
+    return scenes.uv_sphere(segments=segments, rings=rings, radius=0.9)
+
+
+def lit_closely(obj):
+    """A close point light, a soft spot and a close perspective camera: L, V, f_att and S all
+    vary over each triangle, as well as the normals."""
+    obj.data.materials.append(scenes.material("Shiny", ka=0.1, kd=0.7, ks=0.6, shininess=24))
+    scenes.point_light((1.2, -1.0, 1.3), intensity=1.5)
+    spot = scenes.point_light((-1.6, -1.2, 1.0), name="Spot", kind="SPOT", color=(0.5, 0.6, 1.0))
+    spot.data.spot_size = math.radians(50)
+    spot.data.spot_blend = 0.5
+    spot.rotation_euler = (-spot.location).to_track_quat("-Z", "Y").to_euler()
+    scenes.camera((0.5, -2.6, 1.2))
+    bpy.context.scene.shading_models.attenuation = (1.0, 0.2, 0.3)
+    scenes.update()
+    select_only(obj)
+
+
+def bake_image(model, name, **options):
+    assert bpy.ops.shading_models.bake(
+        target="IMAGE", model=model, name=name, resolution=256, margin=0, **options
+    ) == {"FINISHED"}
+    return scenes.image_pixels(name).reshape(-1, 4)
+
+
+@pytest.mark.parametrize("kind", ["cube", "icosphere", "sphere_12x6", "sphere_96x48"])
+def test_fast_phong_is_within_its_tolerance_of_phong_at_every_texel(kind, capfd):
+    obj = coarse_and_fine(kind)
+    lit_closely(obj)
+    phong = bake_image("PHONG", "Phong")
+    capfd.readouterr()
+    fast = bake_image("FAST_PHONG", "Fast")
+    fell_back, triangles, share = FELL_BACK.search(capfd.readouterr().out).groups()
+    alone = bake_image("FAST_PHONG", "Taylor alone", fast_phong_tolerance=1e6)
+    covered = phong[:, 3] == 1.0
+    assert covered.sum() > 5000
+    np.testing.assert_array_equal(fast[:, 3], phong[:, 3])
+    worst = np.abs(fast[covered, :3] - phong[covered, :3]).max()
+    assert worst <= TOLERANCE + 1e-6, f"{kind}: {worst * 255:.2f}/255 from Phong"
+    # What the fallback buys: the method alone, on the same mesh.
+    alone_worst = np.abs(alone[covered, :3] - phong[covered, :3]).max()
+    assert int(triangles) == len(obj.data.loop_triangles)
+    if kind in ("cube", "icosphere", "sphere_12x6"):
+        assert alone_worst > 4 * TOLERANCE, f"{kind}: the method alone is already within {alone_worst * 255:.2f}/255"
+        assert int(fell_back) > 0
+    else:  # fine: the polynomials shade most of it
+        assert float(share) < 50.0
+    print(f"{kind}: worst {worst * 255:.3f}/255 with fallback ({share} % of {triangles} triangles), "
+          f"{alone_worst * 255:.1f}/255 without")
+
+
+def test_fast_phong_is_within_its_tolerance_of_phong_in_the_preview(addon_module):
+    obj = coarse_and_fine("icosphere")
+    lit_closely(obj)
+    render = bpy.context.scene.render
+    render.resolution_x = render.resolution_y = 200
+    assert bpy.ops.shading_models.preview(models={"PHONG", "FAST_PHONG"}, resolution=200, samples="1") == {"FINISHED"}
+    phong, fast = (sheet_tile(addon_module, k, 2, 200, 200) for k in range(2))
+    covered = phong[..., 3] > 0
+    assert covered.sum() > 5000
+    assert np.abs(fast[covered, :3] - phong[covered, :3]).max() <= TOLERANCE + 1e-6

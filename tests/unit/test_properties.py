@@ -7,6 +7,8 @@ Example counts come from the profile in strategies.py (``HYPOTHESIS_PROFILE``, d
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -94,6 +96,11 @@ class Baked:
             vertex_normals=scene.vertex_normals(self.mesh),
             triangles=self.triangles,
             triangle_face=self.triangle_face,
+            # FAST_PHONG as Bishop & Weimer's polynomials alone, which the fragile-sample
+            # analysis below models: a triangle whose error bound is within rounding of the
+            # tolerance may fall back on one side of a motion and not the other (a step of at
+            # most the tolerance), and triangles that fall back are PHONG, tested as such.
+            fast_phong_tolerance=np.inf,
         )
         self.material = self.mesh.face_material[self.triangle_face]
         self.corner_points = self.mesh.positions[self.mesh.corner_verts]
@@ -179,6 +186,20 @@ def test_every_model_is_finite_and_within_its_bounds(scene, uv_image, extra):
         assert not low.any(), f"{model}: {got[low.any(axis=1)][:3]} below 0"
         high = got > bound + slack
         assert not high.any(), f"{model}: {got[high.any(axis=1)][:3]} above {bound[high.any(axis=1)][:3]}"
+
+
+@given(**shading_inputs)
+def test_fast_phong_is_within_its_tolerance_of_phong_on_any_mesh(scene, uv_image, extra):
+    # The spec's promise (taylor_error.py): whatever the mesh, lights and camera.
+    baked = Baked(scene)
+    surface = replace(baked.surface, fast_phong_tolerance=1.0 / 255.0)
+    triangle, bary = samples_of(len(baked.triangles), uv_image, extra)
+    inside = bary.min(axis=1) >= 0.0  # raster weights may dip below 0 by the snap: extrapolated
+    fast = MODELS["FAST_PHONG"].shader(surface)(triangle[inside], bary[inside]).astype(np.float64)
+    phong = MODELS["PHONG"].shader(surface)(triangle[inside], bary[inside]).astype(np.float64)
+    slack = 1e-6 * np.maximum(np.abs(phong), 1.0)  # both end in float32
+    far = np.abs(fast - phong) > 1.0 / 255.0 + slack
+    assert not far.any(), f"{np.count_nonzero(far.any(axis=1))} samples beyond 1/255: {fast[far][:3]} vs {phong[far][:3]}"
 
 
 @given(**shading_inputs)
