@@ -20,8 +20,8 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.taylor_error import FAST_PHONG_TOLERANCE
 from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
+from .shading.taylor_error import FAST_PHONG_TOLERANCE
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
 

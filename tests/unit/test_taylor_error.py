@@ -17,7 +17,6 @@ from addon.shading.materials import Material, Materials
 from addon.shading.taylor import FastPhong
 from addon.shading.taylor_error import TAYLOR_REMAINDER, fast_phong_error_bounds, normal_spread
 from addon.shading.vectors import normalize
-
 from test_taylor import cone, unit
 
 
