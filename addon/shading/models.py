@@ -235,7 +235,8 @@ class Shader:
 
     def corners(self, per_corner: FloatArray) -> list[FloatArray]:
         """A per-face-corner (L, 3) array as three (3, T) arrays, one per triangle corner."""
-        values = np.asarray(per_corner, np.float64).T
+        # Made contiguous first: gathering columns of the transposed view is 4x slower (measured).
+        values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
         return [np.take(values, self.triangles[:, k], axis=1) for k in range(3)]
 
     def corner_points(self) -> list[FloatArray]:
@@ -286,12 +287,15 @@ class GouraudShader(Shader):
 
 
 class PhongShader(Shader):
-    """PHONG: position and normal interpolated, the normal renormalised, lit per sample."""
+    """PHONG: position and normal interpolated, the normal renormalised, lit per sample.
 
-    def __init__(self, surface: Surface):
+    ``points`` and ``normals``: the triangles' corner positions and normals as
+    :meth:`corner_points` and :meth:`corners` give them, when already gathered."""
+
+    def __init__(self, surface: Surface, points: list[FloatArray] | None = None, normals: list[FloatArray] | None = None):
         super().__init__(surface)
-        self._points = self.corner_points()
-        self._normals = self.corners(surface.corner_normals)
+        self._points = self.corner_points() if points is None else points
+        self._normals = self.corners(surface.corner_normals) if normals is None else normals
 
     def __call__(self, triangle, bary):
         points = self.interpolate(self._points, triangle, bary)
@@ -316,18 +320,11 @@ class FastPhongShader(Shader):
             normals, points, surface.triangle_material, surface.materials, surface.lighting, largest
         )
         self.exact = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
-        kept = np.flatnonzero(~self.exact)
-        self._phong = PhongShader(surface) if len(kept) < len(self.exact) else None
-        # Fast Phong's triangles are numbered among the kept ones only, so its per-triangle
-        # work is done for them alone.
-        self._local = None
-        if self._phong is not None:
-            self._local = np.full(len(self.exact), -1, np.int64)
-            self._local[kept] = np.arange(len(kept))
-        stacked = np.stack(normals, axis=2).transpose(1, 2, 0)[kept]
-        centroids = (sum(points) / 3.0).T[kept]
+        self._phong = PhongShader(surface, points, normals) if self.exact.any() else None
+        # The polynomials are set up for every triangle (those that fall back are rarely many):
+        # samples then keep their triangle numbers.
         self._fast_phong = FastPhong(
-            stacked, centroids, surface.triangle_material[kept], surface.materials, surface.lighting,
+            tuple(normals), (sum(points) / 3.0).T, surface.triangle_material, surface.materials, surface.lighting,
             textured=None if surface.textures is None else surface.textures.textured,
         )
 
@@ -336,10 +333,12 @@ class FastPhongShader(Shader):
         if self._phong is None:
             return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
         exact = self.exact[triangle]
+        if not exact.any():
+            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
         out = np.empty((len(triangle), 3), np.float32)
         fast = ~exact
         tri, weights = triangle[fast], bary[fast]
-        out[fast] = self._fast_phong(self._local[tri], weights, surface.sample_diffuse(tri, weights))
+        out[fast] = self._fast_phong(tri, weights, surface.sample_diffuse(tri, weights))
         out[exact] = self._phong(triangle[exact], bary[exact])
         return out
 

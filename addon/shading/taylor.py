@@ -48,6 +48,10 @@ from .vectors import cm_add, cm_dot, cm_unit
 # numbers with two lights) stay a few tens of MB.
 CHUNK = 1 << 17
 
+# Triangles per chunk of the per-triangle set-up: its temporaries (a few dozen rows of this
+# many numbers) stay in cache and come from the allocator's free lists, not fresh pages.
+SETUP_CHUNK = 1 << 13
+
 # ``i = |C|²`` at or below this fraction of ``|A|² + |B|² + |C|²`` counts as a zero normal
 # at the expansion point: the coefficients grow like ``(|A|/|C|)²`` and would mean nothing
 # (or overflow). The test is relative because the expansion does not depend on the scale
@@ -230,7 +234,7 @@ def shade_fast_phong(
     """FAST_PHONG: light each sample from its triangle's Taylor polynomials; (S, 3) float32.
 
     ``triangle_normals`` (T, 3, 3): the unit vertex normals of each triangle's corners
-    0, 1, 2; ``triangle_centroids`` (T, 3): where ``L``, ``V`` and ``f_att`` are held;
+    0, 1, 2 (or those of each corner as three channel-major (3, T) arrays); ``triangle_centroids`` (T, 3): where ``L``, ``V`` and ``f_att`` are held;
     ``triangle_material`` (T,): rows of ``materials``; ``sample_triangle`` (S,)
     and ``sample_bary`` (S, 3): each sample's triangle and barycentric weights.
 
@@ -273,8 +277,8 @@ class FastPhong:
         lighting: Lighting,
         textured: np.ndarray | None = None,
     ):
-        normals = np.asarray(triangle_normals, np.float64).reshape(-1, 3, 3)
-        self.count = len(normals)
+        corners = _corner_columns(triangle_normals)
+        self.count = corners[0].shape[1]
         centroids = np.asarray(triangle_centroids, np.float64).reshape(-1, 3)
         self.material = np.asarray(triangle_material, np.int64).ravel()
         if not (len(centroids) == len(self.material) == self.count):
@@ -285,10 +289,19 @@ class FastPhong:
         blind = lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
         self._shiny = (materials.ks > 0.0) if blind else None
         per_sample_od = textured is not None and bool(np.any(np.asarray(textured, bool)[rows_in_use]))
-        plan = (
-            _Plan(normals, centroids, self.material, rows_in_use, materials, lighting, not blind, per_sample_od)
-            if self.count else None
-        )
+        plan = None
+        if self.count:
+            # In chunks of triangles, whose tables are then joined: every chunk has the same
+            # layout (it depends on the materials in use, the lights and the viewer only).
+            plans = [
+                _Plan([c[:, start:start + SETUP_CHUNK] for c in corners], centroids[start:start + SETUP_CHUNK],
+                      self.material[start:start + SETUP_CHUNK], rows_in_use, materials, lighting, not blind,
+                      per_sample_od)
+                for start in range(0, self.count, SETUP_CHUNK)
+            ]
+            plan = plans[0]
+            if len(plans) > 1:
+                plan.table = np.concatenate([p.table for p in plans], axis=1)
         self._plan = plan
 
     def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray, diffuse: FloatArray | None = None) -> np.ndarray:
@@ -324,6 +337,15 @@ class FastPhong:
         return out
 
 
+def _corner_columns(triangle_normals) -> list[FloatArray]:
+    """Corner normals as three channel-major (3, T) arrays, from (T, 3, 3) (triangle, corner,
+    channel) or from three (3, T) arrays already."""
+    if isinstance(triangle_normals, (tuple, list)):
+        return [np.asarray(c, np.float64).reshape(3, -1) for c in triangle_normals]
+    normals = np.asarray(triangle_normals, np.float64).reshape(-1, 3, 3)
+    return [np.ascontiguousarray(normals[:, k, :].T) for k in range(3)]
+
+
 def _gather(table: FloatArray, triangle: IntArray) -> FloatArray:
     """``table[:, triangle]`` for a chunk's samples: by runs of one triangle when they are long.
 
@@ -353,7 +375,7 @@ class _Plan:
 
     def __init__(
         self,
-        normals: FloatArray,
+        corners: list[FloatArray],
         centroids: FloatArray,
         material: IntArray,
         rows_in_use: IntArray,
@@ -362,8 +384,8 @@ class _Plan:
         specular: bool = True,
         per_sample_od: bool = False,
     ):
-        count = len(normals)
-        n0, n1, n2 = (np.ascontiguousarray(normals[:, k, :].T) for k in range(3))
+        n0, n1, n2 = corners
+        count = n0.shape[1]
         geometry = _NormalField.from_vectors(n1 - n0, n2 - n0, (n0 + n1 + n2) * _THIRD)
         p = np.ascontiguousarray(centroids.T)
         table = _Table(count)

@@ -28,8 +28,11 @@ and the three channels (docs/theory.md, "Fast Phong's error bound", derives each
 4. **The sum.** Per channel, ``Σ Il·(Δ(f·S)·(kd·Od·d_max + ks·Os·mⁿ) + (f·S)_max·(kd·Od·e_d
    + ks·Os·e_s))``: the ambient term is the same in both models.
 
-Everything is per triangle (no per-sample work): a few dozen array passes over the
-triangles for each light.
+Everything is per triangle (no per-sample work), and nearly all of it on one number per
+triangle: each vector quantity enters only through its dot products with the corners'
+offsets ``rₖ`` from the centroid (``Σ rₖ = 0``, so two of them are formed), the
+centroid's normal and the held ``L`` and ``V``. Triangles are taken in chunks so that
+the temporaries stay in cache.
 """
 
 from __future__ import annotations
@@ -43,92 +46,105 @@ from .illumination import Lighting, attenuation, cone_of_cosine
 from .materials import Materials
 from .mesh import FloatArray, IntArray
 from .specular import specular_index
-from .vectors import cm_dot, cm_unit
+from .vectors import cm_unit
 
 # The third derivative of K·cos θ(t) along a ray is at most √18·w³ (theory.md), so the
 # second-order remainder is at most √18/6·w³ = w³/√2.
 TAYLOR_REMAINDER = math.sqrt(18.0) / 6.0
 
-_BLINN = specular_index("BLINN")
+_PHONG, _BLINN = specular_index("PHONG"), specular_index("BLINN")
 
 # The spec's default: a step of an 8-bit channel.
 FAST_PHONG_TOLERANCE = 1.0 / 255.0
 
 
+# Triangles per chunk: the temporaries (a few dozen rows of this many numbers) stay in cache
+# and are reused from the allocator's free lists instead of being faulted in afresh.
+CHUNK = 1 << 13
+
+
 def normal_spread(n0: FloatArray, n1: FloatArray, n2: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``w = max|Nₖ − C| / min|N|`` over each triangle, and the centroid's unit normal.
 
-    ``n0, n1, n2``: (3, T) corner normals. ``min|N|`` is bounded below two ways, and the
-    larger is used: ``|C| − max|Dₖ|`` (triangle inequality) and
+    ``n0, n1, n2``: (3, T) corner normals; ``C`` their mean. ``min|N|`` is bounded below two
+    ways, and the larger is used: ``|C| − max|Dₖ|`` (triangle inequality) and
     ``√(|C|² + 2·min(0, minₖ C·Dₖ))`` (``|C + D|² ≥ |C|² + 2C·D``, linear in ``D``). Where
-    neither is positive, ``w`` is infinite.
+    neither is positive, ``w`` is infinite. With ``A = N₁ − N₀``, ``B = N₂ − N₀``:
+    ``D₀ = −(A + B)/3``, ``D₁ = (2A − B)/3``, ``D₂ = (2B − A)/3``, so only the six dot
+    products of ``A, B, C`` are formed.
     """
+    a, b = n1 - n0, n2 - n0
     c = (n0 + n1 + n2) / 3.0
-    c_len2 = np.einsum("ij,ij->j", c, c)
-    spread = np.zeros(c.shape[1])
-    lowest = np.zeros(c.shape[1])
-    for n in (n0, n1, n2):
-        d = n - c
-        spread = np.maximum(spread, np.sqrt(np.einsum("ij,ij->j", d, d)))
-        lowest = np.minimum(lowest, np.einsum("ij,ij->j", c, d))
-    c_len = np.sqrt(c_len2)
-    r_min = np.maximum(c_len - spread, np.sqrt(np.maximum(c_len2 + 2.0 * lowest, 0.0)))
+    aa, ab, bb, ac, bc, cc = (np.einsum("ij,ij->j", x, y) for x, y in ((a, a), (a, b), (b, b), (a, c), (b, c), (c, c)))
+    spread2 = np.maximum(np.maximum(aa + 2.0 * ab + bb, 4.0 * aa - 4.0 * ab + bb), aa - 4.0 * ab + 4.0 * bb) / 9.0
+    lowest = np.minimum(np.minimum(-(ac + bc), 2.0 * ac - bc), 2.0 * bc - ac) / 3.0  # minₖ C·Dₖ
+    spread, c_len = np.sqrt(np.maximum(spread2, 0.0)), np.sqrt(cc)
+    r_min = np.maximum(c_len - spread, np.sqrt(np.maximum(cc + 2.0 * np.minimum(lowest, 0.0), 0.0)))
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(r_min > 0.0, spread / np.where(r_min > 0.0, r_min, 1.0), np.inf)
     return w, c / np.where(c_len > 0.0, c_len, 1.0)
 
 
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot products of (3,) or (3, T) vectors, written out: ``a @ b`` would call BLAS, whose
+    threads cost more than the sum itself on these sizes (measured on a busy machine)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _along(u: FloatArray, offsets: list[FloatArray]) -> list[FloatArray]:
+    """``u·rₖ`` for the three corners (``r₂ = −r₀ − r₁``); ``u`` (3,) or (3, T)."""
+    first = [_dot(u, r) for r in offsets[:2]]
+    return [*first, -(first[0] + first[1])]
+
+
 @dataclass(frozen=True, eq=False)
 class Held:
     """A unit vector toward a point (a light, the camera) that fast Phong holds at each
-    triangle's centroid, and how it moves over the triangle: ``u(c + r) = u + J·r + ρ``.
+    triangle's centroid, and how it moves over the triangle: ``u(c + r) = u + J·r + ρ``,
+    ``J = −(I − u·uᵀ)/d``.
 
-    ``u`` is (3,) for a sun or an orthographic camera (then it does not move) or (3, T);
-    ``distance`` (T,) from the centroid, None when constant. ``rho`` bounds ``|ρ|`` and
-    ``moved`` bounds ``|u(c + r) − u|`` (at most 2).
+    ``u`` is (3,) for a sun or an orthographic camera (then it does not move: ``inv_d`` 0)
+    or (3, T). ``rho`` bounds ``|ρ|``, ``moved`` bounds ``|u(c + r) − u|`` (at most 2);
+    ``along`` holds ``u·rₖ``.
     """
 
     u: FloatArray
+    along: list[FloatArray]
     distance: FloatArray | None = None
+    inv_d: FloatArray | float = 0.0
     rho: FloatArray | float = 0.0
     moved: FloatArray | float = 0.0
 
     @classmethod
-    def toward(cls, point, centroid: FloatArray, radius: FloatArray) -> Held:
+    def toward(cls, point, centroid: FloatArray, offsets: list[FloatArray], radius: FloatArray) -> Held:
         u, distance = cm_unit(np.asarray(point, np.float64)[:, None] - centroid)
         near = distance - radius
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(near > 0.0, radius / np.where(near > 0.0, near, 1.0), np.inf)
-            first = radius / np.where(distance > 0.0, distance, 1.0)
+            inv_d = np.where(distance > 0.0, 1.0 / np.where(distance > 0.0, distance, 1.0), np.inf)
         rho = ratio * ratio / math.sqrt(2.0)
-        moved = np.minimum(np.minimum(first + rho, ratio), 2.0)
-        return cls(u, distance, rho, moved)
+        moved = np.minimum(np.minimum(radius * inv_d + rho, ratio), 2.0)
+        return cls(u, _along(u, offsets), distance, inv_d, rho, moved)
 
     @classmethod
-    def fixed(cls, u) -> Held:
-        return cls(cm_unit(np.asarray(u, np.float64))[0])
+    def fixed(cls, u, offsets: list[FloatArray]) -> Held:
+        u = cm_unit(np.asarray(u, np.float64))[0]
+        return cls(u, _along(u, offsets))
 
-    def jacobian(self, a: FloatArray) -> FloatArray | float:
-        """``J·a`` for (3, T) vectors ``a`` (``J`` is symmetric, so ``(J·a)·r = a·(J·r)``)."""
+    def linear(self, a_along: list[FloatArray], a_dot_u: FloatArray | float) -> list[FloatArray] | None:
+        """``(J·a)·rₖ = −(a·rₖ − (a·u)(u·rₖ))/d`` at the three corners, from ``a·rₖ`` and
+        ``a·u`` (``J`` is symmetric); None when ``u`` does not move."""
         if self.distance is None:
-            return 0.0
-        return -(a - cm_dot(self.u, a) * self.u) / self.distance
+            return None
+        return [-(a_r - a_dot_u * u_r) * self.inv_d for a_r, u_r in zip(a_along, self.along, strict=True)]
 
 
-def corner_extent(b: FloatArray | float, offsets: list[FloatArray]) -> FloatArray | float:
-    """``max |b·r|`` over the triangle, for the corners' offsets ``r`` from the centroid: a
-    linear function's largest magnitude on a triangle is at a corner."""
-    if np.isscalar(b):
+def _extent(*parts: list[FloatArray] | None) -> FloatArray | float:
+    """``maxₖ |Σ partsₖ|``: a linear function's largest magnitude on a triangle is at a corner."""
+    parts = [p for p in parts if p is not None]
+    if not parts:
         return 0.0
-    return np.max([np.abs(np.einsum("ij,ij->j", b, r)) for r in offsets], axis=0)
-
-
-def corner_range(b: FloatArray | float, offsets: list[FloatArray]) -> tuple[FloatArray | float, FloatArray | float]:
-    """The smallest and largest ``b·r`` over the triangle (at its corners)."""
-    if np.isscalar(b):
-        return 0.0, 0.0
-    values = [np.einsum("ij,ij->j", b, r) for r in offsets]
-    return np.min(values, axis=0), np.max(values, axis=0)
+    return np.max([np.abs(sum(values)) for values in zip(*parts, strict=True)], axis=0)
 
 
 def fast_phong_error_bounds(
@@ -146,57 +162,82 @@ def fast_phong_error_bounds(
     world positions. ``diffuse_max`` (M, 3): per material row, the largest ``Od`` a sample
     may have (a texture's largest value); the table's ``Od`` where not given.
     """
+    material = np.asarray(triangle_material, np.int64).ravel()
+    count = len(material)
+    out = np.zeros(count)
+    if not count or not lighting.lights:
+        return out
+    rows = np.unique(material)
+    od = materials.diffuse if diffuse_max is None else np.maximum(diffuse_max, materials.diffuse)
+    table = _MaterialTerms(
+        kd_od=materials.kd[:, None] * od, ks_os=materials.ks[:, None] * materials.specular,
+        shininess=np.maximum(materials.shininess, 1.0), blinn=materials.specular_model == _BLINN,
+        specular=bool(np.any(materials.ks[rows] > 0.0)) and lighting.viewer is not None,
+        models=frozenset(np.unique(materials.specular_model[rows]).tolist()),
+    )
+    normals = [np.asarray(n, np.float64) for n in corner_normals]
+    points = [np.asarray(p, np.float64) for p in corner_points]
     # Infinite terms (normals that cancel, a light on the triangle) times zero ones give NaN:
     # the bound is then infinite, and the triangle is shaded by exact Phong.
-    with np.errstate(invalid="ignore", over="ignore"):
-        bound = _bounds(corner_normals, corner_points, triangle_material, materials, lighting, diffuse_max)
-    return np.where(np.isnan(bound), np.inf, bound)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for start in range(0, count, CHUNK):
+            part = slice(start, start + CHUNK)
+            out[part] = _bounds([n[:, part] for n in normals], [p[:, part] for p in points], material[part],
+                                table, lighting)
+    return np.where(np.isnan(out), np.inf, out)
 
 
-def _bounds(corner_normals, corner_points, triangle_material, materials, lighting, diffuse_max) -> FloatArray:
-    n0, n1, n2 = (np.asarray(n, np.float64) for n in corner_normals)
-    points = [np.asarray(p, np.float64) for p in corner_points]
-    count = n0.shape[1]
-    if not count or not lighting.lights:
-        return np.zeros(count)
-    w, unit_c = normal_spread(n0, n1, n2)
+@dataclass(frozen=True, eq=False)
+class _MaterialTerms:
+    """Per material row: ``kd·Od`` and ``ks·Os`` (M, 3), ``n``, whether BLINN; and for the rows
+    in use whether any has a specular term and which specular models they use."""
+
+    kd_od: FloatArray
+    ks_os: FloatArray
+    shininess: FloatArray
+    blinn: np.ndarray
+    specular: bool
+    models: frozenset
+
+
+def _bounds(normals: list[FloatArray], points: list[FloatArray], material: IntArray, table: _MaterialTerms,
+            lighting: Lighting) -> FloatArray:
+    """The bounds of one chunk of triangles."""
+    w, unit_c = normal_spread(*normals)
     taylor = TAYLOR_REMAINDER * w**3
-    centroid = sum(points) / 3.0
+    centroid = (points[0] + points[1] + points[2]) / 3.0
     offsets = [p - centroid for p in points]
-    radius = np.max([np.sqrt(np.einsum("ij,ij->j", r, r)) for r in offsets], axis=0)
-
-    m = np.asarray(triangle_material, np.int64)
-    od = (materials.diffuse if diffuse_max is None else np.maximum(diffuse_max, materials.diffuse))[m].T
-    kd_od = materials.kd[m] * od  # (3, T)
-    ks_os = materials.ks[m] * materials.specular[m].T
-    shininess = np.maximum(materials.shininess[m], 1.0)
-    specular_on = bool(np.any(materials.ks[np.unique(m)] > 0.0)) and lighting.viewer is not None
-    if specular_on:
+    radius = np.sqrt(np.max([np.einsum("ij,ij->j", r, r) for r in offsets], axis=0))
+    normal_along = _along(unit_c, offsets)
+    kd_od, ks_os = table.kd_od[material].T, table.ks_os[material].T  # (3, t)
+    view = None
+    if table.specular:
         viewer = lighting.viewer
-        view = (Held.fixed(viewer.direction) if viewer.direction is not None
-                else Held.toward(viewer.position, centroid, radius))
-    total = np.zeros((3, count))
+        view = (Held.fixed(viewer.direction, offsets) if viewer.direction is not None
+                else Held.toward(viewer.position, centroid, offsets, radius))
+        n_v = _dot(view.u, unit_c)
+    total = np.zeros(kd_od.shape)
     for light in lighting.lights:
-        held = Held.fixed(light.axis) if light.kind == "SUN" else Held.toward(light.position, centroid, radius)
+        held = (Held.fixed(light.axis, offsets) if light.kind == "SUN"
+                else Held.toward(light.position, centroid, offsets, radius))
         factor_change, factor_max = _factor(light, lighting, held, offsets, radius)
-        n_l = cm_dot(held.u, unit_c)
+        n_l = _dot(held.u, unit_c)
         # How far N̂·L moves with L on the triangle: the linear part exactly, the rest bounded.
-        light_shift = corner_extent(held.jacobian(unit_c), offsets) + w * held.moved + held.rho
+        light_shift = _extent(held.linear(normal_along, n_l)) + w * held.moved + held.rho
         reach = n_l + w + np.maximum(light_shift, taylor)  # N̂·L can be no larger anywhere, for either model
         diffuse_top = np.clip(reach, 0.0, 1.0)
         diffuse_error = np.minimum(taylor + light_shift, diffuse_top)
-        highlight = np.zeros(count)
-        highlight_error = np.zeros(count)
-        if specular_on:
+        highlight = highlight_error = 0.0
+        if view is not None:
             highlight, highlight_error = _specular(
-                materials.specular_model[m], shininess, unit_c, held, view, offsets, w, taylor
+                material, table, held, view, normal_along, n_l, n_v, w, taylor
             )
-            # Where N̂·L may change sign the highlight may be cut by one model and not the other.
+            # Where N̂·L may change sign the highlight may be cut by one model and not the other;
+            # where it is ≤ 0 everywhere, neither model has one.
             may_cut = np.abs(n_l) <= w + np.maximum(light_shift, taylor)
-            highlight_error = np.where(may_cut, highlight, highlight_error)
             unlit = reach <= 0.0
+            highlight_error = np.where(unlit, 0.0, np.where(may_cut, highlight, highlight_error))
             highlight = np.where(unlit, 0.0, highlight)
-            highlight_error = np.where(unlit, 0.0, highlight_error)
         il = np.asarray(light.color, np.float64)[:, None]
         term = factor_change * (kd_od * diffuse_top + ks_os * highlight)
         term += factor_max * (kd_od * diffuse_error + ks_os * highlight_error)
@@ -211,61 +252,64 @@ def _factor(light, lighting: Lighting, held: Held, offsets: list[FloatArray], ra
         return 0.0, 1.0
     d = held.distance
     # d(c + r) = |q − c − r| lies in d − u·r + [0, R²/(2(d − R))] (|x| is convex, its Hessian ≤ 1/|x|).
-    low, high = corner_range(-held.u, offsets)
+    step = [-a for a in held.along]
     near = d - radius
-    with np.errstate(divide="ignore", invalid="ignore"):
-        curve = np.where(near > 0.0, radius * radius / (2.0 * np.where(near > 0.0, near, 1.0)), np.inf)
-    d_low = np.maximum(np.maximum(d + low, d - radius), 0.0)
-    d_high = np.minimum(d + high + curve, d + radius)
+    curve = np.where(near > 0.0, radius * radius / (2.0 * np.where(near > 0.0, near, 1.0)), np.inf)
+    d_low = np.maximum(np.maximum(d + np.min(step, axis=0), d - radius), 0.0)
+    d_high = np.minimum(d + np.max(step, axis=0) + curve, d + radius)
     c = lighting.attenuation
     f_mid, f_far, f_near = attenuation(d, c), attenuation(d_high, c), attenuation(d_low, c)
     if light.kind == "SPOT":
         axis = cm_unit(np.asarray(light.axis, np.float64))[0]
-        cosine = axis @ held.u  # the cosine to the spot axis of the direction from the light
-        # The cosine moves by axis·(J·r + ρ): its linear part exactly, at most by ``moved``.
-        c_low, c_high = corner_range(held.jacobian(np.broadcast_to(axis[:, None], held.u.shape)), offsets)
-        c_low = np.maximum(cosine + c_low - held.rho, cosine - held.moved)
-        c_high = np.minimum(cosine + c_high + held.rho, cosine + held.moved)
+        cosine = _dot(axis, held.u)  # the cosine to the spot axis of the direction from the light
+        # It moves by axis·(J·r + ρ): the linear part exactly (at the corners), at most ``moved``.
+        moves = held.linear(_along(axis, offsets), cosine)
+        c_low = np.maximum(cosine + np.min(moves, axis=0) - held.rho, cosine - held.moved)
+        c_high = np.minimum(cosine + np.max(moves, axis=0) + held.rho, cosine + held.moved)
         s_mid, s_low, s_high = (cone_of_cosine(x, light) for x in (cosine, c_low, c_high))
         f_mid, f_far, f_near = f_mid * s_mid, f_far * s_low, f_near * s_high
     return np.maximum(f_near - f_mid, f_mid - f_far), f_near
 
 
-def _specular(model, shininess, unit_c, light: Held, view: Held, offsets, w, taylor):
+def _specular(material, table: _MaterialTerms, light: Held, view: Held, normal_along, n_l, n_v, w, taylor):
     """The highlight's largest value ``mⁿ`` on the triangle and the bound of its error."""
-    shape = unit_c.shape
-    l, v = (np.broadcast_to(h.u if h.u.ndim == 2 else h.u[:, None], shape) for h in (light, view))
-    n_l, n_v, l_v = (np.einsum("ij,ij->j", a, b) for a, b in ((unit_c, l), (unit_c, v), (l, v)))
+    l_v = _dot(light.u, view.u)
     moved_l, moved_v = light.moved, view.moved
-    # PHONG: R·V = 2(N̂·L)(N̂·V) − L·V. Moving L and V at N̂ fixed, its linear part is
-    # (J_V·R_L + J_L·R_V)·r, with R_L, R_V the mirror directions of L and V (unit).
-    mirror_l, mirror_v = 2.0 * n_l * unit_c - l, 2.0 * n_v * unit_c - v
-    linear = corner_extent(_add(view.jacobian(mirror_l), light.jacobian(mirror_v)), offsets)
-    phong_shift = linear + 4.0 * w * (moved_l + moved_v) + light.rho + view.rho + 3.0 * moved_l * moved_v
-    phong_error = 2.0 * taylor * (2.0 + taylor) + phong_shift
-    phong_top = 2.0 * n_l * n_v - l_v + 4.0 * w + phong_error
-    # BLINN: N̂·H, H = S/|S|, S = L + V; H moves by J_H·ΔS + ρ_H.
-    half, sigma = cm_unit(l + v)
-    moved_s = moved_l + moved_v
-    slack = sigma - moved_s
-    with np.errstate(divide="ignore", invalid="ignore"):
+    shininess = table.shininess[material]
+    error = top = 0.0
+    blinn = table.blinn[material]
+    if _PHONG in table.models:
+        # R·V = 2(N̂·L)(N̂·V) − L·V. Moving L and V at N̂ fixed, its linear part is
+        # (J_V·R_L + J_L·R_V)·r, R_L = 2(N̂·L)N̂ − L and R_V the mirror directions (unit), and
+        # V·R_L = L·R_V = R·V itself.
+        x = 2.0 * n_l * n_v - l_v
+        mirror_l = [2.0 * n_l * nr - lr for nr, lr in zip(normal_along, light.along, strict=True)]
+        mirror_v = [2.0 * n_v * nr - vr for nr, vr in zip(normal_along, view.along, strict=True)]
+        shift = _extent(view.linear(mirror_l, x), light.linear(mirror_v, x))
+        shift = shift + 4.0 * w * (moved_l + moved_v) + light.rho + view.rho + 3.0 * moved_l * moved_v
+        error = 2.0 * taylor * (2.0 + taylor) + shift
+        top = x + 4.0 * w + error
+    if _BLINN in table.models:
+        # N̂·H, H = S/σ, S = L + V, σ = |S| = √(2 + 2L·V); H moves by J_H·ΔS + ρ_H with
+        # J_H = (I − H·Hᵀ)/σ. y = J_H·N̂ enters through y·rₖ, y·L and y·V.
+        sigma = np.sqrt(np.maximum(2.0 + 2.0 * l_v, 0.0))
         inv_sigma = np.where(sigma > 0.0, 1.0 / np.where(sigma > 0.0, sigma, 1.0), np.inf)
+        n_h = (n_l + n_v) * inv_sigma
+        h_l = h_v = (1.0 + l_v) * inv_sigma  # H·L = H·V
+        y_along = [(nr - n_h * (lr + vr) * inv_sigma) * inv_sigma
+                   for nr, lr, vr in zip(normal_along, light.along, view.along, strict=True)]
+        y_l, y_v = (n_l - n_h * h_l) * inv_sigma, (n_v - n_h * h_v) * inv_sigma
+        moved_s = moved_l + moved_v
+        slack = sigma - moved_s
         moved_h = np.where(slack > 0.0, np.minimum(moved_s / np.where(slack > 0.0, slack, 1.0), 2.0), 2.0)
         rho_h = np.where(slack > 0.0, moved_h * moved_h / math.sqrt(2.0), np.inf)
-        j_h_n = (unit_c - cm_dot(half, unit_c) * half) * inv_sigma  # J_H·N̂
-    linear = corner_extent(_add(light.jacobian(j_h_n), view.jacobian(j_h_n)), offsets)
-    blinn_shift = np.minimum(linear + inv_sigma * (light.rho + view.rho) + rho_h + w * moved_h, 2.0)
-    blinn_error = taylor + blinn_shift
-    blinn_top = np.einsum("ij,ij->j", unit_c, half) + w + blinn_error
-    blinn = model == _BLINN
-    error = np.where(blinn, blinn_error, phong_error)
-    top = np.clip(np.where(blinn, blinn_top, phong_top), 0.0, 1.0)
-    with np.errstate(over="ignore", invalid="ignore"):
-        highlight = top**shininess
-        slope = shininess * top ** (shininess - 1.0)
+        shift = _extent(light.linear(y_along, y_l), view.linear(y_along, y_v))
+        shift = np.minimum(shift + inv_sigma * (light.rho + view.rho) + rho_h + w * moved_h, 2.0)
+        blinn_error = taylor + shift
+        blinn_top = n_h + w + blinn_error
+        error = np.where(blinn, blinn_error, error)
+        top = np.where(blinn, blinn_top, top)
+    top = np.clip(top, 0.0, 1.0)
+    highlight = top**shininess
+    slope = shininess * top ** (shininess - 1.0)
     return highlight, np.minimum(highlight, slope * error)
-
-
-def _add(a, b):
-    """Sum of two ``Held.jacobian`` results (either may be the scalar 0)."""
-    return a + b
