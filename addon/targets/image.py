@@ -22,7 +22,7 @@ from ..errors import BakeError
 from ..shading import udim as udim_tiles
 from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
-from ..shading.models import MODELS
+from ..shading.models import MODELS, add_fallback, describe_fallback
 from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
@@ -77,6 +77,7 @@ class ImageResult(Timed):
     stages: dict[str, float]
     tiles: tuple[int, ...] = ()  # UDIM: the tiles baked
     kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
+    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
 
 
 def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
@@ -171,10 +172,12 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         offsets = [udim_tiles.tile_offset(n) for n in tiles]
         buffers = [(np.zeros((width * height, 4), np.float32), np.zeros(width * height, bool)) for _ in offsets]
         degenerate = overlapped = 0
+        fallback = None
         for obj in members:
             texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
+            fallback = add_fallback(fallback, counts.fallback)
             done += 1
         covered, grown, baked = 0, 0, {}
         for number, (rgba, filled) in zip(tiles, buffers, strict=True):
@@ -190,7 +193,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         if not baked:
             raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in members)} cover no texel of any UDIM tile")
         clock.lap("margin")
-        shaded.append((baked, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes))))
+        shaded.append((baked, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes)), fallback))
     plans = [p.with_tiles(baked) if t else p for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True)]
     tiled_writes = [(p, baked) for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True) if t]
     tiled_written, rollback = udim.commit_tiled(tiled_writes) if tiled_writes else ([], lambda: None)
@@ -204,7 +207,8 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         raise
     written = [tiled_written.pop(0) if t else plain_written.pop(0) for t in tiled]
     results = []
-    for (_, members), plan, file, (image, saved, created), (baked, covered, grown, degenerate, overlapped, clock, notes) in zip(
+    for (_, members), plan, file, (image, saved, created), (baked, covered, grown, degenerate, overlapped, clock, notes,
+                                                             fallback) in zip(
         groups, plans, formats, written, shaded, strict=True
     ):
         if options.preview_material:
@@ -218,7 +222,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         results.append(ImageResult(
             image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
             plan.notes + notes, created, cost, clock.stages,
-            tuple(sorted(baked)) if is_tiled else (), plan.kept if is_tiled else (),
+            tuple(sorted(baked)) if is_tiled else (), plan.kept if is_tiled else (), fallback=fallback,
         ))
     return results
 
@@ -253,6 +257,7 @@ def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np
 class TexelCounts:
     degenerate: int  # UV triangles with no area, skipped
     overlapped: int  # texels covered by more than one triangle (the last one shaded wins)
+    fallback: tuple[int, int] | None = None  # the shader's (triangles shaded exactly, triangles)
 
 
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
@@ -302,12 +307,14 @@ def shade_object_texels(
             clock.lap("store texels")
             yield (index + raster.tested / max(raster.total_rows, 1)) / len(buffers)
         overlapped += writes - (int(np.count_nonzero(filled)) - covered_before)
-    return TexelCounts(degenerate, overlapped)
+    return TexelCounts(degenerate, overlapped, shader.fallback)
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
     lines += [("INFO", r.created) for r in results if r.created]
+    lines += [("INFO", f"'{r.image}': {describe_fallback(*r.fallback, options.fast_phong_tolerance)}")
+              for r in results if r.fallback]
     lines += [("INFO", f"'{r.image}' in 8 bits: {describe_byte_cost(*r.byte_cost)}") for r in results if r.byte_cost]
     lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
