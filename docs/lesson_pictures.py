@@ -89,12 +89,14 @@ def uv_sphere(segments: int, rings: int, location=(0.0, 0.0, 0.0), mat=None):
     return obj
 
 
-def preview(path: Path, objects, resolution: int, models=(), extras=(), normal_source: str = "FACE_AVERAGE") -> Path:
+def preview(path: Path, objects, resolution: int, models=(), extras=(), normal_source: str = "FACE_AVERAGE",
+            **options) -> Path:
     """The preview operator's sheet of ``objects`` through the scene camera, saved to ``path``."""
     showcase.select_only(objects)
     bpy.context.view_layer.update()
     result = bpy.ops.shading_models.preview(
         resolution=resolution, models=set(models), extras=set(extras), normal_source=normal_source, filepath=str(path),
+        **options,
     )
     if result != {"FINISHED"}:
         raise RuntimeError(f"preview of {[o.name for o in objects]} returned {result}")
@@ -240,7 +242,9 @@ def plot_panel(oiio, series, x_edges, size, title: str, y_label: str, y_range) -
 
 def four_models_picture(oiio, out: Path) -> Path:
     """One coarse UV sphere (16 × 8) under a point light, through a perspective camera:
-    the four models, |Phong − Gouraud| and |fast Phong − Phong| (the preview's extras)."""
+    the four models, |Phong − Gouraud| and |fast Phong − Phong| (the preview's extras).
+    Fast Phong is Bishop & Weimer's method alone (no fallback to exact Phong), whose error
+    is the lesson here."""
     empty_scene((400, 400))
     shiny = material("Clay", ka=0.15, kd=0.7, ks=0.6, shininess=30, diffuse_color=(0.75, 0.35, 0.2))
     sphere = uv_sphere(16, 8, mat=shiny)
@@ -248,7 +252,7 @@ def four_models_picture(oiio, out: Path) -> Path:
     lamp("POINT", (2.5, -3.0, 3.5), intensity=1.1)
     camera((0.0, -5.2, 1.4), lens=80)
     return preview(out, [sphere], 260, models=("FLAT", "GOURAUD", "PHONG", "FAST_PHONG"),
-                   extras=("DIFFERENCE", "FAST_PHONG_ERROR"))
+                   extras=("DIFFERENCE", "FAST_PHONG_ERROR"), fast_phong_tolerance=1e6)
 
 
 # Gouraud's highlights: a sun and an orthographic camera, so the highlight's centre (where
