@@ -24,6 +24,8 @@ PIN_PYTEST="9.2.0"
 PIN_HYPOTHESIS="6.173.2"
 PIN_RUFF="0.17.7"
 PIN_PYOPENGL="3.1.10"   # the Mesa cross-check; its raw GL_1_0 bindings are used for feedback mode
+PIN_DISTRIBUTED="2026.11.0"  # batch --scheduler (addon/cli/farm.py, docs/farm.md); pins dask to the same version
+PIN_OPENJD_CLI="0.8.0"       # `openjd check` / `openjd run` of farm/openjd/bake.yaml (tests/integration/test_farm.py)
 
 EXIT_NO_PYTHON=3
 
@@ -169,7 +171,8 @@ ensure_mesa() {
 
 # --- venv ----------------------------------------------------------------------
 STAMP="$VENV_DIR/.shading-models-stamp"
-PINS=("bpy==$PIN_BPY" "pytest==$PIN_PYTEST" "hypothesis==$PIN_HYPOTHESIS" "ruff==$PIN_RUFF" "PyOpenGL==$PIN_PYOPENGL")
+PINS=("bpy==$PIN_BPY" "pytest==$PIN_PYTEST" "hypothesis==$PIN_HYPOTHESIS" "ruff==$PIN_RUFF" "PyOpenGL==$PIN_PYOPENGL"
+      "distributed==$PIN_DISTRIBUTED" "openjd-cli==$PIN_OPENJD_CLI")
 WANT_STAMP="python=$PY_VERSION ${PINS[*]}"
 
 venv_python_ok() {

@@ -59,6 +59,7 @@ def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int
         return args
     if args.command == "batch":
         return run_batch(invocation, args)
+    args.argv = list(argv)  # COMMAND [options]: what the batch's manifest records (manifest.py)
     if stop.requested():  # a signal while Blender started: nothing is opened
         return stopped(invocation, args.command, f"before {path or 'the file'} was opened: nothing was done")
     if path is not None and not open_file(invocation, path):

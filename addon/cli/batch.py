@@ -15,11 +15,16 @@ it), and inside Blender it is the same code.
   also sent SIGTERM by the kernel when this process dies, even by SIGKILL (Linux).
 - The command's options are checked by the workers: the first that exits with 2 (a
   usage error) ends the batch with 2 and its message, and no new worker starts.
+- Each worker is given the batch's run id (``manifest.RUN_VARIABLE``): a file it finishes
+  gets its manifest, which ``--skip-done`` reads on the next run.
+- ``--scheduler`` hands the same per-file commands to a Dask cluster instead (``farm``,
+  imported only then); the progress lines, summary and exit codes are these.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import queue
 import re
@@ -27,11 +32,12 @@ import subprocess
 import sys
 import threading
 import time
+import uuid
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from . import stop
-from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_USAGE, STOP_SIGNALS, describe, stop_reason
+from . import manifest, stop
+from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SCHEDULER, EXIT_USAGE, STOP_SIGNALS, describe, stop_reason
 from .invocation import Invocation, error
 
 # Read by bin/shading-models in a worker (its copy of the name is there): the parent's pid,
@@ -52,6 +58,9 @@ class Outcome:
     message: str
     output: str = ""
     saved: bool = False
+    objects: list[str] = field(default_factory=list)  # from the file's manifest, when it finished
+    outputs: list[str] = field(default_factory=list)
+    skipped: bool = False  # --skip-done: finished by an earlier batch
 
     @property
     def ok(self) -> bool:
@@ -65,6 +74,8 @@ class Outcome:
     def status(self) -> str:
         if self.code is None:
             return "not run"
+        if self.skipped:
+            return "skipped"
         return "ok" if self.ok else "stopped" if self.stopped else "FAILED"
 
 
@@ -122,13 +133,14 @@ def _message(code: int, stdout: str, stderr: str, prefix: str) -> str:
 class _Worker:
     """One worker process, started from this thread; a thread collects its output."""
 
-    def __init__(self, invocation: Invocation, path: str, argv: list[str], done: queue.Queue):
+    def __init__(self, invocation: Invocation, path: str, argv: list[str], done: queue.Queue, run: str):
         self.path = path
         self.invocation = invocation
         self.started = time.perf_counter()
         self.signalled = False
         self.outcome: Outcome | None = None
-        environment = {**os.environ, **invocation.worker_environment, PARENT_VARIABLE: str(os.getpid())}
+        environment = {**os.environ, **invocation.worker_environment, PARENT_VARIABLE: str(os.getpid()),
+                       manifest.RUN_VARIABLE: run}
         try:
             self.process = subprocess.Popen(
                 invocation.worker(path, argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -146,7 +158,7 @@ class _Worker:
         code = self.process.returncode
         message = _message(code, out, err, self.invocation.name)
         seconds = time.perf_counter() - self.started
-        self.outcome = Outcome(self.path, code, seconds, message, out + err, bool(_SAVED.search(out)))
+        self.outcome = with_record(Outcome(self.path, code, seconds, message, out + err, bool(_SAVED.search(out))))
         done.put(self)
 
     def stop(self, signum: int) -> None:
@@ -156,11 +168,38 @@ class _Worker:
             self.process.send_signal(signum)  # does nothing once the worker has been waited for
 
 
+def with_record(outcome: Outcome, record: dict | None = None) -> Outcome:
+    """A finished file's objects and outputs, from its manifest (read here when not given)."""
+    if outcome.ok:
+        record = record if record is not None else manifest.read(outcome.path) or {}
+        outcome.objects = list(record.get("objects", []))
+        outcome.outputs = list(record.get("outputs", {}))
+        if outcome.saved:
+            outcome.outputs.insert(0, os.path.abspath(outcome.path))
+    return outcome
+
+
+def as_json(outcome: Outcome) -> str:
+    """The ``--json`` line of one finished file."""
+    return json.dumps({
+        "file": outcome.path, "status": outcome.status.lower(), "exit": outcome.code,
+        "objects": outcome.objects, "seconds": round(outcome.seconds, 3), "outputs": outcome.outputs,
+        "error": None if outcome.ok else outcome.message,
+    })
+
+
 def _files(count: int) -> str:
     return f"{count} file{'' if count == 1 else 's'}"
 
 
-def print_progress(index: int, total: int, outcome: Outcome, verbose: bool) -> None:
+def print_progress(index: int, total: int, outcome: Outcome, verbose: bool, as_lines: bool = False) -> None:
+    """One line per finished file: ``[2/5] a.blend: ok, 2.0 s``, or its JSON object (``--json``)."""
+    if as_lines:
+        print(as_json(outcome), flush=True)
+        return
+    if outcome.skipped:
+        print(f"[{index}/{total}] {outcome.path}: skipped: {outcome.message}", flush=True)
+        return
     status = "ok" if outcome.ok else outcome.status if outcome.stopped else f"FAILED ({describe(outcome.code)})"
     text = f"[{index}/{total}] {outcome.path}: {status}, {outcome.seconds:.1f} s"
     print(text + (f": {outcome.message}" if outcome.message and not outcome.ok else ""), flush=True)
@@ -179,7 +218,8 @@ def print_summary(command: str, outcomes: list[Outcome], saving: bool) -> None:
         saved = f"{'yes' if o.saved else 'no':<5}  " if saving else ""
         time_text = "-" if o.code is None else f"{o.seconds:.1f} s"
         print(f"  {o.path:<{width}}  {o.status:<7}  {code:>4}  {saved}{time_text:>7}  {message}")
-    counts = {status: sum(o.status == status for o in outcomes) for status in ("ok", "FAILED", "stopped", "not run")}
+    statuses = ("ok", "skipped", "FAILED", "stopped", "not run")
+    counts = {status: sum(o.status == status for o in outcomes) for status in statuses}
     tally = ", ".join(f"{n} {'failed' if status == 'FAILED' else status}" for status, n in counts.items()
                       if n or status in ("ok", "FAILED"))
     if saving:
@@ -187,8 +227,12 @@ def print_summary(command: str, outcomes: list[Outcome], saving: bool) -> None:
     print(tally, flush=True)
 
 
-def _run_workers(invocation: Invocation, files: list[str], argv: list[str], jobs: int, verbose: bool) -> list[Outcome]:
-    """Every file through a worker, ``jobs`` at a time, until done or stopped."""
+def _run_workers(invocation: Invocation, files: list[str], argv: list[str], args: argparse.Namespace, run: str,
+                 first: int) -> list[Outcome]:
+    """Every file through a worker, ``args.jobs`` at a time, until done or stopped; ``first``
+    files were already reported (skipped)."""
+    jobs = min(args.jobs, max(len(files), 1))
+    total = first + len(files)
     pending = deque(files)
     running: dict[str, _Worker] = {}
     done: queue.Queue[_Worker] = queue.Queue()
@@ -202,7 +246,7 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], jobs
     with stop.listening(pass_on):
         while pending or running:
             while pending and len(running) < jobs and stop.requested() is None and not usage_failed:
-                worker = _Worker(invocation, pending.popleft(), argv, done)
+                worker = _Worker(invocation, pending.popleft(), argv, done, run)
                 running[worker.path] = worker
                 if stop.requested() is not None:  # came while it started: it gets it too
                     worker.stop(stop.requested())
@@ -222,14 +266,26 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], jobs
             if outcome.code == EXIT_USAGE:  # said once, at the end
                 usage_failed = True
             else:
-                print_progress(len(outcomes), len(files), outcome, verbose)
+                print_progress(first + len(outcomes), total, outcome, args.verbose, args.json)
     for path in pending:
         outcomes[path] = Outcome(path, None, 0.0, "never started")
     return [outcomes[path] for path in files]
 
 
+def _skip_done(invocation: Invocation, files: list[str], argv: list[str]) -> list[Outcome]:
+    """``--skip-done``: the files a batch already finished with ``argv``, unchanged since."""
+    skipped = []
+    for path in files:
+        if manifest.is_done(path, argv):
+            outcome = Outcome(path, EXIT_OK, 0.0, f"done already (same options; {manifest.path_for(path)})",
+                              skipped=True)
+            skipped.append(with_record(outcome))
+    return skipped
+
+
 def run_batch(invocation: Invocation, args: argparse.Namespace) -> int:
-    """Run ``args.batch_command`` on every file in ``args.jobs`` worker processes."""
+    """Run ``args.batch_command`` on every file in ``args.jobs`` worker processes, or as one
+    task per file on the Dask cluster at ``args.scheduler``."""
     if invocation.worker is None:
         error(invocation, "batch needs a program to start per file: run it in Blender or with bin/shading-models",
               "batch")
@@ -244,14 +300,38 @@ def run_batch(invocation: Invocation, args: argparse.Namespace) -> int:
     files, duplicates = unique_files(given)
     for duplicate, first in duplicates:
         print(f"{invocation.name} batch: {duplicate} is the same file as {first}: it runs once", flush=True)
-    jobs = min(args.jobs, len(files))
-    print(f"{invocation.name} batch: {args.batch_command} on {_files(len(files))}, {jobs} at a time", flush=True)
-    outcomes = _run_workers(invocation, files, argv, jobs, args.verbose)
+    skipped = _skip_done(invocation, files, argv) if args.skip_done else []
+    to_run = [path for path in files if path not in {o.path for o in skipped}]
+    for index, outcome in enumerate(skipped, 1):
+        print_progress(index, len(files), outcome, args.verbose, args.json)
+    run = uuid.uuid4().hex  # the manifests this batch writes say so (a retried farm task reads it)
+    if args.scheduler:
+        from .farm import run_on_cluster  # imports distributed: only for --scheduler
+
+        where = f"on the Dask cluster at {args.scheduler}"
+        print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))} {where}"
+              + (f" ({len(skipped)} done already)" if skipped else ""), flush=True)
+        ran = run_on_cluster(invocation, args, to_run, argv, run, len(skipped)) if to_run else []
+        if ran is None:  # the scheduler could not be reached: said already
+            return EXIT_SCHEDULER
+    else:
+        jobs = min(args.jobs, max(len(to_run), 1))
+        print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))}, {jobs} at a time"
+              + (f" ({len(skipped)} done already)" if skipped else ""), flush=True)
+        ran = _run_workers(invocation, to_run, argv, args, run, len(skipped)) if to_run else []
+    by_path = {o.path: o for o in [*skipped, *ran]}
+    outcomes = [by_path[path] for path in files]
+    return finish(invocation, args, outcomes, options)
+
+
+def finish(invocation: Invocation, args: argparse.Namespace, outcomes: list[Outcome], options: list[str]) -> int:
+    """The summary (not with ``--json``) and the batch's exit code."""
     usage = next((o for o in outcomes if o.code == EXIT_USAGE), None)
     if usage is not None:  # the command's options are wrong: the same for every file
         print(usage.output.rstrip(), file=sys.stderr, flush=True)
         return EXIT_USAGE
-    print_summary(args.batch_command, outcomes, saving="--save" in options)
+    if not args.json:
+        print_summary(args.batch_command, outcomes, saving="--save" in options)
     signum = stop.requested()
     if signum is not None:
         never = sum(o.code is None for o in outcomes)

@@ -11,6 +11,7 @@ EXIT_USAGE = 2  # argparse's own code for a bad command line
 EXIT_NO_FILE = 3  # the .blend does not exist, is a folder, or cannot be opened
 EXIT_SAVE = 4  # --save could not write the .blend
 EXIT_SETUP = 5  # bin/shading-models only: no venv Python, no built zip, install failed
+EXIT_SCHEDULER = 6  # batch --scheduler: the Dask scheduler cannot be reached (or distributed is missing)
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130: what shells report for Ctrl-C
 
 # The signals that stop a run in order (stop.py): the process cleans up, then ends by the
@@ -24,6 +25,7 @@ EXIT_CODES = {
     EXIT_NO_FILE: "the .blend file does not exist, is a folder, or cannot be opened",
     EXIT_SAVE: "--save could not write the .blend file",
     EXIT_SETUP: "bin/shading-models could not start Blender (no .venv, no built zip)",
+    EXIT_SCHEDULER: "batch --scheduler: the Dask scheduler cannot be reached, or distributed is not installed",
     128 + signal.SIGHUP: "stopped by SIGHUP (the terminal closed): cleaned up, nothing half-written",
     EXIT_INTERRUPTED: "stopped by Ctrl-C (SIGINT): cleaned up, the .blend saved only if its save had begun",
     128 + signal.SIGTERM: "stopped by SIGTERM: as Ctrl-C",

@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import glob
 import os
 import re
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import bpy
 
-from . import stop
+from . import manifest, stop
 from .commands import Command
 from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE, stop_reason
 from .invocation import Invocation, error
@@ -179,8 +181,9 @@ def run_command(invocation: Invocation, command: Command, args: argparse.Namespa
     scene = find_scene(invocation, command.name, args.scene)
     if scene is None:
         return EXIT_FAILED
+    started_ns = time.time_ns()
     with active_scene(scene):
-        code = _run_operator(invocation, command, args)
+        code, objects = _run_operator(invocation, command, args)
     if code != EXIT_OK:
         return code
     if args.save:
@@ -188,18 +191,48 @@ def run_command(invocation: Invocation, command: Command, args: argparse.Namespa
             return stopped(invocation, command.name, f"before saving: {_blend_name()} is unchanged")
         code = save(invocation, command.name)
         if code == EXIT_OK and stop.requested():  # it came during the save, which finished
+            _record(command, args, objects, started_ns)  # the file is done: a retry must not redo it
             return stopped(invocation, command.name, f"while saving: the save finished, {_blend_name()} is saved")
+    if code == EXIT_OK:
+        _record(command, args, objects, started_ns)
     return code
 
 
-def _run_operator(invocation: Invocation, command: Command, args: argparse.Namespace) -> int:
+def _outputs(command: Command, args: argparse.Namespace, started_ns: int) -> list[str]:
+    """The image files this command wrote: those matching ``--output`` (``{object}`` and
+    ``{model}`` as wildcards, and the object's name the operator adds before the extension)
+    written since it started."""
+    kwargs = operator_props(args, command.properties() or [])
+    pattern = kwargs.get("filepath")
+    if not pattern:
+        return []
+    path = bpy.path.abspath(pattern)
+    stem, ext = os.path.splitext(glob.escape(path))
+    wildcard = re.sub(r"\{(object|model)\}", "*", stem) + "*" + ext
+    return sorted(p for p in glob.glob(wildcard) if os.path.isfile(p) and os.stat(p).st_mtime_ns >= started_ns)
+
+
+def _record(command: Command, args: argparse.Namespace, objects: list, started_ns: int) -> None:
+    """In a batch worker: the manifest that says this file is done (``manifest``)."""
+    run = os.environ.get(manifest.RUN_VARIABLE)
+    if not run:
+        return
+    argv = getattr(args, "argv", [command.name])  # as the batch gave it, to compare with the next run's
+    names = [o.name for o in objects]
+    try:
+        manifest.write(bpy.data.filepath, run, argv, names, _outputs(command, args, started_ns))
+    except OSError as failure:  # the work is done all the same; a restart redoes the file
+        print(f"Warning: cannot write {manifest.path_for(bpy.data.filepath)}: {failure}", flush=True)
+
+
+def _run_operator(invocation: Invocation, command: Command, args: argparse.Namespace) -> tuple[int, list]:
     """The operator on the objects asked for; reports print themselves (``Info: …``, ``Warning: …``)."""
     kwargs = operator_props(args, command.properties() or [])
     objects = []
     if command.uses_objects:
         objects = find_objects(invocation, command.name, args.objects)
         if objects is None:
-            return EXIT_FAILED
+            return EXIT_FAILED, []
     unsaved = f": {_blend_name()} is unchanged" if args.save else ""
     with selection(objects) if objects else contextlib.nullcontext():
         if command.prepare is not None:
@@ -209,16 +242,16 @@ def _run_operator(invocation: Invocation, command: Command, args: argparse.Names
                 # EXEC_DEFAULT: never the modal, UI-only path of an operator's invoke().
                 result = command.operator_function()("EXEC_DEFAULT", **kwargs)
         except stop.Stopped:
-            return stopped(invocation, command.name, f"during {command.name}{unsaved}")
+            return stopped(invocation, command.name, f"during {command.name}{unsaved}"), []
         except RuntimeError as failure:  # bpy.ops raises when the operator reported an error
             if stop.requested():  # the Stopped raised inside the operator, as Blender passes it on
-                return stopped(invocation, command.name, f"during {command.name}{unsaved}")
+                return stopped(invocation, command.name, f"during {command.name}{unsaved}"), []
             error(invocation, one_line(failure), command.name)
-            return EXIT_FAILED
+            return EXIT_FAILED, []
     if "FINISHED" not in result:
         error(invocation, f"bpy.ops.{command.operator} returned {', '.join(sorted(result))}", command.name)
-        return EXIT_FAILED
-    return EXIT_OK
+        return EXIT_FAILED, []
+    return EXIT_OK, objects
 
 
 def save(invocation: Invocation, command: str) -> int:

@@ -47,7 +47,8 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
 def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser = subparsers.add_parser(
         "batch", prog=invocation.batch_prog, help="run one command over many .blend files in worker processes",
-        usage=f"{invocation.batch_prog} [--jobs N] [--verbose] COMMAND [options] FILE.blend [FILE.blend ...]",
+        usage=f"{invocation.batch_prog} [--jobs N | --scheduler tcp://HOST:PORT] [--skip-done] [--json] [--verbose] "
+        "COMMAND [options] FILE.blend [FILE.blend ...]",
         description="Run COMMAND with the same options on every file, each in its own process, and end "
         "with a summary. The files are the trailing arguments ending in .blend, or everything after '--'. "
         "A file given twice (by any path or link) runs once. A failing file does not stop the others; "
@@ -58,6 +59,15 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser.add_argument("--jobs", "-j", type=ranged(int, 1, 256), default=1, metavar="N",
                         help="worker processes run at once (default: 1)")
     parser.add_argument("--verbose", "-v", action="store_true", help="print each worker's output when it ends")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="run the files on a Dask cluster, one task per file, instead of local workers "
+                        "(docs/farm.md); --jobs is then the cluster's: its workers' threads")
+    parser.add_argument("--skip-done", action="store_true",
+                        help="skip files a batch already finished with the same command and options, whose "
+                        ".blend and outputs have not changed since (FILE.blend.shading-models.json)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per finished file (file, status, exit, objects, seconds, "
+                        "outputs, error) instead of the progress lines and the summary table")
     # Not dest="command": that is the top-level subcommand ("batch") itself.
     parser.add_argument("batch_command", choices=commands, metavar="COMMAND", help=", ".join(commands))
     parser.add_argument("args", nargs=argparse.REMAINDER, help="the command's options, then the files")

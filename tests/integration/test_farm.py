@@ -1,0 +1,213 @@
+"""``batch --scheduler``: the batch on a real local Dask cluster (a scheduler and two worker
+processes on 127.0.0.1, started here with the venv's ``dask`` command), and the manifest
+behind ``--skip-done`` and ``--json`` (docs/farm.md).
+
+Every run is the real launcher in a subprocess; every .blend is checked afterwards with
+``blend_state``: it opens, and holds its old bytes or exactly one save (its ``.blend1`` is
+the file from before the batch, which a second save would have rotated away).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from distributed import Client
+
+import test_cli
+from test_cli import appended_object, blend_state, launcher_command, leftovers, make_scene
+
+run = test_cli.run  # fixture
+
+EXIT_FAILED, EXIT_NO_FILE, EXIT_SCHEDULER = 1, 3, 6
+DASK = Path(sys.executable).parent / "dask"
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Cluster:
+    """``dask scheduler`` and two ``dask worker`` processes (one thread each, under a nanny
+    that restarts a killed worker), and a client to watch them."""
+
+    def __init__(self, folder: Path):
+        self.address = f"tcp://127.0.0.1:{_free_port()}"
+        port = self.address.rsplit(":", 1)[1]
+        self.logs = folder
+        self.processes = [self._start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", port,
+                                      "--no-dashboard")]
+        self.client = Client(self.address, timeout=30)
+        self.processes += [self._start(f"worker{i}", "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
+                                       "--no-dashboard", "--name", f"w{i}") for i in range(2)]
+        self.client.wait_for_workers(2, timeout=60)
+
+    def _start(self, log: str, *args: str) -> subprocess.Popen:
+        stream = open(self.logs / f"{log}.log", "w")  # noqa: SIM115 (closed with the process)
+        return subprocess.Popen([str(DASK), *args], stdout=stream, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, process_group=0)
+
+    def worker_pids(self) -> dict[str, int]:
+        """The pid of each worker process (the one that runs the tasks), by address."""
+        return self.client.run(os.getpid)
+
+    def close(self) -> None:
+        self.client.close()
+        for process in reversed(self.processes):
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+        for process in self.processes:
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    started = Cluster(tmp_path_factory.mktemp("dask"))
+    yield started
+    started.close()
+
+
+def _library(folder: Path, count: int) -> dict[str, bytes]:
+    """``count`` scenes and one file that is no .blend; each file's bytes."""
+    first = make_scene(folder / "a.blend")
+    for index in range(1, count):
+        (folder / f"{'abcdefgh'[index]}.blend").write_bytes(first.read_bytes())
+    (folder / "broken.blend").write_bytes(b"not a blend file")
+    return {path.name: path.read_bytes() for path in sorted(folder.glob("*.blend"))}
+
+
+def _summary(stdout: str) -> dict[str, list[str]]:
+    """The summary table's rows by file name."""
+    lines = stdout.split("\nSummary: ", 1)[1].splitlines()[2:]
+    return {line.split()[0]: line.split() for line in lines if line.startswith("  ")}
+
+
+def _children_running(pid: int) -> list[psutil.Process]:
+    try:
+        return [p for p in psutil.Process(pid).children(recursive=True) if "shading-models" in " ".join(p.cmdline())]
+    except psutil.Error:
+        return []
+
+
+def test_a_library_on_the_cluster_survives_a_broken_file_and_a_killed_worker(cluster, extension, tmp_path):
+    """Issue 11: one task per file; the broken file is named and fails alone; the worker killed
+    while it bakes has its file retried on a worker, which saves it once; each file is
+    printed as it finishes; the summary and exit code are the local batch's."""
+    before = _library(tmp_path, 4)
+    names = sorted(before)
+    command, env = launcher_command(extension, ["batch", "--scheduler", cluster.address, "bake", "--model", "flat",
+                                                "--name", "Farm", "--save", *names])
+    batch = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    # Kill the first worker seen running a file's Blender, while it runs.
+    killed, orphan = None, None
+    deadline = time.monotonic() + 120
+    while killed is None and time.monotonic() < deadline and batch.poll() is None:
+        for pid in cluster.worker_pids().values():
+            children = _children_running(pid)
+            if children:
+                orphan = children[0]
+                try:
+                    retried = next(arg for arg in orphan.cmdline() if arg.endswith(".blend"))
+                except psutil.Error:  # it ended just now: try the next one
+                    continue
+                os.kill(pid, signal.SIGKILL)
+                killed = pid
+                break
+        time.sleep(0.05)
+    out, err = batch.communicate(timeout=300)
+    assert killed is not None, out + err
+    # The kernel sent the orphaned Blender SIGTERM (PR_SET_PDEATHSIG): it is gone.
+    orphan.wait(timeout=30)
+    assert batch.returncode == EXIT_FAILED, out + err
+    assert f"bake on 5 files on the Dask cluster at {cluster.address}" in out
+    progress = [line for line in out.splitlines() if line.startswith("[")]
+    assert [line.split("]")[0] for line in progress] == [f"[{i}/5" for i in range(1, 6)]
+    rows = _summary(out)
+    assert sorted(rows) == names
+    for name in names:
+        if name == "broken.blend":
+            assert rows[name][1:4] == ["FAILED", str(EXIT_NO_FILE), "no"]
+            assert before[name] == (tmp_path / name).read_bytes()
+        else:
+            assert rows[name][1:4] == ["ok", "0", "yes"], out
+            assert blend_state(tmp_path / name, before[name]) == "new"  # saved once: .blend1 is the original
+            assert "Farm" in appended_object(tmp_path / name, "Sphere").data.color_attributes
+            assert "Farm.001" not in appended_object(tmp_path / name, "Sphere").data.color_attributes
+    assert out.rstrip().endswith("4 ok, 1 failed; 4 saved")
+    assert err.strip().splitlines()[-1] == "shading-models batch: error: 1 of 5 files failed"
+    assert killed not in cluster.worker_pids().values()  # the nanny started a new worker
+    assert rows[retried][1:4] == ["ok", "0", "yes"]  # its file was baked by another attempt
+    assert leftovers(tmp_path) == []
+
+    # A restart with --skip-done bakes nothing again; --json gives one object per file.
+    saved = {name: (tmp_path / name).read_bytes() for name in names}
+    command, env = launcher_command(extension, ["batch", "--scheduler", cluster.address, "--skip-done", "--json",
+                                                "bake", "--model", "flat", "--name", "Farm", "--save", *names])
+    again = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert again.returncode == EXIT_FAILED, again.stdout + again.stderr
+    lines = [json.loads(line) for line in again.stdout.splitlines() if line.startswith("{")]
+    by_file = {line["file"]: line for line in lines}
+    assert sorted(by_file) == names and len(lines) == len(names)
+    for name in names:
+        assert (tmp_path / name).read_bytes() == saved[name]
+        line = by_file[name]
+        assert set(line) == {"file", "status", "exit", "objects", "seconds", "outputs", "error"}
+        if name == "broken.blend":
+            assert (line["status"], line["exit"], line["objects"]) == ("failed", EXIT_NO_FILE, [])
+            assert line["error"].startswith("cannot open broken.blend: File format is not supported")
+        else:
+            assert (line["status"], line["exit"], line["objects"], line["error"]) == ("skipped", 0, ["Sphere"], None)
+    assert "Summary:" not in again.stdout
+
+
+def test_a_scheduler_that_cannot_be_reached_is_a_clear_error_within_seconds(run, tmp_path):
+    make_scene(tmp_path / "a.blend")
+    port = _free_port()  # nothing listens there
+    started = time.monotonic()
+    done = run("batch", "--scheduler", f"tcp://127.0.0.1:{port}", "bake", "--model", "flat", "a.blend")
+    seconds = time.monotonic() - started
+    assert done.returncode == EXIT_SCHEDULER, done.stdout + done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith(
+        f"shading-models batch: error: cannot reach the Dask scheduler at tcp://127.0.0.1:{port} within 5 s"
+    )
+    assert seconds < 15  # 5 s of trying, plus the launcher's start
+    assert (tmp_path / "a.blend").read_bytes() and not (tmp_path / "a.blend1").exists()
+
+
+def test_skip_done_reruns_what_changed_and_json_names_the_outputs(run, tmp_path):
+    """Locally: the manifest beside each .blend makes --skip-done skip it; an edited .blend, a
+    deleted output or other options make it run again."""
+    make_scene(tmp_path / "a.blend")
+    (tmp_path / "b.blend").write_bytes((tmp_path / "a.blend").read_bytes())
+    bake = ["bake", "--target", "image", "--resolution", "64", "--output", "//out/{blend}_{object}.png"]
+    first = run("batch", "--json", *bake, "a.blend", "b.blend")
+    assert first.returncode == 0, first.stdout + first.stderr
+    lines = {line["file"]: line for line in map(json.loads, first.stdout.splitlines()[1:])}
+    for name in ("a", "b"):
+        assert lines[f"{name}.blend"]["status"] == "ok"
+        assert lines[f"{name}.blend"]["outputs"] == [str(tmp_path / "out" / f"{name}_Sphere.png")]
+        assert (tmp_path / f"{name}.blend.shading-models.json").is_file()
+    (tmp_path / "out" / "b_Sphere.png").unlink()
+    again = run("batch", "--skip-done", *bake, "a.blend", "b.blend")
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "[1/2] a.blend: skipped: done already" in again.stdout
+    assert "bake on 1 file, 1 at a time (1 done already)" in again.stdout
+    assert (tmp_path / "out" / "b_Sphere.png").is_file()
+    other = run("batch", "--skip-done", *bake, "--margin", "2", "a.blend", "b.blend")  # other options: both run
+    assert other.returncode == 0, other.stdout + other.stderr
+    assert "skipped" not in other.stdout and "1 ok" not in other.stdout and "2 ok, 0 failed" in other.stdout
