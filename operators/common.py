@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import traceback
 
 import bpy
@@ -54,32 +55,40 @@ def object_mode(context):
             bpy.ops.object.mode_set(mode="EDIT")
 
 
+# Progress lines in background mode are for the command line, which asks for them (unless
+# --quiet) through this variable; a Python script calling the operators gets none unless
+# it sets it to 1 too. The UI shows its progress indicator either way.
+PROGRESS_VARIABLE = "SHADING_MODELS_PROGRESS"
+
+
 class Progress:
-    """The UI's progress indicator, or printed lines in background mode (where it is a no-op)."""
+    """The UI's progress indicator, or, when asked for (``PROGRESS_VARIABLE``), printed lines
+    in background mode (where the indicator is a no-op)."""
 
     def __init__(self, context, total: int, title: str):
         self.window_manager = context.window_manager
         self.total = total
         self.title = title
         self.background = bpy.app.background
+        self.printing = self.background and os.environ.get(PROGRESS_VARIABLE) == "1"
         self._printed = -10  # the last percentage printed
         if not self.background:
             self.window_manager.progress_begin(0, max(total, 1))
 
     def step(self, index: int, name: str) -> None:
-        if self.background:
+        if self.printing:
             print(f"Shading Models: {self.title} {index + 1}/{self.total} '{name}'", flush=True)
-        else:
+        elif not self.background:
             self.window_manager.progress_update(index)
 
     def fraction(self, done: float) -> None:
         """Report progress as a fraction of the whole (printed every 10 % in background mode)."""
         percent = int(done * 100)
-        if self.background:
+        if self.printing:
             if percent >= self._printed + 10:
                 self._printed = percent
                 print(f"Shading Models: {self.title} {percent} %", flush=True)
-        else:
+        elif not self.background:
             self.window_manager.progress_update(done * self.total)
 
     def end(self) -> None:

@@ -31,16 +31,20 @@ def triangles(mesh) -> tuple[np.ndarray, np.ndarray]:
     return corners.astype(np.int64).reshape(count, 3), faces.astype(np.int64)
 
 
-def uv_map_name(mesh, requested: str) -> str:
-    """The UV map to bake through: the requested one, else the active render UV map."""
+def uv_map_name(mesh, requested: str, owner: str = "") -> str:
+    """The UV map to bake through: the requested one, else the active render UV map.
+
+    ``owner``: the object's name, which the messages use (the user selected the object;
+    its mesh often has another name, 'Cube' …); the mesh's when not given."""
+    who = owner or mesh.name
     if requested:
         if requested not in mesh.uv_layers:
-            raise BakeError(f"'{mesh.name}' has no UV map '{requested}' (it has: {', '.join(mesh.uv_layers.keys()) or 'none'})")
+            raise BakeError(f"'{who}' has no UV map '{requested}' (it has: {', '.join(mesh.uv_layers.keys()) or 'none'})")
         return requested
     for layer in mesh.uv_layers:
         if layer.active_render:
             return layer.name
-    raise BakeError(f"'{mesh.name}' has no UV map: unwrap it (UV → Unwrap) or bake to a colour attribute")
+    raise BakeError(f"'{who}' has no UV map: unwrap it (UV → Unwrap) or bake to a colour attribute")
 
 
 def corner_uvs(mesh, name: str) -> np.ndarray:

@@ -60,13 +60,21 @@ def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int
     if args.command == "batch":
         return run_batch(invocation, args)
     args.argv = list(argv)  # COMMAND [options]: what the batch's manifest records (manifest.py)
+    command = COMMANDS[args.command]
+    if command.check is not None:  # options that do not go together: before anything is opened
+        from .one_file import operator_props
+
+        problem = command.check(operator_props(args, command.properties() or []), command)
+        if problem:
+            error(invocation, problem, args.command)
+            return EXIT_USAGE
     if stop.requested():  # a signal while Blender started: nothing is opened
         return stopped(invocation, args.command, f"before {path or 'the file'} was opened: nothing was done")
     if path is not None and not open_file(invocation, path):
         return EXIT_NO_FILE
     if path is None and not check_open_file(invocation):
         return EXIT_NO_FILE
-    return run_command(invocation, COMMANDS[args.command], args)
+    return run_command(invocation, command, args)
 
 
 def _guarded(function: Callable[[], int]) -> int:
@@ -96,6 +104,10 @@ def launch(argv: list[str], python: str, script: str) -> int:
     invocation = launcher_invocation(python, script)
 
     def start() -> int:
+        given = [a for a in argv[1:] if a.lower().endswith(".blend")]
+        if argv and argv[0] in COMMANDS and given and not set(argv) & {"-h", "--help"}:  # bake scene.blend
+            error(invocation, f"give the .blend file first: {invocation.prog.split()[0]} {given[0]} {argv[0]} …")
+            return EXIT_USAGE
         if not argv or argv[0].startswith("-") or argv[0] in COMMANDS or argv[0] == "batch":
             args = parse(argv, invocation)  # help, batch, or a command without its file
             if not isinstance(args, argparse.Namespace):

@@ -27,6 +27,9 @@ class Command:
     notes: Mapping[str, str] = field(default_factory=dict)  # property → what the command line adds
     # Whether it works on selected objects (--objects); an image export would not.
     uses_objects: bool = True
+    # Called with the operator's keyword arguments before the file is opened: a message
+    # when they do not go together (exit 2), else None.
+    check: Callable[[dict, Command], str | None] | None = None
 
     def operator_function(self):
         import bpy
@@ -47,6 +50,29 @@ class Command:
         ]
 
 
+def target_options(kwargs: dict, command: Command) -> str | None:
+    """``bake``: an option that only one target reads (``--resolution`` of ``--target image``,
+    ``--color-type`` of colour attributes), given for another target, is an error, not
+    ignored. Which target reads which option comes from the targets' option types."""
+    from dataclasses import fields
+
+    from ..targets import BAKE_TARGETS
+
+    rna = command.operator_function().get_rna_type().properties
+    target = kwargs.get("target", rna["target"].default)
+    readers = {}
+    for target_id, entry in BAKE_TARGETS.items():
+        for f in fields(entry.options):
+            readers.setdefault(f.name, []).append(target_id)
+    wrong = [name for name in kwargs if name in readers and target not in readers[name]]
+    if not wrong:
+        return None
+    names = ", ".join("--" + command.renames.get(n, n).replace("_", "-") for n in wrong)
+    others = sorted({t for n in wrong for t in readers[n]})
+    return (f"{names} only {'applies' if len(wrong) == 1 else 'apply'} to --target {' or '.join(others)} "
+            f"(this bake's target is {target}{'' if 'target' in kwargs else ', the default'})")
+
+
 # The operator's filepath as --output. Missing folders are created by the operators
 # themselves, under the same rule as in the UI (docs/batch.md, addon/blender/paths.py).
 _OUTPUT = {"renames": {"filepath": "output"}}
@@ -59,7 +85,7 @@ COMMANDS: dict[str, Command] = {
     for command in (
         Command(
             "bake", "shading_models.bake", "bake a shading model into colour attributes or image textures",
-            **_OUTPUT,
+            check=target_options, **_OUTPUT,
         ),
         Command(
             "normals", "shading_models.recompute_normals",

@@ -23,6 +23,8 @@ from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE, stop_reason
 from .invocation import Invocation, error
 from .options import PATH_SUBTYPES, PROP_DEST
 
+PROGRESS_VARIABLE = "SHADING_MODELS_PROGRESS"  # operators/common.py reads it
+
 
 def check_open_file(invocation: Invocation) -> bool:
     """Inside Blender: the .blend given before --command must have been read from disk."""
@@ -132,6 +134,14 @@ def find_objects(invocation: Invocation, command: str, names: list[str] | None) 
         error(invocation, f"no object {', '.join(map(repr, missing))} in {_where()} (mesh objects: {meshes})", command)
         return None
     objects = [view_layer.objects[n] for n in dict.fromkeys(names)]
+    others = [o for o in objects if o.type != "MESH"]
+    if others:  # the operators work on meshes only: say so by name, not "select a mesh"
+        said = ", ".join(f"{o.name!r} is {_a(o.type.lower())}" for o in others)
+        if len(others) == len(objects):
+            error(invocation, f"{said}, not a mesh", command)
+            return None
+        print(f"Warning: skipped objects that are not meshes: {said}", flush=True)
+        objects = [o for o in objects if o.type == "MESH"]
     hidden = [o.name for o in objects if not o.visible_get()]
     if hidden:  # a hidden object is never among the selected objects the operators work on
         print(f"Warning: skipped hidden objects: {', '.join(hidden)}", flush=True)
@@ -139,6 +149,26 @@ def find_objects(invocation: Invocation, command: str, names: list[str] | None) 
     if not objects:
         error(invocation, "every object given is hidden", command)
     return objects or None
+
+
+def _a(noun: str) -> str:
+    """``a light``, ``an empty``."""
+    return f"{'an' if noun[:1] in 'aeiou' else 'a'} {noun}"
+
+
+@contextlib.contextmanager
+def progress_lines(wanted: bool) -> Iterator[None]:
+    """The operators print their progress lines in background mode only when asked
+    (``operators/common.py``: a Python script calling them gets none)."""
+    previous = os.environ.get(PROGRESS_VARIABLE)
+    os.environ[PROGRESS_VARIABLE] = "1" if wanted else "0"
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(PROGRESS_VARIABLE, None)
+        else:
+            os.environ[PROGRESS_VARIABLE] = previous
 
 
 @contextlib.contextmanager
@@ -182,10 +212,14 @@ def run_command(invocation: Invocation, command: Command, args: argparse.Namespa
     if scene is None:
         return EXIT_FAILED
     started_ns = time.time_ns()
-    with active_scene(scene):
+    with active_scene(scene), progress_lines(not args.quiet):
         code, objects = _run_operator(invocation, command, args)
     if code != EXIT_OK:
         return code
+    if not args.save and command.uses_objects and not _outputs(command, args, started_ns):
+        # The command changed the open file only: a new user expects to find the work on disk.
+        hint = "--save or --output" if "filepath" in command.renames else "--save"
+        print(f"Warning: nothing saved: add {hint}", flush=True)
     if args.save:
         if stop.requested():
             return stopped(invocation, command.name, f"before saving: {_blend_name()} is unchanged")

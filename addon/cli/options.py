@@ -73,12 +73,28 @@ def _default_text(prop) -> str:
     return f"(default: {value})"
 
 
+def _range_text(prop) -> str:
+    """``Range: 64–16384.``, ``Range: 0 or more.``: the values the option takes (its hard range)."""
+    low, high = prop.hard_min, prop.hard_max
+    show = (lambda v: f"{v:g}") if prop.type == "FLOAT" else str
+    unbounded = 1e9  # RNA's "no limit" is INT_MAX or FLT_MAX
+    if abs(high) >= unbounded and abs(low) >= unbounded:
+        return "Any number."
+    if abs(high) >= unbounded:
+        return f"Range: {show(low)} or more."
+    if abs(low) >= unbounded:
+        return f"Range: {show(high)} or less."
+    return f"Range: {show(low)}–{show(high)}."
+
+
 def _option_help(prop, renamed: bool, note: str = "") -> str:
     parts = [prop.description.rstrip(".") + "." if prop.description else prop.name + "."]
     if prop.type == "ENUM":
         parts.append("; ".join(f"{item.identifier}: {item.description or item.name}" for item in prop.enum_items) + ".")
     if prop.type == "STRING" and prop.subtype in PATH_SUBTYPES:
         parts.append("{blend} is the .blend file's name without its extension.")
+    if prop.type in ("INT", "FLOAT") and not getattr(prop, "array_length", 0):
+        parts.append(_range_text(prop))
     if note:
         parts.append(note)
     if renamed:
@@ -115,7 +131,7 @@ def _argument_kwargs(prop, metavar: str) -> dict:
 
 def add_operator_options(parser: argparse.ArgumentParser, command: Command, props: list) -> None:
     """One option per operator property: ``--normal-source``, ``--float-image``/``--no-float-image`` …"""
-    taken = {"objects", "scene", "save", "help"}
+    taken = {"objects", "scene", "save", "quiet", "help"}
     group = parser.add_argument_group(f"options of bpy.ops.{command.operator}")
     for prop in props:
         option = command.renames.get(prop.identifier, prop.identifier)

@@ -20,6 +20,15 @@ def _epilog() -> str:
     return "\n".join(lines)
 
 
+class _Parser(argparse.ArgumentParser):
+    """A usage error is three lines: the usage line, the error, where to read more; not the
+    whole usage block (17 lines for bake) before a one-line error."""
+
+    def error(self, message: str):
+        usage = (self.usage or f"{self.prog} [options]").splitlines()[0].strip()
+        self.exit(2, f"usage: {usage}\n{self.prog}: error: {message}\n{self.prog} --help for more\n")
+
+
 def _command_parser(subparsers, invocation: Invocation, command: Command, props: list):
     parser = subparsers.add_parser(
         command.name, prog=f"{invocation.prog} {command.name}", help=command.help, description=f"{command.help[0].upper()}{command.help[1:]} "
@@ -34,6 +43,10 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
         "--scene", metavar="NAME",
         help="the scene to work in (default: the file's active scene, the one it was saved with); "
         "the file keeps its active scene when saved",
+    )
+    parser.add_argument(
+        "--quiet", "-q", action="store_true",
+        help="no progress lines (Shading Models: baking … %%); reports and errors are still printed",
     )
     parser.add_argument(
         "--save", action="store_true",
@@ -75,12 +88,12 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
 
 
 def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(
+    return _Parser(
         prog=invocation.prog,
         usage=f"{invocation.prog} COMMAND [options]\n       {invocation.batch_prog} [--jobs N] COMMAND [options] "
         f"FILE.blend [FILE.blend ...]\n       {invocation.prog} COMMAND --help",
-        description="Shading Models from the command line: bake and recompute normals "
-        "in a .blend file without the user interface. COMMAND --help lists a command's options.",
+        description="Shading Models from the command line, without the user interface: "
+        f"{', '.join(COMMANDS)} in a .blend file, and batch over many. COMMAND --help lists a command's options.",
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
 
@@ -88,7 +101,7 @@ def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
 def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
     parser = _top_parser(invocation)
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parsers = {}
     for command in COMMANDS.values():
         props = command.properties()
@@ -108,7 +121,7 @@ def parse_batch(argv: list[str], invocation: Invocation) -> argparse.Namespace |
     """``batch …`` without Blender: the command's name is checked, its options are left to
     the workers (the first one to fail on them ends the batch with 2)."""
     parser = _top_parser(invocation)
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parsers = {"batch": _batch_parser(subparsers, invocation, list(COMMANDS))}
     return _parse(parser, parsers, argv)
 

@@ -133,7 +133,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         formats.append(images.check_output(path, options.file_depth) if path else None)
         for obj in members:
             check_not_instances(obj, inputs.depsgraph, read.evaluated_mesh(obj, inputs.depsgraph))
-            images.uv_map_name(obj.data, options.uv_map)
+            images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting)
         plans.append(images.plan_image(name, width, height, options.float_image, path))
     memory.check(
@@ -168,7 +168,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     ):
         if options.preview_material:
             for obj in members:
-                uv_map = images.uv_map_name(obj.data, options.uv_map)
+                uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
                 write.show_preview(obj, write.preview_material(image, uv_map))
         eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
         cost = byte_cost(rgba[:, :3], rgba[:, 3] > 0) if eight_bit else None
@@ -209,7 +209,7 @@ def shade_object_texels(
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     if notes is not None:
         notes.extend(prepared.notes)
-    uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
+    uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map, obj.name))
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)
     clock.lap("model set-up")
