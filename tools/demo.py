@@ -10,6 +10,7 @@ glTF-Validator when ``make validator`` has installed it), and saves the scene.
 
 from __future__ import annotations
 
+import importlib
 import json
 import shutil
 import subprocess
@@ -66,6 +67,15 @@ def validate(path: Path) -> str:
     return f"{issues['numErrors']} errors, {issues['numWarnings']} warnings, {issues['numInfos']} infos"
 
 
+def tile_label(model: str) -> str:
+    """What a tile of the contact sheet shows: each is a render of the model's colour
+    attribute, and a model lit per sample (Phong, Fast Phong) is lit at the vertices there,
+    as Gouraud is (the models' registry says which), so its label says so."""
+    models = importlib.import_module(f"{blender_env.MODULE}.addon.shading.models").MODELS
+    label = showcase.ATTRIBUTES[model]
+    return f"{label}: vertex colours, as Gouraud" if models[model].per_sample else f"{label}: vertex colours"
+
+
 def main() -> int:
     OUT.mkdir(exist_ok=True)
     (OUT / "images").mkdir(exist_ok=True)
@@ -104,7 +114,7 @@ def main() -> int:
         tiles.append(path)
     sheet = OUT / "demo_sheet.png"
     step(log, "contact sheet of the renders", str(sheet.relative_to(blender_env.REPO)),
-         showcase.contact_sheet, oiio, tiles, sheet, 2, [showcase.ATTRIBUTES[m] for m in showcase.MODELS])
+         showcase.contact_sheet, oiio, tiles, sheet, 2, [tile_label(m) for m in showcase.MODELS])
     glb = OUT / "demo.glb"
     step(log, "export the Gouraud bake as glTF", f"{glb.relative_to(blender_env.REPO)} (COLOR_0 = '{GLB_ATTRIBUTE}')",
          export_glb, objects, glb)
