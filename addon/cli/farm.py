@@ -169,7 +169,7 @@ def _collect(invocation, args, client, futures: dict, files: list[str], first: i
             if signum is not None and not stopping:
                 stopping = True
                 error(invocation, f"stopping ({stop_reason(signum)}): the running tasks stop in order "
-                      f"(a save that has begun finishes), the others are cancelled", "batch")
+                      f"(a save that has begun finishes), the others do not start", "batch")
                 # Running tasks pass SIGTERM to their child; tasks that start later return at once.
                 distributed.Event(stop_event, client=client).set()
             try:

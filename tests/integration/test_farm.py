@@ -9,12 +9,15 @@ the file from before the batch, which a second save would have rotated away).
 
 from __future__ import annotations
 
+import fcntl
+import importlib
 import json
 import os
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -173,6 +176,64 @@ def test_a_library_on_the_cluster_survives_a_broken_file_and_a_killed_worker(clu
         else:
             assert (line["status"], line["exit"], line["objects"], line["error"]) == ("skipped", 0, ["Sphere"], None)
     assert "Summary:" not in again.stdout
+
+
+def test_a_retried_task_waits_for_the_earlier_attempt_and_does_not_redo_its_file(cluster, addon_module, tmp_path):
+    """The task itself (as a worker runs it, here in this process): while the Blender of an
+    earlier attempt holds the file's lock it waits; when that attempt's manifest is of the
+    same run, it does not run the command again."""
+    farm = importlib.import_module(addon_module.__name__ + ".addon.cli.farm")
+    manifest = importlib.import_module(addon_module.__name__ + ".addon.cli.manifest")
+    run_file = farm.task()
+    blend = tmp_path / "a.blend"
+    blend.write_bytes(b"stand-in")
+    marker = tmp_path / "ran"
+    command = [sys.executable, "-c", f"open({str(marker)!r}, 'a').write('ran')"]
+    earlier = open(str(blend) + ".shading-models.lock", "a")  # noqa: SIM115 (released below)
+    fcntl.flock(earlier.fileno(), fcntl.LOCK_EX)
+    result: dict = {}
+    retry = threading.Thread(target=lambda: result.update(run_file(command, "a.blend", str(tmp_path), {}, "run-1",
+                                                                   "stop-test")))
+    retry.start()
+    retry.join(1.5)
+    assert retry.is_alive() and not result  # waiting for the earlier attempt
+    manifest.write(str(blend), "run-1", ["bake"], ["Sphere"], [])  # which finished the file
+    fcntl.flock(earlier.fileno(), fcntl.LOCK_UN)
+    earlier.close()
+    retry.join(30)
+    assert result["done_before"]["objects"] == ["Sphere"] and not marker.exists()
+    again = run_file(command, "a.blend", str(tmp_path), {}, "run-2", "stop-test")  # another run: it runs
+    assert again["code"] == 0 and marker.read_text() == "ran"
+
+
+def test_sigterm_to_a_cluster_batch_stops_its_running_files_in_order(cluster, extension, tmp_path):
+    before = _library(tmp_path, 3)
+    names = sorted(n for n in before if n != "broken.blend")
+    command, env = launcher_command(extension, ["batch", "--scheduler", cluster.address, "bake", "--target", "image",
+                                                "--resolution", "2048", "--save", *names])
+    batch = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and batch.poll() is None:
+        if any(_children_running(pid) for pid in cluster.worker_pids().values()):
+            break
+        time.sleep(0.05)
+    batch.send_signal(signal.SIGTERM)
+    out, err = batch.communicate(timeout=300)
+    assert batch.returncode == -signal.SIGTERM, out + err
+    assert "stopping (SIGTERM): the running tasks stop in order" in err
+    assert f"stopped by SIGTERM: of {len(names)} files" in err.strip().splitlines()[-1]
+    rows = _summary(out)
+    assert sorted(rows) == names
+    assert {row[1] for row in rows.values()} <= {"ok", "stopped", "not"}  # "not run"
+    assert any(row[1] in ("stopped", "not") for row in rows.values()), out
+    for name in names:  # each unchanged, or saved whole once
+        assert blend_state(tmp_path / name, before[name]) in ("old", "new")
+    deadline = time.monotonic() + 30  # no Blender goes on without the batch
+    while any(_children_running(pid) for pid in cluster.worker_pids().values()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_children_running(pid) for pid in cluster.worker_pids().values())
+    assert leftovers(tmp_path) == []
 
 
 def test_a_scheduler_that_cannot_be_reached_is_a_clear_error_within_seconds(run, tmp_path):
