@@ -139,6 +139,7 @@ class _Worker:
         self.started = time.perf_counter()
         self.signalled = False
         self.outcome: Outcome | None = None
+        self.run = run
         environment = {**os.environ, **invocation.worker_environment, PARENT_VARIABLE: str(os.getpid()),
                        manifest.RUN_VARIABLE: run}
         try:
@@ -158,7 +159,8 @@ class _Worker:
         code = self.process.returncode
         message = _message(code, out, err, self.invocation.name)
         seconds = time.perf_counter() - self.started
-        self.outcome = with_record(Outcome(self.path, code, seconds, message, out + err, bool(_SAVED.search(out))))
+        outcome = Outcome(self.path, code, seconds, message, out + err, bool(_SAVED.search(out)))
+        self.outcome = with_record(outcome, run=self.run)
         done.put(self)
 
     def stop(self, signum: int) -> None:
@@ -168,10 +170,14 @@ class _Worker:
             self.process.send_signal(signum)  # does nothing once the worker has been waited for
 
 
-def with_record(outcome: Outcome, record: dict | None = None) -> Outcome:
-    """A finished file's objects and outputs, from its manifest (read here when not given)."""
+def with_record(outcome: Outcome, record: dict | None = None, run: str | None = None) -> Outcome:
+    """A finished file's objects and outputs, from its manifest: ``record``, else the one
+    batch ``run`` wrote (not an older run's, should this one's not have been written), else
+    whichever is there (a skipped file's)."""
     if outcome.ok:
-        record = record if record is not None else manifest.read(outcome.path) or {}
+        if record is None:
+            record = manifest.done_in_run(outcome.path, run) if run else manifest.read(outcome.path)
+        record = record or {}
         outcome.objects = list(record.get("objects", []))
         outcome.outputs = list(record.get("outputs", {}))
         if outcome.saved:
@@ -272,7 +278,7 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], args
     return [outcomes[path] for path in files]
 
 
-def _skip_done(invocation: Invocation, files: list[str], argv: list[str]) -> list[Outcome]:
+def _skip_done(files: list[str], argv: list[str]) -> list[Outcome]:
     """``--skip-done``: the files a batch already finished with ``argv``, unchanged since."""
     skipped = []
     for path in files:
@@ -300,7 +306,7 @@ def run_batch(invocation: Invocation, args: argparse.Namespace) -> int:
     files, duplicates = unique_files(given)
     for duplicate, first in duplicates:
         print(f"{invocation.name} batch: {duplicate} is the same file as {first}: it runs once", flush=True)
-    skipped = _skip_done(invocation, files, argv) if args.skip_done else []
+    skipped = _skip_done(files, argv) if args.skip_done else []
     to_run = [path for path in files if path not in {o.path for o in skipped}]
     for index, outcome in enumerate(skipped, 1):
         print_progress(index, len(files), outcome, args.verbose, args.json)

@@ -104,7 +104,7 @@ def task():
     return run_file
 
 
-def _outcome(invocation: Invocation, path: str, future) -> Outcome:
+def _outcome(invocation: Invocation, path: str, future, run: str) -> Outcome:
     """What one task did, as the local batch's ``Outcome``."""
     if future.status == "cancelled":
         return Outcome(path, None, 0.0, "never started")
@@ -123,7 +123,7 @@ def _outcome(invocation: Invocation, path: str, future) -> Outcome:
     out, err = result["out"], result["err"]
     outcome = Outcome(path, result["code"], result["seconds"], _message(result["code"], out, err, invocation.name),
                       out + err, bool(_SAVED.search(out)))
-    return with_record(outcome)
+    return with_record(outcome, run=run)
 
 
 def run_on_cluster(invocation: Invocation, args: argparse.Namespace, files: list[str], argv: list[str], run: str,
@@ -151,12 +151,13 @@ def run_on_cluster(invocation: Invocation, args: argparse.Namespace, files: list
                           key=f"{argv[0]}-{os.path.basename(path)}-{run}-{index}", pure=False): path
             for index, path in enumerate(files)
         }
-        return _collect(invocation, args, client, futures, files, first, stop_event)
+        return _collect(invocation, args, client, futures, files, first, stop_event, run)
     finally:
         client.close()
 
 
-def _collect(invocation, args, client, futures: dict, files: list[str], first: int, stop_event: str) -> list[Outcome]:
+def _collect(invocation, args, client, futures: dict, files: list[str], first: int, stop_event: str,
+             run: str) -> list[Outcome]:
     """Print each file as its task ends; on a stop signal, stop the cluster's work in order."""
     import distributed
 
@@ -178,7 +179,7 @@ def _collect(invocation, args, client, futures: dict, files: list[str], first: i
                 continue
             for future in done:
                 path = futures[future]
-                outcomes[path] = outcome = _outcome(invocation, path, future)
+                outcomes[path] = outcome = _outcome(invocation, path, future, run)
                 if outcome.code is not None:
                     print_progress(first + len(outcomes), first + len(files), outcome, args.verbose, args.json)
     return [outcomes[path] for path in files]
