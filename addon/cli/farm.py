@@ -64,14 +64,19 @@ def task():
         from distributed import Event
 
         started = time.perf_counter()
-        blend = os.path.join(cwd, path)
+        blend = os.path.abspath(os.path.join(cwd, path))
         event = Event(stop_event)
-        with open(os.path.abspath(blend) + ".shading-models.lock", "a") as lock:
-            # Waits for a child of an earlier attempt (it holds the lock through its inherited
-            # descriptor) to exit: its save, if begun, finishes first.
-            fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+        try:  # a missing file or an unwritable folder gets no lock: the command says what is wrong
+            lock = open(blend + ".shading-models.lock", "a") if os.path.isfile(blend) else None  # noqa: SIM115
+        except OSError:
+            lock = None
+        try:
+            if lock is not None:
+                # Waits for a child of an earlier attempt (it holds the lock through its
+                # inherited descriptor) to exit: its save, if begun, finishes first.
+                fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
             try:
-                with open(os.path.abspath(blend) + ".shading-models.json", encoding="utf-8") as stream:
+                with open(blend + ".shading-models.json", encoding="utf-8") as stream:
                     record = json.load(stream)
             except (OSError, ValueError):
                 record = None
@@ -83,7 +88,7 @@ def task():
             env = {**os.environ, **environment, "SHADING_MODELS_BATCH_PARENT": str(os.getpid())}
             child = subprocess.Popen(
                 command, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                text=True, errors="replace", pass_fds=(lock.fileno(),), process_group=0,
+                text=True, errors="replace", pass_fds=() if lock is None else (lock.fileno(),), process_group=0,
             )
             output: dict[str, str] = {}
 
@@ -98,8 +103,10 @@ def task():
                 if not signalled and reader.is_alive() and event.is_set():
                     signalled = True
                     child.send_signal(signal.SIGTERM)  # it stops in order: a save under way finishes
-            return {"code": child.returncode, "seconds": time.perf_counter() - started, **output,
-                    "host": os.uname().nodename}
+            return {"code": child.returncode, "seconds": time.perf_counter() - started, **output}
+        finally:
+            if lock is not None:
+                lock.close()
 
     return run_file
 

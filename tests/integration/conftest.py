@@ -54,7 +54,7 @@ def _find_zip() -> Path:
         pytest.fail(str(failure), pytrace=False)
 
 
-_NOT_PACKAGED_TOP = {"tests", "docs", "tools", "bench", "bin", "out", "dist", "__pycache__"}
+_NOT_PACKAGED_TOP = {"tests", "docs", "tools", "bench", "bin", "farm", "out", "dist", "__pycache__"}
 
 
 def _newest_source_mtime() -> float:

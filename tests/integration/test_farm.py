@@ -204,6 +204,9 @@ def test_a_retried_task_waits_for_the_earlier_attempt_and_does_not_redo_its_file
     assert result["done_before"]["objects"] == ["Sphere"] and not marker.exists()
     again = run_file(command, "a.blend", str(tmp_path), {}, "run-2", "stop-test")  # another run: it runs
     assert again["code"] == 0 and marker.read_text() == "ran"
+    missing = run_file(command, "missing.blend", str(tmp_path), {}, "run-2", "stop-test")  # the command says why
+    assert missing["code"] == 0 and marker.read_text() == "ranran"
+    assert not (tmp_path / "missing.blend.shading-models.lock").exists()  # nothing is left beside a missing file
 
 
 def test_sigterm_to_a_cluster_batch_stops_its_running_files_in_order(cluster, extension, tmp_path):
