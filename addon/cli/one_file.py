@@ -8,18 +8,22 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import glob
 import os
 import re
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import bpy
 
-from . import stop
+from . import manifest, stop
 from .commands import Command
 from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE, stop_reason
 from .invocation import Invocation, error
 from .options import PATH_SUBTYPES, PROP_DEST
+
+PROGRESS_VARIABLE = "SHADING_MODELS_PROGRESS"  # operators/common.py reads it
 
 
 def check_open_file(invocation: Invocation) -> bool:
@@ -130,6 +134,14 @@ def find_objects(invocation: Invocation, command: str, names: list[str] | None) 
         error(invocation, f"no object {', '.join(map(repr, missing))} in {_where()} (mesh objects: {meshes})", command)
         return None
     objects = [view_layer.objects[n] for n in dict.fromkeys(names)]
+    others = [o for o in objects if o.type != "MESH"]
+    if others:  # the operators work on meshes only: say so by name, not "select a mesh"
+        said = ", ".join(f"{o.name!r} is {_a(o.type.lower())}" for o in others)
+        if len(others) == len(objects):
+            error(invocation, f"{said}, not a mesh", command)
+            return None
+        print(f"Warning: skipped objects that are not meshes: {said}", flush=True)
+        objects = [o for o in objects if o.type == "MESH"]
     hidden = [o.name for o in objects if not o.visible_get()]
     if hidden:  # a hidden object is never among the selected objects the operators work on
         print(f"Warning: skipped hidden objects: {', '.join(hidden)}", flush=True)
@@ -137,6 +149,26 @@ def find_objects(invocation: Invocation, command: str, names: list[str] | None) 
     if not objects:
         error(invocation, "every object given is hidden", command)
     return objects or None
+
+
+def _a(noun: str) -> str:
+    """``a light``, ``an empty``."""
+    return f"{'an' if noun[:1] in 'aeiou' else 'a'} {noun}"
+
+
+@contextlib.contextmanager
+def progress_lines(wanted: bool) -> Iterator[None]:
+    """The operators print their progress lines in background mode only when asked
+    (``operators/common.py``: a Python script calling them gets none)."""
+    previous = os.environ.get(PROGRESS_VARIABLE)
+    os.environ[PROGRESS_VARIABLE] = "1" if wanted else "0"
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(PROGRESS_VARIABLE, None)
+        else:
+            os.environ[PROGRESS_VARIABLE] = previous
 
 
 @contextlib.contextmanager
@@ -179,27 +211,62 @@ def run_command(invocation: Invocation, command: Command, args: argparse.Namespa
     scene = find_scene(invocation, command.name, args.scene)
     if scene is None:
         return EXIT_FAILED
-    with active_scene(scene):
-        code = _run_operator(invocation, command, args)
+    started_ns = time.time_ns()
+    with active_scene(scene), progress_lines(not args.quiet):
+        code, objects = _run_operator(invocation, command, args)
     if code != EXIT_OK:
         return code
+    if not args.save and command.uses_objects and not _outputs(command, args, started_ns):
+        # The command changed the open file only: a new user expects to find the work on disk.
+        hint = "--save or --output" if "filepath" in command.renames else "--save"
+        print(f"Warning: nothing saved: add {hint}", flush=True)
     if args.save:
         if stop.requested():
             return stopped(invocation, command.name, f"before saving: {_blend_name()} is unchanged")
         code = save(invocation, command.name)
         if code == EXIT_OK and stop.requested():  # it came during the save, which finished
+            _record(command, args, objects, started_ns)  # the file is done: a retry must not redo it
             return stopped(invocation, command.name, f"while saving: the save finished, {_blend_name()} is saved")
+    if code == EXIT_OK:
+        _record(command, args, objects, started_ns)
     return code
 
 
-def _run_operator(invocation: Invocation, command: Command, args: argparse.Namespace) -> int:
+def _outputs(command: Command, args: argparse.Namespace, started_ns: int) -> list[str]:
+    """The image files this command wrote: those matching ``--output`` (``{object}`` and
+    ``{model}`` as wildcards, and the object's name the operator adds before the extension)
+    written since it started."""
+    kwargs = operator_props(args, command.properties() or [])
+    pattern = kwargs.get("filepath")
+    if not pattern:
+        return []
+    path = bpy.path.abspath(pattern)
+    stem, ext = os.path.splitext(glob.escape(path))
+    wildcard = re.sub(r"\{(object|model)\}", "*", stem) + "*" + ext
+    return sorted(p for p in glob.glob(wildcard) if os.path.isfile(p) and os.stat(p).st_mtime_ns >= started_ns)
+
+
+def _record(command: Command, args: argparse.Namespace, objects: list, started_ns: int) -> None:
+    """In a batch worker: the manifest that says this file is done (``manifest``)."""
+    run = os.environ.get(manifest.RUN_VARIABLE)
+    if not run:
+        return
+    argv = getattr(args, "argv", [command.name])  # as the batch gave it, to compare with the next run's
+    names = [o.name for o in objects]
+    try:
+        manifest.write(bpy.data.filepath, run, argv, names, _outputs(command, args, started_ns))
+    except OSError as failure:  # the work is done all the same; a restart redoes the file
+        print(f"Warning: cannot write {manifest.path_for(bpy.data.filepath)}: {failure}", flush=True)
+
+
+def _run_operator(invocation: Invocation, command: Command, args: argparse.Namespace) -> tuple[int, list]:
     """The operator on the objects asked for; reports print themselves (``Info: …``, ``Warning: …``)."""
     kwargs = operator_props(args, command.properties() or [])
     objects = []
     if command.uses_objects:
         objects = find_objects(invocation, command.name, args.objects)
         if objects is None:
-            return EXIT_FAILED
+            return EXIT_FAILED, []
     unsaved = f": {_blend_name()} is unchanged" if args.save else ""
     with selection(objects) if objects else contextlib.nullcontext():
         if command.prepare is not None:
@@ -209,16 +276,16 @@ def _run_operator(invocation: Invocation, command: Command, args: argparse.Names
                 # EXEC_DEFAULT: never the modal, UI-only path of an operator's invoke().
                 result = command.operator_function()("EXEC_DEFAULT", **kwargs)
         except stop.Stopped:
-            return stopped(invocation, command.name, f"during {command.name}{unsaved}")
+            return stopped(invocation, command.name, f"during {command.name}{unsaved}"), []
         except RuntimeError as failure:  # bpy.ops raises when the operator reported an error
             if stop.requested():  # the Stopped raised inside the operator, as Blender passes it on
-                return stopped(invocation, command.name, f"during {command.name}{unsaved}")
+                return stopped(invocation, command.name, f"during {command.name}{unsaved}"), []
             error(invocation, one_line(failure), command.name)
-            return EXIT_FAILED
+            return EXIT_FAILED, []
     if "FINISHED" not in result:
         error(invocation, f"bpy.ops.{command.operator} returned {', '.join(sorted(result))}", command.name)
-        return EXIT_FAILED
-    return EXIT_OK
+        return EXIT_FAILED, []
+    return EXIT_OK, objects
 
 
 def save(invocation: Invocation, command: str) -> int:

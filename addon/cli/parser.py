@@ -20,6 +20,15 @@ def _epilog() -> str:
     return "\n".join(lines)
 
 
+class _Parser(argparse.ArgumentParser):
+    """A usage error is three lines: the usage line, the error, where to read more; not the
+    whole usage block (17 lines for bake) before a one-line error."""
+
+    def error(self, message: str):
+        usage = (self.usage or f"{self.prog} [options]").splitlines()[0].strip()
+        self.exit(2, f"usage: {usage}\n{self.prog}: error: {message}\n{self.prog} --help for more\n")
+
+
 def _command_parser(subparsers, invocation: Invocation, command: Command, props: list):
     parser = subparsers.add_parser(
         command.name, prog=f"{invocation.prog} {command.name}", help=command.help, description=f"{command.help[0].upper()}{command.help[1:]} "
@@ -36,6 +45,10 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
         "the file keeps its active scene when saved",
     )
     parser.add_argument(
+        "--quiet", "-q", action="store_true",
+        help="no progress lines (Shading Models: baking … %%); reports and errors are still printed",
+    )
+    parser.add_argument(
         "--save", action="store_true",
         help="write the .blend back afterwards (Blender keeps the previous file as FILE.blend1); "
         "without it the .blend on disk is left untouched",
@@ -47,7 +60,8 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
 def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser = subparsers.add_parser(
         "batch", prog=invocation.batch_prog, help="run one command over many .blend files in worker processes",
-        usage=f"{invocation.batch_prog} [--jobs N] [--verbose] COMMAND [options] FILE.blend [FILE.blend ...]",
+        usage=f"{invocation.batch_prog} [--jobs N | --scheduler tcp://HOST:PORT] [--skip-done] [--json] [--verbose] "
+        "COMMAND [options] FILE.blend [FILE.blend ...]",
         description="Run COMMAND with the same options on every file, each in its own process, and end "
         "with a summary. The files are the trailing arguments ending in .blend, or everything after '--'. "
         "A file given twice (by any path or link) runs once. A failing file does not stop the others; "
@@ -58,6 +72,15 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser.add_argument("--jobs", "-j", type=ranged(int, 1, 256), default=1, metavar="N",
                         help="worker processes run at once (default: 1)")
     parser.add_argument("--verbose", "-v", action="store_true", help="print each worker's output when it ends")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="run the files on a Dask cluster, one task per file, instead of local workers "
+                        "(docs/farm.md); --jobs is then the cluster's: its workers' threads")
+    parser.add_argument("--skip-done", action="store_true",
+                        help="skip files a batch already finished with the same command and options, whose "
+                        ".blend and outputs have not changed since (FILE.blend.shading-models.json)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per finished file (file, status, exit, objects, seconds, "
+                        "outputs, error) instead of the progress lines and the summary table")
     # Not dest="command": that is the top-level subcommand ("batch") itself.
     parser.add_argument("batch_command", choices=commands, metavar="COMMAND", help=", ".join(commands))
     parser.add_argument("args", nargs=argparse.REMAINDER, help="the command's options, then the files")
@@ -65,12 +88,12 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
 
 
 def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(
+    return _Parser(
         prog=invocation.prog,
         usage=f"{invocation.prog} COMMAND [options]\n       {invocation.batch_prog} [--jobs N] COMMAND [options] "
         f"FILE.blend [FILE.blend ...]\n       {invocation.prog} COMMAND --help",
-        description="Shading Models from the command line: bake and recompute normals "
-        "in a .blend file without the user interface. COMMAND --help lists a command's options.",
+        description="Shading Models from the command line, without the user interface: "
+        f"{', '.join(COMMANDS)} in a .blend file, and batch over many. COMMAND --help lists a command's options.",
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
 
@@ -78,7 +101,7 @@ def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
 def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
     parser = _top_parser(invocation)
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parsers = {}
     for command in COMMANDS.values():
         props = command.properties()
@@ -98,7 +121,7 @@ def parse_batch(argv: list[str], invocation: Invocation) -> argparse.Namespace |
     """``batch …`` without Blender: the command's name is checked, its options are left to
     the workers (the first one to fail on them ends the batch with 2)."""
     parser = _top_parser(invocation)
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parsers = {"batch": _batch_parser(subparsers, invocation, list(COMMANDS))}
     return _parse(parser, parsers, argv)
 

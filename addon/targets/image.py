@@ -146,7 +146,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         for obj in members:
             mesh = read.evaluated_mesh(obj, inputs.depsgraph)
             check_not_instances(obj, inputs.depsgraph, mesh)
-            uv_map = images.uv_map_name(obj.data, options.uv_map)
+            uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting)
             reach.append(_uv_tiles(mesh, uv_map, obj.name, is_tiled, notes))
         if is_tiled:
@@ -213,7 +213,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     ):
         if options.preview_material:
             for obj in members:
-                uv_map = images.uv_map_name(obj.data, options.uv_map)
+                uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
                 write.show_preview(obj, write.preview_material(image, uv_map))
         eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
         cost = _tiles_byte_cost(list(baked.values())) if eight_bit else None
@@ -285,7 +285,7 @@ def shade_object_texels(
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     if notes is not None:
         notes.extend(prepared.notes)
-    uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map))
+    uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map, obj.name))
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)
     clock.lap("model set-up")
