@@ -1,9 +1,9 @@
 """Shading Models: classic illumination and shading models (flat, Gouraud, Phong, fast Phong)."""
 
 from . import operators
-from .addon import cli, handlers, panels, properties
+from .addon import cli, handlers, live, panels, properties
 
-_MODULES = (properties, operators, panels, handlers, cli)
+_MODULES = (properties, operators, panels, handlers, live, cli)
 
 
 def register() -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from . import live
 from .blender.textures import diffuse_source
 from .shading.color import readout
 from .shading.specular import SPECULAR_MODELS, specular_index
@@ -93,6 +94,16 @@ class SHADING_MODELS_PT_scene(_PropertiesPanel, bpy.types.Panel):
         column.label(text="f_att(d) = min(1, 1/(c0 + c1·d + c2·d²))")
 
 
+def draw_live(layout, scene) -> None:
+    """The Live toggle, what it keeps baked, or why it turned itself off."""
+    layout.prop(scene.shading_models, "live", toggle=True, icon="REC" if live.is_on(scene) else "PLAY")
+    session = live.session()
+    if live.is_on(scene):
+        layout.label(text=f"Live: {', '.join(session.objects)}", icon="INFO")
+    elif live.message():
+        layout.label(text=live.message(), icon="ERROR")
+
+
 class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
     bl_label = "Shading Models"
     bl_space_type = "VIEW_3D"
@@ -128,6 +139,7 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
         if settings.lights_used:
             layout.label(text=f"Lit by: {settings.lights_used}", icon="LIGHT")
+        draw_live(layout, context.scene)
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
         for name in ("normal_source", "weighting", "respect_sharp", "light_only"):

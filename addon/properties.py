@@ -21,6 +21,7 @@ from bpy.props import (
     StringProperty,
 )
 
+from . import live
 from .shading.materials import Material
 from .shading.models import MODELS
 from .shading.specular import SPECULAR_MODELS
@@ -133,74 +134,84 @@ def color_type_property():
     )
 
 
+# Live re-bakes when a property a bake reads changes (addon/live.py); Blender sends no
+# depsgraph update for the add-on's own properties, so they say it through ``update``.
+LIVE = live.property_changed
+
+
+def live_input(deferred):
+    """A shared property definition, with Live's ``update``."""
+    return deferred.function(**deferred.keywords, update=LIVE)
+
+
 class ShadingModelsMaterial(bpy.types.PropertyGroup):
     ka: FloatProperty(
         name="Ambient (ka)", description="Share of the ambient light the surface reflects: ka·Od·Ia",
-        default=DEFAULT.ka, min=0.0, max=1.0, subtype="FACTOR",
+        default=DEFAULT.ka, min=0.0, max=1.0, subtype="FACTOR", update=LIVE,
     )
     kd: FloatProperty(
         name="Diffuse (kd)", description="Diffuse reflection coefficient: kd·Od·Il·(N·L)",
-        default=DEFAULT.kd, min=0.0, max=1.0, subtype="FACTOR",
+        default=DEFAULT.kd, min=0.0, max=1.0, subtype="FACTOR", update=LIVE,
     )
     ks: FloatProperty(
         name="Specular (ks)", description="Specular reflection coefficient: ks·Os·Il·(R·V)^n",
-        default=DEFAULT.ks, min=0.0, max=1.0, subtype="FACTOR",
+        default=DEFAULT.ks, min=0.0, max=1.0, subtype="FACTOR", update=LIVE,
     )
     shininess: FloatProperty(
         name="Shininess (n)", description="Specular exponent n: higher is a smaller, sharper highlight",
-        default=DEFAULT.shininess, min=1.0, soft_max=512.0, max=10000.0,
+        default=DEFAULT.shininess, min=1.0, soft_max=512.0, max=10000.0, update=LIVE,
     )
     diffuse_source: EnumProperty(
         name="Diffuse Source", description="Where the diffuse colour Od comes from",
-        items=DIFFUSE_SOURCE_ITEMS, default="BASE_COLOR",
+        items=DIFFUSE_SOURCE_ITEMS, default="BASE_COLOR", update=LIVE,
     )
     albedo_resolution: IntProperty(
         name="Albedo Resolution", description="Size of the temporary image Cycles bakes the albedo into (Cycles Albedo)",
-        default=1024, min=16, max=16384, soft_max=4096,
+        default=1024, min=16, max=16384, soft_max=4096, update=LIVE,
     )
     diffuse_color: FloatVectorProperty(
         name="Diffuse Colour (Od)", description="Colour of the ambient and diffuse reflection (linear), when the source is Custom",
-        default=DEFAULT.diffuse_color, size=3, min=0.0, max=1.0, subtype="COLOR",
+        default=DEFAULT.diffuse_color, size=3, min=0.0, max=1.0, subtype="COLOR", update=LIVE,
     )
     specular_color: FloatVectorProperty(
         name="Specular Colour (Os)", description="Colour of the specular highlight (linear)",
-        default=DEFAULT.specular_color, size=3, min=0.0, max=1.0, subtype="COLOR",
+        default=DEFAULT.specular_color, size=3, min=0.0, max=1.0, subtype="COLOR", update=LIVE,
     )
     specular_model: EnumProperty(
         name="Specular Model", description="How the highlight's cosine is measured",
-        items=SPECULAR_MODEL_ITEMS, default=DEFAULT.specular_model,
+        items=SPECULAR_MODEL_ITEMS, default=DEFAULT.specular_model, update=LIVE,
     )
 
 
 class ShadingModelsLight(bpy.types.PropertyGroup):
     intensity: FloatProperty(
         name="Intensity (Il)", description="Textbook intensity of the light, multiplied by its colour (watts play no part)",
-        default=1.0, min=0.0, soft_max=10.0,
+        default=1.0, min=0.0, soft_max=10.0, update=LIVE,
     )
 
 
 class ShadingModelsScene(bpy.types.PropertyGroup):
     ambient_color: FloatVectorProperty(
         name="Ambient Colour", description="Colour of the ambient light Ia (linear)",
-        default=(1.0, 1.0, 1.0), size=3, min=0.0, max=1.0, subtype="COLOR",
+        default=(1.0, 1.0, 1.0), size=3, min=0.0, max=1.0, subtype="COLOR", update=LIVE,
     )
     ambient_intensity: FloatProperty(
         name="Ambient Intensity", description="Strength of the ambient light: Ia = colour × intensity",
-        default=1.0, min=0.0, soft_max=10.0,
+        default=1.0, min=0.0, soft_max=10.0, update=LIVE,
     )
     attenuation: FloatVectorProperty(
         name="Attenuation", description="c0, c1, c2 of f_att(d) = min(1, 1/(c0 + c1·d + c2·d²)), d in scene units",
-        default=(1.0, 0.0, 0.0), size=3, min=0.0, soft_max=10.0,
+        default=(1.0, 0.0, 0.0), size=3, min=0.0, soft_max=10.0, update=LIVE,
     )
     # The sidebar's choices, passed to the operators when its buttons are pressed.
-    model: model_property()
+    model: live_input(model_property())
     target: target_property()
-    normal_source: normal_source_property()
-    weighting: weighting_property()
-    light_only: light_only_property()
-    scale: scale_property()
-    respect_sharp: respect_sharp_property()
-    color_type: color_type_property()
+    normal_source: live_input(normal_source_property())
+    weighting: live_input(weighting_property())
+    light_only: live_input(light_only_property())
+    scale: live_input(scale_property())
+    respect_sharp: live_input(respect_sharp_property())
+    color_type: live_input(color_type_property())
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",
         default=False,
@@ -210,7 +221,16 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
         default="",
     )
     attribute_name: StringProperty(
-        name="Name", description="Colour attribute to write; empty uses the model's name", default="",
+        name="Name", description="Colour attribute to write; empty uses the model's name", default="", update=LIVE,
+    )
+    live: BoolProperty(
+        name="Live",
+        description=(
+            "Keep the selected meshes' colour attributes baked while you change a coefficient, a light, the "
+            "camera or the mesh (the sidebar's model and settings; one re-bake per frame at most, no undo steps). "
+            "Never saved: a file opens with it off"
+        ),
+        get=live.toggle_get, set=live.toggle_set,
     )
 
 

@@ -1,0 +1,282 @@
+"""Live re-bake (addon/live.py): the chosen objects' colour attributes follow the scene.
+
+Driven as Blender drives it, minus the event loop the bpy module does not have: a change
+is made, ``view_layer.update()`` evaluates the depsgraph (which calls the
+``depsgraph_update_post`` handler; the add-on's own properties call their ``update``),
+and the timer's callback, ``live.tick``, is called by hand where Blender's timer would
+call it (``bpy.app.timers`` never fires in the bpy module). Each re-bake is checked
+against a fresh bake of the same object through ``bpy.ops.shading_models.bake``.
+"""
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+from scenes import colors, select_only
+
+LIVE_NAME = "Gouraud"  # the sidebar's default: model GOURAUD, empty name
+
+
+@pytest.fixture
+def live(installed):
+    module = installed("addon.live")
+    yield module
+    module.stop()
+
+
+def ball(name="Ball", **coefficients):
+    obj = scenes.uv_sphere(name, segments=16, rings=8)
+    obj.data.materials.append(scenes.material(f"{name} material", **coefficients))
+    return obj
+
+
+@pytest.fixture
+def lit_ball():
+    """A shiny sphere under a point light, seen by a camera (the specular term needs it)."""
+    obj = ball(ka=0.1, kd=0.6, ks=0.5, shininess=20.0, diffuse_color=(0.8, 0.3, 0.2))
+    light = scenes.point_light((2.0, -2.0, 3.0), intensity=1.5)
+    camera = scenes.camera(location=(0, -6, 2))
+    select_only(obj)
+    return obj, light, camera
+
+
+def turn_on(live):
+    assert bpy.ops.shading_models.live(action="ON", in_background=True) == {"FINISHED"}
+    session = live.session()
+    assert session is not None and session.bakes == 1
+    return session
+
+
+def fresh(obj, name="Fresh") -> np.ndarray:
+    """The same object baked through the operator, with the scene as it is now."""
+    select_only(obj)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", name=name) == {"FINISHED"}
+    return colors(obj.data, name)
+
+
+def installed_handlers(live) -> list[str]:
+    return [f"{kind}:{function.__name__}" for kind, function in live._HANDLERS if function in getattr(bpy.app.handlers, kind)]
+
+
+def test_off_by_default_and_refused_in_background_unless_asked(lit_ball, live):
+    settings = bpy.context.scene.shading_models
+    assert settings.live is False and live.session() is None
+    assert bpy.app.background
+    settings.live = True  # the sidebar's toggle, as a script would flip it
+    assert settings.live is False and live.session() is None
+    assert "background mode" in live.message() and "in_background=True" in live.message()
+    assert installed_handlers(live) == []
+    with pytest.raises(RuntimeError, match="background mode"):
+        bpy.ops.shading_models.live(action="ON")
+    assert LIVE_NAME not in lit_ball[0].data.color_attributes, "a refused start writes nothing"
+
+
+def test_on_bakes_at_once_and_installs_its_handlers(lit_ball, live):
+    obj = lit_ball[0]
+    session = turn_on(live)
+    assert bpy.context.scene.shading_models.live is True
+    assert session.objects == ("Ball",)
+    assert installed_handlers(live) == ["depsgraph_update_post:on_depsgraph_update", "load_pre:on_load_pre"]
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def _kd(obj, light, camera):
+    obj.active_material.shading_models.kd = 0.2
+
+
+def _intensity(obj, light, camera):
+    light.data.shading_models.intensity = 0.4
+
+
+def _light_colour(obj, light, camera):
+    light.data.color = (0.2, 0.9, 0.4)
+
+
+def _light_moves(obj, light, camera):
+    light.location = (-3.0, -1.0, 1.0)
+
+
+def _camera_moves(obj, light, camera):
+    camera.location = (5.0, 1.0, 0.5)
+
+
+def _vertex_moves(obj, light, camera):
+    facing = max(obj.data.vertices, key=lambda v: v.co.dot(light.location))  # a lit vertex, so it shows
+    facing.co *= 1.3
+    obj.data.update()
+
+
+def _object_moves(obj, light, camera):
+    obj.location = (0.5, 0.0, 0.0)
+
+
+def _ambient(obj, light, camera):
+    bpy.context.scene.shading_models.ambient_intensity = 3.0
+
+
+def _model(obj, light, camera):
+    bpy.context.scene.shading_models.model = "FLAT"
+
+
+CHANGES = [_kd, _intensity, _light_colour, _light_moves, _camera_moves, _vertex_moves, _object_moves, _ambient]
+
+
+@pytest.mark.parametrize("change", CHANGES, ids=lambda f: f.__name__.strip("_"))
+def test_a_change_rebakes_once_to_what_a_fresh_bake_gives(lit_ball, live, change):
+    obj = lit_ball[0]
+    session = turn_on(live)
+    before = colors(obj.data, LIVE_NAME)
+    change(*lit_ball)
+    scenes.update()  # the depsgraph is evaluated: the handler notes what changed
+    assert session.dirty and bpy.app.timers.is_registered(live.tick), "noted, and one re-bake scheduled"
+    assert session.bakes == 1, "noting does no work"
+    live.tick()
+    assert session.bakes == 2 and not session.dirty
+    assert not bpy.app.timers.is_registered(live.tick)
+    after = colors(obj.data, LIVE_NAME)
+    assert np.abs(after - before).max() > 1e-3, "the change shows in the colours"
+    np.testing.assert_array_equal(after, fresh(obj))
+
+
+def test_a_model_change_rebakes_the_models_attribute(lit_ball, live):
+    obj = lit_ball[0]
+    session = turn_on(live)
+    _model(*lit_ball)
+    live.tick()
+    assert session.bakes == 2
+    select_only(obj)
+    assert bpy.ops.shading_models.bake(model="FLAT", name="Fresh flat") == {"FINISHED"}
+    np.testing.assert_array_equal(colors(obj.data, "Flat"), colors(obj.data, "Fresh flat"))
+
+
+def test_many_changes_in_a_row_give_one_rebake_and_its_own_write_none(lit_ball, live):
+    obj, light, _ = lit_ball
+    session = turn_on(live)
+    settings = obj.active_material.shading_models
+    for step in range(30):  # a slider drag: a value and a depsgraph evaluation per mouse move
+        settings.kd = 0.3 + step * 0.01
+        light.location.x += 0.05
+        scenes.update()
+    assert bpy.app.timers.is_registered(live.tick) and session.bakes == 1, "nothing re-baked during the drag"
+    live.tick()
+    assert session.bakes == 2
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj, "Fresh"))
+    # The fresh bake through the operator wrote to the mesh too: that is a change Live
+    # re-bakes for. Its own write is not: after this re-bake, evaluating changes nothing.
+    if session.dirty:
+        live.tick()
+    bakes = session.bakes
+    for _ in range(3):
+        scenes.update()
+    assert not session.dirty and not bpy.app.timers.is_registered(live.tick), "its own write is not a change"
+    live.tick()
+    assert session.bakes == bakes, "nothing to re-bake"
+
+
+def test_unrelated_changes_are_not_noted(lit_ball, live):
+    session = turn_on(live)
+    other = scenes.cube("Elsewhere", location=(5, 5, 0))
+    scenes.update()
+    live.tick()  # adding an object links it into a collection: that one is noted
+    bakes = session.bakes
+    other.location = (6, 6, 0)  # moving a mesh Live does not bake (no shadows: it changes nothing)
+    other.select_set(True)  # selection
+    scenes.update()
+    assert not session.dirty and not bpy.app.timers.is_registered(live.tick)
+    live.tick()
+    assert session.bakes == bakes
+
+
+def test_rebakes_push_no_undo_step(lit_ball, live, undo):
+    undo.baseline()
+    assert undo.call(bpy.ops.shading_models.live, action="ON", in_background=True) == {"FINISHED"}
+    session = live.session()
+    for value in (0.1, 0.5, 0.9):
+        lit_ball[0].active_material.shading_models.kd = value
+        scenes.update()
+        live.tick()
+    assert session.bakes == 4
+    assert not undo.can_undo(), "neither turning Live on nor its re-bakes pushed an undo step"
+    undo.call(bpy.ops.shading_models.bake, model="FLAT")  # the check can fail: a bake pushes one
+    assert undo.can_undo()
+
+
+def test_script_update_action_rebakes_what_changed(lit_ball, live):
+    session = turn_on(live)
+    assert bpy.ops.shading_models.live(action="UPDATE") == {"CANCELLED"}, "nothing changed"
+    lit_ball[1].data.shading_models.intensity = 3.0
+    assert bpy.ops.shading_models.live(action="UPDATE") == {"FINISHED"}
+    assert session.bakes == 2
+    np.testing.assert_array_equal(colors(lit_ball[0].data, LIVE_NAME), fresh(lit_ball[0]))
+
+
+def test_turning_it_off_removes_handlers_and_timer(lit_ball, live):
+    obj = lit_ball[0]
+    turn_on(live)
+    obj.active_material.shading_models.kd = 0.1
+    assert bpy.app.timers.is_registered(live.tick)
+    baked = colors(obj.data, LIVE_NAME)
+    bpy.context.scene.shading_models.live = False
+    assert live.session() is None and bpy.context.scene.shading_models.live is False
+    assert installed_handlers(live) == [] and not bpy.app.timers.is_registered(live.tick)
+    assert live.message() is None, "turned off on purpose: no complaint"
+    obj.active_material.shading_models.kd = 0.9
+    scenes.update()
+    live.tick()
+    assert not bpy.app.timers.is_registered(live.tick)
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), baked)
+
+
+def test_opening_a_file_turns_it_off(lit_ball, live, tmp_path):
+    turn_on(live)
+    path = tmp_path / "live.blend"
+    assert bpy.ops.wm.save_as_mainfile(filepath=str(path)) == {"FINISHED"}
+    assert live.session() is not None, "saving keeps it on"
+    assert bpy.ops.wm.open_mainfile(filepath=str(path)) == {"FINISHED"}
+    assert live.session() is None and installed_handlers(live) == []
+    assert bpy.context.scene.shading_models.live is False, "the file opens with Live off"
+
+
+def _deleted(objects):
+    bpy.data.objects.remove(objects[0])
+    return "is gone"
+
+
+def _renamed(objects):
+    objects[0].name = "Renamed"
+    return "is gone"
+
+
+def _edit_mode(objects):
+    select_only(objects[0])
+    bpy.ops.object.mode_set(mode="EDIT")
+    return "Edit Mode"
+
+
+def _now_shared(objects):
+    objects[1].data = objects[0].data
+    return "share the mesh"
+
+
+@pytest.mark.parametrize("failure", [_deleted, _renamed, _edit_mode, _now_shared], ids=lambda f: f.__name__.strip("_"))
+def test_a_failing_rebake_turns_it_off_with_its_message(lit_ball, live, capfd, failure):
+    second = ball("Second")
+    second.location = (3, 0, 0)
+    select_only(lit_ball[0], second)
+    turn_on(live)
+    kept = {o.data.name: colors(o.data, LIVE_NAME) for o in (lit_ball[0], second)}
+    expected = failure([lit_ball[0], second])
+    scenes.update()
+    lit_ball[1].data.shading_models.intensity = 2.0  # whatever is noted, the re-bake meets the failure
+    capfd.readouterr()
+    live.tick()
+    assert live.session() is None, "Live turned itself off"
+    assert expected in live.message()
+    assert installed_handlers(live) == [] and not bpy.app.timers.is_registered(live.tick)
+    printed = capfd.readouterr().out
+    assert printed.count("Live turned off") == 1 and expected in printed, "said once"
+    if bpy.context.mode == "EDIT_MESH":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for name, values in kept.items():  # a failed re-bake writes nothing
+        np.testing.assert_array_equal(colors(bpy.data.meshes[name], LIVE_NAME), values)
