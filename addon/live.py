@@ -66,6 +66,7 @@ class Session:
     finished: float = float("-inf")  # perf_counter() at the end of the last re-bake
     bakes: int = 0
     latency: float | None = None  # seconds from the first note to the attributes written, last re-bake
+    stages: dict[str, float] = field(default_factory=dict)  # seconds per part of the last re-bake (make bench)
 
 
 _session: Session | None = None
@@ -193,7 +194,7 @@ def property_changed(_self, _context) -> None:
 def on_depsgraph_update(scene, depsgraph) -> None:
     """Note whether an update touches what the live bake reads; nothing more."""
     live = _session
-    if live is None or live.busy or scene.name != live.scene:
+    if live is None or live.busy or scene.name != live.scene or depsgraph.view_layer.name != live.view_layer:
         return
     if (scene.camera.name if scene.camera else None) != live.camera:
         note()
@@ -245,8 +246,10 @@ def _rebake(live: Session) -> None:
         view_layer = scene.view_layers.get(live.view_layer) if scene is not None else None
         if view_layer is None:
             raise BakeError(f"the scene '{live.scene}' or its view layer '{live.view_layer}' is gone")
+        started = time.perf_counter()
         view_layer.update()  # the latest state: changes flushed now are in this bake
         live.dirty = False
+        evaluated = time.perf_counter()
         objects = []
         for name in live.objects:
             obj = bpy.data.objects.get(name)
@@ -259,12 +262,20 @@ def _rebake(live: Session) -> None:
             objects.append(obj)
         live.meshes = {obj.data.name for obj in objects}
         live.camera = scene.camera.name if scene.camera else None
-        bake = run(attribute.TARGET, gather(_SceneContext(scene, view_layer), objects), options(scene))
+        inputs = gather(_SceneContext(scene, view_layer), objects)
+        gathered = time.perf_counter()
+        bake = run(attribute.TARGET, inputs, options(scene))
         if bake.failures:
             raise BakeError("; ".join(bake.failures))
-        live.latency = time.perf_counter() - live.noted
+        written = time.perf_counter()
+        live.latency = written - live.noted
         view_layer.update()  # our own writes, evaluated while busy, so the handler ignores them
         live.bakes += 1
+        stages = {"evaluate": evaluated - started, "gather": gathered - evaluated}
+        for result in bake.results:
+            for stage, seconds in result.stages.items():
+                stages[stage] = stages.get(stage, 0.0) + seconds
+        live.stages = {**stages, "own update": time.perf_counter() - written}
     finally:
         live.busy = False
         live.finished = time.perf_counter()

@@ -40,6 +40,7 @@ import traceback
 import estimates
 import harness  # first: it points Blender at a throwaway user folder before bpy is imported
 import image
+import live
 import report
 import scene
 import vertex
@@ -53,6 +54,7 @@ def main() -> int:
     if harness.ADDON_MODULE not in harness.bpy.context.preferences.addons:  # read_homefile keeps it; make sure
         raise harness.BenchError(f"{harness.ADDON_MODULE} was disabled by the scene reset")
     results = {label: vertex.bench_mesh(label, side, material, addon) for label, side in vertex.GRIDS.items()}
+    live.main(addon, material)  # prints its table now, writes out/bench_live.json
     images = image.bench_images(addon)
     info = harness.machine(harness.others_cpu_seconds(cpu_before), time.perf_counter() - started)
     goals, image_goals = report.targets(results), report.image_targets(images)

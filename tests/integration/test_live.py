@@ -139,6 +139,41 @@ def test_a_change_rebakes_once_to_what_a_fresh_bake_gives(lit_ball, live, change
     np.testing.assert_array_equal(after, fresh(obj))
 
 
+def test_a_light_added_or_removed_rebakes(lit_ball, live):
+    obj = lit_ball[0]
+    session = turn_on(live)
+    scenes.point_light((-2.0, -2.0, 2.0), name="Second light", intensity=2.0)
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+    live.tick()  # the fresh bake's write
+    bpy.data.objects.remove(bpy.data.objects["Second light"])
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def test_undo_brings_back_the_coefficient_and_live_rebakes_for_it(lit_ball, live, undo):
+    obj = lit_ball[0]
+    session = turn_on(live)
+    undo.baseline()
+    lit_ball[0].active_material.shading_models.kd = 0.05
+    undo.push("kd 0.05")
+    live.tick()
+    darker = colors(obj.data, LIVE_NAME)
+    undo.undo()  # back to kd 0.6: Python references die, names stay
+    obj = bpy.data.objects["Ball"]
+    assert obj.active_material.shading_models.kd == pytest.approx(0.6)
+    scenes.update()
+    assert session.dirty, "the undone state is a change"
+    live.tick()
+    after = colors(obj.data, LIVE_NAME)
+    assert np.abs(after - darker).max() > 1e-3
+    np.testing.assert_array_equal(after, fresh(obj))
+
+
 def test_a_model_change_rebakes_the_models_attribute(lit_ball, live):
     obj = lit_ball[0]
     session = turn_on(live)
@@ -280,3 +315,18 @@ def test_a_failing_rebake_turns_it_off_with_its_message(lit_ball, live, capfd, f
         bpy.ops.object.mode_set(mode="OBJECT")
     for name, values in kept.items():  # a failed re-bake writes nothing
         np.testing.assert_array_equal(colors(bpy.data.meshes[name], LIVE_NAME), values)
+
+
+def test_the_sidebar_shows_the_toggle_what_it_bakes_and_why_it_stopped(lit_ball, live):
+    from test_panels import Context, draw
+
+    context = Context(scene=bpy.context.scene)
+    log = draw("SHADING_MODELS_PT_sidebar", context)
+    assert ("prop", "live") in log
+    assert not [text for kind, text in log if kind == "label" and text.startswith("Live")], "off: nothing said"
+    turn_on(live)
+    assert ("label", "Live: Ball") in draw("SHADING_MODELS_PT_sidebar", context)
+    bpy.data.objects.remove(lit_ball[0])
+    scenes.update()
+    live.tick()
+    assert ("label", "the mesh object 'Ball' is gone (deleted or renamed)") in draw("SHADING_MODELS_PT_sidebar", context)

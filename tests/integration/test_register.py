@@ -158,3 +158,25 @@ def test_disable_and_enable_twice_leave_the_same_state(enabled_state, capfd):
         assert bpy.ops.preferences.addon_disable(module=MODULE) == {"FINISHED"}
         assert bpy.ops.preferences.addon_enable(module=MODULE) == {"FINISHED"}
         assert state(capfd) == enabled_state
+
+
+def test_disable_while_live_is_on_removes_its_handlers_and_timer(enabled_state, capfd, installed):
+    live = installed("addon.live")
+    bpy.ops.mesh.primitive_cube_add()
+    assert bpy.ops.shading_models.live(action="ON", in_background=True) == {"FINISHED"}
+    bpy.context.object.active_material = bpy.data.materials.new("Coefficients")
+    bpy.context.object.active_material.shading_models.kd = 0.3  # a re-bake waits on the timer
+    tick = live.tick
+    assert bpy.app.timers.is_registered(tick)
+    on = state(capfd)
+    assert on["our handlers"] == sorted(
+        enabled_state["our handlers"] + ["depsgraph_update_post:on_depsgraph_update", "load_pre:on_load_pre"]
+    ), "Live's handlers are found by this test while it is on"
+
+    assert bpy.ops.preferences.addon_disable(module=MODULE) == {"FINISHED"}
+    disabled = state(capfd)
+    assert disabled["our handlers"] == [] and not bpy.app.timers.is_registered(tick)
+    assert sum(disabled["handlers"].values()) == sum(on["handlers"].values()) - len(on["our handlers"])
+    assert bpy.ops.preferences.addon_enable(module=MODULE) == {"FINISHED"}
+    assert state(capfd) == enabled_state, "enabled again, Live is off"
+    assert bpy.context.scene.shading_models.live is False
