@@ -19,7 +19,7 @@
   is sent while busy: nothing else runs in between, so what it ignores is only its own.
 - **No undo steps.** Nothing here calls an operator or pushes an undo step; the writes
   become part of the user's next undo step, as a Python script's edits do.
-- **Off.** :func:`stop` removes the handlers and the timer; it runs when the toggle is
+- **Off.** :func:`stop` removes the depsgraph handler and the timer; it runs when the toggle is
   turned off, when the extension is disabled (``unregister``), before a file is loaded
   (``load_pre``: the objects belong to the file being closed), and when a re-bake fails
   (an object deleted or renamed, in Edit Mode, a mesh now shared…), with the message kept
@@ -113,7 +113,7 @@ def options(scene) -> attribute.AttributeOptions:
 def start(context, in_background: bool = False) -> Session:
     """Turn Live on for the selected mesh objects of ``context``'s scene: bake them once now
     (so a problem is said at once and Live stays off), then watch. Raises :class:`BakeError`."""
-    global _message
+    global _session, _message
     if bpy.app.background and not in_background:
         raise BakeError(
             "Live stays off in background mode, where nothing is seen; a script asks for it with "
@@ -128,7 +128,6 @@ def start(context, in_background: bool = False) -> Session:
     candidate = Session(context.scene.name, context.view_layer.name, tuple(o.name for o in meshes), dirty=True,
                         noted=time.perf_counter())
     _rebake(candidate)  # raises: Live is not on yet
-    global _session
     _session, _message = candidate, None
     _install()
     _redraw()
@@ -215,7 +214,9 @@ def _matters(data, live: Session) -> bool:
 
 @bpy.app.handlers.persistent
 def on_load_pre(*_args) -> None:
-    """The objects belong to the file being closed: Live ends with it."""
+    """The objects belong to the file being closed: Live ends with it. (Installed for as long
+    as the extension is enabled: removing it here, from the list Blender is walking, would
+    make Blender skip the next add-on's handler.)"""
     stop()
 
 
@@ -306,12 +307,15 @@ def _redraw() -> None:
                 area.tag_redraw()
 
 
-_HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("load_pre", on_load_pre))
+_HANDLERS = (("depsgraph_update_post", on_depsgraph_update),)  # installed while Live is on
 
 
 def register() -> None:
-    """Nothing is installed while Live is off."""
+    if on_load_pre not in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.append(on_load_pre)
 
 
 def unregister() -> None:
     stop()
+    while on_load_pre in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(on_load_pre)

@@ -77,7 +77,8 @@ def test_on_bakes_at_once_and_installs_its_handlers(lit_ball, live):
     session = turn_on(live)
     assert bpy.context.scene.shading_models.live is True
     assert session.objects == ("Ball",)
-    assert installed_handlers(live) == ["depsgraph_update_post:on_depsgraph_update", "load_pre:on_load_pre"]
+    assert installed_handlers(live) == ["depsgraph_update_post:on_depsgraph_update"]
+    assert live.on_load_pre in bpy.app.handlers.load_pre, "always there while the extension is enabled"
     np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
 
 
@@ -268,9 +269,21 @@ def test_opening_a_file_turns_it_off(lit_ball, live, tmp_path):
     path = tmp_path / "live.blend"
     assert bpy.ops.wm.save_as_mainfile(filepath=str(path)) == {"FINISHED"}
     assert live.session() is not None, "saving keeps it on"
-    assert bpy.ops.wm.open_mainfile(filepath=str(path)) == {"FINISHED"}
+    called = []
+
+    @bpy.app.handlers.persistent
+    def after_ours(*_args):
+        called.append(live.session())
+
+    bpy.app.handlers.load_pre.append(after_ours)  # another add-on's, after Live's
+    try:
+        assert bpy.ops.wm.open_mainfile(filepath=str(path)) == {"FINISHED"}
+    finally:
+        bpy.app.handlers.load_pre.remove(after_ours)
+    assert called == [None], "the next load_pre handler still runs, after Live ended"
     assert live.session() is None and installed_handlers(live) == []
     assert bpy.context.scene.shading_models.live is False, "the file opens with Live off"
+    assert live.on_load_pre in bpy.app.handlers.load_pre
 
 
 def _deleted(objects):

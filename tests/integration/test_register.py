@@ -123,7 +123,8 @@ def test_what_register_adds_is_found_by_this_test(enabled_state):
         enabled_state["properties"]
     )
     assert enabled_state["command"] is True
-    assert enabled_state["our handlers"] == ["save_pre:pack_bakes_before_saving"]
+    # Live's load_pre handler only ends a session; its depsgraph handler is there while Live is on.
+    assert enabled_state["our handlers"] == ["load_pre:on_load_pre", "save_pre:pack_bakes_before_saving"]
     assert enabled_state["enabled"] is True
 
 
@@ -169,9 +170,9 @@ def test_disable_while_live_is_on_removes_its_handlers_and_timer(enabled_state, 
     tick = live.tick
     assert bpy.app.timers.is_registered(tick)
     on = state(capfd)
-    assert on["our handlers"] == sorted(
-        enabled_state["our handlers"] + ["depsgraph_update_post:on_depsgraph_update", "load_pre:on_load_pre"]
-    ), "Live's handlers are found by this test while it is on"
+    assert on["our handlers"] == sorted(enabled_state["our handlers"] + ["depsgraph_update_post:on_depsgraph_update"]), (
+        "Live's handler is found by this test while it is on"
+    )
 
     assert bpy.ops.preferences.addon_disable(module=MODULE) == {"FINISHED"}
     disabled = state(capfd)
