@@ -44,6 +44,7 @@ from .surface import gather, mesh_objects
 from .targets import attribute, run
 
 MIN_INTERVAL = 1.0 / 60.0  # seconds between the end of one re-bake and the start of the next
+RENDER_WAIT = 0.25  # seconds between looks at whether a render that holds up a re-bake has ended
 # Blender data whose every update can change a bake: a material's node tree (Base Color, its
 # texture), light and camera data, images a texture reads, collections (objects and lights
 # linked or unlinked).
@@ -60,6 +61,7 @@ class Session:
     objects: tuple[str, ...]
     meshes: set[str] = field(default_factory=set)  # their meshes' names, refreshed at each re-bake
     camera: str | None = None
+    camera_matrix: tuple | None = None  # its world matrix as last baked (a render tags it unmoved)
     dirty: bool = False
     busy: bool = False  # in tick(): the handler ignores the updates it is sent
     noted: float = 0.0  # perf_counter() of the first note since the last re-bake
@@ -195,21 +197,30 @@ def on_depsgraph_update(scene, depsgraph) -> None:
     live = _session
     if live is None or live.busy or scene.name != live.scene or depsgraph.view_layer.name != live.view_layer:
         return
+    if depsgraph.mode != "VIEWPORT":  # a render's own depsgraph, built from what Live already baked
+        return
     if (scene.camera.name if scene.camera else None) != live.camera:
         note()
         return
     for update in depsgraph.updates:
-        if _matters(update.id.original, live):
+        if _matters(update.id, live):
             note()
             return
 
 
-def _matters(data, live: Session) -> bool:
+def _matters(evaluated, live: Session) -> bool:
+    data = evaluated.original
     if isinstance(data, bpy.types.Object):
+        if data.type == "CAMERA" and data.name == live.camera:  # the viewer: only where it is counts
+            return _matrix(evaluated) != live.camera_matrix
         return data.name in live.objects or data.type in ("LIGHT", "CAMERA")
     if isinstance(data, bpy.types.Mesh):
         return data.name in live.meshes
     return isinstance(data, _WATCHED_TYPES)
+
+
+def _matrix(obj) -> tuple:
+    return tuple(tuple(row) for row in obj.matrix_world)
 
 
 @bpy.app.handlers.persistent
@@ -220,12 +231,15 @@ def on_load_pre(*_args) -> None:
     stop()
 
 
-def tick() -> None:
+def tick() -> float | None:
     """Re-bake once if anything was noted (what the timer calls); a failure turns Live off
-    with its message. Returns None, so the timer runs once per registration."""
+    with its message. Returns None, so the timer runs once per registration, or, while a
+    render runs, the seconds after which the timer calls again."""
     live = _session
     if live is None or not live.dirty or live.busy:
         return None
+    if bpy.app.is_job_running("RENDER"):  # a render is reading the meshes: write after it
+        return RENDER_WAIT
     if bpy.app.timers.is_registered(tick):  # called by hand (a script, a test): the timer's work is done here
         bpy.app.timers.unregister(tick)  # (from the timer itself: only tagged, as returning None does)
     try:
@@ -263,6 +277,7 @@ def _rebake(live: Session) -> None:
             objects.append(obj)
         live.meshes = {obj.data.name for obj in objects}
         live.camera = scene.camera.name if scene.camera else None
+        live.camera_matrix = _matrix(scene.camera.evaluated_get(view_layer.depsgraph)) if scene.camera else None
         inputs = gather(_SceneContext(scene, view_layer), objects)
         gathered = time.perf_counter()
         bake = run(attribute.TARGET, inputs, options(scene))

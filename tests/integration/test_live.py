@@ -224,6 +224,17 @@ def test_unrelated_changes_are_not_noted(lit_ball, live):
     assert session.bakes == bakes
 
 
+def test_a_render_is_not_a_change(lit_ball, live, tmp_path):
+    session = turn_on(live)
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.filepath = str(tmp_path / "render")
+    live.tick()  # the render settings are a Scene update, not a change Live bakes for
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    assert not session.dirty and not bpy.app.timers.is_registered(live.tick)
+
+
 def test_rebakes_push_no_undo_step(lit_ball, live, undo):
     undo.baseline()
     assert undo.call(bpy.ops.shading_models.live, action="ON", in_background=True) == {"FINISHED"}
