@@ -22,7 +22,7 @@
 - **Off.** :func:`stop` removes the depsgraph handler and the timer; it runs when the toggle is
   turned off, when the extension is disabled (``unregister``), before a file is loaded
   (``load_pre``: the objects belong to the file being closed), and when a re-bake fails
-  (an object deleted or renamed, in Edit Mode, a mesh now shared…), with the message kept
+  (an object deleted, in Edit Mode, a mesh now shared…; a renamed one is followed), with the message kept
   for the sidebar and printed once. Live is a state of the session, never saved in a
   .blend: a file always opens with it off, so there is nothing to do on ``load_post``.
 - **Background mode.** :func:`start` refuses in background mode, where nothing is seen,
@@ -59,6 +59,7 @@ class Session:
     scene: str
     view_layer: str
     objects: tuple[str, ...]
+    uids: tuple[int, ...]  # their session_uid, so a renamed object is still found
     meshes: set[str] = field(default_factory=set)  # their meshes' names, refreshed at each re-bake
     camera: str | None = None
     camera_matrix: tuple | None = None  # its world matrix as last baked (a render tags it unmoved)
@@ -127,8 +128,8 @@ def start(context, in_background: bool = False) -> Session:
     if not meshes:
         raise BakeError("Select the mesh objects Live should keep baked")
     stop()
-    candidate = Session(context.scene.name, context.view_layer.name, tuple(o.name for o in meshes), dirty=True,
-                        noted=time.perf_counter())
+    candidate = Session(context.scene.name, context.view_layer.name, tuple(o.name for o in meshes),
+                        tuple(o.session_uid for o in meshes), dirty=True, noted=time.perf_counter())
     _rebake(candidate)  # raises: Live is not on yet
     _session, _message = candidate, None
     _install()
@@ -219,6 +220,16 @@ def _matters(evaluated, live: Session) -> bool:
     return isinstance(data, _WATCHED_TYPES)
 
 
+def _find(name: str, uid: int):
+    """The session's object by name, else (renamed) by its session_uid; BakeError if deleted."""
+    obj = bpy.data.objects.get(name)
+    if obj is None or obj.session_uid != uid:
+        obj = next((o for o in bpy.data.objects if o.session_uid == uid), None)  # objects, not vertices
+    if obj is None or obj.type != "MESH":
+        raise BakeError(f"the mesh object '{name}' is gone")
+    return obj
+
+
 def _matrix(obj) -> tuple:
     return tuple(tuple(row) for row in obj.matrix_world)
 
@@ -265,16 +276,14 @@ def _rebake(live: Session) -> None:
         view_layer.update()  # the latest state: changes flushed now are in this bake
         live.dirty = False
         evaluated = time.perf_counter()
-        objects = []
-        for name in live.objects:
-            obj = bpy.data.objects.get(name)
-            if obj is None or obj.type != "MESH":
-                raise BakeError(f"the mesh object '{name}' is gone (deleted or renamed)")
-            if scene.objects.get(name) is None:
-                raise BakeError(f"'{name}' is no longer in the scene '{scene.name}'")
+        objects = [_find(name, uid) for name, uid in zip(live.objects, live.uids, strict=True)]
+        live.objects = tuple(obj.name for obj in objects)
+        for obj in objects:
+            if scene.objects.get(obj.name) is None:
+                raise BakeError(f"'{obj.name}' is no longer in the scene '{scene.name}'")
             if obj.mode != "OBJECT":
-                raise BakeError(f"'{name}' is in {obj.mode.replace('_', ' ').title()} Mode; turn Live on again in Object Mode")
-            objects.append(obj)
+                mode = obj.mode.replace("_", " ").title()
+                raise BakeError(f"'{obj.name}' is in {mode} Mode; turn Live on again in Object Mode")
         live.meshes = {obj.data.name for obj in objects}
         live.camera = scene.camera.name if scene.camera else None
         live.camera_matrix = _matrix(scene.camera.evaluated_get(view_layer.depsgraph)) if scene.camera else None

@@ -175,6 +175,15 @@ def test_undo_brings_back_the_coefficient_and_live_rebakes_for_it(lit_ball, live
     np.testing.assert_array_equal(after, fresh(obj))
 
 
+def test_a_renamed_object_is_still_followed(lit_ball, live):
+    session = turn_on(live)
+    lit_ball[0].name = "Renamed"
+    lit_ball[0].active_material.shading_models.ks = 0.9
+    live.tick()
+    assert live.session() is session and session.bakes == 2 and session.objects == ("Renamed",)
+    np.testing.assert_array_equal(colors(lit_ball[0].data, LIVE_NAME), fresh(lit_ball[0]))
+
+
 def test_a_model_change_rebakes_the_models_attribute(lit_ball, live):
     obj = lit_ball[0]
     session = turn_on(live)
@@ -302,11 +311,6 @@ def _deleted(objects):
     return "is gone"
 
 
-def _renamed(objects):
-    objects[0].name = "Renamed"
-    return "is gone"
-
-
 def _edit_mode(objects):
     select_only(objects[0])
     bpy.ops.object.mode_set(mode="EDIT")
@@ -318,7 +322,7 @@ def _now_shared(objects):
     return "share the mesh"
 
 
-@pytest.mark.parametrize("failure", [_deleted, _renamed, _edit_mode, _now_shared], ids=lambda f: f.__name__.strip("_"))
+@pytest.mark.parametrize("failure", [_deleted, _edit_mode, _now_shared], ids=lambda f: f.__name__.strip("_"))
 def test_a_failing_rebake_turns_it_off_with_its_message(lit_ball, live, capfd, failure):
     second = ball("Second")
     second.location = (3, 0, 0)
@@ -353,4 +357,4 @@ def test_the_sidebar_shows_the_toggle_what_it_bakes_and_why_it_stopped(lit_ball,
     bpy.data.objects.remove(lit_ball[0])
     scenes.update()
     live.tick()
-    assert ("label", "the mesh object 'Ball' is gone (deleted or renamed)") in draw("SHADING_MODELS_PT_sidebar", context)
+    assert ("label", "the mesh object 'Ball' is gone") in draw("SHADING_MODELS_PT_sidebar", context)
