@@ -19,7 +19,7 @@ from types import ModuleType
 
 import bpy
 import numpy as np
-from harness import REPO_ROOT, BenchError, addon_module, progress, quiet, run_operator
+from harness import REPO_ROOT, BenchError, addon_module, cpu_seconds, others_cpu_seconds, progress, quiet, run_operator
 from scene import add_grid_object, remove_object
 
 SIDE = 317  # 317² = 100,489 vertices, the vertex bench's 100k grid
@@ -43,6 +43,7 @@ def bench_live(addon: ModuleType, material) -> dict:
     with quiet():
         session = live.start(bpy.context, in_background=True)
     progress(f"live: {len(obj.data.vertices):,} vertices; {RUNS} rounds")
+    began, cpu_before = time.perf_counter(), cpu_seconds()
     runs: dict[str, list[float]] = {"coefficient": [], "light": [], "tick": [], "plain bake": []}
     stages: dict[str, list[float]] = {}
     try:
@@ -80,7 +81,9 @@ def bench_live(addon: ModuleType, material) -> dict:
         settings.kd = kd
         remove_object(obj)
     medians = {name: statistics.median(times) for name, times in runs.items()}
+    load = {"others_cpu_s": others_cpu_seconds(cpu_before), "run_s": time.perf_counter() - began}
     return {
+        "load": load,
         "vertices": SIDE * SIDE, "runs": RUNS, "seconds": runs, "medians": medians,
         "stage_medians": {stage: statistics.median(times) for stage, times in stages.items()},
         "target_s": TARGET_S, "met": medians["coefficient"] <= TARGET_S,
@@ -110,10 +113,16 @@ def format_report(result: dict) -> str:
         f"  plain bake via bpy.ops      {1000 * m['plain bake']:7.1f} ms  "
         f"(live / plain: {m['coefficient'] / m['plain bake']:.2f})",
         "  by stage: " + ", ".join(f"{stage} {1000 * s:.1f}" for stage, s in result["stage_medians"].items()) + " ms",
+        f"  load: other processes took {_cpu(result['load']['others_cpu_s'])} core-seconds in these "
+        f"{result['load']['run_s']:.1f} s (2 cores)",
         f"  target: a re-bake after a coefficient change ≤ {1000 * result['target_s']:.0f} ms: "
         f"{'PASS' if result['met'] else 'MISS'}",
     ]
     return "\n".join(lines)
+
+
+def _cpu(seconds: float | None) -> str:
+    return "?" if seconds is None else f"{seconds:.1f}"
 
 
 def main(addon: ModuleType, material) -> dict:
