@@ -214,7 +214,8 @@ def _matters(evaluated, live: Session) -> bool:
     if isinstance(data, bpy.types.Object):
         if data.type == "CAMERA" and data.name == live.camera:  # the viewer: only where it is counts
             return _matrix(evaluated) != live.camera_matrix
-        return data.name in live.objects or data.type in ("LIGHT", "CAMERA")
+        # the live objects, lights, cameras, and instancers (lights inside collection instances)
+        return data.name in live.objects or data.type in ("LIGHT", "CAMERA") or data.instance_type == "COLLECTION"
     if isinstance(data, bpy.types.Mesh):
         return data.name in live.meshes
     return isinstance(data, _WATCHED_TYPES)

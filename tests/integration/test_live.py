@@ -156,6 +156,23 @@ def test_a_light_added_or_removed_rebakes(lit_ball, live):
     np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
 
 
+def test_a_light_inside_a_moved_collection_instance_rebakes(lit_ball, live):
+    obj, light, _ = lit_ball
+    lamps = bpy.data.collections.new("Lamps")
+    bpy.context.scene.collection.objects.unlink(light)
+    lamps.objects.link(light)
+    instancer = bpy.data.objects.new("Lamp instance", None)
+    instancer.instance_type, instancer.instance_collection = "COLLECTION", lamps
+    bpy.context.scene.collection.objects.link(instancer)
+    select_only(obj)
+    session = turn_on(live)
+    instancer.location = (-4.0, 0.0, 0.0)
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
 def test_undo_brings_back_the_coefficient_and_live_rebakes_for_it(lit_ball, live, undo):
     obj = lit_ball[0]
     session = turn_on(live)
