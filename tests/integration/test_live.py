@@ -173,6 +173,20 @@ def test_a_light_inside_a_moved_collection_instance_rebakes(lit_ball, live):
     np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
 
 
+def test_a_light_moved_by_its_parent_rebakes(lit_ball, live):
+    obj, light, _ = lit_ball
+    rig = bpy.data.objects.new("Rig", None)
+    bpy.context.scene.collection.objects.link(rig)
+    light.parent = rig
+    select_only(obj)
+    session = turn_on(live)
+    rig.rotation_euler.z = 1.2  # only the parent is touched
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
 def test_undo_brings_back_the_coefficient_and_live_rebakes_for_it(lit_ball, live, undo):
     obj = lit_ball[0]
     session = turn_on(live)
