@@ -296,6 +296,15 @@ def test_script_update_action_rebakes_what_changed(lit_ball, live):
     assert bpy.ops.shading_models.live(action="UPDATE") == {"FINISHED"}
     assert session.bakes == 2
     np.testing.assert_array_equal(colors(lit_ball[0].data, LIVE_NAME), fresh(lit_ball[0]))
+    bpy.data.objects.remove(lit_ball[0])
+    lit_ball[1].data.shading_models.intensity = 1.0
+    with pytest.raises(RuntimeError, match="Live turned off: the mesh object 'Ball' is gone"):
+        bpy.ops.shading_models.live(action="UPDATE")
+    with pytest.raises(RuntimeError, match="is gone"):  # off: the reason is said again
+        bpy.ops.shading_models.live(action="UPDATE")
+    assert bpy.ops.shading_models.live(action="OFF") == {"FINISHED"}
+    with pytest.raises(RuntimeError, match="Live is off"):
+        bpy.ops.shading_models.live(action="UPDATE")
 
 
 def test_turning_it_off_removes_handlers_and_timer(lit_ball, live):
