@@ -43,6 +43,7 @@ from .invocation import Invocation, error
 # Read by bin/shading-models in a worker (its copy of the name is there): the parent's pid,
 # to be stopped when the parent dies.
 PARENT_VARIABLE = "SHADING_MODELS_BATCH_PARENT"
+_NOTHING_SAVED = "nothing saved: add --save"  # the start of one_file's warning
 _SAVED = re.compile(r'^Info: Saved (copy as )?"', re.MULTILINE)  # Blender's report of a save
 _MESSAGE_WIDTH = 100  # of the summary's message column; --verbose shows whole reports
 _HELP = ("-h", "--help")
@@ -127,6 +128,8 @@ def _message(code: int, stdout: str, stderr: str, prefix: str) -> str:
         lines = [line for line in stderr.splitlines() if line.strip()] or reports
         return lines[-1] if lines else describe(code)
     message = reports[-1].removeprefix("Info: ") if reports else ""
+    if _NOTHING_SAVED in stdout:  # the worker's hint, which the summary would otherwise drop
+        message += f"; {_NOTHING_SAVED}"
     return message + ("; saved the .blend" if saved else "")
 
 

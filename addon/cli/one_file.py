@@ -251,10 +251,13 @@ def _record(command: Command, args: argparse.Namespace, objects: list, started_n
     run = os.environ.get(manifest.RUN_VARIABLE)
     if not run:
         return
+    outputs = _outputs(command, args, started_ns)
+    if not args.save and not outputs:
+        return  # nothing was written: no record beside the user's file either (and nothing to skip)
     argv = getattr(args, "argv", [command.name])  # as the batch gave it, to compare with the next run's
     names = [o.name for o in objects]
     try:
-        manifest.write(bpy.data.filepath, run, argv, names, _outputs(command, args, started_ns))
+        manifest.write(bpy.data.filepath, run, argv, names, outputs)
     except OSError as failure:  # the work is done all the same; a restart redoes the file
         print(f"Warning: cannot write {manifest.path_for(bpy.data.filepath)}: {failure}", flush=True)
 

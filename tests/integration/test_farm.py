@@ -275,3 +275,14 @@ def test_skip_done_reruns_what_changed_and_json_names_the_outputs(run, tmp_path)
     other = run("batch", "--skip-done", *bake, "--margin", "2", "a.blend", "b.blend")  # other options: both run
     assert other.returncode == 0, other.stdout + other.stderr
     assert "skipped" not in other.stdout and "1 ok" not in other.stdout and "2 ok, 0 failed" in other.stdout
+
+
+def test_a_batch_that_writes_nothing_leaves_no_manifest(run, tmp_path):
+    """Without --save or --output nothing reaches disk, so no record is left beside the file
+    (the bake changed the open file only, and says so)."""
+    make_scene(tmp_path / "a.blend")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    done = run("batch", "bake", "a.blend")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "; nothing saved: add --save" in done.stdout  # in the summary's line of the file
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
