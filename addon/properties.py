@@ -90,6 +90,13 @@ def weighting_property(description: str = "How faces are weighted when averaging
     return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default="UNIFORM")
 
 
+def threads_property():
+    return IntProperty(
+        name="Threads", description="Threads for the bake's hot passes; 0 uses every core (the result is the same)",
+        default=0, min=0, soft_max=64,
+    )
+
+
 def light_only_property():
     return BoolProperty(
         name="Light Only",

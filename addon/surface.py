@@ -20,7 +20,7 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
+from .shading.normals import WEIGHTINGS, face_normals, face_subset, fan_normals, smooth_fans, vertex_normals
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
 
@@ -41,10 +41,13 @@ class NormalOptions:
     # Blender's own normals are); off is the notes' formula, one normal per vertex.
     respect_sharp: bool = False
     light_only: bool = False
+    threads: int = 0  # threads of the hot passes (shading.parallel): 0 = every core; any count gives the same bake
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
         _check_choice(self.weighting, WEIGHTINGS, "weighting")
+        if not (isinstance(self.threads, int) and self.threads >= 0):
+            raise BakeError(f"threads {self.threads} must be 0 (every core) or a number of threads")
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,17 @@ class Stopwatch:
     def lap(self, stage: str) -> None:
         now = time.perf_counter()
         self.stages[stage] = self.stages.get(stage, 0.0) + now - self._last
+        self._last = now
+
+    def split(self, *parts: tuple[str, float]) -> None:
+        """Share the time since the last lap among stages in proportion to the seconds
+        their work took (measured on worker threads, whose seconds overlap): the stages
+        still add up to the wall-clock time."""
+        now = time.perf_counter()
+        elapsed, work = now - self._last, sum(seconds for _, seconds in parts)
+        for stage, seconds in parts:
+            share = elapsed * seconds / work if work > 0 else elapsed / len(parts)
+            self.stages[stage] = self.stages.get(stage, 0.0) + share
         self._last = now
 
     @property
@@ -166,6 +180,23 @@ def check_viewer(obj, lighting: SceneLighting) -> None:
     require_viewer(obj, lighting, materials, rows)
 
 
+def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
+    """World-space ANGLE vertex normals from Blender's own ``vertex_normals``, where they are
+    the spec's: Blender weights each face's Newell normal by its corner angle, as ANGLE does
+    (measured equal to float32 rounding, docs/crosschecks.md). Not where they differ: a
+    world matrix that is not a similarity changes angles, and Blender gives a zero-area face
+    the normal (0, 0, 1) and a vote where the spec gives it none. Only faces whose Blender
+    normal is exactly (0, 0, 1) can be such faces, so only they are checked (with Newell's
+    sum in numpy). None: use the numpy path."""
+    if not read.is_similarity(arrays.matrix):
+        return None
+    blender_faces = read.blender_face_normals(mesh)
+    suspects = np.flatnonzero((blender_faces[:, 2] == 1.0) & (blender_faces[:, 0] == 0.0) & (blender_faces[:, 1] == 0.0))
+    if len(suspects) and not face_normals(face_subset(arrays.mesh, suspects)).valid.all():
+        return None
+    return read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
+
+
 @dataclass(frozen=True, eq=False)
 class ObjectSurface:
     """One object ready to shade: the core's surface and where it came from; ``notes``
@@ -207,7 +238,9 @@ def prepare_surface(
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
     shaded = arrays.mesh
-    if smooth and not mesh_normals:
+    if smooth and not mesh_normals and not options.respect_sharp and options.weighting == "ANGLE":
+        normals = blender_angle_normals(arrays, mesh)  # Blender's C++, where it computes the spec's normals
+    if normals is None and smooth and not mesh_normals:
         faces = face_normals(arrays.mesh)
         if options.respect_sharp:  # a normal per smooth fan: the surface's corner normals
             fans = smooth_fans(arrays.mesh, *read.read_sharpness(mesh))

@@ -40,6 +40,7 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     weighting: properties.weighting_property()
     respect_sharp: properties.respect_sharp_property()
     light_only: properties.light_only_property()
+    threads: properties.threads_property()
     scale: properties.scale_property()
     color_type: properties.color_type_property()
     preview_material: BoolProperty(

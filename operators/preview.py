@@ -35,6 +35,7 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
     weighting: properties.weighting_property()
     respect_sharp: properties.respect_sharp_property()
     light_only: properties.light_only_property()
+    threads: properties.threads_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod

@@ -83,6 +83,20 @@ def blender_vertex_normals(mesh) -> np.ndarray:
     return _floats(mesh.vertex_normals, "vector", len(mesh.vertices), 3)
 
 
+def blender_face_normals(mesh) -> np.ndarray:
+    """Blender's own polygon normals (Newell's, in float32; (0, 0, 1) for a zero-area face)."""
+    return _floats(mesh.polygon_normals, "vector", len(mesh.polygons), 3)
+
+
+def is_similarity(matrix: np.ndarray, tolerance: float = 1e-6) -> bool:
+    """True when ``M3`` is a rotation (or reflection) times a uniform scale, ``M3ᵀM3 = s²I``:
+    the only maps that keep angles, so only then are object-space angle-weighted normals,
+    mapped to world space, the world-space angle-weighted normals."""
+    gram = matrix[:3, :3].T @ matrix[:3, :3]
+    scale = np.trace(gram) / 3.0
+    return bool(scale > 0.0 and np.abs(gram - scale * np.eye(3)).max() <= tolerance * scale)
+
+
 def read_sharpness(mesh) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """What splits Blender's smooth fans: each corner's edge (``.corner_edge``), and the
     ``sharp_edge`` (E,) and ``sharp_face`` (F,) flags, None where the mesh has no such

@@ -21,6 +21,7 @@ import numpy as np
 
 from .materials import Materials, SampleMaterials
 from .mesh import FloatArray
+from .parallel import map_chunks
 from .specular import specular_cosine
 from .vectors import cm_add, cm_dot, cm_unit, normalize
 
@@ -175,11 +176,13 @@ def illuminate(samples: SurfaceSamples, materials: SampleMaterials, lighting: Li
     if lighting.viewer is None and lighting.needs_viewer(materials.table, materials.rows):
         raise ValueError("a material has a specular term (ks > 0) but there is no viewer")
     out = np.empty((len(points), 3), np.float32)
-    for start in range(0, len(points), CHUNK):
-        stop = start + CHUNK
-        p = np.ascontiguousarray(points[start:stop].T)
-        n = np.ascontiguousarray(normals[start:stop].T)
-        out[start:stop] = _illuminate_chunk(p, n, materials[start:stop], lighting).T
+
+    def chunk(part: slice) -> None:  # each chunk writes its own rows: the same result on any number of threads
+        p = np.ascontiguousarray(points[part].T)
+        n = np.ascontiguousarray(normals[part].T)
+        out[part] = _illuminate_chunk(p, n, materials[part], lighting).T
+
+    map_chunks(chunk, len(points), CHUNK)
     return out
 
 

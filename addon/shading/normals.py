@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 
 from .mesh import FloatArray, IntArray, MeshArrays
+from .parallel import map_chunks
 from .vectors import cm_cross, cm_dot, cm_gather, cm_unit, normalize
 
 Weighting = Literal["UNIFORM", "AREA", "ANGLE"]
@@ -31,6 +32,10 @@ DEGENERATE_SINE = 1e-6
 # that cancel (a double-sided face, say): what is left is rounding noise of arbitrary
 # direction, so the vertex keeps its fallback normal, as when the sum is exactly zero.
 CANCELLED = 1e-9
+
+# Faces per chunk of the face-normal pass: its dozen (3, chunk) float64 temporaries then fit
+# in a 2 MB cache (measured fastest of 2^12–2^20 on a 1M-quad grid: docs/crosschecks.md).
+FACE_CHUNK = 1 << 14
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,15 +69,17 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     """
     count = mesh.face_count
     sizes = mesh.face_sizes
+    doubled, scale = np.zeros((3, count)), np.zeros(count)
     if count and sizes[0] in (3, 4) and np.all(sizes == sizes[0]):
-        doubled, scale = _newell_closed_form(mesh.points, mesh.corner_verts.reshape(count, sizes[0]))
+        _closed_forms(mesh.points, mesh.corner_verts.reshape(count, sizes[0]), doubled, scale)
     else:
-        doubled, scale = np.zeros((3, count)), np.zeros(count)
         for size in (3, 4):
             faces = np.flatnonzero(sizes == size)
             if len(faces):
                 corners = mesh.corner_verts[mesh.face_starts[faces, None] + np.arange(size)]
-                doubled[:, faces], scale[faces] = _newell_closed_form(mesh.points, corners)
+                part_doubled, part_scale = np.empty((3, len(faces))), np.empty(len(faces))
+                _closed_forms(mesh.points, corners, part_doubled, part_scale)
+                doubled[:, faces], scale[faces] = part_doubled, part_scale
         other = np.flatnonzero(sizes > 4)
         if len(other):
             doubled[:, other], scale[other] = _newell_ngons(mesh, other)
@@ -82,6 +89,26 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     length_or_inf = np.where(valid, length, np.inf)
     vectors = doubled / (-length_or_inf if mesh.mirrored else length_or_inf)
     return FaceNormals(vectors, np.where(valid, 0.5 * length, 0.0))
+
+
+def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
+    """The faces ``faces`` of ``mesh`` as a mesh of their own (same vertices), in that order."""
+    faces = np.asarray(faces, np.int64)
+    sizes = mesh.face_sizes[faces]
+    local = np.cumsum(sizes) - sizes
+    corners = np.repeat(mesh.face_starts[faces] - local, sizes) + np.arange(int(sizes.sum()))
+    return MeshArrays(mesh.positions, mesh.corner_verts[corners], local, mirrored=mesh.mirrored)
+
+
+def _closed_forms(points: FloatArray, corners: np.ndarray, doubled: FloatArray, scale: FloatArray) -> None:
+    """:func:`_newell_closed_form` of every face of ``corners`` (F, 3 or 4) into ``doubled``
+    (3, F) and ``scale`` (F,), in chunks of :data:`FACE_CHUNK` faces on the thread pool:
+    each chunk's temporaries stay in cache and each writes only its own columns."""
+
+    def chunk(part: slice) -> None:
+        doubled[:, part], scale[part] = _newell_closed_form(points, corners[part])
+
+    map_chunks(chunk, len(corners), FACE_CHUNK)
 
 
 def _newell_closed_form(points: FloatArray, corners: np.ndarray) -> tuple[FloatArray, FloatArray]:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import FloatArray, IntArray
+from .parallel import chunk_slices
 
 SUBPIXEL = 256  # fixed-point steps per texel: coverage is exact at this precision
 HALF = SUBPIXEL // 2
@@ -94,26 +95,36 @@ class UVRaster:
         row = np.repeat(row_lo - (np.cumsum(rows) - rows), rows) + np.arange(len(owner))
         return owner, row, np.repeat(column_lo, rows), np.repeat(column_hi, rows)
 
-    def chunks(self) -> Iterator[TexelSamples]:
-        """Covered texels, about ``candidates`` at a time."""
+    def blocks(self) -> list[slice]:
+        """The planned rows cut into blocks of about ``candidates / 2`` rows: the unit of work
+        that :meth:`block_samples` turns into texels, independently of the other blocks (so
+        blocks can run on several threads and give the same texels in the same order)."""
+        return chunk_slices(len(self._rows[0]), max(self.candidates // 2, 1))
+
+    def block_samples(self, block: slice) -> list[TexelSamples]:
+        """The covered texels of one block of rows, about ``candidates`` per chunk (rows
+        with long spans split the block further); chunks with no texel are left out."""
         owner, row, column_lo, column_hi = self._rows
-        rows_per_block = max(self.candidates // 2, 1)
-        for start in range(0, len(owner), rows_per_block):
-            block = slice(start, start + rows_per_block)
-            tri, j = owner[block], row[block]
-            lo, hi = self._spans(tri, j, column_lo[block], column_hi[block])
-            counts = np.maximum(hi - lo + 1, 0)
-            ends = np.cumsum(counts)
-            first = 0
-            while first < len(counts):  # rows with long spans: split the block further
-                base = ends[first - 1] if first else 0
-                stop = max(int(np.searchsorted(ends, base + self.candidates, side="right")), first + 1)
-                part = slice(first, stop)
-                samples = self._lay_out(tri[part], j[part], lo[part], counts[part])
-                self.tested = start + stop
-                if len(samples):
-                    yield samples
-                first = stop
+        tri, j = owner[block], row[block]
+        lo, hi = self._spans(tri, j, column_lo[block], column_hi[block])
+        counts = np.maximum(hi - lo + 1, 0)
+        ends = np.cumsum(counts)
+        first, out = 0, []
+        while first < len(counts):
+            base = ends[first - 1] if first else 0
+            stop = max(int(np.searchsorted(ends, base + self.candidates, side="right")), first + 1)
+            part = slice(first, stop)
+            samples = self._lay_out(tri[part], j[part], lo[part], counts[part])
+            if len(samples):
+                out.append(samples)
+            first = stop
+        return out
+
+    def chunks(self) -> Iterator[TexelSamples]:
+        """Covered texels, about ``candidates`` at a time (one thread, block by block)."""
+        for block in self.blocks():
+            yield from self.block_samples(block)
+            self.tested = block.stop
 
     def _spans(self, tri, j, column_lo, column_hi):
         """Exact first and last covered column of each row (lo > hi when none).

@@ -8,10 +8,12 @@ the UI) leaves the user's data as it was. :func:`run` drives the steps to the en
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, fields
 from typing import Any
 
+from ..shading import parallel
 from ..surface import Inputs
 
 Steps = Generator[float, None, Any]
@@ -30,9 +32,24 @@ class Target:
     steps: Callable[[Inputs, Any], Steps]
     reports: Callable[[Any, Any], list[Report]]
 
+    def __post_init__(self) -> None:
+        # Every target's steps run with their options' thread count (shading.parallel).
+        object.__setattr__(self, "steps", _with_threads(self.steps))
+
     def make_options(self, values: Callable[[str], Any]):
         """This target's options, each field read by name through ``values`` (an operator's getattr)."""
         return self.options(**{f.name: values(f.name) for f in fields(self.options)})
+
+
+def _with_threads(steps: Callable[[Inputs, Any], Steps]) -> Callable[[Inputs, Any], Steps]:
+    """``steps`` with the options' ``threads`` set for the passes from its start to its end."""
+
+    @functools.wraps(steps)
+    def threaded(inputs: Inputs, options) -> Steps:
+        with parallel.using(getattr(options, "threads", 0)):
+            return (yield from steps(inputs, options))
+
+    return threaded
 
 
 class Timed:

@@ -12,6 +12,7 @@ object of the image baked without error.
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,10 +20,10 @@ import numpy as np
 from ..blender import images, paths, write
 from ..blender import scene as read
 from ..errors import BakeError
+from ..shading import parallel, raster_cache
 from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS
-from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
 from .base import Report, Steps, Target, Timed, describe_byte_cost, plural, scaled
@@ -213,20 +214,45 @@ def shade_object_texels(
     clock.lap("read arrays")
     shader = model.shader(prepared.surface)
     clock.lap("model set-up")
-    raster = UVRaster(uv[prepared.surface.triangles], *size)
+    raster, layout, key = raster_cache.raster_for(uv[prepared.surface.triangles], *size)
     clock.lap("raster")
+    if layout is not None:  # the same triangles' UVs at this size were rasterised before
+        blocks, total = [[chunk] for chunk in layout.chunks], len(layout.chunks)
+    else:
+        blocks = raster.blocks()
+        total = max(len(blocks), 1)
+
+    def shade_block(block) -> tuple[list, float, float]:
+        # On a worker: the block's texels (unless cached) and their colours; with the
+        # seconds of each, so the bake's stages still say where the time went.
+        start = time.perf_counter()
+        chunks = block if layout is not None else raster.block_samples(block)
+        rastered = time.perf_counter()
+        shaded = [(chunk, shader(chunk.triangle, chunk.bary)) for chunk in chunks]
+        return shaded, rastered - start, time.perf_counter() - rastered
+
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
-    writes, covered_before = 0, int(np.count_nonzero(filled))
-    for chunk in raster.chunks():
-        clock.lap("raster")
-        colors = shader(chunk.triangle, chunk.bary)
-        clock.lap("shading")
-        writes += len(chunk.texel)
-        store_texels(rgba, chunk.texel, colors)
-        filled[chunk.texel] = True
+    writes, covered_before, done = 0, int(np.count_nonzero(filled)), 0
+    kept, kept_bytes = ([] if layout is None else None), 0
+    for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
+        clock.split(("raster", raster_s), ("shading", shading_s))
+        for chunk, colors in shaded:  # stored in order, so the last triangle shaded wins, as on one thread
+            writes += len(chunk.texel)
+            store_texels(rgba, chunk.texel, colors)
+            filled[chunk.texel] = True
+        if kept is not None:  # keep the layout for the cache only while it fits in it
+            kept.extend(chunk for chunk, _ in shaded)
+            kept_bytes += sum(c.texel.nbytes + c.triangle.nbytes + c.bary.nbytes for c, _ in shaded)
+            if kept_bytes > raster_cache.MAX_BYTES:
+                kept = None
         clock.lap("store texels")
-        yield raster.tested / max(raster.total_rows, 1)
-    return TexelCounts(raster.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before))
+        done += 1
+        yield done / total
+    if layout is None:
+        layout = raster_cache.RasterLayout(tuple(kept or ()), raster.degenerate, raster.total_rows)
+        if kept is not None:
+            raster_cache.store(key, layout)
+    return TexelCounts(layout.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before))
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:

@@ -1,0 +1,101 @@
+"""A bounded cache of rasterised UV layouts, so a repeated bake of an unchanged mesh skips
+the rasteriser (its texels, triangles and barycentric weights are those of the first bake).
+
+The key is a hash of everything the raster depends on: the UV coordinates of every
+triangle in the order the shader numbers them (so the topology and the UV map both enter),
+the image size and the chunk size. A changed vertex, corner, UV or resolution is a new key;
+nothing is ever served stale. Entries are evicted oldest first once their texel arrays
+exceed :data:`MAX_BYTES`; a layout larger than that is never stored. The add-on clears the
+cache when a file is loaded and when it is unregistered (``addon/handlers.py``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from .raster import CANDIDATES, TexelSamples, UVRaster
+
+MAX_BYTES = 512 << 20  # a 1024² layout is ~40 MB; a 4096² one (~640 MB) is not kept
+
+
+@dataclass(frozen=True, eq=False)
+class RasterLayout:
+    """A UV layout's covered texels in chunks, and what the raster counted."""
+
+    chunks: tuple[TexelSamples, ...]
+    degenerate: int
+    total_rows: int
+
+    @property
+    def nbytes(self) -> int:
+        return sum(c.texel.nbytes + c.triangle.nbytes + c.bary.nbytes for c in self.chunks)
+
+
+_lock = threading.Lock()
+_entries: OrderedDict[bytes, RasterLayout] = OrderedDict()
+stats = {"hits": 0, "misses": 0}
+
+
+def layout_key(uv: np.ndarray, width: int, height: int, candidates: int = CANDIDATES) -> bytes:
+    """The hash of a layout: UV triangles (their bytes as float32 and shape), size, chunking."""
+    uv = np.ascontiguousarray(uv, np.float32)
+    digest = hashlib.blake2b(uv.data, digest_size=20)
+    digest.update(np.array([*uv.shape, width, height, candidates], np.int64).tobytes())
+    return digest.digest()
+
+
+def lookup(key: bytes) -> RasterLayout | None:
+    with _lock:
+        layout = _entries.get(key)
+        if layout is None:
+            stats["misses"] += 1
+            return None
+        _entries.move_to_end(key)
+        stats["hits"] += 1
+        return layout
+
+
+def store(key: bytes, layout: RasterLayout) -> None:
+    """Keep ``layout`` unless it alone exceeds the bound; evict the oldest to make room."""
+    size = layout.nbytes
+    if size > MAX_BYTES:
+        return
+    for chunk in layout.chunks:  # shared by later bakes: nobody may write into them
+        for array in (chunk.texel, chunk.triangle, chunk.bary):
+            array.flags.writeable = False
+    with _lock:
+        _entries[key] = layout
+        _entries.move_to_end(key)
+        while sum(e.nbytes for e in _entries.values()) > MAX_BYTES:
+            _entries.popitem(last=False)
+
+
+def clear() -> None:
+    with _lock:
+        _entries.clear()
+        stats["hits"] = stats["misses"] = 0
+
+
+def cached_bytes() -> int:
+    with _lock:
+        return sum(e.nbytes for e in _entries.values())
+
+
+def entries() -> int:
+    with _lock:
+        return len(_entries)
+
+
+def raster_for(uv: np.ndarray, width: int, height: int) -> tuple[UVRaster | None, RasterLayout | None, bytes]:
+    """The cached layout of ``uv`` at ``width × height`` if there is one (then no raster is
+    built), else a new :class:`UVRaster` to rasterise it; and the key to store it under."""
+    key = layout_key(uv, width, height)
+    layout = lookup(key)
+    if layout is not None:
+        return None, layout, key
+    return UVRaster(uv, width, height), None, key

@@ -1,0 +1,213 @@
+"""The thread pool (shading.parallel): every threaded pass gives bit-identical results on
+one thread and on several, and the rasterisation cache serves exactly what it stored."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import addon.shading.illumination as illumination_module
+import addon.shading.normals as normals_module
+from addon.shading import parallel, raster_cache
+from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
+from addon.shading.materials import Material, Materials
+from addon.shading.mesh import MeshArrays
+from addon.shading.normals import face_normals, face_subset, vertex_normals
+from addon.shading.raster import UVRaster
+from addon.shading.vectors import normalize
+
+rng = np.random.default_rng(14)
+THREADS = (2, 3, 8)
+
+
+def wavy_grid(side: int, triangles: bool = False) -> MeshArrays:
+    """A displaced grid of quads (or of triangles: each quad cut in two), jittered."""
+    x, y = np.meshgrid(np.linspace(-1, 1, side), np.linspace(-1, 1, side))
+    z = 0.1 * np.sin(5 * x) * np.cos(5 * y)
+    positions = np.stack([x.ravel(), y.ravel(), z.ravel()], 1) + rng.normal(scale=1e-3, size=(side * side, 3))
+    i = np.arange(side - 1)
+    a = (i[:, None] * side + i[None, :]).ravel()
+    quads = np.stack([a, a + 1, a + side + 1, a + side], 1)
+    if triangles:
+        faces = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+        return MeshArrays(positions, faces.ravel(), np.arange(0, faces.size, 3))
+    return MeshArrays(positions, quads.ravel(), np.arange(0, quads.size, 4))
+
+
+def mixed_mesh() -> MeshArrays:
+    """Triangles, quads and pentagons in one mesh (the per-size branches of face_normals)."""
+    grid = wavy_grid(40)
+    faces = grid.corner_verts.reshape(-1, 4).tolist()
+    out = []
+    for k, face in enumerate(faces):
+        out += [face[:3], [face[0], face[2], face[3]]] if k % 2 else [face]
+    out.append([0, 1, 2, 42, 40])  # a pentagon (Newell's sum in full)
+    return MeshArrays.from_faces(grid.positions, out)
+
+
+@pytest.fixture(autouse=True)
+def small_chunks(monkeypatch):
+    """Chunks small enough that every pass below has many of them."""
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", 97)
+    monkeypatch.setattr(illumination_module, "CHUNK", 1001)
+
+
+@pytest.mark.parametrize("threads", THREADS)
+@pytest.mark.parametrize("mesh", [wavy_grid(60), wavy_grid(50, triangles=True), mixed_mesh()], ids=["quads", "tris", "mixed"])
+def test_face_and_vertex_normals_are_bit_identical_on_several_threads(mesh, threads):
+    with parallel.using(1):
+        faces1 = face_normals(mesh)
+        vertex1 = {w: vertex_normals(mesh, w, faces1)[0] for w in ("UNIFORM", "AREA", "ANGLE")}
+    with parallel.using(threads):
+        faces = face_normals(mesh)
+        vertex = {w: vertex_normals(mesh, w, faces)[0] for w in ("UNIFORM", "AREA", "ANGLE")}
+    np.testing.assert_array_equal(faces.vectors, faces1.vectors)
+    np.testing.assert_array_equal(faces.areas, faces1.areas)
+    for weighting, normals in vertex.items():
+        np.testing.assert_array_equal(normals, vertex1[weighting])
+
+
+@pytest.mark.parametrize("threads", THREADS)
+def test_illumination_is_bit_identical_on_several_threads(threads):
+    n = 20_000
+    points, normals = rng.normal(size=(n, 3)), normalize(rng.normal(size=(n, 3)))
+    table = Materials.from_list([Material(), Material(ks=0.8, shininess=40, specular_model="BLINN"), Material(kd=0.3)])
+    setup = Lighting(
+        lights=(Light("POINT", position=(1, 2, 3)), Light("SUN", axis=(0, 1, 1))),
+        viewer=Viewer(position=(0, 0, 10)), attenuation=(1, 0.1, 0.01),
+    )
+    materials = table.at(rng.integers(0, 3, n))
+    with parallel.using(1):
+        one = illuminate(SurfaceSamples(points, normals), materials, setup)
+    with parallel.using(threads):
+        many = illuminate(SurfaceSamples(points, normals), materials, setup)
+    np.testing.assert_array_equal(many, one)
+
+
+def random_uv_triangles(count: int) -> np.ndarray:
+    centres = rng.uniform(-0.05, 1.05, size=(count, 1, 2))
+    return centres + rng.normal(scale=0.03, size=(count, 3, 2))
+
+
+@pytest.mark.parametrize("threads", THREADS)
+def test_raster_blocks_on_threads_give_the_chunks_of_one_thread(threads):
+    uv = random_uv_triangles(3000)
+    raster = UVRaster(uv, 200, 150, candidates=2000)
+    one = list(raster.chunks())
+    assert len(one) > 10  # many chunks, so the blocks really run on several threads
+    with parallel.using(threads):
+        many = [c for chunks in parallel.ordered(raster.block_samples, raster.blocks()) for c in chunks]
+    assert len(many) == len(one)
+    for a, b in zip(one, many, strict=True):
+        np.testing.assert_array_equal(a.texel, b.texel)
+        np.testing.assert_array_equal(a.triangle, b.triangle)
+        np.testing.assert_array_equal(a.bary, b.bary)
+
+
+def test_ordered_runs_on_other_threads_and_keeps_the_order():
+    seen = set()
+
+    def work(k):
+        seen.add(threading.get_ident())
+        return k * k
+
+    with parallel.using(4):
+        assert list(parallel.ordered(work, range(200))) == [k * k for k in range(200)]
+    assert threading.get_ident() not in seen  # the work ran on the pool's threads
+    with parallel.using(1):
+        seen.clear()
+        assert list(parallel.ordered(work, range(5))) == [0, 1, 4, 9, 16]
+        assert seen == {threading.get_ident()}  # threads=1: inline
+
+
+def test_closing_ordered_early_leaves_no_work_running():
+    started, finished = [], []
+    gate = threading.Event()
+
+    def work(k):
+        started.append(k)
+        gate.wait(5)
+        finished.append(k)
+        return k
+
+    with parallel.using(2):
+        results = parallel.ordered(work, range(100), ahead=4)
+        gate.set()
+        assert next(results) == 0
+        results.close()  # an Esc: what had not started is cancelled, what had is waited for
+    assert sorted(finished) == sorted(started)
+    assert len(started) <= 6
+
+
+def test_a_worker_asking_for_chunks_runs_them_inline():
+    def outer(part):
+        return parallel.map_chunks(lambda inner: threading.get_ident(), 10, 3)
+
+    with parallel.using(2):
+        for idents in parallel.map_chunks(outer, 4, 1):
+            assert len(set(idents)) == 1  # all inner chunks on the worker that asked
+
+
+def test_worker_count_and_bad_settings():
+    assert parallel.worker_count(0) >= 1
+    assert parallel.worker_count(3) == 3
+    with pytest.raises(ValueError):
+        parallel.worker_count(-1)
+    assert [(s.start, s.stop) for s in parallel.chunk_slices(10, 4)] == [(0, 4), (4, 8), (8, 10)]
+    assert parallel.chunk_slices(0, 4) == []
+
+
+def test_face_subset_is_the_faces_alone():
+    mesh = mixed_mesh()
+    picked = np.array([5, 0, len(mesh.face_starts) - 1])
+    sub = face_subset(mesh, picked)
+    np.testing.assert_array_equal(face_normals(sub).vectors, face_normals(mesh).vectors[:, picked])
+
+
+# --- the rasterisation cache -----------------------------------------------------------------
+
+
+def test_cache_key_changes_with_every_input_and_only_then():
+    uv = random_uv_triangles(50)
+    key = raster_cache.layout_key(uv, 64, 64)
+    assert raster_cache.layout_key(uv.copy(), 64, 64) == key
+    moved = uv.copy()
+    moved[7, 1, 0] += 1e-6
+    others = {
+        raster_cache.layout_key(moved, 64, 64),
+        raster_cache.layout_key(uv, 64, 32),
+        raster_cache.layout_key(uv, 32, 64),
+        raster_cache.layout_key(uv[::-1], 64, 64),  # the triangles' order is their numbering
+        raster_cache.layout_key(uv[:-1], 64, 64),
+        raster_cache.layout_key(uv, 64, 64, candidates=1000),
+    }
+    assert key not in others and len(others) == 6
+
+
+def layout_of(uv, w, h):
+    raster = UVRaster(uv, w, h)
+    return raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate, raster.total_rows)
+
+
+def test_cache_serves_what_it_stored_read_only_and_stays_bounded(monkeypatch):
+    raster_cache.clear()
+    uv = random_uv_triangles(400)
+    key = raster_cache.layout_key(uv, 128, 128)
+    assert raster_cache.lookup(key) is None
+    layout = layout_of(uv, 128, 128)
+    raster_cache.store(key, layout)
+    served = raster_cache.lookup(key)
+    assert served is layout and raster_cache.stats == {"hits": 1, "misses": 1}
+    with pytest.raises(ValueError):
+        served.chunks[0].bary[0, 0] = 2.0  # shared by later bakes: read-only
+    # Bounded: a new layout that does not fit beside the first evicts it.
+    other = layout_of(random_uv_triangles(400), 128, 128)
+    monkeypatch.setattr(raster_cache, "MAX_BYTES", max(layout.nbytes, other.nbytes) + 1)
+    raster_cache.store(b"other", other)
+    assert raster_cache.lookup(key) is None and raster_cache.lookup(b"other") is other
+    # One larger than the bound is never stored.
+    monkeypatch.setattr(raster_cache, "MAX_BYTES", 10)
+    raster_cache.store(b"big", layout_of(uv, 64, 64))
+    assert raster_cache.lookup(b"big") is None
+    raster_cache.clear()
+    assert raster_cache.entries() == 0 and raster_cache.cached_bytes() == 0
