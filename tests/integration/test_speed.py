@@ -1,0 +1,160 @@
+"""The speed parts of issue #14 in real Blender: Blender's own ANGLE normals where they are
+the spec's (and the numpy path where they are not), bakes that are the same on one thread
+and on several, and the rasterisation cache (served only for the same UVs and size,
+cleared when a file is loaded)."""
+
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+from scenes import select_only
+
+MESHES = Path("/work/shared/meshes")
+
+
+def import_obj(name: str):
+    bpy.ops.wm.obj_import(filepath=str(MESHES / name))
+    obj = bpy.context.selected_objects[0]
+    select_only(obj)
+    return obj
+
+
+def spec_and_blender(installed, obj):
+    """The spec's ANGLE normals in numpy, and Blender's (None where it refuses them)."""
+    surface, read = installed("addon.surface"), installed("addon.blender.scene")
+    normals = installed("addon.shading.normals")
+    mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    arrays = read.read_object(obj, mesh)
+    spec, _ = normals.vertex_normals(arrays.mesh, "ANGLE", normals.face_normals(arrays.mesh), fallback=arrays.fallback_normals)
+    return spec, surface.blender_angle_normals(arrays, mesh)
+
+
+# Largest difference measured (bpy 5.0.1, 4.5.17): teapot 3.3e-5, fandisk 3.6e-5, spot 1.7e-5:
+# float32 rounding (Blender computes in float32, the spec's path in float64).
+@pytest.mark.parametrize("name", ["teapot.obj", "fandisk.obj", "spot.obj"])
+def test_blenders_angle_normals_are_the_specs_on_real_meshes(installed, name):
+    obj = import_obj(name)
+    obj.rotation_euler = (0.3, -0.7, 1.1)
+    obj.scale = (2.5, 2.5, 2.5)  # a similarity: angles kept
+    bpy.context.view_layer.update()
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is not None
+    difference = np.abs(blender - spec).max()
+    print(f"{name}: Blender's ANGLE normals − the spec's: max {difference:.2g}")
+    assert difference < 1e-4
+
+
+def test_blenders_normals_where_they_are_not_the_specs_are_not_used(installed):
+    """On beetle.obj Blender's cached polygon normals are not its per-face ones (poly.normal),
+    nor Newell's: the check on sampled vertices finds it and the spec's numpy path is used."""
+    obj = import_obj("beetle.obj")
+    read = installed("addon.blender.scene")
+    cached = read.blender_face_normals(obj.data)
+    per_face = np.array([tuple(p.normal) for p in obj.data.polygons])
+    assert np.abs(cached - per_face).max() > 0.1  # what was measured; if Blender fixes it, this path may be used again
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is None
+    surface = installed("addon.surface")
+    prepared = surface.prepare_surface(obj, surface.gather(bpy.context, [obj]), surface.NormalOptions(weighting="ANGLE"))
+    np.testing.assert_array_equal(prepared.surface.vertex_normals, spec)
+
+
+def test_a_non_uniform_scale_or_a_zero_area_face_takes_the_numpy_path(installed):
+    obj = scenes.uv_sphere(segments=16, rings=8)
+    obj.scale = (1, 1, 3)  # angles change: Blender's object-space normals are not the world's
+    bpy.context.view_layer.update()
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is None
+    obj.scale = (1, 1, 1)
+    bpy.context.view_layer.update()
+    assert spec_and_blender(installed, obj)[1] is not None
+    # A quad squashed to a segment: Blender gives it the normal (0, 0, 1) and a vote.
+    mesh = obj.data
+    face = next(p for p in mesh.polygons if p.loop_total == 4)
+    a, b, c, d = (mesh.vertices[v] for v in face.vertices)
+    c.co, d.co = b.co.copy(), a.co.copy()
+    mesh.update()
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is None
+    # ...and the bake, which then takes the numpy path, shades with the spec's normals.
+    scenes.sun()
+    scenes.camera()
+    select_only(obj)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", weighting="ANGLE", name="A") == {"FINISHED"}
+    surface = installed("addon.surface")
+    prepared = surface.prepare_surface(obj, surface.gather(bpy.context, [obj]), surface.NormalOptions(weighting="ANGLE"))
+    np.testing.assert_array_equal(prepared.surface.vertex_normals, spec)
+
+
+def bake_vertex(obj, threads, **options):
+    select_only(obj)
+    assert bpy.ops.shading_models.bake(threads=threads, name=f"T{threads}", **options) == {"FINISHED"}
+    return scenes.colors(obj.data, f"T{threads}")
+
+
+def bake_image(obj, threads, **options):
+    select_only(obj)
+    name = f"I{threads}_{options.get('model')}"
+    assert bpy.ops.shading_models.bake(target="IMAGE", threads=threads, name=name, margin=4, **options) == {"FINISHED"}
+    return scenes.image_pixels(name)
+
+
+@pytest.mark.parametrize("weighting", ["UNIFORM", "ANGLE"])
+def test_colour_bakes_are_the_same_on_one_thread_and_on_several(weighting):
+    obj = scenes.uv_sphere(segments=96, rings=64)
+    scenes.sun()
+    scenes.point_light((1.5, -1, 2))
+    scenes.camera()
+    one = bake_vertex(obj, 1, model="GOURAUD", weighting=weighting)
+    for threads in (2, 4):
+        np.testing.assert_array_equal(bake_vertex(obj, threads, model="GOURAUD", weighting=weighting), one)
+    assert one.std() > 0.05  # lit, not blank
+
+
+@pytest.mark.parametrize("model", ["PHONG", "GOURAUD", "FLAT"])
+def test_image_bakes_are_the_same_on_one_thread_and_on_several(installed, model):
+    obj = import_obj("spot.obj")
+    scenes.sun()
+    scenes.point_light((1.5, -1, 2))
+    scenes.camera()
+    installed("addon.shading.raster_cache").clear()
+    one = bake_image(obj, 1, model=model, resolution=384)
+    installed("addon.shading.raster_cache").clear()  # cold again: the threads rasterise too
+    for threads in (2, 3):
+        np.testing.assert_array_equal(bake_image(obj, threads, model=model, resolution=384), one)
+    assert (one[..., 3] > 0).mean() > 0.3  # spot's UV islands cover much of the image
+
+
+def test_the_raster_cache_serves_the_same_uvs_and_size_only_and_is_cleared_on_load(installed):
+    cache = installed("addon.shading.raster_cache")
+    cache.clear()
+    obj = import_obj("spot.obj")
+    scenes.sun()
+    scenes.camera()
+    cold = bake_image(obj, 0, model="PHONG", resolution=256)
+    assert cache.stats == {"hits": 0, "misses": 1} and cache.entries() == 1
+    warm = bake_image(obj, 0, model="PHONG", resolution=256)
+    assert cache.stats["hits"] == 1
+    np.testing.assert_array_equal(warm, cold)
+    # Another size, or a moved UV: a new layout, never the stored one.
+    bake_image(obj, 0, model="PHONG", resolution=128)
+    assert cache.stats == {"hits": 1, "misses": 2}
+    uv = obj.data.uv_layers.active.data[0]
+    uv.uv = (uv.uv[0] + 0.01, uv.uv[1])
+    moved = bake_image(obj, 0, model="PHONG", resolution=256)
+    assert cache.stats == {"hits": 1, "misses": 3} and cache.entries() == 3
+    cache.clear()
+    np.testing.assert_array_equal(bake_image(obj, 0, model="PHONG", resolution=256), moved)  # what a cold bake gives
+    assert cache.stats == {"hits": 0, "misses": 1}
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # a file loaded: its meshes are gone
+    assert cache.entries() == 0
+
+
+def test_a_negative_thread_count_is_refused(installed):
+    surface, errors = installed("addon.surface"), installed("addon.errors")
+    with pytest.raises(errors.BakeError, match="threads"):
+        surface.BakeOptions(threads=-1)
+    assert surface.BakeOptions(threads=2).threads == 2
