@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import FloatArray, IntArray
-from .parallel import chunk_slices
 
 SUBPIXEL = 256  # fixed-point steps per texel: coverage is exact at this precision
 HALF = SUBPIXEL // 2
@@ -96,10 +95,20 @@ class UVRaster:
         return owner, row, np.repeat(column_lo, rows), np.repeat(column_hi, rows)
 
     def blocks(self) -> list[slice]:
-        """The planned rows cut into blocks of about ``candidates / 2`` rows: the unit of work
-        that :meth:`block_samples` turns into texels, independently of the other blocks (so
-        blocks can run on several threads and give the same texels in the same order)."""
-        return chunk_slices(len(self._rows[0]), max(self.candidates // 2, 1))
+        """The planned rows cut into blocks of at most ``candidates`` texels (counting each
+        row's whole box, an upper bound of its span) and ``candidates / 2`` rows: the unit of
+        work that :meth:`block_samples` turns into texels, independently of the other blocks,
+        so blocks can run on several threads and give the same texels in the same order."""
+        _, _, column_lo, column_hi = self._rows
+        rows = len(column_lo)
+        if not rows:
+            return []
+        ends = np.cumsum(np.maximum(column_hi - column_lo + 1, 0))
+        by_texels = np.searchsorted(ends, np.arange(self.candidates, int(ends[-1]), self.candidates), side="right")
+        by_rows = np.arange(max(self.candidates // 2, 1), rows, max(self.candidates // 2, 1))
+        cuts = np.unique(np.concatenate([[0], by_texels, by_rows, [rows]]))
+        cuts = cuts[(cuts >= 0) & (cuts <= rows)]
+        return [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
     def block_samples(self, block: slice) -> list[TexelSamples]:
         """The covered texels of one block of rows, about ``candidates`` per chunk (rows

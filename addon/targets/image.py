@@ -236,18 +236,18 @@ def shade_object_texels(
     kept, kept_bytes = ([] if layout is None else None), 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
         clock.split(("raster", raster_s), ("shading", shading_s))
-        for chunk, colors in shaded:  # stored in order, so the last triangle shaded wins, as on one thread
+        for k, (chunk, colors) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
             writes += len(chunk.texel)
             store_texels(rgba, chunk.texel, colors)
             filled[chunk.texel] = True
-        if kept is not None:  # keep the layout for the cache only while it fits in it
-            kept.extend(chunk for chunk, _ in shaded)
-            kept_bytes += sum(c.texel.nbytes + c.triangle.nbytes + c.bary.nbytes for c, _ in shaded)
-            if kept_bytes > raster_cache.MAX_BYTES:
-                kept = None
-        clock.lap("store texels")
+            if kept is not None:  # keep the layout for the cache only while it fits in it
+                kept.append(chunk)
+                kept_bytes += chunk.texel.nbytes + chunk.triangle.nbytes + chunk.bary.nbytes
+                if kept_bytes > raster_cache.MAX_BYTES:
+                    kept = None
+            clock.lap("store texels")
+            yield (done + (k + 1) / len(shaded)) / total
         done += 1
-        yield done / total
     if layout is None:
         layout = raster_cache.RasterLayout(tuple(kept or ()), raster.degenerate, raster.total_rows)
         if kept is not None:

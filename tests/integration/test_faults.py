@@ -110,17 +110,24 @@ def shiny_scene(tmp_path):
     return spheres
 
 
+@pytest.mark.parametrize("threads", [1, 0])
 @pytest.mark.parametrize("n", [1, 3])
-def test_a_fault_on_the_nth_chunk_of_an_image_bake_leaves_everything_as_it_was(monkeypatch, tmp_path, n):
-    """At 1024² each sphere's texels come in several chunks (2^18 candidates each)."""
+def test_a_fault_on_the_nth_chunk_of_an_image_bake_leaves_everything_as_it_was(monkeypatch, tmp_path, n, threads):
+    """At 1024² each sphere's texels come in several chunks (2^18 candidates each). On
+    several threads, chunks already started when the fault fires still run to their end."""
     shiny_scene(tmp_path)
     models = importlib.import_module(f"{MODULE}.addon.shading.models")
     injected = fail_on_call(n)(models.PhongShader.__call__)
     monkeypatch.setattr(models.PhongShader, "__call__", injected)
     before = state.snapshot(tmp_path)
     with pytest.raises(RuntimeError, match="injected"):
-        bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=1024, filepath=str(tmp_path / "{object}.exr"))
-    assert injected.calls["count"] == n, "the fault fired on the chunk asked for"
+        bpy.ops.shading_models.bake(
+            model="PHONG", target="IMAGE", resolution=1024, filepath=str(tmp_path / "{object}.exr"), threads=threads
+        )
+    if threads == 1:
+        assert injected.calls["count"] == n, "the fault fired on the chunk asked for"
+    else:
+        assert injected.calls["count"] >= n
     assert state.snapshot(tmp_path) == before
 
 

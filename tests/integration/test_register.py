@@ -123,7 +123,7 @@ def test_what_register_adds_is_found_by_this_test(enabled_state):
         enabled_state["properties"]
     )
     assert enabled_state["command"] is True
-    assert enabled_state["our handlers"] == ["save_pre:pack_bakes_before_saving"]
+    assert enabled_state["our handlers"] == ["load_post:clear_raster_cache", "save_pre:pack_bakes_before_saving"]
     assert enabled_state["enabled"] is True
 
 
