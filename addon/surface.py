@@ -205,7 +205,7 @@ def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
         return None
     normals = read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
     spec, checked = sampled_angle_normals(arrays.mesh)
-    if len(checked) and np.abs(normals[checked] - spec[checked]).max() > AGREEMENT:
+    if len(checked) and np.abs(normals[checked] - spec).max() > AGREEMENT:
         return None
     return normals
 
@@ -216,11 +216,17 @@ def sampled_angle_normals(mesh) -> tuple[np.ndarray, np.ndarray]:
     vertices = np.arange(0, mesh.vertex_count, max(mesh.vertex_count // CHECKED_VERTICES, 1))
     wanted = np.zeros(mesh.vertex_count, bool)
     wanted[vertices] = True
-    faces = np.unique(mesh.corner_face[wanted[mesh.corner_verts]])
+    corners = np.flatnonzero(wanted[mesh.corner_verts])
+    faces = np.unique(np.searchsorted(mesh.face_starts, corners, side="right") - 1)
     if not len(faces):
-        return np.zeros((mesh.vertex_count, 3)), vertices[:0]
-    normals, cancelled = vertex_normals(face_subset(mesh, faces), "ANGLE")
-    return normals, vertices[~cancelled[vertices]]  # a cancelled sum takes Blender's normal anyway
+        return np.zeros((0, 3)), vertices[:0]
+    sub = face_subset(mesh, faces)
+    # Only the vertices these faces use, renumbered: the sums then have a few thousand bins, not V.
+    used, local = np.unique(sub.corner_verts, return_inverse=True)
+    normals, cancelled = vertex_normals(replace(sub, positions=mesh.positions[used], corner_verts=local), "ANGLE")
+    at = np.searchsorted(used, vertices)
+    keep = ~cancelled[at]  # a cancelled sum takes Blender's normal anyway
+    return normals[at[keep]], vertices[keep]
 
 
 @dataclass(frozen=True, eq=False)

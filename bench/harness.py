@@ -131,6 +131,20 @@ def addon_module(addon: ModuleType, name: str) -> ModuleType:
     return importlib.import_module(f"{addon.__name__}.{name}")
 
 
+def make_cold(addon: ModuleType, mesh) -> Callable[[], None]:
+    """Before a cold run (untimed): forget what an earlier bake of ``mesh`` left behind, the
+    add-on's rasterised UV layouts and Blender's cached normals (``mesh.update()`` marks them
+    stale: the next read computes them again, 8 ms against 0.9 ms cached at 1M faces). Every
+    target is for a cold bake, the first of that mesh."""
+    cache = addon_module(addon, "addon.shading.raster_cache")
+
+    def cold() -> None:
+        cache.clear()
+        mesh.update()
+
+    return cold
+
+
 # Stages the bench clocks around the add-on's own: before the call, and what is left of it.
 GATHER = "depsgraph and lights"
 REST = "rest of the call"
@@ -158,15 +172,18 @@ def clocked_stages(addon: ModuleType, objects: list, bake: Callable[[object], li
 
 
 def stage_runs(
-    addon: ModuleType, objects: list, bakes: dict[str, Callable[[object], list]], runs: int, warmup: bool = True
+    addon: ModuleType, objects: list, bakes: dict[str, Callable[[object], list]], runs: int, warmup: bool = True,
+    before: Callable[[], object] | None = None,
 ) -> tuple[dict[str, dict[str, list[float]]], dict[str, list]]:
     """Seconds per stage of every bake's ``runs`` runs (bake → stage → runs), round by round as
-    :func:`interleaved_runs` takes them, after one untimed round unless ``warmup`` is off; and
-    each bake's last results."""
+    :func:`interleaved_runs` takes them, after one untimed round unless ``warmup`` is off, with
+    ``before`` (untimed) before each run; and each bake's last results."""
     stages: dict[str, dict[str, list[float]]] = {name: {} for name in bakes}
     last: dict[str, list] = {}
     for round_ in range(runs + warmup):
         for name, bake in bakes.items():
+            if before is not None:
+                before()
             seconds, last[name] = clocked_stages(addon, objects, bake)
             if round_ >= warmup:
                 for stage, value in seconds.items():

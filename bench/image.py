@@ -19,6 +19,7 @@ from harness import (
     Case,
     addon_module,
     interleaved_runs,
+    make_cold,
     median_of,
     progress,
     run_operator,
@@ -54,7 +55,8 @@ MEMORY_MODELS = ("PHONG", "FAST_PHONG")
 # the bench: say here which it is, rather than let it fall silently on either side.
 OWN_STAGES = ("model set-up", "shading")
 SHARED_STAGES = (GATHER, "read arrays", "normals", "raster", "store texels", "margin", "write image", "save file", REST)
-WORK = ("own work", "shared")  # the parts of a whole bake, in the report and the JSON
+WORK = ("own work", "shared")
+WARM = "phong warm"  # a Phong bake right after another of the same mesh and size: the raster cache serves it  # the parts of a whole bake, in the report and the JSON
 
 
 def cycles_image_node(material):
@@ -83,6 +85,7 @@ def size_images(names: list[str], size: int) -> None:
 
 
 def ours_image(model: str, size: int) -> Callable[[], None]:
+    """The operator's image bake (cold or warm as the case's ``before`` makes it)."""
     return lambda: run_operator(
         bpy.ops.shading_models.bake, target="IMAGE", model=model, resolution=size, margin=IMAGE_MARGIN
     )
@@ -104,7 +107,7 @@ def image_stage_breakdown(addon: ModuleType, obj, size: int, runs: ImageRuns) ->
         )
         for model in IMAGE_MODELS
     }
-    stages, last = stage_runs(addon, [obj], bakes, runs.stages, runs.warmup)
+    stages, last = stage_runs(addon, [obj], bakes, runs.stages, runs.warmup, before=make_cold(addon, obj.data))
     first = last["flat"][0]
     return stages, {"covered": first.covered, "margin": first.margin}
 
@@ -208,7 +211,9 @@ def bench_image_size(addon: ModuleType, obj, node, names: dict[str, str], size: 
     node.image = cycles_image(size)  # set up outside the timing, as our images are by size_images
     size_images(list(names.values()), size)
     progress(f"image {size}²: timing the operator per model and Cycles")
-    cases = {model.lower(): Case(ours_image(model, size), runs.ours) for model in IMAGE_MODELS}
+    cold = make_cold(addon, obj.data)  # every target is for a cold bake: no cached layout, no cached normals
+    cases = {model.lower(): Case(ours_image(model, size), runs.ours, before=cold) for model in IMAGE_MODELS}
+    cases[WARM] = Case(ours_image("PHONG", size), runs.ours)  # the layout of the run before, from the cache
     cases["cycles"] = Case(cycles_image_bake, runs.cycles)
     times = interleaved_runs(cases, runs.warmup)
     progress(f"image {size}²: timing the image target's stages per model")

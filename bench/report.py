@@ -15,6 +15,7 @@ from image import (
     MEMORY_MODELS,
     MEMORY_SIZE,
     OWN_STAGES,
+    WARM,
     WORK,
     ImageBench,
     ImageSizeResult,
@@ -22,9 +23,11 @@ from image import (
 from vertex import CYCLES_RUNS, GRIDS, RUNS, MeshResult
 
 OUT_FILE = REPO_ROOT / "out" / "bench.json"
-TARGET_SPEEDUP_100K = 30.0  # Gouraud at least this many times faster than Cycles at 100k
-TARGET_GOURAUD_1M_S = 0.25
-TARGET_PHONG_SPEEDUP_1K = 5.0  # Phong at least this many times faster than Cycles' bake at 1024²
+# Issue #14's targets, all on cold bakes (harness.make_cold before each timed run).
+TARGET_SPEEDUP_100K = 40.0  # Gouraud at least this many times faster than Cycles at 100k
+TARGET_GOURAUD_1M_S = 0.12
+TARGET_ANGLE_1M_S = 0.15  # the same bake with ANGLE weighting
+TARGET_PHONG_SPEEDUP = {1024: 6.0, 4096: 20.0}  # Phong at least this many times faster than Cycles' image bake
 TARGET_FAST_OWN_WORK = 0.7  # fast Phong's own work (image.OWN_STAGES) at most this fraction of Phong's
 TARGET_MEMORY_GIB = 1.5  # a 4096² bake's peak above the baseline
 
@@ -38,24 +41,32 @@ def targets(results: dict[str, MeshResult]) -> list[dict[str, object]]:
             "pass": small.ratio >= TARGET_SPEEDUP_100K,
         },
         {
-            "target": f"1M-vertex Gouraud < {TARGET_GOURAUD_1M_S:g} s",
+            "target": f"1M-vertex Gouraud <= {TARGET_GOURAUD_1M_S:g} s",
             "value": f"{large.medians['gouraud']:.3f} s",
-            "pass": large.medians["gouraud"] < TARGET_GOURAUD_1M_S,
+            "pass": large.medians["gouraud"] <= TARGET_GOURAUD_1M_S,
+        },
+        {
+            "target": f"1M-vertex Gouraud, ANGLE weighting <= {TARGET_ANGLE_1M_S:g} s",
+            "value": f"{large.medians['gouraud ANGLE']:.3f} s",
+            "pass": large.medians["gouraud ANGLE"] <= TARGET_ANGLE_1M_S,
         },
     ]
 
 
 def image_targets(bench: ImageBench) -> list[dict[str, object]]:
     small = bench.at(1024)
-    speedup = small.ratios["phong"]
     fast = small.fast_over_phong()
     worst = max(bench.memory_mib, key=bench.memory_mib.get)
-    return [
+    speedups = [
         {
-            "target": f"Phong >= {TARGET_PHONG_SPEEDUP_1K:g}x faster than Cycles' image bake at 1024²",
-            "value": f"{speedup:.1f}x",
-            "pass": speedup >= TARGET_PHONG_SPEEDUP_1K,
-        },
+            "target": f"cold Phong >= {goal:g}x faster than Cycles' image bake at {size}²",
+            "value": f"{bench.at(size).ratios['phong']:.1f}x",
+            "pass": bench.at(size).ratios["phong"] >= goal,
+        }
+        for size, goal in TARGET_PHONG_SPEEDUP.items()
+    ]
+    return [
+        *speedups,
         {
             "target": f"fast Phong's own work ({' + '.join(OWN_STAGES)}) <= {TARGET_FAST_OWN_WORK:g}x Phong's at 1024²",
             "value": f"{fast['own_work']:.2f} (whole bakes: {fast['whole_bake']:.2f} by stages, "
@@ -81,16 +92,17 @@ def format_report(info: dict, results: dict[str, MeshResult], goals: list[dict])
             else ""
         ),
         f"median of {RUNS} runs ({CYCLES_RUNS} for Cycles), interleaved, after a warm-up round; seconds;",
-        "Cycles/ours = Cycles s / Gouraud s",
+        "Cycles/ours = Cycles s / Gouraud s (cold); cold: no cached normals or layouts (harness.make_cold),",
+        "warm: right after another bake of the mesh",
         "",
-        f"{'mesh':<6}{'vertices':>11}{'Gouraud s':>11}{'flat s':>9}{'I/O floor s':>13}{'Cycles s':>10}"
-        f"{'Cycles/ours':>13}",
+        f"{'mesh':<6}{'vertices':>11}{'Gouraud s':>11}{'warm s':>9}{'ANGLE s':>9}{'flat s':>9}{'I/O floor s':>13}"
+        f"{'Cycles s':>10}{'Cycles/ours':>13}",
     ]
     for r in results.values():
         m = r.medians
         lines.append(
-            f"{r.mesh:<6}{r.vertices:>11,}{m['gouraud']:>11.4f}{m['flat']:>9.4f}{m['io_floor']:>13.4f}"
-            f"{m['cycles']:>10.3f}{r.ratio:>12.1f}x"
+            f"{r.mesh:<6}{r.vertices:>11,}{m['gouraud']:>11.4f}{m['gouraud warm']:>9.4f}{m['gouraud ANGLE']:>9.4f}"
+            f"{m['flat']:>9.4f}{m['io_floor']:>13.4f}{m['cycles']:>10.3f}{r.ratio:>12.1f}x"
         )
     lines += ["", "targets:"]
     lines += [f"  {'PASS' if g['pass'] else 'MISS'}  {g['target']}: {g['value']}" for g in goals]
@@ -156,6 +168,10 @@ def format_image_report(bench: ImageBench, goals: list[dict]) -> str:
             + f"{r.medians['cycles']:>10.3f}"
         )
         lines.append(f"{'  Cycles/ours':<14}" + "".join(f"{r.ratios[model.lower()]:>{w - 1}.1f}x" for model, w in widths.items()))
+        lines.append(
+            f"{'  Phong warm':<14}{r.medians[WARM]:>{widths['FLAT'] + widths['GOURAUD'] + widths['PHONG']}.3f}"
+            f"  (cold {r.medians['phong']:.3f}: the raster cache serves the layout)"
+        )
     lines += ["", "image targets:"]
     lines += [f"  {'PASS' if g['pass'] else 'MISS'}  {g['target']}: {g['value']}" for g in goals]
     for r, runs in zip(bench.sizes, IMAGE_SIZES.values(), strict=True):

@@ -11,7 +11,17 @@ from types import ModuleType
 
 import bpy
 import numpy as np
-from harness import BenchError, Case, addon_module, interleaved_runs, median_of, progress, run_operator, stage_runs
+from harness import (
+    BenchError,
+    Case,
+    addon_module,
+    interleaved_runs,
+    make_cold,
+    median_of,
+    progress,
+    run_operator,
+    stage_runs,
+)
 from scene import add_grid_object, remove_object
 
 GRIDS = {"100k": 317, "1M": 1001}  # grid side: 317² = 100,489 and 1001² = 1,002,001 vertices
@@ -19,8 +29,8 @@ RUNS = 5
 CYCLES_RUNS = 3  # Cycles takes ~4 s per run at 1M vertices
 
 
-def ours(model: str) -> Callable[[], None]:
-    return lambda: run_operator(bpy.ops.shading_models.bake, model=model)
+def ours(model: str, **options) -> Callable[[], None]:
+    return lambda: run_operator(bpy.ops.shading_models.bake, model=model, **options)
 
 
 def io_floor_parts(mesh) -> dict[str, Callable[[], None]]:
@@ -85,14 +95,15 @@ def check_results(mesh, names: dict[str, str]) -> dict[str, float]:
     return means
 
 
-def stage_breakdown(addon: ModuleType, obj, runs: int) -> dict[str, list[float]]:
-    """Seconds per stage of a Gouraud bake, ``runs`` times after a warm-up, as the installed
+def stage_breakdown(addon: ModuleType, obj, runs: int, cold: Callable[[], None]) -> dict[str, list[float]]:
+    """Seconds per stage of a cold Gouraud bake, ``runs`` times after a warm-up, as the installed
     add-on's colour-attribute target clocks them (``targets.run``: the operator's own path),
     with the bench's own GATHER before the call and REST after (see ``harness.clocked_stages``)."""
     attribute, targets = addon_module(addon, "addon.targets.attribute"), addon_module(addon, "addon.targets")
     options = attribute.AttributeOptions(model="GOURAUD")
+
     bake = {"gouraud": lambda inputs: targets.run(attribute.TARGET, inputs, options).results}
-    stages, _ = stage_runs(addon, [obj], bake, runs)
+    stages, _ = stage_runs(addon, [obj], bake, runs, before=cold)
     return stages["gouraud"]
 
 
@@ -135,17 +146,20 @@ def bench_mesh(label: str, side: int, material, addon: ModuleType) -> MeshResult
     mesh = obj.data
     progress(f"{label}: {len(mesh.vertices):,} vertices, built in {build_s:.2f} s; timing the bakes")
     floor = io_floor_parts(mesh)
+    cold = make_cold(addon, mesh)
     runs = interleaved_runs(
         {
-            "gouraud": Case(ours("GOURAUD"), RUNS),
-            "flat": Case(ours("FLAT"), RUNS),
+            "gouraud": Case(ours("GOURAUD"), RUNS, before=cold),
+            "gouraud warm": Case(ours("GOURAUD"), RUNS),
+            "gouraud ANGLE": Case(ours("GOURAUD", weighting="ANGLE"), RUNS, before=cold),
+            "flat": Case(ours("FLAT"), RUNS, before=cold),
             "io_floor": Case(together(floor), RUNS),
             "cycles": Case(cycles_bake, CYCLES_RUNS, before=activate_cycles_target(mesh)),
         }
     )
     progress(f"{label}: timing the I/O floor's parts and the Gouraud bake's stages")
     floor_runs = interleaved_runs({name: Case(part, RUNS) for name, part in floor.items()})
-    stage_runs = stage_breakdown(addon, obj, RUNS)
+    stage_runs = stage_breakdown(addon, obj, RUNS, cold)
     result = MeshResult(
         label,
         len(mesh.vertices),
