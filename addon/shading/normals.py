@@ -34,7 +34,8 @@ DEGENERATE_SINE = 1e-6
 CANCELLED = 1e-9
 
 # Faces per chunk of the face-normal pass: its dozen (3, chunk) float64 temporaries then fit
-# in a 2 MB cache (measured fastest of 2^12–2^20 on a 1M-quad grid: docs/crosschecks.md).
+# in a 2 MB cache (1M-quad grid, one thread, one loaded run: 2^12–2^16 within noise of each
+# other, 80–89 ms; 2^18 102 ms; 2^20, the whole pass at once for 1M faces, 132 ms).
 FACE_CHUNK = 1 << 14
 
 
