@@ -114,7 +114,7 @@ def test_colour_bakes_are_the_same_on_one_thread_and_on_several(weighting):
     assert one.std() > 0.05  # lit, not blank
 
 
-@pytest.mark.parametrize("model", ["PHONG", "GOURAUD", "FLAT"])
+@pytest.mark.parametrize("model", ["PHONG", "FAST_PHONG", "GOURAUD", "FLAT"])
 def test_image_bakes_are_the_same_on_one_thread_and_on_several(installed, model):
     obj = import_obj("spot.obj")
     scenes.sun()
