@@ -21,6 +21,7 @@ from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
 from .shading.normals import WEIGHTINGS, face_normals, face_subset, fan_normals, smooth_fans, vertex_normals
+from .shading.taylor_error import FAST_PHONG_TOLERANCE
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
 
@@ -42,12 +43,17 @@ class NormalOptions:
     respect_sharp: bool = False
     light_only: bool = False
     threads: int = 0  # threads of the hot passes (shading.parallel): 0 = every core; any count gives the same bake
+    # FAST_PHONG's largest difference from PHONG (per channel); a triangle whose Taylor error
+    # could exceed it is shaded by exact Phong (spec, "Fast Phong is error-bounded").
+    fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
         _check_choice(self.weighting, WEIGHTINGS, "weighting")
         if not (isinstance(self.threads, int) and self.threads >= 0):
             raise BakeError(f"threads {self.threads} must be 0 (every core) or a number of threads")
+        if not self.fast_phong_tolerance >= 0.0:  # NaN too
+            raise BakeError(f"fast Phong tolerance {self.fast_phong_tolerance} must be a number of 0 or more")
 
 
 @dataclass(frozen=True)
@@ -286,7 +292,8 @@ def prepare_surface(
     else:
         materials = arrays.materials
     surface = Surface(
-        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures
+        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        options.fast_phong_tolerance,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
 

@@ -41,6 +41,7 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     respect_sharp: properties.respect_sharp_property()
     light_only: properties.light_only_property()
     threads: properties.threads_property()
+    fast_phong_tolerance: properties.fast_phong_tolerance_property()
     scale: properties.scale_property()
     color_type: properties.color_type_property()
     preview_material: BoolProperty(
@@ -76,6 +77,14 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     file_depth: EnumProperty(name="File Depth", description="Bit depth of the saved file", items=FILE_DEPTH_ITEMS, default="DEFAULT")
     shared: BoolProperty(
         name="Shared Image", description="Bake all selected objects into one image (they must share one UV layout)",
+        default=False,
+    )
+    udim: BoolProperty(
+        name="UDIM",
+        description=(
+            "Bake each UV tile the UVs reach (1001, 1002, …) into its tile of a tiled image, one file per tile "
+            "(the path gets <UDIM>); an existing tiled image is always baked this way"
+        ),
         default=False,
     )
 

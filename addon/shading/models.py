@@ -34,6 +34,7 @@ from .materials import Materials
 from .mesh import FloatArray, IntArray, MeshArrays
 from .normals import FaceNormals, face_normals
 from .taylor import FastPhong
+from .taylor_error import FAST_PHONG_TOLERANCE, fast_phong_error_bounds
 from .texture import SurfaceTextures
 from .vectors import normalize, rows
 
@@ -68,6 +69,9 @@ class Surface:
     triangle_face: IntArray | None = None
     faces: FaceNormals | None = None  # given when already computed; else computed on use
     textures: SurfaceTextures | None = None
+    # FAST_PHONG's largest difference from PHONG: triangles whose bound exceeds it are
+    # shaded by exact Phong (taylor_error.py).
+    fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
 
     @cached_property
     def face_normals(self) -> FaceNormals:
@@ -231,7 +235,8 @@ class Shader:
 
     def corners(self, per_corner: FloatArray) -> list[FloatArray]:
         """A per-face-corner (L, 3) array as three (3, T) arrays, one per triangle corner."""
-        values = np.asarray(per_corner, np.float64).T
+        # Made contiguous first: gathering columns of the transposed view is 4x slower (measured).
+        values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
         return [np.take(values, self.triangles[:, k], axis=1) for k in range(3)]
 
     def corner_points(self) -> list[FloatArray]:
@@ -241,6 +246,11 @@ class Shader:
     def __call__(self, triangle: IntArray, bary: FloatArray) -> np.ndarray:
         """(S, 3) float32 linear RGB of the samples."""
         raise NotImplementedError
+
+    @property
+    def fallback(self) -> tuple[int, int] | None:
+        """(triangles shaded by exact Phong instead, triangles) for models that fall back."""
+        return None
 
     @staticmethod
     def interpolate(corners: list[FloatArray], triangle: IntArray, bary: FloatArray) -> FloatArray:
@@ -277,12 +287,15 @@ class GouraudShader(Shader):
 
 
 class PhongShader(Shader):
-    """PHONG: position and normal interpolated, the normal renormalised, lit per sample."""
+    """PHONG: position and normal interpolated, the normal renormalised, lit per sample.
 
-    def __init__(self, surface: Surface):
+    ``points`` and ``normals``: the triangles' corner positions and normals as
+    :meth:`corner_points` and :meth:`corners` give them, when already gathered."""
+
+    def __init__(self, surface: Surface, points: list[FloatArray] | None = None, normals: list[FloatArray] | None = None):
         super().__init__(surface)
-        self._points = self.corner_points()
-        self._normals = self.corners(surface.corner_normals)
+        self._points = self.corner_points() if points is None else points
+        self._normals = self.corners(surface.corner_normals) if normals is None else normals
 
     def __call__(self, triangle, bary):
         points = self.interpolate(self._points, triangle, bary)
@@ -294,21 +307,60 @@ class PhongShader(Shader):
 
 
 class FastPhongShader(Shader):
-    """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py)."""
+    """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py), and
+    exact Phong on the triangles where they could be further from it than the surface's
+    ``fast_phong_tolerance`` (the bound of taylor_error.py)."""
 
     def __init__(self, surface: Surface):
         super().__init__(surface)
         normals = self.corners(surface.corner_normals)
-        centroids = sum(self.corner_points()) / 3.0
-        # The per-triangle Taylor coefficients are built once, then reused by every chunk.
+        points = self.corner_points()
+        largest = None if surface.textures is None else surface.textures.largest_diffuse(surface.materials.diffuse)
+        bound = fast_phong_error_bounds(
+            normals, points, surface.triangle_material, surface.materials, surface.lighting, largest
+        )
+        self.exact = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
+        self._phong = PhongShader(surface, points, normals) if self.exact.any() else None
+        # The polynomials are set up for every triangle (those that fall back are rarely many):
+        # samples then keep their triangle numbers.
         self._fast_phong = FastPhong(
-            np.stack(normals, axis=2).transpose(1, 2, 0), centroids.T, surface.triangle_material,
-            surface.materials, surface.lighting,
+            tuple(normals), (sum(points) / 3.0).T, surface.triangle_material, surface.materials, surface.lighting,
             textured=None if surface.textures is None else surface.textures.textured,
         )
 
     def __call__(self, triangle, bary):
-        return self._fast_phong(triangle, bary, self.surface.sample_diffuse(triangle, bary))
+        surface = self.surface
+        if self._phong is None:
+            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
+        exact = self.exact[triangle]
+        if not exact.any():
+            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
+        out = np.empty((len(triangle), 3), np.float32)
+        fast = ~exact
+        tri, weights = triangle[fast], bary[fast]
+        out[fast] = self._fast_phong(tri, weights, surface.sample_diffuse(tri, weights))
+        out[exact] = self._phong(triangle[exact], bary[exact])
+        return out
+
+    @property
+    def fallback(self) -> tuple[int, int]:
+        return int(np.count_nonzero(self.exact)), len(self.exact)
+
+
+def add_fallback(a: tuple[int, int] | None, b: tuple[int, int] | None) -> tuple[int, int] | None:
+    """The fallback counts of two shaders together (None: neither falls back)."""
+    if a is None or b is None:
+        return a or b
+    return a[0] + b[0], a[1] + b[1]
+
+
+def describe_fallback(fell_back: int, triangles: int, tolerance: float) -> str:
+    """The report line of FAST_PHONG's fallback to exact Phong."""
+    share = fell_back / triangles if triangles else 0.0
+    return (
+        f"Fast Phong: {fell_back} of {triangles} triangles ({share:.1%}) shaded by exact Phong, where the "
+        f"Taylor error could exceed the tolerance {tolerance:.3g} ({tolerance * 255:.3g}/255)"
+    )
 
 
 # --- the registry -------------------------------------------------------------------------

@@ -42,8 +42,8 @@ stats = {"hits": 0, "misses": 0}
 
 
 def layout_key(uv: np.ndarray, width: int, height: int, candidates: int = CANDIDATES) -> bytes:
-    """The hash of a layout: UV triangles (their bytes as float32 and shape), size, chunking."""
-    uv = np.ascontiguousarray(uv, np.float32)
+    """The hash of a layout: UV triangles (their float64 bytes and shape), size, chunking."""
+    uv = np.ascontiguousarray(uv, np.float64)
     digest = hashlib.blake2b(uv.data, digest_size=20)
     digest.update(np.array([*uv.shape, width, height, candidates], np.int64).tobytes())
     return digest.digest()
