@@ -20,7 +20,7 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.normals import WEIGHTINGS, face_normals, fan_normals, smooth_fans, vertex_normals
+from .shading.normals import WEIGHTINGS, face_normals, face_subset, fan_normals, smooth_fans, vertex_normals
 from .shading.taylor_error import FAST_PHONG_TOLERANCE
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
@@ -42,6 +42,7 @@ class NormalOptions:
     # Blender's own normals are); off is the notes' formula, one normal per vertex.
     respect_sharp: bool = False
     light_only: bool = False
+    threads: int = 0  # threads of the hot passes (shading.parallel): 0 = every core; any count gives the same bake
     # FAST_PHONG's largest difference from PHONG (per channel); a triangle whose Taylor error
     # could exceed it is shaded by exact Phong (spec, "Fast Phong is error-bounded").
     fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
@@ -49,6 +50,8 @@ class NormalOptions:
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
         _check_choice(self.weighting, WEIGHTINGS, "weighting")
+        if not (isinstance(self.threads, int) and self.threads >= 0):
+            raise BakeError(f"threads {self.threads} must be 0 (every core) or a number of threads")
         if not self.fast_phong_tolerance >= 0.0:  # NaN too
             raise BakeError(f"fast Phong tolerance {self.fast_phong_tolerance} must be a number of 0 or more")
 
@@ -108,6 +111,17 @@ class Stopwatch:
     def lap(self, stage: str) -> None:
         now = time.perf_counter()
         self.stages[stage] = self.stages.get(stage, 0.0) + now - self._last
+        self._last = now
+
+    def split(self, *parts: tuple[str, float]) -> None:
+        """Share the time since the last lap among stages in proportion to the seconds
+        their work took (measured on worker threads, whose seconds overlap): the stages
+        still add up to the wall-clock time."""
+        now = time.perf_counter()
+        elapsed, work = now - self._last, sum(seconds for _, seconds in parts)
+        for stage, seconds in parts:
+            share = elapsed * seconds / work if work > 0 else elapsed / len(parts)
+            self.stages[stage] = self.stages.get(stage, 0.0) + share
         self._last = now
 
     @property
@@ -172,6 +186,55 @@ def check_viewer(obj, lighting: SceneLighting) -> None:
     require_viewer(obj, lighting, materials, rows)
 
 
+# Blender's own ANGLE normals are checked at this many vertices (spread evenly) against the
+# spec's, and used only if every one agrees to AGREEMENT: they are float32 (1e-5 to 3e-4 off
+# float64 on well-formed meshes), but on some imported meshes Blender's cached normals are
+# not its own per-face ones at all (beetle.obj: 60 of 1,148 vertices off by up to 0.36;
+# docs/crosschecks.md).
+CHECKED_VERTICES = 4096
+AGREEMENT = 1e-3
+
+
+def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
+    """World-space ANGLE vertex normals from Blender's own ``vertex_normals``, where they are
+    the spec's: Blender weights each face's Newell normal by its corner angle, as ANGLE does.
+    Not where they differ: a world matrix that is not a similarity changes angles; Blender
+    gives a zero-area face the normal (0, 0, 1) and a vote where the spec gives it none (only
+    faces whose Blender normal is exactly (0, 0, 1) can be such faces, so only they are
+    checked, with Newell's sum in numpy); and a sample of vertices must agree with numpy's
+    normals (:data:`CHECKED_VERTICES`). None: use the numpy path."""
+    if not read.is_similarity(arrays.matrix):
+        return None
+    blender_faces = read.blender_face_normals(mesh)
+    suspects = np.flatnonzero((blender_faces[:, 2] == 1.0) & (blender_faces[:, 0] == 0.0) & (blender_faces[:, 1] == 0.0))
+    if len(suspects) and not face_normals(face_subset(arrays.mesh, suspects)).valid.all():
+        return None
+    normals = read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
+    spec, checked = sampled_angle_normals(arrays.mesh)
+    if len(checked) and np.abs(normals[checked] - spec).max() > AGREEMENT:
+        return None
+    return normals
+
+
+def sampled_angle_normals(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """The spec's ANGLE normals (numpy) at up to :data:`CHECKED_VERTICES` vertices spread
+    evenly over the mesh, from the faces around them alone; and those vertices."""
+    vertices = np.arange(0, mesh.vertex_count, max(mesh.vertex_count // CHECKED_VERTICES, 1))
+    wanted = np.zeros(mesh.vertex_count, bool)
+    wanted[vertices] = True
+    corners = np.flatnonzero(wanted[mesh.corner_verts])
+    faces = np.unique(np.searchsorted(mesh.face_starts, corners, side="right") - 1)
+    if not len(faces):
+        return np.zeros((0, 3)), vertices[:0]
+    sub = face_subset(mesh, faces)
+    # Only the vertices these faces use, renumbered: the sums then have a few thousand bins, not V.
+    used, local = np.unique(sub.corner_verts, return_inverse=True)
+    normals, cancelled = vertex_normals(replace(sub, positions=mesh.positions[used], corner_verts=local), "ANGLE")
+    at = np.searchsorted(used, vertices)
+    keep = ~cancelled[at]  # a cancelled sum takes Blender's normal anyway
+    return normals[at[keep]], vertices[keep]
+
+
 @dataclass(frozen=True, eq=False)
 class ObjectSurface:
     """One object ready to shade: the core's surface and where it came from; ``notes``
@@ -213,7 +276,9 @@ def prepare_surface(
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
     shaded = arrays.mesh
-    if smooth and not mesh_normals:
+    if smooth and not mesh_normals and not options.respect_sharp and options.weighting == "ANGLE":
+        normals = blender_angle_normals(arrays, mesh)  # Blender's C++, where it computes the spec's normals
+    if normals is None and smooth and not mesh_normals:
         faces = face_normals(arrays.mesh)
         if options.respect_sharp:  # a normal per smooth fan: the surface's corner normals
             fans = smooth_fans(arrays.mesh, *read.read_sharpness(mesh))

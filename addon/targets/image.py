@@ -12,6 +12,7 @@ object of the image baked without error.
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,11 +20,11 @@ import numpy as np
 from ..blender import images, paths, udim, write
 from ..blender import scene as read
 from ..errors import BakeError
+from ..shading import parallel, raster_cache
 from ..shading import udim as udim_tiles
 from ..shading.color import byte_cost
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS, add_fallback, describe_fallback
-from ..shading.raster import UVRaster
 from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
 from .base import Report, Steps, Target, Timed, describe_byte_cost, plural, scaled
@@ -292,22 +293,60 @@ def shade_object_texels(
     triangle_uv = uv[prepared.surface.triangles]
     degenerate = overlapped = 0
     for index, ((rgba, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
-        raster = UVRaster(triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv, *size)
-        clock.lap("raster")
-        degenerate = raster.degenerate  # the same triangles in every tile
-        # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
-        writes, covered_before = 0, int(np.count_nonzero(filled))
-        for chunk in raster.chunks():
-            clock.lap("raster")
-            colors = shader(chunk.triangle, chunk.bary)
-            clock.lap("shading")
+        tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
+        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgba, filled, clock), index, len(buffers))
+        degenerate = counted[0]  # the same triangles in every tile
+        overlapped += counted[1]
+    return TexelCounts(degenerate, overlapped, shader.fallback)
+
+
+def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, clock: Stopwatch) -> Steps:
+    """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile), yielding
+    the fraction done; returns (degenerate UV triangles, texels written more than once).
+
+    The UV layout comes from the raster cache when these UVs were rasterised at this size
+    before, else from a new raster (then kept in the cache when it fits). Blocks of rows are
+    rasterised and shaded on the thread pool (``shading.parallel``) and stored here in their
+    order, so the image is the same bit for bit on any number of threads."""
+    raster, layout, key = raster_cache.raster_for(uv, *size)
+    clock.lap("raster")
+    if layout is not None:  # the same triangles' UVs at this size were rasterised before
+        blocks, total = [[chunk] for chunk in layout.chunks], len(layout.chunks)
+    else:
+        blocks = raster.blocks()
+        total = max(len(blocks), 1)
+
+    def shade_block(block) -> tuple[list, float, float]:
+        # On a worker: the block's texels (unless cached) and their colours; with the
+        # seconds of each, so the bake's stages still say where the time went.
+        start = time.perf_counter()
+        chunks = block if layout is not None else raster.block_samples(block)
+        rastered = time.perf_counter()
+        shaded = [(chunk, shader(chunk.triangle, chunk.bary)) for chunk in chunks]
+        return shaded, rastered - start, time.perf_counter() - rastered
+
+    # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
+    writes, covered_before, done = 0, int(np.count_nonzero(filled)), 0
+    kept, kept_bytes = ([] if layout is None else None), 0
+    for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
+        clock.split(("raster", raster_s), ("shading", shading_s))
+        for k, (chunk, colors) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
             writes += len(chunk.texel)
             store_texels(rgba, chunk.texel, colors)
             filled[chunk.texel] = True
+            if kept is not None:  # keep the layout for the cache only while it fits in it
+                kept.append(chunk)
+                kept_bytes += chunk.texel.nbytes + chunk.triangle.nbytes + chunk.bary.nbytes
+                if kept_bytes > raster_cache.MAX_BYTES:
+                    kept = None
             clock.lap("store texels")
-            yield (index + raster.tested / max(raster.total_rows, 1)) / len(buffers)
-        overlapped += writes - (int(np.count_nonzero(filled)) - covered_before)
-    return TexelCounts(degenerate, overlapped, shader.fallback)
+            yield (done + (k + 1) / len(shaded)) / total
+        done += 1
+    if layout is None:
+        layout = raster_cache.RasterLayout(tuple(kept or ()), raster.degenerate, raster.total_rows)
+        if kept is not None:
+            raster_cache.store(key, layout)
+    return layout.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before)
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:

@@ -124,7 +124,9 @@ def test_what_register_adds_is_found_by_this_test(enabled_state):
     )
     assert enabled_state["command"] is True
     # Live's load_pre handler only ends a session; its depsgraph handler is there while Live is on.
-    assert enabled_state["our handlers"] == ["load_pre:on_load_pre", "save_pre:pack_bakes_before_saving"]
+    assert enabled_state["our handlers"] == [
+        "load_post:clear_raster_cache", "load_pre:on_load_pre", "save_pre:pack_bakes_before_saving"
+    ]
     assert enabled_state["enabled"] is True
 
 
