@@ -55,6 +55,11 @@ class NormalOptions:
         if not self.fast_phong_tolerance >= 0.0:  # NaN too
             raise BakeError(f"fast Phong tolerance {self.fast_phong_tolerance} must be a number of 0 or more")
 
+    @property
+    def shading_tolerance(self) -> float:
+        """FAST_PHONG's tolerance on the values as shaded (before anything scales them)."""
+        return self.fast_phong_tolerance
+
 
 @dataclass(frozen=True)
 class BakeOptions(NormalOptions):
@@ -69,6 +74,11 @@ class BakeOptions(NormalOptions):
         _check_choice(self.model, MODELS, "shading model")
         if not (np.isfinite(self.scale) and self.scale >= 0.0):
             raise BakeError(f"scale {self.scale} must be a number of 0 or more")
+
+    @property
+    def shading_tolerance(self) -> float:
+        """The tolerance holds for the values as stored, which ``scale`` multiplies."""
+        return self.fast_phong_tolerance / self.scale if self.scale > 0.0 else np.inf
 
     @property
     def output_name(self) -> str:
@@ -293,7 +303,7 @@ def prepare_surface(
         materials = arrays.materials
     surface = Surface(
         shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
-        options.fast_phong_tolerance,
+        options.shading_tolerance,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
 

@@ -110,6 +110,17 @@ def find_image(name: str, context):
     return image
 
 
+def check_one_tile(image) -> None:
+    """Export writes one image, and ``Image.pixels`` holds tile 1001 only: a tiled image
+    would lose its other tiles without a word."""
+    if image.source == "TILED" and len(image.tiles) > 1:
+        numbers = ", ".join(str(t.number) for t in image.tiles)
+        raise ExportError(
+            f"The image '{image.name}' is tiled (UDIM tiles {numbers}): export writes one image and would keep tile "
+            "1001 only. Bake with UDIM and a file path holding <UDIM> to write a file per tile"
+        )
+
+
 def linear_pixels(image) -> np.ndarray:
     """(H, W, 4) linear RGBA, bottom row first, from the image's pixels, which are linear
     in float images and hold the 8-bit colour as stored (sRGB-encoded) in byte images."""
@@ -182,6 +193,7 @@ class SHADING_MODELS_OT_export_image(bpy.types.Operator):
     def execute(self, context):
         try:
             image = find_image(self.image, context)
+            check_one_tile(image)
             memory.check(
                 memory.export_bytes(image.size[0] * image.size[1]), f"Exporting '{image.name}'", "export a smaller image"
             )

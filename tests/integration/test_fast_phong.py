@@ -197,3 +197,15 @@ def test_fast_phong_is_within_its_tolerance_of_phong_in_the_preview(addon_module
     covered = phong[..., 3] > 0
     assert covered.sum() > 5000
     assert np.abs(fast[covered, :3] - phong[covered, :3]).max() <= TOLERANCE + 1e-6
+
+
+def test_the_tolerance_holds_for_the_values_as_stored_when_scale_multiplies_them():
+    # scale multiplies the values before they are stored: the tolerance is on what is stored.
+    obj = coarse_and_fine("sphere_96x48")
+    lit_closely(obj)
+    phong = bake_image("PHONG", "Phong", scale=4.0)
+    fast = bake_image("FAST_PHONG", "Fast", scale=4.0)
+    covered = phong[:, 3] == 1.0
+    worst = np.abs(fast[covered, :3] - phong[covered, :3]).max()
+    assert worst <= TOLERANCE + 1e-6, f"{worst * 255:.2f}/255 from Phong at scale 4"
+    assert phong[covered, :3].max() > 1.0, "the scale shows in the stored values"

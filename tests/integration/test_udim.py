@@ -477,3 +477,13 @@ def test_an_8_bit_generated_tile_is_kept_as_blender_generates_it(files, tmp_path
     expected = np.concatenate([scenes.srgb_decode(generated[..., :3]), generated[..., 3:]], axis=-1)
     np.testing.assert_allclose(got[1001], visible(expected), atol=1e-6)
     np.testing.assert_array_equal(scenes.image_pixels("Mine"), generated, err_msg="Blender shows the same bytes again")
+
+
+def test_exporting_a_tiled_image_is_refused_rather_than_losing_its_other_tiles(grid, tmp_path, capfd):
+    # Export writes one image from Image.pixels, which holds tile 1001 only.
+    assert bake(model="PHONG", name="Tiles", udim=True) == {"FINISHED"}
+    target = tmp_path / "tiles.exr"
+    capfd.readouterr()
+    with pytest.raises(RuntimeError, match=r"is tiled \(UDIM tiles 1001, 1002, 1011, 1012\): export writes one image"):
+        bpy.ops.shading_models.export_image(image="Tiles", filepath=str(target), format="EXR")
+    assert not target.exists()
