@@ -314,19 +314,20 @@ def run_batch(invocation: Invocation, args: argparse.Namespace) -> int:
     for index, outcome in enumerate(skipped, 1):
         print_progress(index, len(files), outcome, args.verbose, args.json)
     run = uuid.uuid4().hex  # the manifests this batch writes say so (a retried farm task reads it)
+    heading = sys.stderr if args.json else sys.stdout  # --json: stdout holds JSON lines only
     if args.scheduler:
         from .farm import run_on_cluster  # imports distributed: only for --scheduler
 
         where = f"on the Dask cluster at {args.scheduler}"
         print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))} {where}"
-              + (f" ({len(skipped)} done already)" if skipped else ""), flush=True)
+              + (f" ({len(skipped)} done already)" if skipped else ""), file=heading, flush=True)
         ran = run_on_cluster(invocation, args, to_run, argv, run, len(skipped)) if to_run else []
         if ran is None:  # the scheduler could not be reached: said already
             return EXIT_SCHEDULER
     else:
         jobs = min(args.jobs, max(len(to_run), 1))
         print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))}, {jobs} at a time"
-              + (f" ({len(skipped)} done already)" if skipped else ""), flush=True)
+              + (f" ({len(skipped)} done already)" if skipped else ""), file=heading, flush=True)
         ran = _run_workers(invocation, to_run, argv, args, run, len(skipped)) if to_run else []
     by_path = {o.path: o for o in [*skipped, *ran]}
     outcomes = [by_path[path] for path in files]

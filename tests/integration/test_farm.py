@@ -163,7 +163,7 @@ def test_a_library_on_the_cluster_survives_a_broken_file_and_a_killed_worker(clu
                                                 "bake", "--model", "flat", "--name", "Farm", "--save", *names])
     again = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert again.returncode == EXIT_FAILED, again.stdout + again.stderr
-    lines = [json.loads(line) for line in again.stdout.splitlines() if line.startswith("{")]
+    lines = [json.loads(line) for line in again.stdout.splitlines()]  # stdout: JSON lines only
     by_file = {line["file"]: line for line in lines}
     assert sorted(by_file) == names and len(lines) == len(names)
     for name in names:
@@ -261,7 +261,8 @@ def test_skip_done_reruns_what_changed_and_json_names_the_outputs(run, tmp_path)
     bake = ["bake", "--target", "image", "--resolution", "64", "--output", "//out/{blend}_{object}.png"]
     first = run("batch", "--json", *bake, "a.blend", "b.blend")
     assert first.returncode == 0, first.stdout + first.stderr
-    lines = {line["file"]: line for line in map(json.loads, first.stdout.splitlines()[1:])}
+    lines = {line["file"]: line for line in map(json.loads, first.stdout.splitlines())}  # JSON lines only
+    assert "shading-models batch: bake on 2 files" in first.stderr
     for name in ("a", "b"):
         assert lines[f"{name}.blend"]["status"] == "ok"
         assert lines[f"{name}.blend"]["outputs"] == [str(tmp_path / "out" / f"{name}_Sphere.png")]
