@@ -87,9 +87,11 @@ class TiledPlan:
         return tuple(n for n in self.existing_tiles if n not in self.tiles)
 
 
-def plan_tiled(name: str, width: int, height: int, float_buffer: bool, path: str = "", file_depth: str = "") -> TiledPlan:
+def plan_tiled(
+    name: str, width: int, height: int, float_buffer: bool, path: str = "", file_depth: str = "", baked=(),
+) -> TiledPlan:
     """Check that ``name`` can take a UDIM bake (``path``: its ``<UDIM>`` file template, if
-    any); raises BakeError, writes nothing."""
+    any; ``baked``: the tiles the bake will write); raises BakeError, writes nothing."""
     if len(name.encode("utf-8")) > MAX_NAME_BYTES:
         raise BakeError(f"The image name '{name[:24]}…' is longer than Blender's {MAX_NAME_BYTES} bytes: give a shorter name")
     image = bpy.data.images.get(name)
@@ -115,7 +117,7 @@ def plan_tiled(name: str, width: int, height: int, float_buffer: bool, path: str
                 f"The 8-bit image '{image.name}' is in colour space '{colour_space}': a bake can store "
                 f"{', '.join(BYTE_SPACES)} values only; set its colour space to one of them or bake into another name"
             )
-        _check_sources(image)
+        _check_sources(image, {int(n) for n in baked})
         notes.append(f"Undo will not bring back the previous tiles of '{image.name}'")
     template = udim_path(path)
     if template:
@@ -132,13 +134,14 @@ def _check_template(template: str, file_depth: str) -> tuple[str, str]:
     return check_output(tile_path(template, 1001), file_depth)
 
 
-def _check_sources(image) -> None:
-    """Every tile of ``image`` must be readable (packed, a file, or generated), or it could not be kept."""
+def _check_sources(image, baked: set[int]) -> None:
+    """Every tile of ``image`` the bake keeps must be readable (packed, a file, or generated),
+    or it could not be kept; a tile the bake writes anew needs nothing (its file may be gone)."""
     packed = {p.tile_number for p in image.packed_files}
     if packed or not image.filepath_raw:
         return
     for tile in image.tiles:
-        if tile.number in packed:
+        if tile.number in packed or tile.number in baked:
             continue
         path = tile_path(bpy.path.abspath(image.filepath_raw), tile.number)
         if not os.path.isfile(path):

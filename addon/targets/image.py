@@ -151,9 +151,10 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
             check_viewer(obj, inputs.lighting)
             reach.append(_uv_tiles(mesh, uv_map, obj.name, is_tiled, notes))
         if is_tiled:
-            plan = udim.plan_tiled(name, width, height, options.float_image, path, options.file_depth)
+            reached = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
+            plan = udim.plan_tiled(name, width, height, options.float_image, path, options.file_depth, reached)
             formats.append((plan.file_format, plan.depth))
-            candidates.append(np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64))
+            candidates.append(reached)
         else:
             formats.append(images.check_output(path, options.file_depth) if path else None)
             plan = images.plan_image(name, width, height, options.float_image, path)

@@ -487,3 +487,17 @@ def test_exporting_a_tiled_image_is_refused_rather_than_losing_its_other_tiles(g
     with pytest.raises(RuntimeError, match=r"is tiled \(UDIM tiles 1001, 1002, 1011, 1012\): export writes one image"):
         bpy.ops.shading_models.export_image(image="Tiles", filepath=str(target), format="EXR")
     assert not target.exists()
+
+
+def test_a_missing_file_of_a_tile_the_bake_writes_anew_does_not_block_it(grid, files, tmp_path):
+    # A restart after an output was deleted (batch --skip-done) bakes that tile again; only
+    # a tile the bake keeps needs its file.
+    obj, coords = grid
+    expected = reference_tiles(obj, coords, model="PHONG")
+    folder = tmp_path / "bakes"
+    folder.mkdir()
+    assert bake(model="PHONG", name="Tiles", udim=True, filepath=str(folder / "tiles.exr"), file_depth="FLOAT") == {"FINISHED"}
+    (folder / "tiles.1012.exr").unlink()
+    assert bake(model="PHONG", name="Tiles", udim=True, filepath=str(folder / "tiles.exr"), file_depth="FLOAT") == {"FINISHED"}
+    for tile, pixels in expected.items():
+        np.testing.assert_array_equal(visible(files.read_pixels(folder / f"tiles.{tile}.exr")), visible(pixels))
