@@ -120,6 +120,11 @@ def plan_tiled(
         _check_sources(image, {int(n) for n in baked})
         notes.append(f"Undo will not bring back the previous tiles of '{image.name}'")
     template = udim_path(path)
+    if TOKEN in os.path.dirname(template) or "<UVTILE>" in os.path.dirname(template):
+        raise BakeError(
+            f"The file path {path} has its tile token in a folder's name: Blender reads the tiles of one image "
+            f"from one folder, so put {TOKEN} in the file name (for example //bakes/{{object}}.{TOKEN}.exr)"
+        )
     if template:
         file_format, depth = _check_template(template, file_depth)
     else:

@@ -501,3 +501,10 @@ def test_a_missing_file_of_a_tile_the_bake_writes_anew_does_not_block_it(grid, f
     assert bake(model="PHONG", name="Tiles", udim=True, filepath=str(folder / "tiles.exr"), file_depth="FLOAT") == {"FINISHED"}
     for tile, pixels in expected.items():
         np.testing.assert_array_equal(visible(files.read_pixels(folder / f"tiles.{tile}.exr")), visible(pixels))
+
+
+def test_a_tile_token_in_a_folder_name_is_refused_before_anything_is_written(grid, tmp_path):
+    template = tmp_path / "<UDIM>" / "tiles.exr"
+    with pytest.raises(RuntimeError, match=r"put <UDIM> in the file name"):
+        bake(model="PHONG", name="Tiles", udim=True, filepath=str(template))
+    assert not any(tmp_path.iterdir()) and "Tiles" not in bpy.data.images
