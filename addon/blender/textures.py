@@ -383,7 +383,7 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
             if missing:
                 tiles = ", ".join(str(n) if n else "outside 1001–1999" for n in sorted(missing))
                 notes.append(
-                    f"'{mesh.name}': {sum(missing.values()):,} corners of material '{materials[row].name}' lie in UDIM "
+                    f"'{obj.name}': {sum(missing.values()):,} corners of material '{materials[row].name}' lie in UDIM "
                     f"tiles the image '{texture.name}' does not have ({tiles}): they read magenta, as Cycles shows them"
                 )
     return result, notes
