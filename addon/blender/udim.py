@@ -336,6 +336,10 @@ def _point_image(job: _Write) -> None:
     if not plan.template:
         old = job.backup["filepath"] if job.backup else ""
         image.filepath_raw = old or f"//{paths.safe_part(plan.name)}.{TOKEN}{_extension(plan.file_format)}"
+        # Each packed tile remembers the file it was packed from, the staging folder that is
+        # about to go: it is where "Unpack → Write Original" would write. Name the image's own.
+        for packed in image.packed_files:
+            packed.filepath = tile_path(image.filepath_raw, packed.tile_number)
 
 
 def _rollback(jobs: list[_Write], kept: _Files) -> None:

@@ -119,6 +119,9 @@ def test_a_new_udim_bake_packs_every_tile_equal_to_its_bake_into_an_ordinary_ima
     assert image.source == "TILED" and image.is_float
     assert sorted(t.number for t in image.tiles) == sorted(expected)
     assert sorted(p.tile_number for p in image.packed_files) == sorted(expected), "packed: the .blend holds the bake"
+    # Unpacking writes where the image says, not into the bake's (deleted) staging folder.
+    assert image.filepath_raw == "//Tiles.<UDIM>.exr"
+    assert sorted(p.filepath for p in image.packed_files) == sorted(f"//Tiles.{t}.exr" for t in expected)
     got = tile_pixels(image, files, tmp_path)
     for tile, pixels in expected.items():
         np.testing.assert_array_equal(visible(got[tile]), visible(pixels), err_msg=f"tile {tile}")
