@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import bpy
@@ -319,3 +320,16 @@ def check_output(path: str, file_depth: str = "") -> tuple[str, str]:
         raise BakeError(f"{file_format} files cannot be {depth}: choose one of {', '.join(files.depth_choices(file_format))}")
     paths.missing_folder(target)
     return file_format, depth
+
+
+def write_packed_tiles(image, folder: str) -> dict[int, str]:
+    """A tiled image's packed tiles as files in ``folder`` (``packed.<tile>.<ext>``, the bytes
+    as packed): tile number → path. Blender reads other tiles than 1001 from files only."""
+    written = {}
+    for packed in image.packed_files:
+        extension = os.path.splitext(packed.filepath)[1] or ".png"
+        path = os.path.join(folder, f"packed.{packed.tile_number}{extension}")
+        with open(path, "wb") as out:
+            out.write(packed.packed_file.data)
+        written[packed.tile_number] = path
+    return written

@@ -32,7 +32,7 @@ from ..shading.color import srgb_decode
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
 from . import albedo
 from .images import corner_uvs as corner_uvs_of
-from .images import rgb_pixels
+from .images import rgb_pixels, write_packed_tiles
 
 DIFFUSE_SOURCES = ("BASE_COLOR", "CUSTOM", "CYCLES_ALBEDO")
 # 8-bit images Blender hands over as stored: sRGB-encoded (decoded after interpolation,
@@ -244,7 +244,7 @@ def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool,
     into a temporary folder. Each is loaded by Blender itself, so it decodes as Blender does."""
     numbers = [tile.number for tile in image.tiles]
     with tempfile.TemporaryDirectory(prefix="shading-models-udim-") as folder:
-        files = _packed_tiles(image, folder) if image.packed_files else {}
+        files = write_packed_tiles(image, folder) if image.packed_files else {}
         if not files:
             on_disk = _tile_files(image)
             complete = all(os.path.isfile(on_disk.get(n, "")) for n in numbers)
@@ -287,17 +287,6 @@ def _save_tiles(image, folder: str, numbers: list[int]) -> dict[int, str]:
         if image.file_format != file_format:
             image.file_format = file_format
     return {n: os.path.join(folder, f"tile.{n}.png") for n in numbers}
-
-
-def _packed_tiles(image, folder: str) -> dict[int, str]:
-    files = {}
-    for packed in image.packed_files:
-        extension = os.path.splitext(packed.filepath)[1] or ".png"
-        path = os.path.join(folder, f"packed.{packed.tile_number}{extension}")
-        with open(path, "wb") as out:
-            out.write(packed.packed_file.data)
-        files[packed.tile_number] = path
-    return files
 
 
 def _tile_files(image) -> dict[int, str]:

@@ -34,7 +34,7 @@ from ..errors import BakeError
 from ..shading.color import srgb_decode
 from ..shading.udim import tile_offset
 from . import files, paths
-from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, check_output
+from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, check_output, write_packed_tiles
 
 TOKEN = "<UDIM>"
 
@@ -185,13 +185,7 @@ def _extension(file_format: str) -> str:
 def _source_tiles(image, folder: str) -> dict[int, str]:
     """Each existing tile as a file: packed bytes written into ``folder``, else the tile's own
     file; generated tiles are absent (rendered by :func:`_generated_pixels`)."""
-    sources = {}
-    for packed in image.packed_files:
-        extension = os.path.splitext(packed.filepath)[1] or ".png"
-        path = os.path.join(folder, f"packed.{packed.tile_number}{extension}")
-        with open(path, "wb") as out:
-            out.write(packed.packed_file.data)
-        sources[packed.tile_number] = path
+    sources = write_packed_tiles(image, folder)
     if not sources and image.filepath_raw:
         for tile in image.tiles:
             sources[tile.number] = tile_path(bpy.path.abspath(image.filepath_raw), tile.number)
