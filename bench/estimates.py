@@ -66,7 +66,7 @@ def run_case(name: str, size: int) -> dict:
                 image = bpy.data.images.new("Target", size, size, float_buffer=existing)
                 image.pixels.foreach_set([0.5] * (size * size * 4))
             options.update(target="IMAGE", model="PHONG", name="Target", resolution=size)
-            fmt = {".exr": ("EXR", "HALF"), ".png": ("PNG", options.get("file_depth", "8"))}
+            fmt = {".exr": ("OPEN_EXR", "HALF"), ".png": ("PNG", options.get("file_depth", "8"))}
             files = [fmt[Path(options["filepath"]).suffix] if "filepath" in options else None]
             needed = estimate.image_bake_bytes(
                 size * size, [(options["float_image"] if existing is None else existing, existing is not None)], files

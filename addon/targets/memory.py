@@ -11,19 +11,27 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 - then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
-- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB).
+- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB),
+  and as much again for each thread past the first (each shades a chunk of its own);
+- the raster cache's copy of each image's layout (40 a texel, texel and triangle indices
+  and weights), up to the cache's bound: it is kept while the bake runs, to serve the next.
+  With the thread pool and the cache (this session) the peaks rose by 160–320 MiB at 2048²
+  and 4096²; the estimate is now 1.11–1.22 of the peak at 2048² and 1.05–1.38 at 4096²
+  (conservative there: a layout that outgrows the bound is dropped before the peak).
 
 The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
 
-A colour-attribute bake, per object while it is lit: 52 bytes a face corner (world
+A colour-attribute bake, per object while it is lit: 68 bytes a face corner (world
 positions, the corner and face index arrays, face and vertex normals, the lighting, the
-staged attribute); and the colours of every object, 16 a corner at most, held until all
-are written; 16 MiB fixed. Fitted on displaced quad grids of 263k and 1.05M vertices
-(78 and 273 MiB measured, 4 corners a vertex).
+staged attribute, the threads' chunks); and the colours of every object, 16 a corner at
+most, held until all are written; 16 MiB fixed, and as much for each thread past the
+first. Fitted on displaced quad grids of 263k and 1.05M vertices (101–110 and 318–321 MiB
+measured, 4 corners a vertex).
 
 The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
 each object's coverage count, 75 for each model shaded (its float64 sum of the
-antialiasing samples, its tile and the shading), 64 for each extra (map, heat, tile).
+antialiasing samples, its tile and the shading), 72 for each extra (map, heat, tile);
+60 MiB fixed and 40 MiB for each thread past the first.
 """
 
 from __future__ import annotations
@@ -31,14 +39,17 @@ from __future__ import annotations
 import os
 
 from ..errors import BakeError
+from ..shading import parallel, raster_cache
 
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
 HEADROOM = 1.05
 ATTRIBUTE_FIXED = 16 << 20
 PREVIEW_FIXED = 60 << 20  # the surfaces, textures and shaders of the objects shown
-PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 64  # bytes per pixel of one tile
+PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 72  # bytes per pixel of one tile
+ATTRIBUTE_CORNER = 68  # bytes a face corner while an object is lit
 EXR_FIXED = 80 << 20
+LAYOUT_TEXEL = 40  # a cached raster layout: texel and triangle (int64) and 3 float64 weights
 
 
 def held_texel_bytes(float_buffer: bool, existing: bool) -> int:
@@ -52,7 +63,7 @@ def write_texel_bytes(float_buffer: bool, file_format: str | None, depth: str) -
     encoded = 0 if float_buffer else 16
     if file_format is None:
         return encoded
-    return max(encoded, 12 if file_format == "EXR" or depth == "16" else 4)
+    return max(encoded, 12 if file_format == "OPEN_EXR" or depth == "16" else 4)
 
 
 def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[tuple[str, str] | None]) -> int:
@@ -63,15 +74,20 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     writing = max(
         (write_texel_bytes(image[0], *(f or (None, ""))) for image, f in zip(images, files, strict=True)), default=0
     )
-    exr = EXR_FIXED if any(f is not None and f[0] == "EXR" for f in files) else 0
-    return int(HEADROOM * (FIXED + exr + texels * (held + writing)))
+    exr = EXR_FIXED if any(f is not None and f[0] == "OPEN_EXR" for f in files) else 0
+    # The raster cache keeps each layout it may serve again (up to its bound), and every
+    # thread past the first shades a chunk of its own.
+    layout = min(LAYOUT_TEXEL * texels * len(images), raster_cache.MAX_BYTES)
+    chunks = (parallel.worker_count() - 1) * FIXED
+    return int(HEADROOM * (FIXED + chunks + exr + layout + texels * (held + writing)))
 
 
 def attribute_bake_bytes(meshes: list[tuple[int, int]]) -> int:
     """Peak of a colour-attribute bake of ``meshes`` ((vertices, corners) each)."""
-    lighting = max((52 * corners for _, corners in meshes), default=0)
+    lighting = max((ATTRIBUTE_CORNER * corners for _, corners in meshes), default=0)
     held = sum(16 * corners for _, corners in meshes)
-    return int(HEADROOM * (ATTRIBUTE_FIXED + lighting + held))
+    chunks = (parallel.worker_count() - 1) * ATTRIBUTE_FIXED  # each further thread's chunk of normals or lighting
+    return int(HEADROOM * (ATTRIBUTE_FIXED + chunks + lighting + held))
 
 
 def export_bytes(texels: int) -> int:
@@ -83,7 +99,9 @@ def export_bytes(texels: int) -> int:
 
 def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> int:
     """Peak of a preview of ``objects`` whose tiles have ``pixels`` pixels each."""
-    return int(HEADROOM * (PREVIEW_FIXED + pixels * (PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras)))
+    chunks = (parallel.worker_count() - 1) * FIXED  # each further thread's chunk of samples
+    per_pixel = PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras
+    return int(HEADROOM * (PREVIEW_FIXED + chunks + pixels * per_pixel))
 
 
 def available() -> int:

@@ -227,7 +227,8 @@ def test_the_memory_check_counts_every_tile(grid, addon_module, monkeypatch):
     """Refused before anything is shaded when the tiles together pass the limit, though one tile would not."""
     memory = importlib.import_module(f"{addon_module.__name__}.addon.targets.memory")
     one = memory.image_bake_bytes(1024 * 1024, [(True, False)], [("OPEN_EXR", "FLOAT")])
-    monkeypatch.setattr(memory, "LIMIT", 2 * one)
+    four = memory.image_bake_bytes(1024 * 1024, [(True, False)] * 4, [("OPEN_EXR", "FLOAT")] * 4)
+    monkeypatch.setattr(memory, "LIMIT", (one + four) // 2)
     assert bake(model="PHONG", name="One", resolution=1024) == {"FINISHED"}, "one tile's worth fits"
     with pytest.raises(RuntimeError, match="bake of 4 image tiles needs about"):
         bake(model="PHONG", name="Four", resolution=1024, udim=True)
