@@ -37,7 +37,8 @@ class SHADING_MODELS_OT_live(bpy.types.Operator):
         if self.action == "UPDATE":
             session = live.session()
             if session is None:
-                self.report({"ERROR"}, live.message() or "Live is off")
+                reason = live.message()
+                self.report({"ERROR"}, f"Live is off (it turned off: {reason})" if reason else "Live is off")
                 return {"CANCELLED"}
             bakes = session.bakes
             live.tick()

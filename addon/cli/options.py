@@ -41,7 +41,7 @@ def ranged(kind: type, low, high) -> Callable[[str], int | float]:
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not a{'n integer' if kind is int else ' number'}") from None
         if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{value} is outside {low}–{high}")
+            raise argparse.ArgumentTypeError(f"{value:g} is outside the range: {_range(low, high, kind is float)}")
         return value
 
     convert.__name__ = kind.__name__
@@ -68,23 +68,30 @@ def _default_text(prop) -> str:
         value = " ".join(str(v) for v in prop.default_array)
     elif prop.type == "BOOLEAN":
         value = "on" if prop.default else "off"
+    elif prop.type == "FLOAT":
+        value = f"{prop.default:.6g}"  # RNA keeps float32: 1/255 reads 0.00392157, not 0.003921568859368563
     else:
         value = prop.default if prop.default != "" else '""'
     return f"(default: {value})"
 
 
-def _range_text(prop) -> str:
-    """``Range: 64–16384.``, ``Range: 0 or more.``: the values the option takes (its hard range)."""
-    low, high = prop.hard_min, prop.hard_max
-    show = (lambda v: f"{v:g}") if prop.type == "FLOAT" else str
+def _range(low, high, is_float: bool) -> str:
+    """``64–16384``, ``0 or more``, ``any number``: a hard range as people write it."""
+    show = (lambda v: f"{v:g}") if is_float else str
     unbounded = 1e9  # RNA's "no limit" is INT_MAX or FLT_MAX
     if abs(high) >= unbounded and abs(low) >= unbounded:
-        return "Any number."
+        return "any number"
     if abs(high) >= unbounded:
-        return f"Range: {show(low)} or more."
+        return f"{show(low)} or more"
     if abs(low) >= unbounded:
-        return f"Range: {show(high)} or less."
-    return f"Range: {show(low)}–{show(high)}."
+        return f"{show(high)} or less"
+    return f"{show(low)}–{show(high)}"
+
+
+def _range_text(prop) -> str:
+    """``Range: 64–16384.``, ``Range: 0 or more.``: the values the option takes (its hard range)."""
+    text = _range(prop.hard_min, prop.hard_max, prop.type == "FLOAT")
+    return "Any number." if text == "any number" else f"Range: {text}."
 
 
 def _option_help(prop, renamed: bool, note: str = "") -> str:

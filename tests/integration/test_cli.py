@@ -313,7 +313,11 @@ def test_main_turns_operator_errors_into_one_line_and_exit_1(cli, tmp_path, caps
 def test_main_refuses_usage_errors_and_an_unsaved_file(cli, capsys):
     scenes.uv_sphere()
     assert cli.main(["bake", "--resolution", "10"]) == EXIT_USAGE
-    assert "argument --resolution: 10 is outside 64–16384" in capsys.readouterr().err
+    assert "argument --resolution: 10 is outside the range: 64–16384" in capsys.readouterr().err
+    assert cli.main(["bake", "--fast-phong-tolerance", "-1"]) == EXIT_USAGE
+    assert "argument --fast-phong-tolerance: -1 is outside the range: 0 or more" in capsys.readouterr().err
+    assert cli.main(["bake", "--help"]) == 0
+    assert "(default: 0.00392157)" in capsys.readouterr().out
     assert cli.main(["normals", "--bogus"]) == EXIT_USAGE
     assert "unrecognized arguments: --bogus" in capsys.readouterr().err
     assert cli.main(["bake"]) == EXIT_NO_FILE  # nothing was loaded from disk

@@ -300,7 +300,7 @@ def test_script_update_action_rebakes_what_changed(lit_ball, live):
     lit_ball[1].data.shading_models.intensity = 1.0
     with pytest.raises(RuntimeError, match="Live turned off: the mesh object 'Ball' is gone"):
         bpy.ops.shading_models.live(action="UPDATE")
-    with pytest.raises(RuntimeError, match="is gone"):  # off: the reason is said again
+    with pytest.raises(RuntimeError, match=r"Live is off \(it turned off: the mesh object 'Ball' is gone\)"):  # and why
         bpy.ops.shading_models.live(action="UPDATE")
     assert bpy.ops.shading_models.live(action="OFF") == {"FINISHED"}
     with pytest.raises(RuntimeError, match="Live is off"):
