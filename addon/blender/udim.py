@@ -110,6 +110,8 @@ def plan_tiled(
                 f"The tiled image '{image.name}' has unsaved changes, which Blender gives no access to: save it "
                 "(Image → Save All Images) or pack it first"
             )
+        if not path and bool(image.is_float) != float_buffer:  # a file given decides its own depth
+            notes.append(f"'{image.name}' is {'a float' if image.is_float else 'an 8-bit'} image: baked at its depth to fit it")
         float_buffer = bool(image.is_float)
         colour_space = image.colorspace_settings.name
         if not float_buffer and colour_space not in BYTE_SPACES:

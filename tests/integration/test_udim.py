@@ -512,3 +512,11 @@ def test_a_tile_token_in_a_folder_name_is_refused_before_anything_is_written(gri
     with pytest.raises(RuntimeError, match=r"put <UDIM> in the file name"):
         bake(model="PHONG", name="Tiles", udim=True, filepath=str(template))
     assert not any(tmp_path.iterdir()) and "Tiles" not in bpy.data.images
+
+
+def test_an_8_bit_tiled_image_is_baked_at_its_depth_and_says_so(grid, capfd):
+    bpy.data.images.new("Bytes", SIZE, SIZE, alpha=True, float_buffer=False, tiled=True)
+    capfd.readouterr()
+    assert bake(model="PHONG", name="Bytes", float_image=True) == {"FINISHED"}
+    assert "'Bytes' is an 8-bit image: baked at its depth to fit it" in capfd.readouterr().out
+    assert not bpy.data.images["Bytes"].is_float
