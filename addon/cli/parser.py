@@ -126,8 +126,32 @@ def parse_batch(argv: list[str], invocation: Invocation) -> argparse.Namespace |
     return _parse(parser, parsers, argv)
 
 
+# The batch's own options before COMMAND, and whether each takes a value.
+_BATCH_OPTIONS = {"--jobs": True, "-j": True, "--scheduler": True, "--verbose": False, "-v": False,
+                  "--skip-done": False, "--json": False, "-h": False, "--help": False}
+
+
+def _misplaced_option(argv: list[str]) -> str | None:
+    """A command's option given before the command in ``batch … COMMAND`` (argparse would
+    take its value for the command's name: "invalid choice: '2'")."""
+    if "batch" not in argv:
+        return None
+    rest = argv[argv.index("batch") + 1:]
+    index = 0
+    while index < len(rest) and rest[index].startswith("-") and rest[index] != "--":
+        name = rest[index].split("=", 1)[0]
+        if name not in _BATCH_OPTIONS:
+            return name
+        index += 2 if _BATCH_OPTIONS[name] and "=" not in rest[index] else 1
+    return None
+
+
 def _parse(parser, parsers, argv: list[str]) -> argparse.Namespace | int:
     try:
+        misplaced = _misplaced_option(argv)
+        if misplaced is not None and "batch" in parsers:
+            parsers["batch"].error(f"{misplaced} is not an option of batch: give the command's options after "
+                                   f"the command (batch [--jobs N] COMMAND {misplaced} … FILE.blend …)")
         args, unknown = parser.parse_known_args(argv)
         if unknown:  # parse_args() would blame the top-level parser and print its usage
             parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")

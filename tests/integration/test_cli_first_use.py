@@ -69,6 +69,16 @@ def test_the_command_before_the_file_says_give_the_file_first(run, tmp_path):
     assert "unrecognized" not in done.stderr
 
 
+def test_a_command_option_before_the_batch_command_says_where_it_goes(run, tmp_path):
+    make_scene(tmp_path / "a.blend")
+    done = run("batch", "--jobs", "2", "--threads", "2", "bake", "a.blend")
+    assert done.returncode == EXIT_USAGE
+    assert ("shading-models batch: error: --threads is not an option of batch: give the command's options after "
+            "the command (batch [--jobs N] COMMAND --threads … FILE.blend …)") in done.stderr
+    assert "invalid choice" not in done.stderr
+    assert run("batch", "--jobs=1", "--json", "bake", "a.blend").returncode == 0  # batch options still parse
+
+
 def test_a_usage_error_is_three_lines_not_the_usage_block(cli, open_scene, capsys):
     assert cli.main(["bake", "--model", "nope"]) == EXIT_USAGE
     lines = capsys.readouterr().err.strip().splitlines()
