@@ -34,7 +34,10 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     model: properties.model_property()
     target: properties.target_property()
     name: StringProperty(
-        name="Name", description="Colour attribute or image to write; empty uses the model's name (e.g. 'Gouraud')", default=""
+        name="Name", description=(
+            "Colour attribute or image to write; empty uses the model's name ('Gouraud'), for images "
+            "'<Model>_<object>' ('Phong_Spot')"
+        ), default=""
     )
     normal_source: properties.normal_source_property()
     weighting: properties.weighting_property()

@@ -55,7 +55,9 @@ def corner_uvs(mesh, name: str) -> np.ndarray:
     return buffer.reshape(-1, 2).astype(np.float64)
 
 
-MAX_NAME_BYTES = 63  # a datablock's name, without the terminating NUL
+# A datablock's name, without the terminating NUL: 63 bytes in Blender 4.5, 255 from 5.0
+# (measured: bpy 4.5.17, 5.0.1, 5.3.1 keep that many bytes of a longer name).
+MAX_NAME_BYTES = 255 if bpy.app.version >= (5, 0, 0) else 63
 UNSAVED = "shading_models_unsaved"  # custom property: pixels baked here and held by no file yet
 
 
@@ -111,7 +113,7 @@ def plan_image(
     elif image.is_float != float_buffer:
         depth = "a float" if image.is_float else "an 8-bit"
         notes.append(f"'{image.name}' is {depth} image: baked at its depth to fit it")
-    if not file and image.source == "FILE":
+    if not file and image.source == "FILE" and image.filepath:  # a packed generated image has no file
         notes.append(
             f"'{image.name}' reads {image.filepath or 'a file'}: that file is not changed; the bake is packed into "
             "the .blend when it is saved (unpacking it to the original file would replace the bake by the file)"

@@ -80,5 +80,8 @@ def make_folder(path: Path) -> str:
     folder = missing_folder(path)
     if folder is None:
         return ""
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # e.g. below /proc, or a full disk: said as the other path errors are
+        raise BakeError(f"Cannot save {path}: cannot create the folder {folder} ({error.strerror})") from None
     return f"Created folder {folder}"

@@ -217,7 +217,8 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
             for obj in members:
                 uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
                 write.show_preview(obj, write.preview_material(image, uv_map))
-        eight_bit = not plan.float_buffer or (file is not None and file[1] == "8")
+        # A file decides the depth the image reads back; without one, the image's own depth.
+        eight_bit = file[1] == "8" if file is not None else not plan.float_buffer
         cost = _tiles_byte_cost(list(baked.values())) if eight_bit else None
         clock.lap("write image")
         is_tiled = isinstance(plan, udim.TiledPlan)

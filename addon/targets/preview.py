@@ -202,6 +202,8 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     sheet = contact_sheet(shown, cam.width, cam.height)
     seconds["sheet"] = time.perf_counter() - start
     notes = bake_notes(prepared)
+    if not total.coverage.any():  # e.g. every object behind the camera or outside its view
+        notes += ("None of the selected objects is in the camera's view: the tiles are empty",)
     fallback = None
     for shader in (s for each in shaders.values() for s in each):
         fallback = add_fallback(fallback, shader.fallback)

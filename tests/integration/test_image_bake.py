@@ -248,3 +248,18 @@ def test_cancelling_a_bake_midway_leaves_the_image_as_it_was(addon_module):
     np.testing.assert_array_equal(pixels(existing), 0.25)
     finished = list(image.TARGET.steps(inputs, options))
     assert finished[-1] == 1.0 and pixels(existing)[..., 3].min() == 1.0
+
+
+def test_image_names_may_be_as_long_as_blender_keeps_them():
+    # Blender 5 keeps 255 bytes of a datablock's name, 4.5 keeps 63: the default name
+    # '<Model>_<object>' of a 60-character object is 66 bytes.
+    obj = scenes.uv_sphere(name="O" * 60, segments=8, rings=4)
+    scenes.sun()
+    scenes.camera()
+    select_only(obj)
+    if bpy.app.version >= (5, 0, 0):
+        assert bpy.ops.shading_models.bake(target="IMAGE", model="FLAT", resolution=64) == {"FINISHED"}
+        assert f"Flat_{obj.name}" in bpy.data.images
+    else:
+        with pytest.raises(RuntimeError, match="is 65 bytes long: Blender's names hold 63 bytes at most"):
+            bpy.ops.shading_models.bake(target="IMAGE", model="FLAT", resolution=64)

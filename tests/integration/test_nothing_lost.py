@@ -383,3 +383,28 @@ def test_baking_into_an_existing_image_says_undo_will_not_restore_it(capfd):
     bpy.data.images.new("Target", SIZE, SIZE, float_buffer=True)
     assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE) == {"FINISHED"}
     assert "Undo will not bring back the previous pixels of 'Target'" in capfd.readouterr().out
+
+
+def test_messages_about_images_say_what_is_true_of_them(tmp_path, capfd):
+    """A packed generated image has no file to speak of; an 8-bit image baked with a float
+    EXR file reads that file back as float, so no 8-bit cost is reported; a folder that
+    cannot be created is said as the other path errors are."""
+    ball = scenes.uv_sphere(segments=8, rings=4)
+    scenes.sun()
+    scenes.camera()
+    select_only(ball)
+    packed = bpy.data.images.new("Packed", 64, 64)
+    packed.pack()
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(target="IMAGE", model="FLAT", name="Packed", resolution=64) == {"FINISHED"}
+    assert "reads a file" not in capfd.readouterr().out
+    bpy.data.images.new("Bytes", 64, 64)
+    assert bpy.ops.shading_models.bake(
+        target="IMAGE", model="FLAT", name="Bytes", resolution=64, filepath=str(tmp_path / "bytes.exr")
+    ) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "in 8 bits" not in out and bpy.data.images["Bytes"].is_float
+    with pytest.raises(RuntimeError, match=r"Cannot save /proc/shading-models-none/x\.png: cannot create the folder"):
+        bpy.ops.shading_models.bake(
+            target="IMAGE", model="FLAT", name="Bytes", resolution=64, filepath="/proc/shading-models-none/x.png"
+        )

@@ -124,3 +124,16 @@ def test_preview_without_a_camera_says_so():
     select_only(sphere)
     with pytest.raises(RuntimeError, match="looks through the scene camera"):
         bpy.ops.shading_models.preview(resolution=64)
+
+
+def test_objects_all_behind_the_camera_give_a_warning_not_a_silent_empty_sheet(capfd):
+    ball = scenes.uv_sphere(location=(0, 4, 0))
+    scenes.sun()
+    scenes.camera(location=(0, 0, 0), look_at=(0, -1, 0))  # looking away from the ball
+    select_only(ball)
+    capfd.readouterr()
+    for framing in ("CAMERA", "FIT"):
+        assert bpy.ops.shading_models.preview(models={"GOURAUD"}, resolution=64, samples="1", framing=framing) == {
+            "FINISHED"
+        }
+        assert "None of the selected objects is in the camera's view: the tiles are empty" in capfd.readouterr().out
