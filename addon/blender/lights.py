@@ -10,7 +10,9 @@ vertex bakes and the viewport depsgraph, docs/theory.md "Which lights count"):
   collection instances (nested too), at the instancer's matrix × the light's matrix
   shifted by the collection's instance offset;
 - not counted: ``hide_render`` on the light, on a collection on its path, or on the
-  instancing object; a collection excluded from the view layer.
+  instancing object; a collection excluded from the view layer; a light whose Diffuse and
+  Glossy ray visibility are both off (Cycles then lights nothing with it; with one of them
+  off the add-on counts the light and says that Cycles lights only the other term).
 
 The context's depsgraph is a viewport one and Python cannot build a render one, so it
 cannot be asked which lights render: it leaves out what the viewport hides with the
@@ -70,8 +72,11 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     area_lights: list[str] = []
     unevaluated: list[str] = []
     evaluated = Evaluated(depsgraph)
+    one_ray: list[str] = []
     for found in render_lights(view_layer, evaluated):
         obj = found.obj
+        if not (obj.visible_diffuse and obj.visible_glossy):
+            one_ray.append(found.name)
         held = evaluated.get(obj)
         if held is not None:
             data = held.data
@@ -95,6 +100,11 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
         warnings.append(_area_warning(area_lights))
     if unevaluated:
         warnings.append(_unevaluated_warning(unevaluated))
+    if one_ray:
+        warnings.append(
+            f"{', '.join(repr(n) for n in one_ray)}: Diffuse or Glossy ray visibility is off, so Cycles lights only "
+            "the other term; the add-on's equation counts both (turn both off to leave a light out)"
+        )
     if not lights:
         warnings.append("No lights enabled for render: ambient light only")
     viewer, problem = read_viewer(scene, evaluated)
@@ -164,7 +174,9 @@ def _lights_of(obj, placement, name: str, evaluated: Evaluated, depth: int) -> I
     if obj.hide_render:
         return
     if obj.type == "LIGHT":
-        yield _Found(obj, placement, name)
+        # Ray visibility: with both Diffuse and Glossy off no surface sees the light in Cycles.
+        if obj.visible_diffuse or obj.visible_glossy:
+            yield _Found(obj, placement, name)
         return
     collection = obj.instance_collection if obj.instance_type == "COLLECTION" else None
     if collection is None or depth >= MAX_INSTANCE_DEPTH:

@@ -196,6 +196,11 @@ def _render_objects(collection):
     return objects
 
 
+def _seen_by_surfaces(light) -> bool:
+    """Cycles' ray visibility: a light with both Diffuse and Glossy off lights no surface."""
+    return light.visible_diffuse or light.visible_glossy
+
+
 def _instanced_lights(collection, instancer_world: Matrix, label: str, depth=0):
     """Lights a render finds in a collection instanced by an object at ``instancer_world``.
 
@@ -209,7 +214,8 @@ def _instanced_lights(collection, instancer_world: Matrix, label: str, depth=0):
             continue
         world = placement @ transform_world(obj)
         if obj.type == "LIGHT":
-            yield obj, world, f"{label} › {obj.name}"
+            if _seen_by_surfaces(obj):
+                yield obj, world, f"{label} › {obj.name}"
         elif obj.instance_type == "COLLECTION" and obj.instance_collection is not None:
             yield from _instanced_lights(obj.instance_collection, world, f"{label} › {obj.name}", depth + 1)
 
@@ -220,6 +226,7 @@ def counted_lights(scene, view_layer=None):
     "Every light of the evaluated scene that is enabled for render, lights inside collection
     instances included; a light disabled for render, in a collection disabled for render or
     excluded from the view layer does not count; hiding in the viewport does not remove it."
+    And Cycles' ray visibility: a light with Diffuse and Glossy both off lights nothing.
     Viewport flags (``hide_viewport``, ``hide_get``) are never looked at here.
     """
     view_layer = view_layer or bpy.context.view_layer
@@ -232,7 +239,8 @@ def counted_lights(scene, view_layer=None):
                 continue
             seen.add(obj.name_full)
             if obj.type == "LIGHT":
-                found.append((obj, transform_world(obj), obj.name))
+                if _seen_by_surfaces(obj):
+                    found.append((obj, transform_world(obj), obj.name))
             elif obj.instance_type == "COLLECTION" and obj.instance_collection is not None:
                 found.extend(_instanced_lights(obj.instance_collection, transform_world(obj), obj.name))
     return found

@@ -90,6 +90,12 @@ def disabled_for_render(tmp_path):
     return None
 
 
+def without_diffuse_and_glossy_rays(tmp_path):
+    lamp = light("Lamp", (0.4, -0.3, 2.2))
+    lamp.visible_diffuse = lamp.visible_glossy = False  # Object Properties › Visibility › Ray Visibility
+    return None
+
+
 def hidden_with_the_eye(tmp_path):
     lamp = light("Lamp", (0.4, -0.3, 2.2))
     bpy.context.view_layer.update()
@@ -220,7 +226,7 @@ def in_an_instance_of_a_linked_collection(tmp_path):
 
 
 CASES = [
-    plain, disabled_for_render, hidden_with_the_eye, hidden_with_the_monitor,
+    plain, disabled_for_render, without_diffuse_and_glossy_rays, hidden_with_the_eye, hidden_with_the_monitor,
     hidden_with_the_monitor_under_a_parent, in_a_collection_disabled_for_render,
     in_a_child_of_a_collection_disabled_for_render, in_a_collection_hidden_with_the_monitor,
     in_a_collection_hidden_with_the_eye, in_a_collection_excluded_from_the_view_layer,
@@ -470,3 +476,16 @@ def test_point_and_spot_lights_are_pi_times_cycles_diffuse_direct(kind):
           f"p99 {np.percentile(difference, 99):.2g}, max {difference.max():.2g}; lit {np.mean(ours[:, 0] > 1e-4):.0%}")
     assert 0.1 < np.mean(ours[:, 0] > 1e-4) < 1.0 if kind == "SPOT" else np.all(ours > 0)
     np.testing.assert_allclose(ours, theirs, atol=2e-4)
+
+
+def test_a_light_seen_by_one_kind_of_ray_only_is_counted_and_said(capfd):
+    plane = grid()
+    scenes.cycles_white(plane)
+    lamp = light("Lamp", (0.4, -0.3, 2.2))
+    lamp.visible_diffuse = False
+    select_only(plane)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'Lamp': Diffuse or Glossy ray visibility is off, so Cycles lights only the other term" in out
+    assert "Lit by 1 light: 'Lamp'" in out
