@@ -91,7 +91,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
         kind = data.type if data.type in KINDS else "POINT"
         if kind == "AREA":
             area_lights.append(found.name)
-        spot = {"spot_size": data.spot_size, "spot_blend": data.spot_blend} if kind == "SPOT" else {}
+        spot = {"spot_size": data.spot_size, "spot_blend": data.spot_blend, "spot_frame": _stretch(matrix)} if kind == "SPOT" else {}
         lights.append(
             Light(kind=kind, color=color, position=tuple(matrix[:3, 3]), axis=tuple(matrix[:3, 2]), **spot)
         )
@@ -111,6 +111,18 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     ambient = tuple(float(c) * settings.ambient_intensity for c in settings.ambient_color)
     lighting = Lighting(lights=tuple(lights), ambient=ambient, attenuation=tuple(settings.attenuation), viewer=viewer)
     return SceneLighting(lighting, warnings, names, problem)
+
+
+def _stretch(matrix: np.ndarray) -> tuple | None:
+    """The inverse of a spot's world 3×3 matrix when its axes' lengths differ (a stretched
+    cone, as Cycles renders it; measured: spot_size 0.6 scaled (3, 1, 1) lights 36 × 13
+    pixels against 14 × 12), else None: a round cone (a uniform scale changes nothing)."""
+    linear = np.asarray(matrix, np.float64)[:3, :3]
+    gram = linear.T @ linear  # a rotation times a uniform scale: a multiple of the identity
+    size = np.trace(gram) / 3.0
+    if size <= 0.0 or np.abs(gram - size * np.eye(3)).max() <= 1e-6 * size or abs(np.linalg.det(linear)) <= 0.0:
+        return None
+    return tuple(map(tuple, np.linalg.inv(linear)))
 
 
 # --- which lights a render counts ----------------------------------------------------------

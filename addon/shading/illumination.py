@@ -47,6 +47,10 @@ class Light:
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     spot_size: float = math.pi
     spot_blend: float = 0.0
+    # A spot's world 3×3 matrix inverted, row by row, when its object scale is not uniform:
+    # the cone is then Blender's stretched one (Cycles measures the angle in the light's
+    # unscaled frame). None: a round cone about ``axis``.
+    spot_frame: tuple[tuple[float, float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("POINT", "SUN", "SPOT", "AREA"):
@@ -120,8 +124,19 @@ def spot_factor(to_light: FloatArray, light: Light) -> FloatArray:
 
 def spot_cone(to_light: FloatArray, light: Light) -> FloatArray:
     """:func:`spot_factor` on channel-major (3, N) vectors."""
-    spot_dir = -normalize(np.asarray(light.axis, np.float64))  # a spot points along −Z
-    return cone_of_cosine(-(spot_dir @ to_light), light)
+    return cone_of_cosine(spot_cosine(to_light, light), light)
+
+
+def spot_cosine(to_light: FloatArray, light: Light) -> FloatArray:
+    """The cosine of the angle to the spot's axis of the direction from the light to each
+    point (``to_light``: channel-major unit vectors toward the light): ``axis·L``, or, for a
+    non-uniformly scaled spot, the same taken in the light's unscaled frame,
+    ``normalize(M⁻¹·L)_z``, as Cycles does."""
+    if light.spot_frame is None:
+        spot_dir = -normalize(np.asarray(light.axis, np.float64))  # a spot points along −Z
+        return -(spot_dir @ to_light)
+    local, _ = cm_unit(np.asarray(light.spot_frame, np.float64) @ to_light)
+    return local[2]
 
 
 def cone_of_cosine(c: FloatArray, light: Light) -> FloatArray:

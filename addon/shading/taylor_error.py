@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import Lighting, attenuation, cone_of_cosine
+from .illumination import Lighting, attenuation, cone_of_cosine, spot_cosine
 from .materials import Materials
 from .mesh import FloatArray, IntArray
 from .specular import specular_index
@@ -259,7 +259,18 @@ def _factor(light, lighting: Lighting, held: Held, offsets: list[FloatArray], ra
     d_high = np.minimum(d + np.max(step, axis=0) + curve, d + radius)
     c = lighting.attenuation
     f_mid, f_far, f_near = attenuation(d, c), attenuation(d_high, c), attenuation(d_low, c)
-    if light.kind == "SPOT":
+    if light.kind == "SPOT" and light.spot_frame is not None:
+        # A stretched cone: c = normalize(M⁻¹·L)_z. normalize(A·y) moves by at most
+        # κ/|y| times y (κ = A's condition number), and |y| ≥ √(1 − δ²/4) on the chord
+        # between two unit vectors δ apart.
+        cosine = spot_cosine(held.u, light)
+        kappa = np.linalg.cond(np.asarray(light.spot_frame, np.float64))
+        reach = np.where(held.moved < 2.0, kappa * held.moved / np.sqrt(np.maximum(1.0 - held.moved**2 / 4.0, 1e-300)),
+                         np.inf)
+        c_low, c_high = cosine - reach, cosine + reach
+        s_mid, s_low, s_high = (cone_of_cosine(x, light) for x in (cosine, c_low, c_high))
+        f_mid, f_far, f_near = f_mid * s_mid, f_far * s_low, f_near * s_high
+    elif light.kind == "SPOT":
         axis = cm_unit(np.asarray(light.axis, np.float64))[0]
         cosine = _dot(axis, held.u)  # the cosine to the spot axis of the direction from the light
         # It moves by axis·(J·r + ρ): the linear part exactly (at the corners), at most ``moved``.

@@ -489,3 +489,23 @@ def test_a_light_seen_by_one_kind_of_ray_only_is_counted_and_said(capfd):
     out = capfd.readouterr().out
     assert "'Lamp': Diffuse or Glossy ray visibility is off, so Cycles lights only the other term" in out
     assert "Lit by 1 light: 'Lamp'" in out
+
+
+@pytest.mark.parametrize("scale", [(1.0, 1.0, 1.0), (2.5, 1.0, 1.0), (0.6, 1.8, 1.3)], ids=["round", "wide", "skewed"])
+def test_a_spot_cone_is_the_one_cycles_bakes_with_when_its_object_is_scaled(scale):
+    """Cycles measures the spot's angle in the light's unscaled frame: a non-uniform object
+    scale stretches the cone into an ellipse."""
+    plane = grid(subdivisions=48, size=4.0)
+    scenes.cycles_white(plane)
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    spot = light("Spot", (0.2, -0.1, 2.0), kind="SPOT")
+    spot.data.spot_size = 0.8
+    spot.data.spot_blend = 0.6
+    spot.rotation_euler = (0.2, -0.1, 0.5)
+    spot.scale = scale
+    select_only(plane)
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    got = colors(plane.data, "Gouraud")[:, :3]
+    lit = np.count_nonzero(got[:, 0] > 1e-3)
+    assert 50 < lit < len(got) - 50, "the cone's edge crosses the plane"
+    np.testing.assert_allclose(cycles(plane), got, atol=2e-4)

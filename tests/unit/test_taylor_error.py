@@ -42,9 +42,15 @@ def random_scene(gen, count: int, spread: float):
         color = tuple(gen.uniform(0.2, 2.0, 3))
         axis = tuple(unit(gen.normal(size=3)))
         position = tuple(gen.normal(size=3) * gen.choice([1.5, 4.0, 20.0]))
+        frame = None
         if kind == "SPOT":  # pointed at the triangles, so the cone's edge crosses some
             axis = tuple(unit(np.asarray(position)))
-        lights.append(Light(kind, color=color, position=position, axis=axis,
+            if gen.uniform() < 0.5:  # a non-uniformly scaled spot: a stretched cone
+                z = np.asarray(axis)
+                x = unit(np.cross(z, [0.3, 0.5, 0.8]))
+                rotation = np.stack([x, np.cross(z, x), z], axis=1)
+                frame = tuple(map(tuple, np.linalg.inv(rotation @ np.diag(gen.uniform(0.4, 2.5, 3)))))
+        lights.append(Light(kind, color=color, position=position, axis=axis, spot_frame=frame,
                             spot_size=gen.uniform(0.3, 2.5), spot_blend=gen.choice([0.0, 0.2, 1.0])))
     if gen.uniform() < 0.5:
         viewer = Viewer(direction=tuple(unit(gen.normal(size=3))))
