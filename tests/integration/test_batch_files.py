@@ -163,7 +163,8 @@ def _memory(pid: int) -> tuple[int, bool]:
         maps = Path(f"/proc/{pid}/maps").read_text()
     except OSError:
         return 0, False
-    peak = next(int(line.split()[1]) * 1024 for line in status.splitlines() if line.startswith("VmHWM"))
+    # A process that is exiting (a zombie) has no memory lines left: nothing to count.
+    peak = next((int(line.split()[1]) * 1024 for line in status.splitlines() if line.startswith("VmHWM")), 0)
     return peak, "/bpy/" in maps
 
 
