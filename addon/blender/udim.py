@@ -34,7 +34,7 @@ from ..errors import BakeError
 from ..shading.color import srgb_decode
 from ..shading.udim import tile_offset
 from . import files, paths
-from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, check_output, write_packed_tiles
+from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, ImagePlan, check_output, write_packed_tiles
 
 TOKEN = "<UDIM>"
 
@@ -59,23 +59,17 @@ def is_tiled(name: str) -> bool:
 
 
 @dataclass(frozen=True)
-class TiledPlan:
-    """What a UDIM bake will write into one tiled image, decided before anything is touched.
+class TiledPlan(ImagePlan):
+    """What a UDIM bake will write into one tiled image, decided before anything is touched:
+    an :class:`ImagePlan` and its tiles' files.
 
     ``template``: the files' ``<UDIM>`` path as the user gave it, or "" (packed). ``kept``: the
     image's tiles the bake leaves as they were (only known once the tiles are shaded:
     :func:`with_tiles`)."""
 
-    name: str
-    width: int
-    height: int
-    float_buffer: bool
-    exists: bool
-    srgb: bool
-    template: str
-    file_format: str
-    depth: str
-    notes: tuple[str, ...] = ()
+    template: str = ""
+    file_format: str = ""
+    depth: str = ""
     existing_tiles: tuple[int, ...] = ()
     tiles: tuple[int, ...] = field(default=())  # the tiles baked
 
@@ -133,7 +127,10 @@ def plan_tiled(
         file_format, depth = ("OPEN_EXR", "FLOAT") if float_buffer else ("PNG", "8")
     existing = tuple(t.number for t in image.tiles) if exists else ()
     srgb = not float_buffer
-    return TiledPlan(name, width, height, float_buffer, exists, srgb, template, file_format, depth, tuple(notes), existing)
+    return TiledPlan(
+        name, width, height, float_buffer, exists, srgb, tuple(notes),
+        template=template, file_format=file_format, depth=depth, existing_tiles=existing,
+    )
 
 
 def _check_template(template: str, file_depth: str) -> tuple[str, str]:
