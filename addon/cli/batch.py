@@ -38,12 +38,11 @@ from dataclasses import dataclass, field
 
 from . import manifest, stop
 from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SCHEDULER, EXIT_USAGE, STOP_SIGNALS, describe, stop_reason
-from .invocation import Invocation, error
+from .invocation import NOTHING_SAVED, Invocation, error
 
 # Read by bin/shading-models in a worker (its copy of the name is there): the parent's pid,
 # to be stopped when the parent dies.
 PARENT_VARIABLE = "SHADING_MODELS_BATCH_PARENT"
-_NOTHING_SAVED = "nothing saved: add --save"  # the start of one_file's warning
 _SAVED = re.compile(r'^Info: Saved (copy as )?"', re.MULTILINE)  # Blender's report of a save
 _MESSAGE_WIDTH = 100  # of the summary's message column; --verbose shows whole reports
 _HELP = ("-h", "--help")
@@ -128,8 +127,9 @@ def _message(code: int, stdout: str, stderr: str, prefix: str) -> str:
         lines = [line for line in stderr.splitlines() if line.strip()] or reports
         return lines[-1] if lines else describe(code)
     message = reports[-1].removeprefix("Info: ") if reports else ""
-    if _NOTHING_SAVED in stdout:  # the worker's hint, which the summary would otherwise drop
-        message += f"; {_NOTHING_SAVED}"
+    hint = next((line.removeprefix("Warning: ") for line in stdout.splitlines() if NOTHING_SAVED in line), "")
+    if hint:  # the worker's hint, which the summary would otherwise drop
+        message += f"; {hint}"
     return message + ("; saved the .blend" if saved else "")
 
 

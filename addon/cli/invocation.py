@@ -10,6 +10,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 COMMAND_ID = "shading_models"  # must be a Python identifier (register_cli_command checks)
+# A worker's warning when its command changed the open file only; a batch's summary repeats it.
+NOTHING_SAVED = "nothing saved: add"
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import bpy
 from . import manifest, stop
 from .commands import Command
 from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SAVE, stop_reason
-from .invocation import Invocation, error
+from .invocation import NOTHING_SAVED, Invocation, error
 from .options import PATH_SUBTYPES, PROP_DEST
 
 PROGRESS_VARIABLE = "SHADING_MODELS_PROGRESS"  # operators/common.py reads it
@@ -219,7 +219,7 @@ def run_command(invocation: Invocation, command: Command, args: argparse.Namespa
     if not args.save and command.uses_objects and not _outputs(command, args, started_ns):
         # The command changed the open file only: a new user expects to find the work on disk.
         hint = "--save or --output" if "filepath" in command.renames else "--save"
-        print(f"Warning: nothing saved: add {hint}", flush=True)
+        print(f"Warning: {NOTHING_SAVED} {hint}", flush=True)
     if args.save:
         if stop.requested():
             return stopped(invocation, command.name, f"before saving: {_blend_name()} is unchanged")
