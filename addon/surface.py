@@ -20,7 +20,15 @@ from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
-from .shading.normals import WEIGHTINGS, face_normals, face_subset, fan_normals, smooth_fans, vertex_normals
+from .shading.normals import (
+    WEIGHTINGS,
+    face_and_vertex_normals,
+    face_normals,
+    face_subset,
+    fan_normals,
+    smooth_fans,
+    vertex_normals,
+)
 from .shading.taylor_error import FAST_PHONG_TOLERANCE
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
@@ -289,13 +297,13 @@ def prepare_surface(
     if smooth and not mesh_normals and not options.respect_sharp and options.weighting == "ANGLE":
         normals = blender_angle_normals(arrays, mesh)  # Blender's C++, where it computes the spec's normals
     if normals is None and smooth and not mesh_normals:
-        faces = face_normals(arrays.mesh)
         if options.respect_sharp:  # a normal per smooth fan: the surface's corner normals
+            faces = face_normals(arrays.mesh)
             fans = smooth_fans(arrays.mesh, *read.read_sharpness(mesh))
             corners = fan_normals(arrays.mesh, fans, options.weighting, faces, fallback=arrays.fallback_normals)
             shaded = replace(arrays.mesh, corner_normals=corners)
         else:
-            normals, _ = vertex_normals(arrays.mesh, options.weighting, faces, fallback=arrays.fallback_normals)
+            faces, normals, _ = face_and_vertex_normals(arrays.mesh, options.weighting, fallback=arrays.fallback_normals)
     clock.lap("normals")
     if options.light_only:  # Od = Os = 1: no texture either
         materials, surface_textures = arrays.materials.light_only(), None

@@ -183,7 +183,10 @@ def read_materials(obj, face_indices: np.ndarray) -> tuple[Materials, np.ndarray
     it; empty slots and objects without slots take the default material (``Material()``).
     """
     materials, lookup = row_materials(obj)
-    rows = lookup[np.clip(face_indices, 0, len(lookup) - 1)]
+    if len(lookup) == 1:  # one slot (or none): every face has its row, whatever its index
+        rows = np.full(len(face_indices), lookup[0], np.int64)
+    else:
+        rows = lookup[np.clip(face_indices, 0, len(lookup) - 1)]
     return Materials.from_list([material_settings(m) for m in materials]), rows
 
 

@@ -49,7 +49,8 @@ class StagedAttribute:
         if color_type not in COLOR_TYPES:
             raise ValueError(f"unknown colour type {color_type!r}")
         check_attribute_name(mesh, name)
-        rgba = np.ones((len(rgb), 4), np.float32)
+        rgba = np.empty((len(rgb), 4), np.float32)
+        rgba[:, 3] = 1.0
         rgba[:, :3] = srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb
         self.mesh, self.name = mesh, name
         staging = mesh.color_attributes.new(_unused_name(mesh), color_type, domain)

@@ -69,9 +69,14 @@ class Materials:
     def shiny(self, rows: IntArray | None = None) -> bool:
         """True when a material in use (all, or those of ``rows``) has a specular term."""
         ks = self.ks
-        if rows is not None:
-            ks = ks[np.bincount(np.asarray(rows, np.int64).ravel(), minlength=len(ks)) > 0]
-        return bool(np.any(ks > 0.0))
+        if rows is None:
+            return bool(np.any(ks > 0.0))
+        rows = np.asarray(rows, np.int64).ravel()
+        if not len(rows) or not np.any(ks > 0.0):
+            return False
+        if np.all(ks > 0.0):  # every row is shiny: which are used cannot matter (no count of a million rows)
+            return True
+        return bool(np.any(ks[np.bincount(rows, minlength=len(ks)) > 0] > 0.0))
 
 
 @dataclass(frozen=True, eq=False)

@@ -100,6 +100,8 @@ class Surface:
 
     def corner_diffuse(self) -> FloatArray | None:
         """(L, 3) ``Od`` of every face corner, at the corner's UV."""
+        if self.textures is None:  # before the corners' material rows: 10 ms at 1M corners, unused
+            return None
         return self._diffuse(self.mesh.corner_material, lambda uv, picked: uv[picked])
 
     def face_diffuse(self) -> FloatArray | None:

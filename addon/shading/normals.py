@@ -68,28 +68,44 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     their precision. A mirrored mesh has its winding reversed in world space, so its
     normals are negated to stay on the side Blender shows as the front.
     """
+    size = _uniform_size(mesh)
+    if size in (3, 4):
+        faces, _ = _fused_pass(mesh, size, None)
+        return faces
     count = mesh.face_count
     sizes = mesh.face_sizes
     doubled, scale = np.zeros((3, count)), np.zeros(count)
-    if count and sizes[0] in (3, 4) and np.all(sizes == sizes[0]):
-        _closed_forms(mesh.points, mesh.corner_verts.reshape(count, sizes[0]), doubled, scale)
-    else:
-        for size in (3, 4):
-            faces = np.flatnonzero(sizes == size)
-            if len(faces):
-                corners = mesh.corner_verts[mesh.face_starts[faces, None] + np.arange(size)]
-                part_doubled, part_scale = np.empty((3, len(faces))), np.empty(len(faces))
-                _closed_forms(mesh.points, corners, part_doubled, part_scale)
-                doubled[:, faces], scale[faces] = part_doubled, part_scale
-        other = np.flatnonzero(sizes > 4)
-        if len(other):
-            doubled[:, other], scale[other] = _newell_ngons(mesh, other)
+    for size in (3, 4):
+        faces = np.flatnonzero(sizes == size)
+        if len(faces):
+            corners = mesh.corner_verts[mesh.face_starts[faces, None] + np.arange(size)]
+            doubled[:, faces], scale[faces] = _newell_closed_form(mesh.points, corners)
+    other = np.flatnonzero(sizes > 4)
+    if len(other):
+        doubled[:, other], scale[other] = _newell_ngons(mesh, other)
+    vectors, areas = _unit_and_area(doubled, scale, mesh.mirrored)
+    return FaceNormals(vectors, areas)
+
+
+def _uniform_size(mesh: MeshArrays) -> int:
+    """The corner count every face has (0: faces of several sizes, or none)."""
+    if not mesh.face_count:
+        return 0
+    size = (mesh.corner_count // mesh.face_count) if mesh.corner_count % mesh.face_count == 0 else 0
+    if size and mesh.face_starts[-1] == mesh.corner_count - size and np.all(np.diff(mesh.face_starts) == size):
+        return size
+    return 0
+
+
+def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tuple[FloatArray, FloatArray]:
+    """Unit normals (zero for a degenerate face, negated when mirrored) and areas of the
+    doubled area vectors ``doubled`` (3, F), judged degenerate against ``scale`` (F,)."""
     length = np.sqrt(np.einsum("ij,ij->j", doubled, doubled))
     valid = length > DEGENERATE_SINE * scale
     # Dividing by infinity leaves degenerate faces with a zero normal, without masking.
     length_or_inf = np.where(valid, length, np.inf)
-    vectors = doubled / (-length_or_inf if mesh.mirrored else length_or_inf)
-    return FaceNormals(vectors, np.where(valid, 0.5 * length, 0.0))
+    vectors = doubled / (-length_or_inf if mirrored else length_or_inf)
+    return vectors, np.where(valid, 0.5 * length, 0.0)
 
 
 def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
@@ -101,15 +117,66 @@ def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
     return MeshArrays(mesh.positions, mesh.corner_verts[corners], local, mirrored=mesh.mirrored)
 
 
-def _closed_forms(points: FloatArray, corners: np.ndarray, doubled: FloatArray, scale: FloatArray) -> None:
-    """:func:`_newell_closed_form` of every face of ``corners`` (F, 3 or 4) into ``doubled``
-    (3, F) and ``scale`` (F,), in chunks of :data:`FACE_CHUNK` faces on the thread pool:
-    each chunk's temporaries stay in cache and each writes only its own columns."""
+# A chunk of faces adds its normals into the window of vertex indices its corners span
+# (meshes number neighbouring vertices alike, so a window is a few times the chunk): its
+# sums stay in cache and the chunks' windows are added in order, the same on any number of
+# threads. A chunk whose window would span more than this many of its corners (a mesh
+# numbered at random) is summed over the whole mesh instead, after the others.
+WINDOW_SPAN = 8
 
-    def chunk(part: slice) -> None:
-        doubled[:, part], scale[part] = _newell_closed_form(points, corners[part])
 
-    map_chunks(chunk, len(corners), FACE_CHUNK)
+def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> tuple[FaceNormals, FloatArray | None]:
+    """Face normals of a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
+    :data:`FACE_CHUNK` faces on the thread pool; with ``weighting`` (UNIFORM or AREA), each
+    chunk also adds ``w_f·N_f`` (and, for AREA, ``w_f``) into its vertices' sums while its
+    normals are in cache. Returns the face normals and the (3 or 4, V) sums (None without
+    ``weighting``)."""
+    count, points = mesh.face_count, mesh.points
+    corners = mesh.corner_verts.reshape(count, size)
+    vectors, areas = np.empty((3, count)), np.empty(count)
+    rows = 4 if weighting == "AREA" else 3
+
+    def chunk(part: slice):
+        ring = corners[part]
+        vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, ring), mesh.mirrored)
+        if weighting is None:
+            return None
+        lo, hi = int(ring.min()), int(ring.max()) + 1
+        if hi - lo > WINDOW_SPAN * ring.size:
+            return part
+        return lo, _chunk_sums(ring - lo, vectors[:, part], areas[part], weighting, hi - lo)
+
+    parts = map_chunks(chunk, count, FACE_CHUNK)
+    faces = FaceNormals(vectors, areas)
+    if weighting is None:
+        return faces, None
+    sums = np.zeros((rows, mesh.vertex_count))
+    scattered = []
+    for part in parts:
+        if isinstance(part, slice):
+            scattered.append(part)
+        else:
+            lo, local = part
+            sums[:, lo : lo + local.shape[1]] += local
+    if scattered:
+        picked = np.concatenate([np.arange(p.start, p.stop) for p in scattered])
+        sums += _chunk_sums(corners[picked], vectors[:, picked], areas[picked], weighting, mesh.vertex_count)
+    return faces, sums
+
+
+def _chunk_sums(ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting, bins: int) -> FloatArray:
+    """``Σ w_f·N_f`` (and, for AREA, ``Σ w_f``) into ``bins`` vertices from faces whose
+    corners are the rows of ``ring`` (F, size): one bincount per row over every corner,
+    taken column by column (each face's values repeated by a block copy, not per item)."""
+    size = ring.shape[1]
+    index = np.ascontiguousarray(ring.T).ravel()
+    rows = [vectors[k] * areas for k in range(3)] + [areas] if weighting == "AREA" else list(vectors)
+    spread = np.empty((size, len(ring)))
+    sums = np.empty((len(rows), bins))
+    for k, row in enumerate(rows):
+        spread[:] = row  # each corner column takes its face's value
+        sums[k] = np.bincount(index, spread.ravel(), minlength=bins)
+    return sums
 
 
 def _newell_closed_form(points: FloatArray, corners: np.ndarray) -> tuple[FloatArray, FloatArray]:
@@ -167,30 +234,42 @@ def _total_weight(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, gr
 
 def _averaged(
     mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int
-) -> tuple[FloatArray, np.ndarray]:
+) -> tuple[FloatArray, np.ndarray, FaceNormals]:
     """``Σ w_f·N_f / |Σ w_f·N_f|`` over the corners of each of ``count`` groups (``groups``:
     the group of every corner); returns the (count, 3) unit normals (zero where the sum
-    cancelled) and the mask of the groups whose sum cancelled."""
+    cancelled), the mask of the groups whose sum cancelled, and the face normals."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
-    faces = faces if faces is not None else face_normals(mesh)
+    size = _uniform_size(mesh)
+    if faces is None and weighting != "ANGLE" and size in (3, 4) and groups is mesh.corner_verts:
+        faces, sums = _fused_pass(mesh, size, weighting)
+        total = sums[3] if weighting == "AREA" else 1.0
+        sums = sums[:3]
+    else:
+        faces = faces if faces is not None else face_normals(mesh)
+        sums = _corner_sums(mesh, weighting, faces, groups, count)
+        total = _total_weight(mesh, weighting, faces, groups, count)
+    unit, length = cm_unit(sums)
+    normals = unit.T
+    cancelled = length <= CANCELLED * total
+    normals[cancelled] = 0.0
+    return normals, cancelled, faces
+
+
+def _corner_sums(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, groups: IntArray, count: int) -> FloatArray:
+    """(3, count) ``Σ w_f·N_f`` over the corners of each group, each corner taking its face's."""
     # Degenerate faces already carry a zero normal, so they drop out of every sum.
     face_vectors = faces.vectors * faces.areas if weighting == "AREA" else faces.vectors
     angles = corner_angles(mesh) if weighting == "ANGLE" else None
-    sizes = mesh.face_sizes
-    uniform_size = int(sizes[0]) if mesh.face_count and np.all(sizes == sizes[0]) else sizes
+    corner_face = mesh.corner_face
     sums = np.empty((3, count))
     for k in range(3):
         # Spread each face's component over its corners, then add them up per group.
-        weights = np.repeat(face_vectors[k], uniform_size)
+        weights = face_vectors[k].take(corner_face)
         if angles is not None:
             weights *= angles
         sums[k] = np.bincount(groups, weights, minlength=count)
-    unit, length = cm_unit(sums)
-    normals = unit.T
-    cancelled = length <= CANCELLED * _total_weight(mesh, weighting, faces, groups, count)
-    normals[cancelled] = 0.0
-    return normals, cancelled
+    return sums
 
 
 def _fallback(fallback: FloatArray | Callable[[], FloatArray]) -> FloatArray:
@@ -210,10 +289,23 @@ def vertex_normals(
     only degenerate faces around them). Those take ``fallback`` (Blender's vertex normal;
     a callable is only called when needed) where given, else stay zero.
     """
-    normals, fell_back = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count)
+    _, normals, fell_back = face_and_vertex_normals(mesh, weighting, faces, fallback)
+    return normals, fell_back
+
+
+def face_and_vertex_normals(
+    mesh: MeshArrays,
+    weighting: Weighting = "UNIFORM",
+    faces: FaceNormals | None = None,
+    fallback: FloatArray | Callable[[], FloatArray] | None = None,
+) -> tuple[FaceNormals, FloatArray, np.ndarray]:
+    """:func:`face_normals` (``faces`` when given) and :func:`vertex_normals`: for a mesh of
+    triangles or of quads in one pass, each chunk of faces summed into its vertices while
+    its normals are in cache."""
+    normals, fell_back, faces = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count)
     if fallback is not None and fell_back.any():
         normals[fell_back] = _fallback(fallback)[fell_back]
-    return normals, fell_back
+    return faces, normals, fell_back
 
 
 # --- smooth fans: the mesh's sharp edges and flat faces respected -----------------------------
@@ -296,7 +388,7 @@ def fan_normals(
     """(L, 3) corner normals: ``N = Σ w_f·N_f / |Σ w_f·N_f|`` over the faces of each corner's
     smooth fan (:func:`smooth_fans`), the face average restricted to the fan. A fan whose
     sum is zero takes the ``fallback`` normal of its vertex (Blender's), else stays zero."""
-    normals, cancelled = _averaged(mesh, weighting, faces, np.asarray(fans, np.int64), mesh.corner_count)
+    normals, cancelled, _ = _averaged(mesh, weighting, faces, np.asarray(fans, np.int64), mesh.corner_count)
     corner = np.take(normals, fans, axis=0)
     fell_back = cancelled[fans]
     if fallback is not None and fell_back.any():

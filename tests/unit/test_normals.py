@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from addon.shading.mesh import MeshArrays
+from addon.shading import normals as normals_module
 from addon.shading.normals import (
     _components,
+    _corner_sums,
     _newell_ngons,
+    face_and_vertex_normals,
     face_normals,
     fan_normals,
     smooth_fans,
@@ -219,3 +222,65 @@ def test_a_fan_whose_normals_cancel_takes_the_fallback_of_its_vertex():
     fallback = np.array([[0, 0, 2.0], [0, 1, 0], [1, 0, 0]])
     normals = fan_normals(mesh, fans, fallback=fallback)
     np.testing.assert_allclose(normals, normalize(fallback)[mesh.corner_verts], atol=1e-15)
+
+
+def wavy_grid(side: int, triangles: bool = False, shuffle: bool = False, seed: int = 3) -> MeshArrays:
+    """A height field of side² vertices, as quads or split into triangles; ``shuffle``
+    numbers its vertices at random (no locality for the windows of the fused pass)."""
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(side - 1), np.arange(side - 1), indexing="ij")
+    v0 = (i * side + j).ravel()
+    quads = np.stack([v0, v0 + 1, v0 + side + 1, v0 + side], 1)
+    x, y = np.meshgrid(np.linspace(-1, 1, side), np.linspace(-1, 1, side), indexing="ij")
+    positions = np.stack([x.ravel(), y.ravel(), 0.2 * np.sin(3 * x.ravel()) * np.cos(2 * y.ravel())], 1)
+    positions += rng.normal(scale=1e-3, size=positions.shape)
+    faces = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]) if triangles else quads
+    if shuffle:
+        order = rng.permutation(len(positions))
+        positions = positions[np.argsort(order)]
+        faces = order[faces]
+    size = faces.shape[1]
+    return MeshArrays(positions, faces.ravel(), np.arange(len(faces)) * size)
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+@pytest.mark.parametrize("shuffle", [False, True])
+@pytest.mark.parametrize("weighting", ["UNIFORM", "AREA"])
+def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, triangles):
+    """Quads or triangles, vertices numbered in order (each chunk sums into its window) or at
+    random (chunks summed over the whole mesh): the same normals and sums as spreading every
+    face over its corners and counting per vertex, to rounding."""
+    mesh = wavy_grid(150, triangles, shuffle)  # > FACE_CHUNK faces as triangles: several chunks
+    faces, normals, fell_back = face_and_vertex_normals(mesh, weighting)
+    reference = face_normals(mesh)
+    np.testing.assert_array_equal(faces.vectors, reference.vectors)
+    np.testing.assert_array_equal(faces.areas, reference.areas)
+    sums = _corner_sums(mesh, weighting, reference, mesh.corner_verts, mesh.vertex_count)
+    np.testing.assert_allclose(normals, normalize(sums.T), atol=1e-14)
+    assert not fell_back.any()
+
+
+def test_the_fused_pass_takes_both_ways_and_they_agree(monkeypatch):
+    """A window as wide as the mesh is never taken with WINDOW_SPAN 0: every chunk is summed
+    over the whole mesh; the normals agree with the windowed ones to rounding."""
+    mesh = wavy_grid(200)
+    windowed = vertex_normals(mesh)[0]
+    monkeypatch.setattr(normals_module, "WINDOW_SPAN", 0)
+    scattered = vertex_normals(mesh)[0]
+    np.testing.assert_allclose(windowed, scattered, atol=1e-14)
+    # Degenerate faces and mirroring go through the fused pass as through face_normals.
+    flat = mesh.positions * [1.0, 1.0, 0.0]
+    _, upward, _ = face_and_vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts))
+    _, mirrored, _ = face_and_vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts, mirrored=True))
+    np.testing.assert_allclose(np.abs(upward[:, 2]), 1.0, atol=1e-12)
+    np.testing.assert_array_equal(mirrored, -upward)
+    # A face squashed to a segment has no normal and no vote, in the fused pass too.
+    squashed = flat.copy()
+    squashed[mesh.corner_verts[2]] = squashed[mesh.corner_verts[1]]
+    squashed[mesh.corner_verts[3]] = squashed[mesh.corner_verts[0]]
+    faces, normals, fell_back = face_and_vertex_normals(MeshArrays(squashed, mesh.corner_verts, mesh.face_starts))
+    assert faces.areas[0] == 0.0 and not faces.vectors[:, 0].any()
+    corner = mesh.corner_verts[0]  # the grid's corner vertex: only in the squashed face
+    assert np.flatnonzero(fell_back).tolist() == [corner] and not normals[corner].any()
+    others = np.arange(mesh.vertex_count) != corner
+    np.testing.assert_allclose(normals[others], upward[others], atol=1e-12)
