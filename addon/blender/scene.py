@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.materials import Material, Materials
 from ..shading.mesh import MeshArrays
-from ..shading.vectors import cm_unit, normalize
+from ..shading.vectors import cm_matvec, cm_unit, normalize
 from .textures import diffuse_source
 
 
@@ -35,7 +35,7 @@ def world_matrix(obj) -> np.ndarray:
 
 def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``P = M·p`` for (N, 3) points, as a (N, 3) view of a channel-major result."""
-    world = matrix[:3, :3] @ points.T.astype(np.float64)
+    world = cm_matvec(matrix[:3, :3], points.T.astype(np.float64))
     world += matrix[:3, 3:4]
     return world.T
 
@@ -43,13 +43,13 @@ def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 def normals_to_world(normals: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``N = normalize(M3⁻ᵀ·n)`` for (N, 3) normals, as a (N, 3) view of a channel-major
     result (one 3×3 by 3×N product, then unit columns: ~5× faster than rows at 1M)."""
-    world = np.linalg.inv(matrix[:3, :3]).T @ np.asarray(normals).T.astype(np.float64)
+    world = cm_matvec(np.linalg.inv(matrix[:3, :3]).T, np.asarray(normals).T.astype(np.float64))
     return cm_unit(world)[0].T
 
 
 def normals_to_object(normals: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """Inverse of :func:`normals_to_world`: ``n = normalize(M3ᵀ·N)``."""
-    return normalize(normals @ matrix[:3, :3])
+    return normalize(cm_matvec(matrix[:3, :3].T, np.asarray(normals, np.float64).T).T)
 
 
 def check_matrix(obj) -> np.ndarray:

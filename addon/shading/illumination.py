@@ -23,7 +23,7 @@ from .materials import Materials, SampleMaterials
 from .mesh import FloatArray
 from .parallel import map_chunks
 from .specular import specular_cosine
-from .vectors import cm_add, cm_dot, cm_unit, normalize
+from .vectors import cm_add, cm_dot, cm_matvec, cm_unit, normalize
 
 LightKind = Literal["POINT", "SUN", "SPOT", "AREA"]
 
@@ -134,8 +134,8 @@ def spot_cosine(to_light: FloatArray, light: Light) -> FloatArray:
     ``normalize(M⁻¹·L)_z``, as Cycles does."""
     if light.spot_frame is None:
         spot_dir = -normalize(np.asarray(light.axis, np.float64))  # a spot points along −Z
-        return -(spot_dir @ to_light)
-    local, _ = cm_unit(np.asarray(light.spot_frame, np.float64) @ to_light)
+        return -cm_dot(spot_dir, to_light)
+    local, _ = cm_unit(cm_matvec(np.asarray(light.spot_frame, np.float64), to_light))
     return local[2]
 
 

@@ -17,7 +17,7 @@ HEAT = np.array([[0.0, 0.0, 0.02], [0.23, 0.06, 0.44], [0.72, 0.21, 0.47], [0.99
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
     """Rec. 709 luminance of linear RGB."""
-    return rgb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    return np.einsum("...i,i->...", rgb, np.array([0.2126, 0.7152, 0.0722], np.float32))
 
 
 def mach_bands(tile: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

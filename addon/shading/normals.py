@@ -33,10 +33,11 @@ DEGENERATE_SINE = 1e-6
 # direction, so the vertex keeps its fallback normal, as when the sum is exactly zero.
 CANCELLED = 1e-9
 
-# Faces per chunk of the face-normal pass: its dozen (3, chunk) float64 temporaries then fit
-# in a 2 MB cache (1M-quad grid, one thread, one loaded run: 2^12–2^16 within noise of each
-# other, 80–89 ms; 2^18 102 ms; 2^20, the whole pass at once for 1M faces, 132 ms).
-FACE_CHUNK = 1 << 14
+# Faces per chunk of the fused normal pass: its (3, chunk) float64 temporaries stay in the
+# 2 MB cache. Face and vertex normals of a 1M-quad grid, 8 interleaved runs, median (ms):
+# 2^13 131 (1 thread) / 158 (2), 2^14 128 / 132, 2^15 142 / 123, 2^16 142 / 115; of a 100k
+# grid 2^15 12 / 15 (the whole pass at once for 1M faces was 132 ms on one thread).
+FACE_CHUNK = 1 << 15
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,6 +21,7 @@ import numpy as np
 
 from .mesh import FloatArray, IntArray
 from .raster import UVRaster
+from .vectors import cm_matvec
 
 Frame = tuple[float, float, float, float]  # left, right, bottom, top
 
@@ -83,7 +84,7 @@ class Camera:
     def to_camera(self, points: FloatArray) -> FloatArray:
         """(N, 3) world points → camera space."""
         m = np.asarray(self.world_to_camera, np.float64)
-        return np.asarray(points, np.float64) @ m[:3, :3].T + m[:3, 3]
+        return cm_matvec(m[:3, :3], np.asarray(points, np.float64).T).T + m[:3, 3]
 
     def project_camera(self, camera: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(N, 3) camera-space points → (N, 2) image coordinates and (N,) depth (> 0 in front)."""
@@ -190,7 +191,7 @@ def _clip_polygons(polygons: FloatArray, counts: IntArray, plane: FloatArray) ->
     valid = slot < counts[:, None]
     following = np.where(slot + 1 < counts[:, None], slot + 1, 0)
     after = np.take_along_axis(polygons, following[..., None], axis=1)
-    d = polygons[..., :3] @ plane[:3] + plane[3]
+    d = np.einsum("...i,i->...", polygons[..., :3], plane[:3]) + plane[3]
     d_after = np.take_along_axis(d, following, axis=1)
     inside, inside_after = d >= 0.0, d_after >= 0.0
     crosses = valid & (inside != inside_after)

@@ -455,14 +455,14 @@ class _Plan:
             weights = il * self.kd_od[:, None]
             if self.specular_on:
                 weights = np.concatenate([weights, il * self.ks_os[:, None]], axis=1)
-            color = weights @ factors
+            color = np.einsum("ik,kn->in", weights, factors)  # not BLAS (vectors.py)
             color += self.ambient
             return color
-        color = il @ factors[:lights]
+        color = np.einsum("ik,kn->in", il, factors[:lights])
         color *= g[self.kd_od]
         color += g[self.ambient]
         if self.specular_on:
-            specular = il @ factors[lights:]
+            specular = np.einsum("ik,kn->in", il, factors[lights:])
             specular *= g[self.ks_os]
             color += specular
         return color
@@ -474,12 +474,12 @@ class _Plan:
             return ka_ia * od
         lights = len(self.terms)
         il = np.stack(self.colors, axis=1)  # (3, lights)
-        color = il @ factors[:lights]
+        color = np.einsum("ik,kn->in", il, factors[:lights])
         color *= kd
         color += ka_ia
         color *= od
         if self.specular_on:
-            specular = il @ factors[lights:]
+            specular = np.einsum("ik,kn->in", il, factors[lights:])
             specular *= self.ks_os[:, None] if self.single else g[self.ks_os]
             color += specular
         return color

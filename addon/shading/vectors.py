@@ -28,13 +28,40 @@ def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
 # --- channel-major (3, N) ---------------------------------------------------------------
 
 
+# No threaded BLAS in the hot code: numpy's ``@`` on a (3,) or (3, 3) by (3, N) product hands
+# it to OpenBLAS, which splits a large one over its own threads and leaves them spinning for
+# milliseconds after the call, on the cores the bake's next passes need. Measured in Blender
+# (bpy 5.0.1, 2 cores): a 100k-vertex bake's normal pass took 26–30 ms after such a product
+# against 12–15 ms without (13–16 ms with OPENBLAS_NUM_THREADS=1), the process burning two
+# cores for one core's work. Dot products go through ``einsum`` (its own loop, on the calling
+# thread); matrix products through BLAS in column blocks small enough that OpenBLAS runs
+# them on the calling thread (M·N·K ≤ 65536·4, its gemm threshold): 2.7 ms at 1M columns
+# against 6.3 for einsum and 1.4 for one threaded call.
+MATVEC_COLUMNS = 1 << 14
+
+
 def cm_dot(a: FloatArray, b: FloatArray) -> FloatArray:
     """Dot products of (3,) or (3, N) vectors."""
+    if a.ndim == 1 and b.ndim == 1:
+        return np.dot(a, b)  # two 3-vectors: no threads for OpenBLAS to start
     if a.ndim == 1:
-        return a @ b
+        return np.einsum("i,in->n", a, b)
     if b.ndim == 1:
-        return b @ a
+        return np.einsum("i,in->n", b, a)
     return np.einsum("ij,ij->j", a, b)
+
+
+def cm_matvec(m: FloatArray, v: FloatArray) -> FloatArray:
+    """``m·v`` for a (k, 3) matrix and (3, N) vectors (or one (3,) vector): (k, N) or (k,),
+    without BLAS (see above)."""
+    m = np.asarray(m, np.float64)
+    if v.ndim == 1:
+        return m @ v
+    out = np.empty((m.shape[0], v.shape[1]), np.result_type(m, v))
+    for start in range(0, v.shape[1], MATVEC_COLUMNS):
+        part = slice(start, start + MATVEC_COLUMNS)
+        np.matmul(m, v[:, part], out=out[:, part])
+    return out
 
 
 def cm_cross(a: FloatArray, b: FloatArray) -> FloatArray:

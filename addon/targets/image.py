@@ -266,12 +266,20 @@ class TexelCounts:
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
 
 
-def store_texels(rgba: np.ndarray, texel: np.ndarray, colors: np.ndarray) -> None:
-    """``rgba[texel] = (colors, 1)``, scattering whole 16-byte texels: numpy moves one record
-    per index instead of four floats, ~3× faster (measured at 4096²)."""
-    block = np.empty((len(texel), 4), np.float32)
+def opaque(colors: np.ndarray) -> np.ndarray:
+    """(S, 4) float32 RGBA of (S, 3) colours, alpha 1: made on the worker that shaded them,
+    so the main thread, which stores chunks one after another, only scatters (the strided
+    copy costs twice the scatter: 6 against 3 ns a texel, measured at 4096²)."""
+    block = np.empty((len(colors), 4), np.float32)
     block[:, :3] = colors
     block[:, 3] = 1.0
+    return block
+
+
+def store_texels(rgba: np.ndarray, texel: np.ndarray, block: np.ndarray) -> None:
+    """``rgba[texel] = block`` for (S, 4) float32 ``block`` (:func:`opaque`), scattering whole
+    16-byte texels: numpy moves one record per index instead of four floats, ~3× faster
+    (measured at 4096²)."""
     rgba.view(TEXEL).reshape(-1)[texel] = block.view(TEXEL).reshape(-1)
 
 
@@ -324,7 +332,7 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
         start = time.perf_counter()
         chunks = block if layout is not None else raster.block_samples(block)
         rastered = time.perf_counter()
-        shaded = [(chunk, shader(chunk.triangle, chunk.bary)) for chunk in chunks]
+        shaded = [(chunk, opaque(shader(chunk.triangle, chunk.bary))) for chunk in chunks]
         return shaded, rastered - start, time.perf_counter() - rastered
 
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
@@ -332,9 +340,9 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
     kept, kept_bytes = ([] if layout is None else None), 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
         clock.split(("raster", raster_s), ("shading", shading_s))
-        for k, (chunk, colors) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
+        for k, (chunk, opaque_block) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
             writes += len(chunk.texel)
-            store_texels(rgba, chunk.texel, colors)
+            store_texels(rgba, chunk.texel, opaque_block)
             filled[chunk.texel] = True
             if kept is not None:  # keep the layout for the cache only while it fits in it
                 kept.append(chunk)
