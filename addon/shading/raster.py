@@ -19,12 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import FloatArray, IntArray
+from .parallel import map_chunks
 
 SUBPIXEL = 256  # fixed-point steps per texel: coverage is exact at this precision
 HALF = SUBPIXEL // 2
 # Texels per chunk: bounds the temporaries (~100 MB) and sets how often a bake can show
 # progress or be cancelled (every ~0.05 s at 1024²).
 CANDIDATES = 1 << 18
+# Triangles per chunk of the per-triangle set-up (edge functions, barycentric maps, boxes):
+# its few dozen temporaries of this many numbers stay in cache.
+SETUP_TRIANGLES = 1 << 14
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,42 +61,38 @@ class UVRaster:
         self.width, self.height = int(width), int(height)
         self.candidates = max(int(candidates), 1)
         uv = np.asarray(uv, np.float64).reshape(-1, 3, 2)
-        # Corner coordinates channel-major, (3 corners, T): every step below is then a
-        # contiguous run per corner rather than a (T, 3, 2) array's short inner loops.
-        x = np.ascontiguousarray(uv[:, :, 0].T) * self.width
-        y = np.ascontiguousarray(uv[:, :, 1].T) * self.height
-        fx, fy = np.rint(x * SUBPIXEL).astype(np.int64), np.rint(y * SUBPIXEL).astype(np.int64)
-        area2 = (fx[1] - fx[0]) * (fy[2] - fy[0]) - (fy[1] - fy[0]) * (fx[2] - fx[0])
-        kept = np.flatnonzero(area2 != 0)
-        self.degenerate = len(area2) - len(kept)
-        self.triangles = kept
-        if self.degenerate:
-            fx, fy, x, y, area2 = fx[:, kept], fy[:, kept], x[:, kept], y[:, kept], area2[kept]
-        # Counter-clockwise corners for the coverage test: the interior is left of each edge.
-        clockwise = area2 < 0
-        for f in (fx, fy):
-            f[1], f[2] = np.where(clockwise, f[2], f[1]), np.where(clockwise, f[1], f[2])
-        self._float_edges = _float_edge_terms(*_edge_functions(fx, fy))
-        self._affine = _barycentric_maps(x, y)
-        self._rows = self._plan_rows(fx, fy)
+        count = len(uv)
+        # Per triangle, channel-major: each edge's terms (3, T) and the barycentric maps (6, T),
+        # set up in chunks of triangles on the thread pool, each writing its own columns.
+        self._float_edges = tuple(np.empty((3, count)) for _ in range(5))
+        self._affine = np.empty((6, count))
+        ranges = np.empty((4, count), np.int64)  # first and last texel column and row of each box
+        degenerate = np.empty(count, bool)
+
+        def set_up(part: slice) -> None:
+            # Corner coordinates channel-major, (3 corners, t): every step is then a contiguous
+            # run per corner rather than a (t, 3, 2) array's short inner loops.
+            x = np.ascontiguousarray(uv[part, :, 0].T) * self.width
+            y = np.ascontiguousarray(uv[part, :, 1].T) * self.height
+            fx, fy = np.rint(x * SUBPIXEL).astype(np.int64), np.rint(y * SUBPIXEL).astype(np.int64)
+            area2 = (fx[1] - fx[0]) * (fy[2] - fy[0]) - (fy[1] - fy[0]) * (fx[2] - fx[0])
+            degenerate[part] = area2 == 0
+            # Counter-clockwise corners for the coverage test: the interior is left of each edge.
+            clockwise = area2 < 0
+            for f in (fx, fy):
+                f[1], f[2] = np.where(clockwise, f[2], f[1]), np.where(clockwise, f[1], f[2])
+            for table, values in zip(self._float_edges, _float_edge_terms(*_edge_functions(fx, fy)), strict=True):
+                table[:, part] = values
+            with np.errstate(over="ignore", invalid="ignore"):  # zero-area ones overflow; they have no rows
+                self._affine[:, part] = _barycentric_maps(x, y)
+            ranges[0:2, part] = _centre_range(fx, self.width)
+            ranges[2:4, part] = _centre_range(fy, self.height)
+
+        map_chunks(set_up, count, SETUP_TRIANGLES)
+        self.degenerate = int(np.count_nonzero(degenerate))
+        self._rows = _plan_rows(ranges, degenerate)
         self.tested = 0  # rows done so far, for progress
         self.total_rows = len(self._rows[0])  # progress is counted in rows
-
-    def _plan_rows(self, fx: np.ndarray, fy: np.ndarray):
-        """Every (triangle, row) pair whose row of texel centres meets the triangle's box."""
-
-        def centre_range(f: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-            # First and last texel index whose centre (256·k + 128) lies inside the corners' range.
-            lo = np.minimum(np.minimum(f[0], f[1]), f[2])
-            hi = np.maximum(np.maximum(f[0], f[1]), f[2])
-            return np.maximum(-((HALF - lo) // SUBPIXEL), 0), np.minimum((hi - HALF) // SUBPIXEL, size - 1)
-
-        column_lo, column_hi = centre_range(fx, self.width)
-        row_lo, row_hi = centre_range(fy, self.height)
-        rows = np.where(column_hi >= column_lo, np.maximum(row_hi - row_lo + 1, 0), 0)
-        owner = np.repeat(np.arange(len(rows)), rows)  # one repeat; the rest gathered through it (see _lay_out)
-        row = np.take(row_lo - (np.cumsum(rows) - rows), owner) + np.arange(len(owner))
-        return owner, row, np.take(column_lo, owner), np.take(column_hi, owner)
 
     def blocks(self) -> list[slice]:
         """The planned rows cut into blocks of at most ``candidates`` texels (counting each
@@ -178,7 +178,26 @@ class UVRaster:
         b2 = np.take(start2, span) + np.take(m[3], span) * step
         texel = np.take(j * self.width + lo, span) + step
         bary = np.stack([1.0 - b1 - b2, b1, b2]).T  # (S, 3) view of (3, S): columns contiguous
-        return TexelSamples(texel, np.take(self.triangles[tri], span), bary)
+        return TexelSamples(texel, np.take(tri, span), bary)
+
+
+def _centre_range(f: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """First and last texel index whose centre (256·k + 128) lies inside the corners' range
+    (3, t), clamped to the image (first > last: none)."""
+    lo = np.minimum(np.minimum(f[0], f[1]), f[2])
+    hi = np.maximum(np.maximum(f[0], f[1]), f[2])
+    return np.maximum(-((HALF - lo) // SUBPIXEL), 0), np.minimum((hi - HALF) // SUBPIXEL, size - 1)
+
+
+def _plan_rows(ranges: np.ndarray, degenerate: np.ndarray):
+    """Every (triangle, row) pair whose row of texel centres meets the triangle's box, in
+    triangle order: the owner triangle, the row, and the box's first and last column.
+    Triangles of zero UV area (``degenerate``) cover nothing and have no rows."""
+    column_lo, column_hi, row_lo, row_hi = ranges
+    rows = np.where((column_hi >= column_lo) & ~degenerate, np.maximum(row_hi - row_lo + 1, 0), 0)
+    owner = np.repeat(np.arange(len(rows)), rows)  # one repeat; the rest gathered through it (see _lay_out)
+    row = np.take(row_lo - (np.cumsum(rows) - rows), owner) + np.arange(len(owner))
+    return owner, row, np.take(column_lo, owner), np.take(column_hi, owner)
 
 
 def _edge_functions(fx: np.ndarray, fy: np.ndarray):

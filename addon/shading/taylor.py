@@ -42,7 +42,7 @@ from .illumination import Lighting, attenuation, light_vectors, spot_cone
 from .materials import Materials
 from .mesh import FloatArray, IntArray
 from .specular import specular_cosine, uses
-from .vectors import cm_add, cm_dot, cm_unit
+from .vectors import cm_add, cm_dot, cm_matvec, cm_unit
 
 # Samples are shaded in chunks so that the float64 temporaries (about 25 rows of CHUNK
 # numbers with two lights) stay a few tens of MB.
@@ -455,14 +455,14 @@ class _Plan:
             weights = il * self.kd_od[:, None]
             if self.specular_on:
                 weights = np.concatenate([weights, il * self.ks_os[:, None]], axis=1)
-            color = np.einsum("ik,kn->in", weights, factors)  # not BLAS (vectors.py)
+            color = cm_matvec(weights, factors)  # BLAS on this thread (vectors.py)
             color += self.ambient
             return color
-        color = np.einsum("ik,kn->in", il, factors[:lights])
+        color = cm_matvec(il, factors[:lights])
         color *= g[self.kd_od]
         color += g[self.ambient]
         if self.specular_on:
-            specular = np.einsum("ik,kn->in", il, factors[lights:])
+            specular = cm_matvec(il, factors[lights:])
             specular *= g[self.ks_os]
             color += specular
         return color
@@ -474,12 +474,12 @@ class _Plan:
             return ka_ia * od
         lights = len(self.terms)
         il = np.stack(self.colors, axis=1)  # (3, lights)
-        color = np.einsum("ik,kn->in", il, factors[:lights])
+        color = cm_matvec(il, factors[:lights])
         color *= kd
         color += ka_ia
         color *= od
         if self.specular_on:
-            specular = np.einsum("ik,kn->in", il, factors[lights:])
+            specular = cm_matvec(il, factors[lights:])
             specular *= self.ks_os[:, None] if self.single else g[self.ks_os]
             color += specular
         return color

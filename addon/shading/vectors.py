@@ -35,9 +35,10 @@ def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
 # against 12–15 ms without (13–16 ms with OPENBLAS_NUM_THREADS=1), the process burning two
 # cores for one core's work. Dot products go through ``einsum`` (its own loop, on the calling
 # thread); matrix products through BLAS in column blocks small enough that OpenBLAS runs
-# them on the calling thread (M·N·K ≤ 65536·4, its gemm threshold): 2.7 ms at 1M columns
-# against 6.3 for einsum and 1.4 for one threaded call.
-MATVEC_COLUMNS = 1 << 14
+# them on the calling thread (M·N·K ≤ 65536·4, its gemm threshold): 2.2 ms at 1M columns
+# of a 3×3 product against 6.3 for einsum and 1.4 for one threaded call. (A 1×3 product is
+# a gemv, threaded from a few thousand columns: dot products are einsum's, 1.9 ms at 1M.)
+GEMM_SINGLE_THREAD = 65536 * 4
 
 
 def cm_dot(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -52,14 +53,17 @@ def cm_dot(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def cm_matvec(m: FloatArray, v: FloatArray) -> FloatArray:
-    """``m·v`` for a (k, 3) matrix and (3, N) vectors (or one (3,) vector): (k, N) or (k,),
-    without BLAS (see above)."""
-    m = np.asarray(m, np.float64)
+    """``m·v`` for a small (k, j) matrix and (j, N) columns (or one (j,) vector): (k, N) or
+    (k,), in column blocks OpenBLAS runs on the calling thread (see above)."""
+    m = np.asarray(m)
     if v.ndim == 1:
         return m @ v
+    if m.shape[0] == 1:  # numpy hands a one-row product to gemv, threaded at any block size
+        return np.einsum("ij,jn->in", m, v)
+    columns = max(GEMM_SINGLE_THREAD // (m.shape[0] * m.shape[1]) // 1024 * 1024, 1024)
     out = np.empty((m.shape[0], v.shape[1]), np.result_type(m, v))
-    for start in range(0, v.shape[1], MATVEC_COLUMNS):
-        part = slice(start, start + MATVEC_COLUMNS)
+    for start in range(0, v.shape[1], columns):
+        part = slice(start, start + columns)
         np.matmul(m, v[:, part], out=out[:, part])
     return out
 
