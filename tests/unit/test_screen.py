@@ -291,3 +291,20 @@ def test_fit_stays_inside_the_view_and_bounds_stop_at_its_edges():
     assert fit_window((0.9, 0.4, 1.0, 0.5)) == pytest.approx((0.89, 0.395, 1.0, 0.505))  # pushed back inside
     assert fit_window((0.0, 0.0, 1.0, 1.0)) == (0.0, 0.0, 1.0, 1.0)
     assert visible_bounds(camera, [quad(lambda x, y: 9.0)]) is None  # behind the camera
+
+
+def test_a_sliver_clipped_at_the_near_plane_stays_behind_it():
+    """Hypothesis's find: a corner 6e-5 from the camera, clipped at near = 1e-3, leaves a
+    sliver whose pixel centre lies a snap outside it; its weights once extrapolated 1/depth
+    to 0.98855·near, in front of the near plane."""
+    world_to_camera = np.array([
+        [-6.7471270871142996e-01, 7.0020460197927570e-01, -2.3340153399309188e-01, 1.4004092039585514e-05],
+        [7.0020460197927570e-01, 5.0724143784028741e-01, -5.0241381261342899e-01, 3.0144828756805744e-05],
+        [-2.3340153399309188e-01, -5.0241381261342899e-01, -8.3252872912885656e-01, 4.9951723747731400e-05],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+    camera = Camera(world_to_camera, perspective=True, width=6, height=19, near=1e-3,
+                    frame=(-0.6666666666666666, 0.6666666666666666, -8.412968503004146, 8.850468503004146))
+    samples = rasterize(camera, np.array([[[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [2.0, 0.0, 0.0]]]))
+    assert len(samples.depth) and samples.depth.min() >= camera.near * (1 - 1e-9)
+    assert np.allclose(samples.bary.sum(axis=1), 1.0)
