@@ -22,7 +22,6 @@ from .errors import BakeError
 from .shading.models import MODELS, Surface
 from .shading.normals import (
     WEIGHTINGS,
-    face_and_vertex_normals,
     face_normals,
     face_subset,
     fan_normals,
@@ -303,7 +302,8 @@ def prepare_surface(
             corners = fan_normals(arrays.mesh, fans, options.weighting, faces, fallback=arrays.fallback_normals)
             shaded = replace(arrays.mesh, corner_normals=corners)
         else:
-            faces, normals, _ = face_and_vertex_normals(arrays.mesh, options.weighting, fallback=arrays.fallback_normals)
+            # Face normals only into the vertex sums: no smooth model reads them afterwards.
+            normals, _ = vertex_normals(arrays.mesh, options.weighting, fallback=arrays.fallback_normals)
     clock.lap("normals")
     if options.light_only:  # Od = Os = 1: no texture either
         materials, surface_textures = arrays.materials.light_only(), None

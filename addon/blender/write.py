@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 
 from ..errors import BakeError
-from ..shading.color import srgb_encode
+from ..shading.color import opaque_rgba, srgb_encode
 from .scene import PREVIEW_STASH, PREVIEW_TAG, is_preview_material
 
 COLOR_TYPES = ("FLOAT_COLOR", "BYTE_COLOR")
@@ -49,9 +49,7 @@ class StagedAttribute:
         if color_type not in COLOR_TYPES:
             raise ValueError(f"unknown colour type {color_type!r}")
         check_attribute_name(mesh, name)
-        rgba = np.empty((len(rgb), 4), np.float32)
-        rgba[:, 3] = 1.0
-        rgba[:, :3] = srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb
+        rgba = opaque_rgba(srgb_encode(rgb) if color_type == "BYTE_COLOR" else rgb)
         self.mesh, self.name = mesh, name
         staging = mesh.color_attributes.new(_unused_name(mesh), color_type, domain)
         self.staging = staging.name

@@ -12,6 +12,22 @@ def srgb_encode(linear: ArrayLike) -> NDArray[np.float64]:
     return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
 
 
+# One float32 RGBA texel or colour as a record: 12 bytes of RGB, then alpha.
+_RGBA = np.dtype({"names": ["rgb", "a"], "formats": ["V12", "<f4"], "offsets": [0, 12], "itemsize": 16})
+
+
+def opaque_rgba(rgb: ArrayLike) -> NDArray[np.float32]:
+    """(N, 4) float32 ``(rgb, 1)`` of (N, 3) colours. Copied as 12-byte records, not as an
+    (N, 3) block into an (N, 4) one, whose inner loop of three floats is ~3× slower
+    (1M colours: 2.8 ms against 8.1, measured)."""
+    rgb = np.ascontiguousarray(rgb, np.float32).reshape(-1, 3)
+    rgba = np.empty((len(rgb), 4), np.float32)
+    records = rgba.view(_RGBA).reshape(-1)
+    records["rgb"] = rgb.view("V12").reshape(-1)
+    records["a"] = 1.0
+    return rgba
+
+
 def srgb_decode(encoded: ArrayLike) -> NDArray[np.float64]:
     """Inverse of :func:`srgb_encode`."""
     c = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)

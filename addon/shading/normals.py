@@ -15,8 +15,8 @@ from typing import Literal
 import numpy as np
 
 from .mesh import FloatArray, IntArray, MeshArrays
-from .parallel import map_chunks
-from .vectors import cm_cross, cm_dot, cm_gather, cm_unit, normalize
+from .parallel import chunk_slices
+from .vectors import cm_cross, cm_dot, cm_gather, normalize
 
 Weighting = Literal["UNIFORM", "AREA", "ANGLE"]
 WEIGHTINGS: tuple[Weighting, ...] = ("UNIFORM", "AREA", "ANGLE")
@@ -126,58 +126,71 @@ def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
 WINDOW_SPAN = 8
 
 
-def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> tuple[FaceNormals, FloatArray | None]:
+def _fused_pass(
+    mesh: MeshArrays, size: int, weighting: Weighting | None, keep_faces: bool = True
+) -> tuple[FaceNormals | None, FloatArray | None]:
     """Face normals of a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
-    :data:`FACE_CHUNK` faces on the thread pool; with ``weighting`` (UNIFORM or AREA), each
-    chunk also adds ``w_f·N_f`` (and, for AREA, ``w_f``) into its vertices' sums while its
-    normals are in cache. Returns the face normals and the (3 or 4, V) sums (None without
-    ``weighting``)."""
+    :data:`FACE_CHUNK` faces; with ``weighting`` (UNIFORM or AREA), each chunk also adds
+    ``w_f·N_f`` (and, for AREA, ``w_f``) into its vertices' sums while its normals are in
+    cache. Returns the face normals (None unless ``keep_faces``: then no chunk's normals
+    outlive it) and the (3 or 4, V) sums (None without ``weighting``).
+
+    One chunk at a time, on the calling thread: ``np.bincount`` holds the GIL, and on the
+    thread pool the chunks' small passes then wait on each other (1M-quad grid in a bake,
+    bpy 5.0.1, 2 cores: 152–170 ms on two threads against 107–127 ms on one). Only one
+    chunk's window is alive at once: at 1M faces fresh memory costs as much as arithmetic.
+    """
     count, points = mesh.face_count, mesh.points
     corners = mesh.corner_verts.reshape(count, size)
-    vectors, areas = np.empty((3, count)), np.empty(count)
+    vectors, areas = (np.empty((3, count)), np.empty(count)) if keep_faces else (None, None)
     rows = 4 if weighting == "AREA" else 3
 
     def chunk(part: slice):
         ring = corners[part]
-        vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, ring), mesh.mirrored)
+        unit, area = _unit_and_area(*_newell_closed_form(points, ring), mesh.mirrored)
+        if keep_faces:
+            vectors[:, part], areas[part] = unit, area
         if weighting is None:
             return None
         lo, hi = int(ring.min()), int(ring.max()) + 1
         if hi - lo > WINDOW_SPAN * ring.size:
-            return part
-        return lo, _chunk_sums(ring - lo, vectors[:, part], areas[part], weighting, hi - lo)
+            return part, _chunk_sums(ring, unit, area, weighting, mesh.vertex_count, sparse=True)
+        return lo, _chunk_sums(ring - lo, unit, area, weighting, hi - lo)
 
-    parts = map_chunks(chunk, count, FACE_CHUNK)
-    faces = FaceNormals(vectors, areas)
-    if weighting is None:
-        return faces, None
-    sums = np.zeros((rows, mesh.vertex_count))
+    sums = np.zeros((rows, mesh.vertex_count)) if weighting is not None else None
     scattered = []
-    for part in parts:
-        if isinstance(part, slice):
-            scattered.append(part)
+    for part in chunk_slices(count, FACE_CHUNK):
+        result = chunk(part)
+        if result is None:
+            continue
+        where, local = result
+        if isinstance(where, slice):
+            scattered.append(local)
         else:
-            lo, local = part
-            sums[:, lo : lo + local.shape[1]] += local
-    if scattered:
-        picked = np.concatenate([np.arange(p.start, p.stop) for p in scattered])
-        sums += _chunk_sums(corners[picked], vectors[:, picked], areas[picked], weighting, mesh.vertex_count)
-    return faces, sums
+            sums[:, where : where + local.shape[1]] += local
+    for index, weights in scattered:  # chunks with no window, summed over the whole mesh, in order
+        for k in range(rows):
+            sums[k] += np.bincount(index, weights[k], minlength=mesh.vertex_count)
+    return (FaceNormals(vectors, areas) if keep_faces else None), sums
 
 
-def _chunk_sums(ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting, bins: int) -> FloatArray:
+def _chunk_sums(
+    ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting, bins: int, sparse: bool = False
+):
     """``Σ w_f·N_f`` (and, for AREA, ``Σ w_f``) into ``bins`` vertices from faces whose
     corners are the rows of ``ring`` (F, size): one bincount per row over every corner,
-    taken column by column (each face's values repeated by a block copy, not per item)."""
+    taken column by column (each face's values repeated by a block copy, not per item).
+    ``sparse``: return the corners and their weights instead, to be counted later."""
     size = ring.shape[1]
     index = np.ascontiguousarray(ring.T).ravel()
     rows = [vectors[k] * areas for k in range(3)] + [areas] if weighting == "AREA" else list(vectors)
-    spread = np.empty((size, len(ring)))
-    sums = np.empty((len(rows), bins))
+    spread = np.empty((len(rows), size, len(ring)))
     for k, row in enumerate(rows):
-        spread[:] = row  # each corner column takes its face's value
-        sums[k] = np.bincount(index, spread.ravel(), minlength=bins)
-    return sums
+        spread[k] = row  # each corner column takes its face's value
+    spread = spread.reshape(len(rows), -1)
+    if sparse:
+        return index, spread
+    return np.stack([np.bincount(index, weights, minlength=bins) for weights in spread])
 
 
 def _newell_closed_form(points: FloatArray, corners: np.ndarray) -> tuple[FloatArray, FloatArray]:
@@ -234,27 +247,29 @@ def _total_weight(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, gr
 
 
 def _averaged(
-    mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int
-) -> tuple[FloatArray, np.ndarray, FaceNormals]:
+    mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int,
+    keep_faces: bool = True,
+) -> tuple[FloatArray, np.ndarray, FaceNormals | None]:
     """``Σ w_f·N_f / |Σ w_f·N_f|`` over the corners of each of ``count`` groups (``groups``:
     the group of every corner); returns the (count, 3) unit normals (zero where the sum
-    cancelled), the mask of the groups whose sum cancelled, and the face normals."""
+    cancelled), the mask of the groups whose sum cancelled, and the face normals (None
+    when ``keep_faces`` is off and the fused pass ran: nothing else asked for them)."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
     size = _uniform_size(mesh)
     if faces is None and weighting != "ANGLE" and size in (3, 4) and groups is mesh.corner_verts:
-        faces, sums = _fused_pass(mesh, size, weighting)
+        faces, sums = _fused_pass(mesh, size, weighting, keep_faces)
         total = sums[3] if weighting == "AREA" else 1.0
         sums = sums[:3]
     else:
         faces = faces if faces is not None else face_normals(mesh)
         sums = _corner_sums(mesh, weighting, faces, groups, count)
         total = _total_weight(mesh, weighting, faces, groups, count)
-    unit, length = cm_unit(sums)
-    normals = unit.T
+    # Normalised in place: a (3, V) array fewer to fault in.
+    length = np.sqrt(np.einsum("ij,ij->j", sums, sums))
     cancelled = length <= CANCELLED * total
-    normals[cancelled] = 0.0
-    return normals, cancelled, faces
+    sums /= np.where(cancelled, np.inf, length)  # a cancelled sum becomes zero
+    return sums.T, cancelled, faces
 
 
 def _corner_sums(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, groups: IntArray, count: int) -> FloatArray:
@@ -290,7 +305,9 @@ def vertex_normals(
     only degenerate faces around them). Those take ``fallback`` (Blender's vertex normal;
     a callable is only called when needed) where given, else stay zero.
     """
-    _, normals, fell_back = face_and_vertex_normals(mesh, weighting, faces, fallback)
+    normals, fell_back, _ = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count, keep_faces=False)
+    if fallback is not None and fell_back.any():
+        normals[fell_back] = _fallback(fallback)[fell_back]
     return normals, fell_back
 
 

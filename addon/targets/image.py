@@ -22,7 +22,7 @@ from ..blender import scene as read
 from ..errors import BakeError
 from ..shading import parallel, raster_cache
 from ..shading import udim as udim_tiles
-from ..shading.color import byte_cost
+from ..shading.color import byte_cost, opaque_rgba
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS, add_fallback, describe_fallback
 from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
@@ -266,18 +266,8 @@ class TexelCounts:
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
 
 
-def opaque(colors: np.ndarray) -> np.ndarray:
-    """(S, 4) float32 RGBA of (S, 3) colours, alpha 1: made on the worker that shaded them,
-    so the main thread, which stores chunks one after another, only scatters (the strided
-    copy costs twice the scatter: 6 against 3 ns a texel, measured at 4096²)."""
-    block = np.empty((len(colors), 4), np.float32)
-    block[:, :3] = colors
-    block[:, 3] = 1.0
-    return block
-
-
 def store_texels(rgba: np.ndarray, texel: np.ndarray, block: np.ndarray) -> None:
-    """``rgba[texel] = block`` for (S, 4) float32 ``block`` (:func:`opaque`), scattering whole
+    """``rgba[texel] = block`` for (S, 4) float32 ``block`` (``opaque_rgba``), scattering whole
     16-byte texels: numpy moves one record per index instead of four floats, ~3× faster
     (measured at 4096²)."""
     rgba.view(TEXEL).reshape(-1)[texel] = block.view(TEXEL).reshape(-1)
@@ -332,7 +322,9 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
         start = time.perf_counter()
         chunks = block if layout is not None else raster.block_samples(block)
         rastered = time.perf_counter()
-        shaded = [(chunk, opaque(shader(chunk.triangle, chunk.bary))) for chunk in chunks]
+        # Made opaque here, on the worker: the main thread, which stores the chunks one after
+        # another, then only scatters them.
+        shaded = [(chunk, opaque_rgba(shader(chunk.triangle, chunk.bary))) for chunk in chunks]
         return shaded, rastered - start, time.perf_counter() - rastered
 
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.

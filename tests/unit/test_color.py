@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from addon.shading.color import cmyk_to_rgb, readout, rgb_to_cmyk, srgb_decode, srgb_encode, to_bytes
+from addon.shading.color import cmyk_to_rgb, opaque_rgba, readout, rgb_to_cmyk, srgb_decode, srgb_encode, to_bytes
 
 
 def test_srgb_known_values_and_round_trip():
@@ -62,3 +62,13 @@ def test_byte_cost_counts_the_clipped_values_and_the_largest_quantisation_error(
     decoded = np.where(codes <= 0.04045, codes / 12.92, ((codes + 0.055) / 1.055) ** 2.4)
     widest = np.diff(decoded).max()
     assert 0.45 * widest <= worst <= 0.51 * widest
+
+
+def test_opaque_rgba_is_the_colours_with_alpha_one():
+    rgb = np.random.default_rng(5).random((1001, 3)).astype(np.float32)
+    rgba = opaque_rgba(rgb)
+    assert rgba.dtype == np.float32 and rgba.shape == (1001, 4)
+    np.testing.assert_array_equal(rgba[:, :3], rgb)
+    np.testing.assert_array_equal(rgba[:, 3], 1.0)
+    np.testing.assert_array_equal(opaque_rgba(rgb.astype(np.float64)[::2]), rgba[::2])  # any layout, any float
+    assert opaque_rgba(np.zeros((0, 3))).shape == (0, 4)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from addon.shading.mesh import MeshArrays
 from addon.shading import normals as normals_module
+from addon.shading.mesh import MeshArrays
 from addon.shading.normals import (
     _components,
     _corner_sums,
