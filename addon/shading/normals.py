@@ -138,7 +138,8 @@ def _fused_pass(
     One chunk at a time, on the calling thread: ``np.bincount`` holds the GIL, and on the
     thread pool the chunks' small passes then wait on each other (1M-quad grid in a bake,
     bpy 5.0.1, 2 cores: 152–170 ms on two threads against 107–127 ms on one). Only one
-    chunk's window is alive at once: at 1M faces fresh memory costs as much as arithmetic.
+    chunk's window is alive at once (fresh memory is not free: filling a new 64 MB array
+    took 12.1 ms here against 7.9 ms for one that exists).
     """
     count, points = mesh.face_count, mesh.points
     corners = mesh.corner_verts.reshape(count, size)
