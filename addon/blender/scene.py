@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.materials import Material, Materials
 from ..shading.mesh import MeshArrays
-from ..shading.vectors import cm_matvec, cm_unit, normalize
+from ..shading.vectors import cm_matvec, normalize
 from .textures import diffuse_source
 
 
@@ -35,7 +35,7 @@ def world_matrix(obj) -> np.ndarray:
 
 def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``P = M·p`` for (N, 3) points, as a (N, 3) view of a channel-major result."""
-    world = cm_matvec(matrix[:3, :3], points.T.astype(np.float64))
+    world = cm_matvec(matrix[:3, :3], points.T)  # float32 in, float64 out, block by block
     world += matrix[:3, 3:4]
     return world.T
 
@@ -43,8 +43,10 @@ def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 def normals_to_world(normals: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``N = normalize(M3⁻ᵀ·n)`` for (N, 3) normals, as a (N, 3) view of a channel-major
     result (one 3×3 by 3×N product, then unit columns: ~5× faster than rows at 1M)."""
-    world = cm_matvec(np.linalg.inv(matrix[:3, :3]).T, np.asarray(normals).T.astype(np.float64))
-    return cm_unit(world)[0].T
+    world = cm_matvec(np.linalg.inv(matrix[:3, :3]).T, np.asarray(normals).T)
+    length = np.sqrt(np.einsum("ij,ij->j", world, world))
+    world /= np.where(length > 0.0, length, 1.0)  # in place: no second (3, N) array; zero stays zero
+    return world.T
 
 
 def normals_to_object(normals: np.ndarray, matrix: np.ndarray) -> np.ndarray:

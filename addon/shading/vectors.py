@@ -56,15 +56,17 @@ def cm_matvec(m: FloatArray, v: FloatArray) -> FloatArray:
     """``m·v`` for a small (k, j) matrix and (j, N) columns (or one (j,) vector): (k, N) or
     (k,), in column blocks OpenBLAS runs on the calling thread (see above)."""
     m = np.asarray(m)
-    if v.ndim == 1:
-        return m @ v
+    if v.ndim == 1 or m.ndim != 2 or not m.size:
+        return m @ v  # one vector, or nothing to multiply: no threads either way
     if m.shape[0] == 1:  # numpy hands a one-row product to gemv, threaded at any block size
         return np.einsum("ij,jn->in", m, v)
-    columns = max(GEMM_SINGLE_THREAD // (m.shape[0] * m.shape[1]) // 1024 * 1024, 1024)
+    columns = max(GEMM_SINGLE_THREAD // m.size, 1)  # M·N·K ≤ the threshold for any shape
     out = np.empty((m.shape[0], v.shape[1]), np.result_type(m, v))
     for start in range(0, v.shape[1], columns):
         part = slice(start, start + columns)
-        np.matmul(m, v[:, part], out=out[:, part])
+        # A block made contiguous first: numpy's matmul takes a slow loop of its own for a
+        # (3, n) block of a transposed (n, 3) array (1M columns: 7.6 ms against 2.5).
+        np.matmul(m, np.ascontiguousarray(v[:, part]), out=out[:, part])
     return out
 
 

@@ -33,6 +33,18 @@ def test_blocks_stay_below_openblas_threading_threshold():
     finally:
         np.matmul = restore
     assert calls and max(calls) <= vectors.GEMM_SINGLE_THREAD and sum(calls) == 9 * 100_000
+    calls.clear()
+    np.matmul = spy  # a wide matrix (fast Phong's weights with many lights): blocks still under it
+    try:
+        cm_matvec(np.ones((3, 128)), np.zeros((128, 5000)))
+    finally:
+        np.matmul = restore
+    assert calls and max(calls) <= vectors.GEMM_SINGLE_THREAD
+
+
+def test_degenerate_shapes_multiply_as_numpy_does():
+    assert cm_matvec(np.zeros((3, 0)), np.zeros((0, 7))).shape == (3, 7)
+    np.testing.assert_array_equal(cm_matvec(np.ones(3), np.ones((3, 4))), [3.0, 3.0, 3.0, 3.0])
 
 
 def test_dot_products_of_constant_and_per_column_vectors():
