@@ -120,9 +120,9 @@ def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
 
 # A chunk of faces adds its normals into the window of vertex indices its corners span
 # (meshes number neighbouring vertices alike, so a window is a few times the chunk): its
-# sums stay in cache and the chunks' windows are added in order, the same on any number of
-# threads. A chunk whose window would span more than this many of its corners (a mesh
-# numbered at random) is summed over the whole mesh instead, after the others.
+# sums stay in cache and the chunks' windows are added in order. A chunk whose window would
+# span more than this many of its corners (a mesh numbered at random) is summed over the
+# whole mesh instead, after the others, in order too.
 WINDOW_SPAN = 8
 
 
