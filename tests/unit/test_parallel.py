@@ -84,6 +84,44 @@ def test_illumination_is_bit_identical_on_several_threads(threads):
     np.testing.assert_array_equal(many, one)
 
 
+@pytest.mark.parametrize("threads", THREADS)
+def test_raster_set_up_and_fast_phong_are_bit_identical_on_several_threads(threads, monkeypatch):
+    """The raster's per-triangle set-up runs in chunks on the pool (fast Phong's stays on one
+    thread: on two it measured slower, 166 against 144 ms on the bench sphere): the same
+    texels, fallbacks and colours on one thread and on several."""
+    import addon.shading.raster as raster_module
+    import addon.shading.taylor as taylor_module
+    import addon.shading.taylor_error as taylor_error_module
+    from addon.shading.models import FastPhongShader, Surface
+
+    monkeypatch.setattr(raster_module, "SETUP_TRIANGLES", 101)
+    monkeypatch.setattr(taylor_module, "SETUP_CHUNK", 53)
+    monkeypatch.setattr(taylor_error_module, "CHUNK", 61)
+    mesh = wavy_grid(30, triangles=True)
+    count = mesh.face_count
+    triangles = np.arange(count * 3).reshape(-1, 3)  # each triangle is its face: corners 3k, 3k+1, 3k+2
+    lighting = Lighting(lights=(Light("POINT", position=(0.3, 0.2, 0.6)), Light("SUN", axis=(0, 1, 1))),
+                        viewer=Viewer(position=(0, -1, 2)), attenuation=(1, 0.5, 0.2))
+    normals, _ = vertex_normals(mesh)
+    uv = (mesh.positions[:, :2][mesh.corner_verts] + 1.0) / 2.0
+
+    def bake():
+        surface = Surface(mesh, Materials.from_list([Material()]), lighting, normals, triangles, np.arange(count))
+        shader = FastPhongShader(surface)
+        chunks = list(UVRaster(uv[triangles], 64, 64).chunks())
+        return shader.exact, [(c.texel, shader(c.triangle, c.bary)) for c in chunks]
+
+    with parallel.using(1):
+        exact1, one = bake()
+    with parallel.using(threads):
+        exact, many = bake()
+    np.testing.assert_array_equal(exact, exact1)
+    assert 0 < np.count_nonzero(exact) < count  # a close point light: some fall back, not all
+    for (t1, c1), (t, c) in zip(one, many, strict=True):
+        np.testing.assert_array_equal(t, t1)
+        np.testing.assert_array_equal(c, c1)
+
+
 def random_uv_triangles(count: int) -> np.ndarray:
     centres = rng.uniform(-0.05, 1.05, size=(count, 1, 2))
     return centres + rng.normal(scale=0.03, size=(count, 3, 2))
