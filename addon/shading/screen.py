@@ -21,6 +21,7 @@ import numpy as np
 
 from .mesh import FloatArray, IntArray
 from .raster import UVRaster
+from .vectors import cm_matvec
 
 Frame = tuple[float, float, float, float]  # left, right, bottom, top
 
@@ -83,7 +84,7 @@ class Camera:
     def to_camera(self, points: FloatArray) -> FloatArray:
         """(N, 3) world points → camera space."""
         m = np.asarray(self.world_to_camera, np.float64)
-        return np.asarray(points, np.float64) @ m[:3, :3].T + m[:3, 3]
+        return cm_matvec(m[:3, :3], np.asarray(points, np.float64).T).T + m[:3, 3]  # no threaded BLAS (vectors.py)
 
     def project_camera(self, camera: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(N, 3) camera-space points → (N, 2) image coordinates and (N,) depth (> 0 in front)."""
@@ -190,7 +191,7 @@ def _clip_polygons(polygons: FloatArray, counts: IntArray, plane: FloatArray) ->
     valid = slot < counts[:, None]
     following = np.where(slot + 1 < counts[:, None], slot + 1, 0)
     after = np.take_along_axis(polygons, following[..., None], axis=1)
-    d = polygons[..., :3] @ plane[:3] + plane[3]
+    d = np.einsum("...i,i->...", polygons[..., :3], plane[:3]) + plane[3]
     d_after = np.take_along_axis(d, following, axis=1)
     inside, inside_after = d >= 0.0, d_after >= 0.0
     crosses = valid & (inside != inside_after)
@@ -259,31 +260,22 @@ def rasterize(camera: Camera, corners: FloatArray) -> PixelSamples:
         over_z = screen_bary / corner_depth
         inverse_depth = over_z.sum(axis=1)
         piece_bary = over_z / inverse_depth[:, None]
+        sample_depth = 1.0 / inverse_depth
     else:
         piece_bary = screen_bary
-    sample_depth = _depth_on_triangle(screen_bary, corner_depth, camera.perspective)
+        sample_depth = (screen_bary * corner_depth).sum(axis=1)
+    # Coverage is decided on corners snapped to 1/256 pixel and the weights come from the
+    # unsnapped ones, so a centre a snap outside its triangle has a weight a little below 0:
+    # its depth is the plane's, extrapolated, as GL's would be. Next to a piece clipped at
+    # the near plane that can reach in front of it (found by hypothesis: 0.98855·near, a
+    # corner 6e-5 from the camera): such a depth is the near plane's.
+    np.maximum(sample_depth, camera.near, out=sample_depth)
     bary = piece_bary
     is_piece = np.flatnonzero(piece >= clipped.whole)
     if len(is_piece):  # weights of the piece's corners → weights of the original corners
         bary = piece_bary.copy()
         bary[is_piece] = np.einsum("sk,skm->sm", piece_bary[is_piece], clipped.weights[piece[is_piece] - clipped.whole])
     return PixelSamples(np.concatenate(pixels), clipped.source[piece], bary, sample_depth)
-
-
-def _depth_on_triangle(screen_bary: FloatArray, corner_depth: FloatArray, perspective: bool) -> FloatArray:
-    """Each sample's depth, from its screen weights clamped onto its triangle.
-
-    Coverage is decided on corners snapped to 1/256 pixel and the weights come from the
-    unsnapped ones, so a centre a snap inside a sliver's edge has a weight a little below
-    0. The colours keep those weights (continuous across the edge, as GL interpolates), but
-    the depth is taken on the triangle: on a piece clipped at the near plane, 1/depth's
-    extrapolation would otherwise reach in front of it (found by hypothesis: 0.98855·near,
-    a corner 6e-5 from the camera)."""
-    weights = np.maximum(screen_bary, 0.0)
-    weights /= weights.sum(axis=1, keepdims=True)
-    if perspective:
-        return 1.0 / (weights / corner_depth).sum(axis=1)
-    return (weights * corner_depth).sum(axis=1)
 
 
 def nearest(samples: list[PixelSamples]) -> tuple[list[np.ndarray], np.ndarray]:
