@@ -33,10 +33,10 @@ DEGENERATE_SINE = 1e-6
 # direction, so the vertex keeps its fallback normal, as when the sum is exactly zero.
 CANCELLED = 1e-9
 
-# Faces per chunk of the fused normal pass: its (3, chunk) float64 temporaries stay in the
-# 2 MB cache. Face and vertex normals of a 1M-quad grid, 8 interleaved runs, median (ms):
-# 2^13 131 (1 thread) / 158 (2), 2^14 128 / 132, 2^15 142 / 123, 2^16 142 / 115; of a 100k
-# grid 2^15 12 / 15 (the whole pass at once for 1M faces was 132 ms on one thread).
+# Faces per chunk of the fused normal pass (one thread): its (3, chunk) float64 temporaries
+# stay in the 2 MB cache. Medians of 8 interleaved runs (ms), 1M-quad grid: 2^13 131, 2^14
+# 128, 2^15 142, 2^16 142; 100k grid: 12.6, 13.2, 11.6, 14.8: within this machine's noise of
+# each other (the whole pass at once for 1M faces was 132 ms).
 FACE_CHUNK = 1 << 15
 
 
