@@ -71,8 +71,7 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     """
     size = _uniform_size(mesh)
     if size in (3, 4):
-        faces, _ = _fused_pass(mesh, size, None)
-        return faces
+        return _fused_pass(mesh, size, None)
     count = mesh.face_count
     sizes = mesh.face_sizes
     doubled, scale = np.zeros((3, count)), np.zeros(count)
@@ -126,14 +125,12 @@ def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
 WINDOW_SPAN = 8
 
 
-def _fused_pass(
-    mesh: MeshArrays, size: int, weighting: Weighting | None, keep_faces: bool = True
-) -> tuple[FaceNormals | None, FloatArray | None]:
-    """Face normals of a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
-    :data:`FACE_CHUNK` faces; with ``weighting`` (UNIFORM or AREA), each chunk also adds
-    ``w_f·N_f`` (and, for AREA, ``w_f``) into its vertices' sums while its normals are in
-    cache. Returns the face normals (None unless ``keep_faces``: then no chunk's normals
-    outlive it) and the (3 or 4, V) sums (None without ``weighting``).
+def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> FaceNormals | FloatArray:
+    """One pass over a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
+    :data:`FACE_CHUNK` faces. Without ``weighting``: the face normals. With it (UNIFORM or
+    AREA): the (3, V) sums ``Σ w_f·N_f`` (a fourth row ``Σ w_f`` for AREA), each chunk's
+    normals added into its vertices while in cache and then dropped (no smooth model reads
+    face normals).
 
     One chunk at a time, on the calling thread: ``np.bincount`` holds the GIL, and on the
     thread pool the chunks' small passes then wait on each other (1M-quad grid in a bake,
@@ -141,57 +138,45 @@ def _fused_pass(
     chunk's window is alive at once (fresh memory is not free: filling a new 64 MB array
     took 12.1 ms here against 7.9 ms for one that exists).
     """
-    count, points = mesh.face_count, mesh.points
+    count, points, vertices = mesh.face_count, mesh.points, mesh.vertex_count
     corners = mesh.corner_verts.reshape(count, size)
-    vectors, areas = (np.empty((3, count)), np.empty(count)) if keep_faces else (None, None)
-    rows = 4 if weighting == "AREA" else 3
-
-    def chunk(part: slice):
+    if weighting is None:
+        vectors, areas = np.empty((3, count)), np.empty(count)
+    else:
+        sums = np.zeros((4 if weighting == "AREA" else 3, vertices))
+        scattered = []
+    for part in chunk_slices(count, FACE_CHUNK):
         ring = corners[part]
         unit, area = _unit_and_area(*_newell_closed_form(points, ring), mesh.mirrored)
-        if keep_faces:
-            vectors[:, part], areas[part] = unit, area
         if weighting is None:
-            return None
+            vectors[:, part], areas[part] = unit, area
+            continue
         lo, hi = int(ring.min()), int(ring.max()) + 1
         if hi - lo > WINDOW_SPAN * ring.size:
-            return part, _chunk_sums(ring, unit, area, weighting, mesh.vertex_count, sparse=True)
-        return lo, _chunk_sums(ring - lo, unit, area, weighting, hi - lo)
-
-    sums = np.zeros((rows, mesh.vertex_count)) if weighting is not None else None
-    scattered = []
-    for part in chunk_slices(count, FACE_CHUNK):
-        result = chunk(part)
-        if result is None:
-            continue
-        where, local = result
-        if isinstance(where, slice):
-            scattered.append(local)
+            scattered.append(_corner_weights(ring, unit, area, weighting))
         else:
-            sums[:, where : where + local.shape[1]] += local
+            sums[:, lo:hi] += _counted(*_corner_weights(ring - lo, unit, area, weighting), hi - lo)
+    if weighting is None:
+        return FaceNormals(vectors, areas)
     for index, weights in scattered:  # chunks with no window, summed over the whole mesh, in order
-        for k in range(rows):
-            sums[k] += np.bincount(index, weights[k], minlength=mesh.vertex_count)
-    return (FaceNormals(vectors, areas) if keep_faces else None), sums
+        sums += _counted(index, weights, vertices)
+    return sums
 
 
-def _chunk_sums(
-    ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting, bins: int, sparse: bool = False
-):
-    """``Σ w_f·N_f`` (and, for AREA, ``Σ w_f``) into ``bins`` vertices from faces whose
-    corners are the rows of ``ring`` (F, size): one bincount per row over every corner,
-    taken column by column (each face's values repeated by a block copy, not per item).
-    ``sparse``: return the corners and their weights instead, to be counted later."""
-    size = ring.shape[1]
+def _corner_weights(ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting):
+    """The corners of faces ``ring`` (F, size) column by column, and each corner's ``w_f·N_f``
+    (and, for AREA, ``w_f``) as rows: each face's values repeated by a block copy, not per item."""
     index = np.ascontiguousarray(ring.T).ravel()
     rows = [vectors[k] * areas for k in range(3)] + [areas] if weighting == "AREA" else list(vectors)
-    spread = np.empty((len(rows), size, len(ring)))
+    spread = np.empty((len(rows), ring.shape[1], len(ring)))
     for k, row in enumerate(rows):
         spread[k] = row  # each corner column takes its face's value
-    spread = spread.reshape(len(rows), -1)
-    if sparse:
-        return index, spread
-    return np.stack([np.bincount(index, weights, minlength=bins) for weights in spread])
+    return index, spread.reshape(len(rows), -1)
+
+
+def _counted(index: IntArray, weights: FloatArray, bins: int) -> FloatArray:
+    """Each row of ``weights`` summed into ``bins`` by ``index``: (rows, bins)."""
+    return np.stack([np.bincount(index, row, minlength=bins) for row in weights])
 
 
 def _newell_closed_form(points: FloatArray, corners: np.ndarray) -> tuple[FloatArray, FloatArray]:
@@ -248,18 +233,16 @@ def _total_weight(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, gr
 
 
 def _averaged(
-    mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int,
-    keep_faces: bool = True,
-) -> tuple[FloatArray, np.ndarray, FaceNormals | None]:
+    mesh: MeshArrays, weighting: Weighting, faces: FaceNormals | None, groups: IntArray, count: int
+) -> tuple[FloatArray, np.ndarray]:
     """``Σ w_f·N_f / |Σ w_f·N_f|`` over the corners of each of ``count`` groups (``groups``:
     the group of every corner); returns the (count, 3) unit normals (zero where the sum
-    cancelled), the mask of the groups whose sum cancelled, and the face normals (None
-    when ``keep_faces`` is off and the fused pass ran: nothing else asked for them)."""
+    cancelled) and the mask of the groups whose sum cancelled."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
     size = _uniform_size(mesh)
     if faces is None and weighting != "ANGLE" and size in (3, 4) and groups is mesh.corner_verts:
-        faces, sums = _fused_pass(mesh, size, weighting, keep_faces)
+        sums = _fused_pass(mesh, size, weighting)
         total = sums[3] if weighting == "AREA" else 1.0
         sums = sums[:3]
     else:
@@ -270,7 +253,7 @@ def _averaged(
     length = np.sqrt(np.einsum("ij,ij->j", sums, sums))
     cancelled = length <= CANCELLED * total
     sums /= np.where(cancelled, np.inf, length)  # a cancelled sum becomes zero
-    return sums.T, cancelled, faces
+    return sums.T, cancelled
 
 
 def _corner_sums(mesh: MeshArrays, weighting: Weighting, faces: FaceNormals, groups: IntArray, count: int) -> FloatArray:
@@ -306,25 +289,10 @@ def vertex_normals(
     only degenerate faces around them). Those take ``fallback`` (Blender's vertex normal;
     a callable is only called when needed) where given, else stay zero.
     """
-    normals, fell_back, _ = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count, keep_faces=False)
+    normals, fell_back = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count)
     if fallback is not None and fell_back.any():
         normals[fell_back] = _fallback(fallback)[fell_back]
     return normals, fell_back
-
-
-def face_and_vertex_normals(
-    mesh: MeshArrays,
-    weighting: Weighting = "UNIFORM",
-    faces: FaceNormals | None = None,
-    fallback: FloatArray | Callable[[], FloatArray] | None = None,
-) -> tuple[FaceNormals, FloatArray, np.ndarray]:
-    """:func:`face_normals` (``faces`` when given) and :func:`vertex_normals`: for a mesh of
-    triangles or of quads in one pass, each chunk of faces summed into its vertices while
-    its normals are in cache."""
-    normals, fell_back, faces = _averaged(mesh, weighting, faces, mesh.corner_verts, mesh.vertex_count)
-    if fallback is not None and fell_back.any():
-        normals[fell_back] = _fallback(fallback)[fell_back]
-    return faces, normals, fell_back
 
 
 # --- smooth fans: the mesh's sharp edges and flat faces respected -----------------------------
@@ -407,7 +375,7 @@ def fan_normals(
     """(L, 3) corner normals: ``N = Σ w_f·N_f / |Σ w_f·N_f|`` over the faces of each corner's
     smooth fan (:func:`smooth_fans`), the face average restricted to the fan. A fan whose
     sum is zero takes the ``fallback`` normal of its vertex (Blender's), else stays zero."""
-    normals, cancelled, _ = _averaged(mesh, weighting, faces, np.asarray(fans, np.int64), mesh.corner_count)
+    normals, cancelled = _averaged(mesh, weighting, faces, np.asarray(fans, np.int64), mesh.corner_count)
     corner = np.take(normals, fans, axis=0)
     fell_back = cancelled[fans]
     if fallback is not None and fell_back.any():

@@ -8,10 +8,12 @@ import pytest
 from addon.shading import normals as normals_module
 from addon.shading.mesh import MeshArrays
 from addon.shading.normals import (
+    FaceNormals,
     _components,
     _corner_sums,
+    _newell_closed_form,
     _newell_ngons,
-    face_and_vertex_normals,
+    _unit_and_area,
     face_normals,
     fan_normals,
     smooth_fans,
@@ -251,8 +253,11 @@ def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, tri
     random (chunks summed over the whole mesh): the same normals and sums as spreading every
     face over its corners and counting per vertex, to rounding."""
     mesh = wavy_grid(150, triangles, shuffle)  # > FACE_CHUNK faces as triangles: several chunks
-    faces, normals, fell_back = face_and_vertex_normals(mesh, weighting)
-    reference = face_normals(mesh)
+    faces = face_normals(mesh)  # the fused pass without weights
+    normals, fell_back = vertex_normals(mesh, weighting)  # the fused pass with them
+    size = mesh.corner_count // mesh.face_count
+    closed = _newell_closed_form(mesh.points, mesh.corner_verts.reshape(-1, size))
+    reference = FaceNormals(*_unit_and_area(*closed, mesh.mirrored))  # every face at once
     np.testing.assert_array_equal(faces.vectors, reference.vectors)
     np.testing.assert_array_equal(faces.areas, reference.areas)
     sums = _corner_sums(mesh, weighting, reference, mesh.corner_verts, mesh.vertex_count)
@@ -270,15 +275,17 @@ def test_the_fused_pass_takes_both_ways_and_they_agree(monkeypatch):
     np.testing.assert_allclose(windowed, scattered, atol=1e-14)
     # Degenerate faces and mirroring go through the fused pass as through face_normals.
     flat = mesh.positions * [1.0, 1.0, 0.0]
-    _, upward, _ = face_and_vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts))
-    _, mirrored, _ = face_and_vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts, mirrored=True))
+    upward, _ = vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts))
+    mirrored, _ = vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts, mirrored=True))
     np.testing.assert_allclose(np.abs(upward[:, 2]), 1.0, atol=1e-12)
     np.testing.assert_array_equal(mirrored, -upward)
     # A face squashed to a segment has no normal and no vote, in the fused pass too.
     squashed = flat.copy()
     squashed[mesh.corner_verts[2]] = squashed[mesh.corner_verts[1]]
     squashed[mesh.corner_verts[3]] = squashed[mesh.corner_verts[0]]
-    faces, normals, fell_back = face_and_vertex_normals(MeshArrays(squashed, mesh.corner_verts, mesh.face_starts))
+    squashed_mesh = MeshArrays(squashed, mesh.corner_verts, mesh.face_starts)
+    faces = face_normals(squashed_mesh)
+    normals, fell_back = vertex_normals(squashed_mesh)
     assert faces.areas[0] == 0.0 and not faces.vectors[:, 0].any()
     corner = mesh.corner_verts[0]  # the grid's corner vertex: only in the squashed face
     assert np.flatnonzero(fell_back).tolist() == [corner] and not normals[corner].any()
