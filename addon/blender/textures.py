@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import BakeError
 from ..shading.color import srgb_decode
+from ..shading.materials import rows_in_use
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
 from . import albedo
 from .images import corner_uvs as corner_uvs_of
@@ -314,17 +315,6 @@ def _load_file(path: str, image, material_name: str) -> tuple[np.ndarray, bool, 
 # --- one object's textures -------------------------------------------------------------------
 
 
-def rows_in_use(face_material: np.ndarray, rows: int) -> set[int]:
-    """The material rows that faces use: by one comparison when every face has the first
-    face's row (one slot: a million faces in 0.4 ms), else by counting (np.unique would
-    sort every face: 10 ms a million)."""
-    if not len(face_material):
-        return set()
-    if np.all(face_material == face_material[0]):
-        return {int(face_material[0])}
-    return set(np.flatnonzero(np.bincount(face_material, minlength=rows)).tolist())
-
-
 def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = None):
     """(the core's ``SurfaceTextures`` or None, notes) for ``obj``, whose table rows are
     ``materials`` (``scene.row_materials``), of its (evaluated) ``mesh`` and its
@@ -336,7 +326,7 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
     in Cycles).
     """
     cache = {} if cache is None else cache
-    used = rows_in_use(arrays.face_material, len(materials))
+    used = set(rows_in_use(arrays.face_material, len(materials)).tolist())
     notes: list[str] = []
     textures: list[Texture | None] = [None] * len(materials)
     uv_maps = [0] * len(materials)

@@ -69,14 +69,21 @@ class Materials:
     def shiny(self, rows: IntArray | None = None) -> bool:
         """True when a material in use (all, or those of ``rows``) has a specular term."""
         ks = self.ks
-        if rows is None:
+        if rows is None or not np.any(ks > 0.0):
             return bool(np.any(ks > 0.0))
-        rows = np.asarray(rows, np.int64).ravel()
-        if not len(rows) or not np.any(ks > 0.0):
-            return False
-        if np.all(ks > 0.0):  # every row is shiny: which are used cannot matter (no count of a million rows)
-            return True
-        return bool(np.any(ks[np.bincount(rows, minlength=len(ks)) > 0] > 0.0))
+        return bool(np.any(ks[rows_in_use(rows, len(ks))] > 0.0))
+
+
+def rows_in_use(rows: IntArray, count: int) -> IntArray:
+    """The distinct rows (of ``count``) that ``rows`` names, ascending: by one comparison
+    when every entry is the first one (one material: a million rows in 0.4 ms), else by
+    counting (np.unique would sort them all: 10 ms a million)."""
+    rows = np.asarray(rows, np.int64).ravel()
+    if not len(rows):
+        return rows
+    if np.all(rows == rows[0]):
+        return rows[:1].copy()
+    return np.flatnonzero(np.bincount(rows, minlength=count))
 
 
 @dataclass(frozen=True, eq=False)

@@ -40,6 +40,7 @@ import numpy as np
 
 from .illumination import Lighting, attenuation, light_vectors, spot_cone
 from .materials import Materials
+from .materials import rows_in_use as used_rows
 from .mesh import FloatArray, IntArray
 from .specular import specular_cosine, uses
 from .vectors import cm_add, cm_dot, cm_matvec, cm_unit
@@ -283,7 +284,7 @@ class FastPhong:
         self.material = np.asarray(triangle_material, np.int64).ravel()
         if not (len(centroids) == len(self.material) == self.count):
             raise ValueError("triangle normals, centroids and materials must have one row per triangle")
-        rows_in_use = np.unique(self.material)
+        rows_in_use = used_rows(self.material, len(materials))
         # Without a viewer the specular term cannot be formed; that is an error only for
         # samples that land on a shiny triangle (checked per call), not for the others.
         blind = lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)

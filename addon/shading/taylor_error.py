@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .illumination import Lighting, attenuation, cone_of_cosine, spot_cosine
-from .materials import Materials
+from .materials import Materials, rows_in_use
 from .mesh import FloatArray, IntArray
 from .specular import specular_index
 from .vectors import cm_unit
@@ -167,7 +167,7 @@ def fast_phong_error_bounds(
     out = np.zeros(count)
     if not count or not lighting.lights:
         return out
-    rows = np.unique(material)
+    rows = rows_in_use(material, len(materials))
     od = materials.diffuse if diffuse_max is None else np.maximum(diffuse_max, materials.diffuse)
     table = _MaterialTerms(
         kd_od=materials.kd[:, None] * od, ks_os=materials.ks[:, None] * materials.specular,

@@ -85,3 +85,11 @@ def test_loose_vertices_are_lit_with_material_row_zero():
     _, rows, domain = vertex_samples(mesh, normals)
     assert domain == "POINT"
     assert rows.tolist() == [1, 1, 1, 1, 0]
+
+
+def test_rows_in_use_are_the_distinct_rows_in_order():
+    from addon.shading.materials import rows_in_use
+
+    assert rows_in_use(np.full(1000, 2), 4).tolist() == [2]
+    assert rows_in_use(np.array([3, 0, 3, 1, 0]), 5).tolist() == [0, 1, 3]
+    assert rows_in_use(np.zeros(0, np.int64), 3).tolist() == []
