@@ -96,35 +96,35 @@ class Surface:
         return illuminate(samples, self.materials.at(material_rows, diffuse), self.lighting)
 
     # ``Od`` where a texture gives it: None when no sample is textured (the table's ``Od``
-    # then holds everywhere, and nothing was computed).
+    # then holds everywhere, and nothing was computed: not even the samples' material rows,
+    # 10 ms at 1M corners).
 
     def corner_diffuse(self) -> FloatArray | None:
         """(L, 3) ``Od`` of every face corner, at the corner's UV."""
-        if self.textures is None:  # before the corners' material rows: 10 ms at 1M corners, unused
-            return None
-        return self._diffuse(self.mesh.corner_material, lambda uv, picked: uv[picked])
+        return self._diffuse(lambda: self.mesh.corner_material, lambda uv, picked: uv[picked])
 
     def face_diffuse(self) -> FloatArray | None:
         """(F, 3) ``Od`` of every face at its centroid's UV: the mean of its corners' UVs
         (the centroid is the mean of its vertices; for a triangle, exactly its UV)."""
         mesh = self.mesh
-        return self._diffuse(mesh.face_material, lambda uv, picked: face_means(mesh, uv)[picked])
+        return self._diffuse(lambda: mesh.face_material, lambda uv, picked: face_means(mesh, uv)[picked])
 
     def sample_diffuse(self, triangle: IntArray, bary: FloatArray) -> FloatArray | None:
         """(S, 3) ``Od`` of samples inside triangles, at their barycentrically interpolated UV."""
-        corners = np.asarray(self.triangles, np.int64).reshape(-1, 3)
 
         def uv_at(uv, picked):
-            at = corners[triangle[picked]]
+            at = np.asarray(self.triangles, np.int64).reshape(-1, 3)[triangle[picked]]
             weights = bary[picked]
             return sum(weights[:, k, None] * uv[at[:, k]] for k in range(3))
 
-        return self._diffuse(self.triangle_material[triangle], uv_at)
+        return self._diffuse(lambda: self.triangle_material[triangle], uv_at)
 
-    def _diffuse(self, rows: IntArray, uv_at) -> FloatArray | None:
+    def _diffuse(self, rows: Callable[[], IntArray], uv_at) -> FloatArray | None:
+        """The textured ``Od`` of samples whose material rows ``rows()`` gives (called only
+        when the surface has textures)."""
         if self.textures is None:
             return None
-        return self.textures.diffuse(rows, self.materials.diffuse, uv_at)
+        return self.textures.diffuse(rows(), self.materials.diffuse, uv_at)
 
 
 def face_means(mesh: MeshArrays, per_corner: FloatArray) -> FloatArray:
