@@ -203,53 +203,23 @@ def check_viewer(obj, lighting: SceneLighting) -> None:
     require_viewer(obj, lighting, materials, rows)
 
 
-# Blender's own ANGLE normals are checked at this many vertices (spread evenly) against the
-# spec's, and used only if every one agrees to AGREEMENT: they are float32 (1e-5 to 3e-4 off
-# float64 on well-formed meshes), but on some imported meshes Blender's cached normals are
-# not its own per-face ones at all (beetle.obj: 60 of 1,148 vertices off by up to 0.36;
-# docs/crosschecks.md).
-CHECKED_VERTICES = 4096
-AGREEMENT = 1e-3
-
-
 def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
     """World-space ANGLE vertex normals from Blender's own ``vertex_normals``, where they are
     the spec's: Blender weights each face's Newell normal by its corner angle, as ANGLE does.
-    Not where they differ: a world matrix that is not a similarity changes angles; Blender
-    gives a zero-area face the normal (0, 0, 1) and a vote where the spec gives it none (only
-    faces whose Blender normal is exactly (0, 0, 1) can be such faces, so only they are
-    checked, with Newell's sum in numpy); and a sample of vertices must agree with numpy's
-    normals (:data:`CHECKED_VERTICES`). None: use the numpy path."""
-    if not read.is_similarity(arrays.matrix):
+    Not where they differ (docs/crosschecks.md): a world matrix that is not a similarity
+    changes angles; a mesh with custom normals has for "face normals" the mean of each
+    face's custom corner normals (beetle.obj, an OBJ with normals: exactly that, to the last
+    bit), and its vertex normals follow them; Blender gives a zero-area face the normal
+    (0, 0, 1) and a vote where the spec gives it none (only faces whose Blender normal is
+    exactly (0, 0, 1) can be such faces, so only they are checked, with Newell's sum in
+    numpy). None: use the numpy path."""
+    if not read.is_similarity(arrays.matrix) or mesh.has_custom_normals:
         return None
     blender_faces = read.blender_face_normals(mesh)
     suspects = np.flatnonzero((blender_faces[:, 2] == 1.0) & (blender_faces[:, 0] == 0.0) & (blender_faces[:, 1] == 0.0))
     if len(suspects) and not face_normals(face_subset(arrays.mesh, suspects)).valid.all():
         return None
-    normals = read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
-    spec, checked = sampled_angle_normals(arrays.mesh)
-    if len(checked) and np.abs(normals[checked] - spec).max() > AGREEMENT:
-        return None
-    return normals
-
-
-def sampled_angle_normals(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """The spec's ANGLE normals (numpy) at up to :data:`CHECKED_VERTICES` vertices spread
-    evenly over the mesh, from the faces around them alone; and those vertices."""
-    vertices = np.arange(0, mesh.vertex_count, max(mesh.vertex_count // CHECKED_VERTICES, 1))
-    wanted = np.zeros(mesh.vertex_count, bool)
-    wanted[vertices] = True
-    corners = np.flatnonzero(wanted[mesh.corner_verts])
-    faces = np.unique(np.searchsorted(mesh.face_starts, corners, side="right") - 1)
-    if not len(faces):
-        return np.zeros((0, 3)), vertices[:0]
-    sub = face_subset(mesh, faces)
-    # Only the vertices these faces use, renumbered: the sums then have a few thousand bins, not V.
-    used, local = np.unique(sub.corner_verts, return_inverse=True)
-    normals, cancelled = vertex_normals(replace(sub, positions=mesh.positions[used], corner_verts=local), "ANGLE")
-    at = np.searchsorted(used, vertices)
-    keep = ~cancelled[at]  # a cancelled sum takes Blender's normal anyway
-    return normals[at[keep]], vertices[keep]
+    return read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
 
 
 @dataclass(frozen=True, eq=False)

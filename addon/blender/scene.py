@@ -33,9 +33,18 @@ def world_matrix(obj) -> np.ndarray:
     return np.array(obj.matrix_world, np.float64)
 
 
+def _keeps_axes(matrix: np.ndarray) -> bool:
+    """True when ``M3`` is the identity (a translation at most): the common case of an object
+    whose rotation and scale were applied, whose product would only copy."""
+    return bool(np.array_equal(matrix[:3, :3], np.eye(3)))
+
+
 def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``P = M·p`` for (N, 3) points, as a (N, 3) view of a channel-major result."""
-    world = cm_matvec(matrix[:3, :3], points.T)  # float32 in, float64 out, block by block
+    if _keeps_axes(matrix):  # the product would give the same numbers: a transposing copy (1M: 3 ms against 9)
+        world = np.ascontiguousarray(np.asarray(points).T, dtype=np.float64)
+    else:
+        world = cm_matvec(matrix[:3, :3], points.T)  # float32 in, float64 out, block by block
     world += matrix[:3, 3:4]
     return world.T
 
@@ -45,12 +54,15 @@ def normals_to_world(normals: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     result, a block of columns at a time: each block's product, lengths and quotients stay
     in cache (1M float32 normals, numpy alone: 14 ms against 28 ms for one product and
     three passes over the whole, 11 runs, medians)."""
-    inverse_t = np.linalg.inv(matrix[:3, :3]).T
+    inverse_t = None if _keeps_axes(matrix) else np.linalg.inv(matrix[:3, :3]).T
     columns = np.asarray(normals).reshape(-1, 3).T
     world = np.empty(columns.shape)
     for start in range(0, columns.shape[1], NORMAL_BLOCK):
         part = slice(start, start + NORMAL_BLOCK)
-        block = cm_matvec(inverse_t, columns[:, part])
+        if inverse_t is None:  # only normalised (the product would copy)
+            block = np.ascontiguousarray(columns[:, part], dtype=np.float64)
+        else:
+            block = cm_matvec(inverse_t, columns[:, part])
         length = np.sqrt(np.einsum("ij,ij->j", block, block))
         np.divide(block, np.where(length > 0.0, length, 1.0), out=world[:, part])  # zero stays zero
     return world.T

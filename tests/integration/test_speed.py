@@ -47,19 +47,34 @@ def test_blenders_angle_normals_are_the_specs_on_real_meshes(installed, name):
     assert difference < 1e-4
 
 
-def test_blenders_normals_where_they_are_not_the_specs_are_not_used(installed):
-    """On beetle.obj Blender's cached polygon normals are not its per-face ones (poly.normal),
-    nor Newell's: the check on sampled vertices finds it and the spec's numpy path is used."""
+def test_blenders_normals_of_a_mesh_with_custom_normals_are_not_used(installed):
+    """beetle.obj (an OBJ with normals) has custom normals: Blender's cached polygon normals
+    are then the mean of each face's custom corner normals, not its per-face ones
+    (poly.normal, Newell's), and its vertex normals follow them, so the spec's numpy path
+    is used. With the custom normals cleared, Blender's are the geometric ones again."""
     obj = import_obj("beetle.obj")
-    read = installed("addon.blender.scene")
-    cached = read.blender_face_normals(obj.data)
-    per_face = np.array([tuple(p.normal) for p in obj.data.polygons])
-    assert np.abs(cached - per_face).max() > 0.1  # what was measured; if Blender fixes it, this path may be used again
+    mesh, read = obj.data, installed("addon.blender.scene")
+    assert mesh.has_custom_normals
+    cached = read.blender_face_normals(mesh)
+    per_face = np.array([tuple(p.normal) for p in mesh.polygons])
+    assert np.abs(cached - per_face).max() > 0.1
+    corner = np.empty(len(mesh.loops) * 3, np.float32)
+    mesh.corner_normals.foreach_get("vector", corner)
+    mean = corner.reshape(-1, 3, 3).sum(axis=1)  # beetle is all triangles
+    np.testing.assert_allclose(cached, mean / np.linalg.norm(mean, axis=1, keepdims=True), rtol=0, atol=1e-6)
     spec, blender = spec_and_blender(installed, obj)
     assert blender is None
     surface = installed("addon.surface")
     prepared = surface.prepare_surface(obj, surface.gather(bpy.context, [obj]), surface.NormalOptions(weighting="ANGLE"))
     np.testing.assert_array_equal(prepared.surface.vertex_normals, spec)
+    with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj]):
+        assert bpy.ops.mesh.customdata_custom_splitnormals_clear() == {"FINISHED"}
+    assert not mesh.has_custom_normals
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is not None
+    difference = np.abs(blender - spec).max()
+    print(f"beetle.obj, custom normals cleared: Blender's ANGLE normals − the spec's: max {difference:.2g}")
+    assert difference < 1e-3  # float32 rounding on small faces (docs/crosschecks.md)
 
 
 def test_a_non_uniform_scale_or_a_zero_area_face_takes_the_numpy_path(installed):
@@ -87,6 +102,28 @@ def test_a_non_uniform_scale_or_a_zero_area_face_takes_the_numpy_path(installed)
     surface = installed("addon.surface")
     prepared = surface.prepare_surface(obj, surface.gather(bpy.context, [obj]), surface.NormalOptions(weighting="ANGLE"))
     np.testing.assert_array_equal(prepared.surface.vertex_normals, spec)
+
+
+@pytest.mark.parametrize("axes", ["identity", "rotated and scaled"])
+def test_world_space_positions_and_normals_are_the_matrix_products(installed, axes):
+    """An object whose axes are the world's (rotation and scale applied: the common case)
+    takes a copy instead of the product; with a translation, and with any other matrix, both
+    give ``P = M·p`` and ``N = normalize(M3⁻ᵀ·n)``."""
+    read = installed("addon.blender.scene")
+    rng = np.random.default_rng(7)
+    points = rng.normal(size=(5000, 3)).astype(np.float32)
+    normals = rng.normal(size=(5000, 3)).astype(np.float32)
+    normals[0] = 0.0  # a zero normal stays zero
+    matrix = np.eye(4)
+    matrix[:3, 3] = (3.0, -2.0, 0.5)
+    if axes != "identity":
+        matrix[:3, :3] = np.array(((0.0, -2.0, 0.0), (2.0, 0.0, 0.0), (0.0, 0.0, 3.0)))
+    expected = points.astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+    np.testing.assert_allclose(read.to_world(points, matrix), expected, rtol=0, atol=1e-12)
+    world = normals.astype(np.float64) @ np.linalg.inv(matrix[:3, :3])  # rows: (M3⁻ᵀ·n)ᵀ
+    length = np.linalg.norm(world, axis=1, keepdims=True)
+    expected_normals = np.divide(world, length, out=np.zeros_like(world), where=length > 0)
+    np.testing.assert_allclose(read.normals_to_world(normals, matrix), expected_normals, rtol=0, atol=1e-15)
 
 
 def bake_vertex(obj, threads, **options):
