@@ -97,6 +97,22 @@ def map_chunks(work: Callable[[slice], R], n: int, chunk: int) -> list[R]:
     return list(ordered(work, slices))
 
 
+def background(work: Callable[..., R], *args) -> Callable[[], R]:
+    """``work(*args)`` started on the pool for a result wanted later: returns a function
+    that waits for it (and raises what it raised). On one thread, or inside a worker, it
+    runs when first asked for."""
+    if serial():
+        done: list = []
+
+        def later() -> R:
+            if not done:
+                done.append(work(*args))
+            return done[0]
+
+        return later
+    return _executor(worker_count()).submit(work, *args).result
+
+
 def ordered(work: Callable[[T], R], items: Iterable[T], ahead: int | None = None) -> Iterator[R]:
     """``work(item)`` for each item on the pool, yielded in the items' order, with at most
     ``ahead`` (default: twice the workers) submitted and not yet taken, so memory stays

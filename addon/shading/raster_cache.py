@@ -14,10 +14,12 @@ from __future__ import annotations
 import hashlib
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import parallel
 from .raster import CANDIDATES, TexelSamples, UVRaster
 
 MAX_BYTES = 512 << 20  # a 1024² layout is ~40 MB; a 4096² one (~640 MB) is not kept
@@ -38,14 +40,20 @@ class RasterLayout:
 
 _lock = threading.Lock()
 _entries: OrderedDict[bytes, RasterLayout] = OrderedDict()
+_shapes: dict[bytes, tuple] = {}  # each entry's layout_shape: a key can only match an entry of its shape
 stats = {"hits": 0, "misses": 0}
+
+
+def layout_shape(uv: np.ndarray, width: int, height: int, candidates: int = CANDIDATES) -> tuple:
+    """What :func:`layout_key` hashes besides the UVs' values: their shape, size, chunking."""
+    return (*np.shape(uv), int(width), int(height), int(candidates))
 
 
 def layout_key(uv: np.ndarray, width: int, height: int, candidates: int = CANDIDATES) -> bytes:
     """The hash of a layout: UV triangles (their float64 bytes and shape), size, chunking."""
     uv = np.ascontiguousarray(uv, np.float64)
     digest = hashlib.blake2b(uv.data, digest_size=20)
-    digest.update(np.array([*uv.shape, width, height, candidates], np.int64).tobytes())
+    digest.update(np.array(layout_shape(uv, width, height, candidates), np.int64).tobytes())
     return digest.digest()
 
 
@@ -60,8 +68,9 @@ def lookup(key: bytes) -> RasterLayout | None:
         return layout
 
 
-def store(key: bytes, layout: RasterLayout) -> None:
-    """Keep ``layout`` unless it alone exceeds the bound; evict the oldest to make room."""
+def store(key: bytes, layout: RasterLayout, shape: tuple) -> None:
+    """Keep ``layout`` (of :func:`layout_shape` ``shape``) unless it alone exceeds the bound;
+    evict the oldest to make room."""
     size = layout.nbytes
     if size > MAX_BYTES:
         return
@@ -70,14 +79,17 @@ def store(key: bytes, layout: RasterLayout) -> None:
             array.flags.writeable = False
     with _lock:
         _entries[key] = layout
+        _shapes[key] = tuple(shape)
         _entries.move_to_end(key)
         while sum(e.nbytes for e in _entries.values()) > MAX_BYTES:
-            _entries.popitem(last=False)
+            oldest, _ = _entries.popitem(last=False)
+            del _shapes[oldest]
 
 
 def clear() -> None:
     with _lock:
         _entries.clear()
+        _shapes.clear()
         stats["hits"] = stats["misses"] = 0
 
 
@@ -91,11 +103,23 @@ def entries() -> int:
         return len(_entries)
 
 
-def raster_for(uv: np.ndarray, width: int, height: int) -> tuple[UVRaster | None, RasterLayout | None, bytes]:
+def raster_for(uv: np.ndarray, width: int, height: int) -> tuple[UVRaster | None, RasterLayout | None, Callable[[], bytes]]:
     """The cached layout of ``uv`` at ``width × height`` if there is one (then no raster is
-    built), else a new :class:`UVRaster` to rasterise it; and the key to store it under."""
+    built), else a new :class:`UVRaster` to rasterise it; and a function giving the key to
+    store it under.
+
+    When no entry has these UVs' shape and this size, none can match: the raster starts at
+    once and the key is hashed meanwhile on the pool (hashlib lets go of the GIL), off the
+    path of a cold bake (a 1024² bake of the bench sphere: 9.4 MB of UVs, ~10 ms)."""
+    shape = layout_shape(uv, width, height)
+    with _lock:
+        possible = shape in _shapes.values()
+        if not possible:
+            stats["misses"] += 1
+    if not possible:
+        return UVRaster(uv, width, height), None, parallel.background(layout_key, uv, width, height)
     key = layout_key(uv, width, height)
     layout = lookup(key)
     if layout is not None:
-        return None, layout, key
-    return UVRaster(uv, width, height), None, key
+        return None, layout, lambda: key
+    return UVRaster(uv, width, height), None, lambda: key

@@ -233,7 +233,8 @@ def test_cache_serves_what_it_stored_read_only_and_stays_bounded(monkeypatch):
     key = raster_cache.layout_key(uv, 128, 128)
     assert raster_cache.lookup(key) is None
     layout = layout_of(uv, 128, 128)
-    raster_cache.store(key, layout)
+    shape = raster_cache.layout_shape(uv, 128, 128)
+    raster_cache.store(key, layout, shape)
     served = raster_cache.lookup(key)
     assert served is layout and raster_cache.stats == {"hits": 1, "misses": 1}
     with pytest.raises(ValueError):
@@ -241,11 +242,46 @@ def test_cache_serves_what_it_stored_read_only_and_stays_bounded(monkeypatch):
     # Bounded: a new layout that does not fit beside the first evicts it.
     other = layout_of(random_uv_triangles(400), 128, 128)
     monkeypatch.setattr(raster_cache, "MAX_BYTES", max(layout.nbytes, other.nbytes) + 1)
-    raster_cache.store(b"other", other)
+    raster_cache.store(b"other", other, shape)
     assert raster_cache.lookup(key) is None and raster_cache.lookup(b"other") is other
     # One larger than the bound is never stored.
     monkeypatch.setattr(raster_cache, "MAX_BYTES", 10)
-    raster_cache.store(b"big", layout_of(uv, 64, 64))
+    raster_cache.store(b"big", layout_of(uv, 64, 64), raster_cache.layout_shape(uv, 64, 64))
     assert raster_cache.lookup(b"big") is None
     raster_cache.clear()
     assert raster_cache.entries() == 0 and raster_cache.cached_bytes() == 0
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_raster_for_serves_a_stored_layout_and_hashes_off_the_path_when_none_can_match(threads):
+    """With no entry of the UVs' shape and size no key can match: the raster is built at
+    once and the key, hashed meanwhile, is the one :func:`layout_key` gives; with one, the
+    stored layout of the same UVs is served, and other UVs of that shape are not."""
+    raster_cache.clear()
+    uv = random_uv_triangles(300)
+    with parallel.using(threads):
+        raster, layout, key = raster_cache.raster_for(uv, 96, 96)
+        assert layout is None and raster is not None and raster_cache.stats["misses"] == 1
+        assert key() == raster_cache.layout_key(uv, 96, 96)
+        stored = raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate, raster.total_rows)
+        raster_cache.store(key(), stored, raster_cache.layout_shape(uv, 96, 96))
+        raster, layout, key = raster_cache.raster_for(uv.copy(), 96, 96)
+        assert raster is None and layout is stored and key() == raster_cache.layout_key(uv, 96, 96)
+        moved = uv.copy()
+        moved[3, 2, 1] += 1e-7
+        raster, layout, key = raster_cache.raster_for(moved, 96, 96)  # same shape, other values
+        assert layout is None and key() == raster_cache.layout_key(moved, 96, 96) != raster_cache.layout_key(uv, 96, 96)
+        raster, layout, _ = raster_cache.raster_for(uv, 96, 48)  # no entry of this size
+        assert layout is None
+    assert raster_cache.stats == {"hits": 1, "misses": 3}
+    raster_cache.clear()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_background_work_gives_its_result_or_its_error_when_asked(threads):
+    with parallel.using(threads):
+        result = parallel.background(sum, [1, 2, 3])
+        failed = parallel.background(int, "not a number")
+        assert result() == 6 and result() == 6
+        with pytest.raises(ValueError):
+            failed()
