@@ -79,8 +79,9 @@ def test_ctrl_c_while_blender_starts_stops_before_the_file_is_opened(start, blen
     """Issue item 2: Blender's start-up swallowed the KeyboardInterrupt (exit 0, then baked and
     saved) or crashed (139). Now the signal waits until the start-up is over."""
     before = blend.read_bytes()
-    process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save")
-    # The user folder is made just before `import bpy`, which takes about half a second.
+    process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save", slow_start=True)
+    # The user folder is made just before `import bpy`, which takes half a second (here
+    # seconds more: test_cli.slow_import_of_bpy).
     if not wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process):
         pytest.fail("the launcher ended before it made its user folder: " + "".join(process.communicate()))
     process.send_signal(signal.SIGINT)

@@ -64,10 +64,12 @@ def start(extension, tmp_path):
     returns the process and that folder. A process still running at the end is killed."""
     processes = []
 
-    def start(*args: str) -> tuple[subprocess.Popen, Path]:
+    def start(*args: str, slow_start: bool = False) -> tuple[subprocess.Popen, Path]:
         tmpdir = tmp_path / "tmp"
         tmpdir.mkdir(exist_ok=True)
         command, env = launcher_command(extension, args, tmpdir=tmpdir)
+        if slow_start:
+            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
         processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                                           stderr=subprocess.PIPE, text=True))
         return processes[-1], tmpdir
@@ -77,6 +79,29 @@ def start(extension, tmp_path):
         if process.poll() is None:
             process.kill()
             process.communicate()
+
+
+SLOW_START_SECONDS = 3.0
+
+
+def slow_import_of_bpy(tmp_path: Path) -> Path:
+    """A folder with a ``sitecustomize`` that delays the launcher's ``import bpy`` by
+    :data:`SLOW_START_SECONDS`: a test that signals the launcher during its start-up then
+    has seconds to do so, not the half second the import takes, on however loaded a
+    machine (a starved test once signalled a launcher that had already baked and saved)."""
+    folder = tmp_path / "slow_start"
+    folder.mkdir(exist_ok=True)
+    (folder / "sitecustomize.py").write_text(
+        "import sys, time\n"
+        "class _Slow:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'bpy':\n"
+        "            sys.meta_path.remove(self)\n"
+        f"            time.sleep({SLOW_START_SECONDS})\n"
+        "        return None\n"
+        "sys.meta_path.insert(0, _Slow())\n"
+    )
+    return folder
 
 
 def wait_for(condition: Callable[[], bool], process: subprocess.Popen, seconds: float = 120) -> bool:
@@ -256,7 +281,8 @@ def test_batch_keeps_going_past_a_missing_file_prints_a_summary_and_exits_1(run,
 
 
 def test_the_launcher_removes_its_user_folder_when_it_ends(start, run, blend, tmp_path):
-    process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save")  # opens and saves: bpy 4.5's hard exit
+    # opens and saves (bpy 4.5's hard exit); a slow start, so the folder is seen however loaded the machine
+    process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save", slow_start=True)
     seen = wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process)
     out, err = process.communicate(timeout=300)
     assert process.returncode == 0, out + err
