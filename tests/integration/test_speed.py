@@ -77,6 +77,26 @@ def test_blenders_normals_of_a_mesh_with_custom_normals_are_not_used(installed):
     assert difference < 1e-3  # float32 rounding on small faces (docs/crosschecks.md)
 
 
+def test_normals_set_by_geometry_nodes_take_the_numpy_path(installed):
+    """Free normals from Geometry Nodes' Set Mesh Normal (a float custom_normal attribute on
+    any domain) are custom normals too: the evaluated mesh says so and the spec's path is used."""
+    obj = scenes.uv_sphere(segments=16, rings=8)
+    group = bpy.data.node_groups.new("FreeNormals", "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    node = group.nodes.new("GeometryNodeSetMeshNormal")
+    node.mode = "FREE"
+    node.domain = "POINT"
+    group.links.new(group.nodes.new("NodeGroupInput").outputs[0], node.inputs[0])
+    group.links.new(node.outputs[0], group.nodes.new("NodeGroupOutput").inputs[0])
+    assert spec_and_blender(installed, obj)[1] is not None
+    obj.modifiers.new("Normals", "NODES").node_group = group
+    bpy.context.view_layer.update()
+    assert obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.has_custom_normals
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is None
+
+
 def test_a_non_uniform_scale_or_a_zero_area_face_takes_the_numpy_path(installed):
     obj = scenes.uv_sphere(segments=16, rings=8)
     obj.scale = (1, 1, 3)  # angles change: Blender's object-space normals are not the world's
