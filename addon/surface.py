@@ -23,8 +23,8 @@ from .shading.models import MODELS, Surface
 from .shading.normals import (
     WEIGHTINGS,
     face_normals,
-    face_subset,
     fan_normals,
+    has_zero_area_face,
     smooth_fans,
     vertex_normals,
 )
@@ -213,15 +213,11 @@ def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
     Not where they differ (docs/crosschecks.md): a world matrix that is not a similarity
     changes angles; a mesh with custom normals has for "face normals" the mean of each
     face's custom corner normals (beetle.obj, an OBJ with normals: exactly that, to the last
-    bit), and its vertex normals follow them; Blender gives a zero-area face the normal
-    (0, 0, 1) and a vote where the spec gives it none (only faces whose Blender normal is
-    exactly (0, 0, 1) can be such faces, so only they are checked, with Newell's sum in
-    numpy). None: use the numpy path."""
-    if not read.is_similarity(arrays.matrix) or mesh.has_custom_normals:
-        return None
-    blender_faces = read.blender_face_normals(mesh)
-    suspects = np.flatnonzero((blender_faces[:, 2] == 1.0) & (blender_faces[:, 0] == 0.0) & (blender_faces[:, 1] == 0.0))
-    if len(suspects) and not face_normals(face_subset(arrays.mesh, suspects)).valid.all():
+    bit), and its vertex normals follow them; and a face of zero area by the spec's test has
+    no normal and no vote, where Blender gives it one ((0, 0, 1) when Newell's sum is exactly
+    zero; a float32 normal of arbitrary direction, weighted by an angle near π at its middle
+    vertex, for a sliver). None: use the numpy path."""
+    if not read.is_similarity(arrays.matrix) or mesh.has_custom_normals or has_zero_area_face(arrays.mesh):
         return None
     return read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
 

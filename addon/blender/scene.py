@@ -42,7 +42,7 @@ def _keeps_axes(matrix: np.ndarray) -> bool:
 def to_world(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``P = M·p`` for (N, 3) points, as a (N, 3) view of a channel-major result."""
     if _keeps_axes(matrix):  # the product would give the same numbers: a transposing copy (1M: 3 ms against 9)
-        world = np.ascontiguousarray(np.asarray(points).T, dtype=np.float64)
+        world = np.array(np.asarray(points).T, dtype=np.float64, order="C")  # a copy always: it is added to next
     else:
         world = cm_matvec(matrix[:3, :3], points.T)  # float32 in, float64 out, block by block
     world += matrix[:3, 3:4]

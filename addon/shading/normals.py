@@ -97,11 +97,30 @@ def _uniform_size(mesh: MeshArrays) -> int:
     return 0
 
 
+def _lengths_and_valid(doubled: FloatArray, scale: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """The lengths of the doubled area vectors (3, F) and which faces have an area: the one
+    test of a zero-area face (:data:`DEGENERATE_SINE`), wherever it is made."""
+    length = np.sqrt(np.einsum("ij,ij->j", doubled, doubled))
+    return length, length > DEGENERATE_SINE * scale
+
+
+def has_zero_area_face(mesh: MeshArrays) -> bool:
+    """True when a face has no normal by the spec's test (as :func:`face_normals` judges it),
+    found chunk by chunk without the unit normals and areas."""
+    size = _uniform_size(mesh)
+    if size not in (3, 4):
+        return not face_normals(mesh).valid.all()
+    corners = mesh.corner_verts.reshape(mesh.face_count, size)
+    return any(
+        not _lengths_and_valid(*_newell_closed_form(mesh.points, corners[part]))[1].all()
+        for part in chunk_slices(mesh.face_count, FACE_CHUNK)
+    )
+
+
 def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tuple[FloatArray, FloatArray]:
     """Unit normals (zero for a degenerate face, negated when mirrored) and areas of the
     doubled area vectors ``doubled`` (3, F), judged degenerate against ``scale`` (F,)."""
-    length = np.sqrt(np.einsum("ij,ij->j", doubled, doubled))
-    valid = length > DEGENERATE_SINE * scale
+    length, valid = _lengths_and_valid(doubled, scale)
     # Dividing by infinity leaves degenerate faces with a zero normal, without masking.
     length_or_inf = np.where(valid, length, np.inf)
     vectors = doubled / (-length_or_inf if mirrored else length_or_inf)

@@ -3,6 +3,7 @@ the spec's (and the numpy path where they are not), bakes that are the same on o
 and on several, and the rasterisation cache (served only for the same UVs and size,
 cleared when a file is loaded)."""
 
+import math
 from pathlib import Path
 
 import bpy
@@ -144,6 +145,25 @@ def test_world_space_positions_and_normals_are_the_matrix_products(installed, ax
     length = np.linalg.norm(world, axis=1, keepdims=True)
     expected_normals = np.divide(world, length, out=np.zeros_like(world), where=length > 0)
     np.testing.assert_allclose(read.normals_to_world(normals, matrix), expected_normals, rtol=0, atol=1e-15)
+
+
+def test_a_sliver_takes_the_numpy_path(installed):
+    """A sliver (sine 1e-7: zero-area by the spec's test, not exactly so) has a float32 normal
+    and a vote weighted by an angle near π at its middle vertex in Blender, none in the spec:
+    Blender's normals are refused (they were 0.16 off the spec's at that vertex)."""
+    fan = [(0.0, 0.0, 0.0)] + [(math.cos(a), math.sin(a), -0.3) for a in np.arange(6) * math.pi / 3]
+    mesh = bpy.data.meshes.new("Sliver")
+    mesh.from_pydata(fan + [(-1.0, 0.0, 0.0), (1.0, 2e-7, 1e-7)], [], [(0, 1 + k, 1 + (k + 1) % 6) for k in range(6)] + [(7, 0, 8)])
+    obj = bpy.data.objects.new("Sliver", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()
+    spec, blender = spec_and_blender(installed, obj)
+    assert blender is None
+    read, normals = installed("addon.blender.scene"), installed("addon.shading.normals")
+    arrays = read.read_object(obj, obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data)
+    assert normals.face_normals(arrays.mesh).valid.tolist() == [True] * 6 + [False]
+    blender_own = read.normals_to_world(read.blender_vertex_normals(mesh), arrays.matrix)
+    assert np.abs(blender_own[0] - spec[0]).max() > 0.1  # what using them would have cost
 
 
 def bake_vertex(obj, threads, **options):

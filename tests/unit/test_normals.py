@@ -16,6 +16,7 @@ from addon.shading.normals import (
     _unit_and_area,
     face_normals,
     fan_normals,
+    has_zero_area_face,
     smooth_fans,
     vertex_normals,
 )
@@ -291,3 +292,31 @@ def test_the_fused_pass_takes_both_ways_and_they_agree(monkeypatch):
     assert np.flatnonzero(fell_back).tolist() == [corner] and not normals[corner].any()
     others = np.arange(mesh.vertex_count) != corner
     np.testing.assert_allclose(normals[others], upward[others], atol=1e-12)
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_a_zero_area_face_is_found_as_face_normals_judges_it(monkeypatch, triangles):
+    """has_zero_area_face says what face_normals' valid mask says: on a wavy grid (none), with
+    one face squashed to a segment or to a sliver of sine 1e-7 anywhere (in any chunk), and
+    on a mesh of mixed sizes (the general path)."""
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", 1000)  # several chunks
+    mesh = wavy_grid(60, triangles)
+    assert not has_zero_area_face(mesh) and face_normals(mesh).valid.all()
+    size = mesh.corner_count // mesh.face_count
+    for face in (0, mesh.face_count // 2, mesh.face_count - 1):
+        ring = mesh.corner_verts[face * size:(face + 1) * size]
+        for squash in (0.0, 1e-7):  # onto the line of its first two corners, then just off it
+            moved = mesh.positions.copy()
+            a, b = moved[ring[0]], moved[ring[1]]
+            for k, vertex in enumerate(ring[2:], start=2):
+                moved[vertex] = a + (b - a) * (k + 1.0) + squash * np.cross(b - a, (0.0, 0.0, 1.0))
+            squashed = MeshArrays(moved, mesh.corner_verts, mesh.face_starts)
+            valid = face_normals(squashed).valid
+            assert not valid[face]  # a sliver of sine 1e-7 counts as zero-area, as a segment does
+            assert has_zero_area_face(squashed) == (not valid.all())
+    mixed = MeshArrays.from_faces(
+        [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (3, 0, 0), (4, 0, 0)],
+        [(0, 1, 2, 3), (1, 4, 2), (0, 1, 4, 5, 6)],  # the pentagon's corners lie on one line
+    )
+    assert has_zero_area_face(mixed) and face_normals(mixed).valid.tolist() == [True, True, False]
+    assert not has_zero_area_face(MeshArrays.from_faces(mixed.positions, [(0, 1, 2, 3), (1, 4, 2)]))
