@@ -180,8 +180,14 @@ class _Table:
         self.size += len(values)
         return ref
 
-    def stack(self) -> FloatArray:
-        return np.concatenate(self.rows) if self.rows else np.empty((0, self.count))
+    def stack(self, out: FloatArray | None = None) -> FloatArray:
+        """The rows as one (K, T) array, written into ``out`` when given (a block of columns
+        of the whole surface's table: no second copy to join the chunks)."""
+        if out is None:
+            return np.concatenate(self.rows) if self.rows else np.empty((0, self.count))
+        if self.rows:
+            np.concatenate(self.rows, out=out)
+        return out
 
 
 _Ref = int | slice | float  # a row or rows of the gathered table, or a constant
@@ -292,17 +298,21 @@ class FastPhong:
         per_sample_od = textured is not None and bool(np.any(np.asarray(textured, bool)[rows_in_use]))
         plan = None
         if self.count:
-            # In chunks of triangles, whose tables are then joined: every chunk has the same
-            # layout (it depends on the materials in use, the lights and the viewer only).
-            plans = [
-                _Plan([c[:, start:start + SETUP_CHUNK] for c in corners], centroids[start:start + SETUP_CHUNK],
-                      self.material[start:start + SETUP_CHUNK], rows_in_use, materials, lighting, not blind,
-                      per_sample_od)
-                for start in range(0, self.count, SETUP_CHUNK)
-            ]
-            plan = plans[0]
-            if len(plans) > 1:
-                plan.table = np.concatenate([p.table for p in plans], axis=1)
+            # In chunks of triangles, each writing its columns of one table: every chunk has
+            # the same layout (it depends on the materials in use, the lights and the viewer
+            # only), so the first chunk's tells the table's height.
+            def chunk_plan(start: int, out: FloatArray | None = None) -> _Plan:
+                part = slice(start, start + SETUP_CHUNK)
+                return _Plan([c[:, part] for c in corners], centroids[part], self.material[part], rows_in_use,
+                             materials, lighting, not blind, per_sample_od, out)
+
+            plan = chunk_plan(0)
+            if self.count > SETUP_CHUNK:
+                table = np.empty((len(plan.table), self.count))
+                table[:, :SETUP_CHUNK] = plan.table
+                for start in range(SETUP_CHUNK, self.count, SETUP_CHUNK):
+                    chunk_plan(start, table[:, start:start + SETUP_CHUNK])
+                plan.table = table
         self._plan = plan
 
     def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray, diffuse: FloatArray | None = None) -> np.ndarray:
@@ -371,7 +381,8 @@ class _Plan:
 
     ``rows_in_use``: the material rows that samples may name (decides which terms exist,
     and whether materials are constants or per-triangle rows); ``specular=False`` leaves
-    the specular term out (no viewer: samples that would need it are refused earlier).
+    the specular term out (no viewer: samples that would need it are refused earlier);
+    ``out``: where to write the chunk's table (its columns of the surface's).
     """
 
     def __init__(
@@ -384,6 +395,7 @@ class _Plan:
         lighting: Lighting,
         specular: bool = True,
         per_sample_od: bool = False,
+        out: FloatArray | None = None,
     ):
         n0, n1, n2 = corners
         count = n0.shape[1]
@@ -437,7 +449,7 @@ class _Plan:
             if "n_h" in needed:
                 n_dot_h = table.add(geometry.coefficients(cm_unit(cm_add(l, v))[0]))
             self.terms.append(_LightTerms(table.add(geometry.coefficients(l)), factor, l_dot_v, n_dot_h))
-        self.table = table.stack()
+        self.table = table.stack(out)
 
     def shade(self, g: FloatArray, x: FloatArray, y: FloatArray, od: FloatArray | None = None) -> FloatArray:
         """(3, n) colours of one chunk from its gathered table rows ``g`` and coordinates
