@@ -58,6 +58,8 @@ def corner_uvs(mesh, name: str) -> np.ndarray:
 # A datablock's name, without the terminating NUL: 63 bytes in Blender 4.5, 255 from 5.0
 # (measured: bpy 4.5.17, 5.0.1, 5.3.1 keep that many bytes of a longer name).
 MAX_NAME_BYTES = 255 if bpy.app.version >= (5, 0, 0) else 63
+# Image.depth of images without an alpha channel: grey (8 bits), RGB in 8 and 16 bits, float RGB.
+NO_ALPHA_DEPTHS = (8, 24, 48, 96)
 UNSAVED = "shading_models_unsaved"  # custom property: pixels baked here and held by no file yet
 
 
@@ -129,6 +131,12 @@ def plan_image(
         )
     if tuple(image.size) != (width, height):
         notes.append(f"'{image.name}' was {image.size[0]}×{image.size[1]}: resized to {width}×{height}")
+    if not file and image.depth in NO_ALPHA_DEPTHS:
+        # Blender packs an image at its own channels: an RGB one reopens with alpha 1 everywhere.
+        notes.append(
+            f"'{image.name}' has no alpha channel: the texels the bake leaves empty (alpha 0) read back opaque "
+            "black once the .blend is saved and reopened; bake into a new image to keep them transparent"
+        )
     srgb = not image.is_float and colour_space == SRGB
     return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode)
 

@@ -385,6 +385,26 @@ def test_baking_into_an_existing_image_says_undo_will_not_restore_it(capfd):
     assert "Undo will not bring back the previous pixels of 'Target'" in capfd.readouterr().out
 
 
+@pytest.mark.parametrize("alpha", [False, True])
+def test_an_image_without_alpha_says_its_empty_texels_reopen_opaque(tmp_path, capfd, alpha):
+    """Blender packs an image at its own channels: an RGB image (a texture painted or loaded
+    without alpha) reopens with alpha 1 where the bake left alpha 0, and the bake says so;
+    its colours come back as baked. An RGBA one keeps its alpha, and nothing is said."""
+    quad().data.uv_layers["UVMap"].data.foreach_set("uv", [0, 0, 0.5, 0, 0.5, 0.5, 0, 0.5])  # a quarter
+    bpy.data.images.new("Target", SIZE, SIZE, alpha=alpha)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(target="IMAGE", name="Target", resolution=SIZE, margin=0) == {"FINISHED"}
+    said = "has no alpha channel: the texels the bake leaves empty (alpha 0) read back opaque" in capfd.readouterr().out
+    assert said == (not alpha)
+    baked = pixels(bpy.data.images["Target"])
+    empty = baked[:, 3] == 0.0
+    assert 0 < empty.sum() < len(empty)
+    reopen(tmp_path)
+    again = pixels(bpy.data.images["Target"])
+    np.testing.assert_allclose(again[:, :3], baked[:, :3], atol=0.5 / 255)  # 8-bit, packed as PNG
+    np.testing.assert_array_equal(again[empty, 3], 0.0 if alpha else 1.0)
+
+
 def test_messages_about_images_say_what_is_true_of_them(tmp_path, capfd):
     """A packed generated image has no file to speak of; an 8-bit image baked with a float
     EXR file reads that file back as float, so no 8-bit cost is reported; a folder that
