@@ -68,12 +68,18 @@ class PreviewOptions(NormalOptions):
         return [m for m in MODEL_IDS if m in needed]
 
 
-def camera(scene, depsgraph, width: int) -> Camera:
-    """The scene camera as Blender projects through it (lens, sensor fit, shift, ortho scale,
-    the render's resolution and pixel aspect), at ``width`` pixels and the render's aspect."""
+def require_camera(scene) -> None:
+    """The preview looks through the scene camera: refuse one without it, saying that (and
+    not, as the surfaces' check would, that a specular term needs a viewer)."""
     reason = missing_viewer_reason(scene)
     if reason is not None:
         raise BakeError(preview_camera_error(reason))
+
+
+def camera(scene, depsgraph, width: int) -> Camera:
+    """The scene camera as Blender projects through it (lens, sensor fit, shift, ortho scale,
+    the render's resolution and pixel aspect), at ``width`` pixels and the render's aspect."""
+    require_camera(scene)
     obj = scene.camera.evaluated_get(depsgraph)
     data = obj.data
     if data.type == "PANO":
@@ -156,6 +162,7 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     depth-tested and shaded on its own, and the pixel gets the mean colour of its covered
     samples with the share covered as alpha, so silhouettes are antialiased."""
     started = time.perf_counter()
+    require_camera(inputs.scene)  # before the surfaces, whose check would blame a specular term
     prepared = [prepare_surface(obj, inputs, options, triangles=True) for obj in inputs.objects]
     triangles = [world_triangles(p) for p in prepared]
     cam = framed_camera(inputs, options, triangles)

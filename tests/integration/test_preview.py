@@ -119,11 +119,17 @@ def test_the_operator_makes_the_sheet_image_and_saves_it(tmp_path, addon_module)
     assert path.is_file() and files.read_pixels(path).shape[:2] == (image.size[1], image.size[0])
 
 
-def test_preview_without_a_camera_says_so():
+@pytest.mark.parametrize("lit", [False, True])
+def test_preview_without_a_camera_says_so(lit):
+    """Lit or not, the reason is the camera the preview looks through: not the specular term
+    that a bake without a camera is refused for (setting ks to 0 would not help)."""
     sphere = scenes.uv_sphere()
+    if lit:
+        scenes.sun()
     select_only(sphere)
-    with pytest.raises(RuntimeError, match="looks through the scene camera"):
+    with pytest.raises(RuntimeError, match="The preview looks through the scene camera: add a camera") as error:
         bpy.ops.shading_models.preview(resolution=64)
+    assert "specular" not in str(error.value)
 
 
 def test_objects_all_behind_the_camera_give_a_warning_not_a_silent_empty_sheet(capfd):
