@@ -57,9 +57,15 @@ def _handle(signum: int, _frame) -> None:
 
 
 def install() -> None:
-    """Note stop signals from now on, and let through those held back by :func:`block`."""
+    """Note stop signals from now on, and let through those held back by :func:`block`.
+
+    A signal the caller ignores stays ignored, as Python leaves an ignored SIGINT: nohup's
+    SIGHUP, the SIGINT of a script's background job (a stranger's find: the run stopped on a
+    late SIGINT that its shell meant it not to get, and lost an early one). Ignored signals
+    held back are dropped when let through."""
     for signum in STOP_SIGNALS:
-        signal.signal(signum, _handle)
+        if signal.getsignal(signum) != signal.SIG_IGN:
+            signal.signal(signum, _handle)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 

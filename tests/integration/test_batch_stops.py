@@ -95,6 +95,27 @@ def test_ctrl_c_while_blender_starts_stops_before_the_file_is_opened(start, blen
     assert leftovers(tmp_path) == [] and sorted(tmpdir.iterdir()) == []
 
 
+@pytest.mark.parametrize("signum", [signal.SIGHUP, signal.SIGINT])
+def test_a_stop_signal_the_caller_ignores_stays_ignored(start, blend, signum):
+    """Under nohup (SIGHUP ignored), or as a script's background job (SIGINT ignored), the
+    run does not stop on that signal, sent while Blender starts or during the bake: it
+    bakes and saves. (Before, the handler the CLI installed stopped it during the bake.)"""
+    process, tmpdir = start(str(blend), "bake", "--target", "image", "--resolution", "2048", "--margin", "0", "--save",
+                            ignored=(signum,))
+    if not wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process):
+        pytest.fail("the launcher ended before it made its user folder: " + "".join(process.communicate()))
+    process.send_signal(signum)  # held back while Blender starts, then let through
+    for line in process.stdout:
+        if line.startswith("Shading Models:"):  # the bake's first progress line
+            break
+    else:
+        pytest.fail("no progress line: " + process.communicate()[1])
+    process.send_signal(signum)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 0, out + err
+    assert "Saved" in out and "stopped by" not in err, out + err
+
+
 def test_ctrl_c_during_a_bake_stops_it_unsaved(start, blend, tmp_path, files):
     """Issue item 2: a Ctrl-C mid-bake ended with exit 1 and a bare 'Python: Traceback'."""
     before = blend.read_bytes()

@@ -64,14 +64,20 @@ def start(extension, tmp_path):
     returns the process and that folder. A process still running at the end is killed."""
     processes = []
 
-    def start(*args: str, slow_start: bool = False) -> tuple[subprocess.Popen, Path]:
+    def start(*args: str, slow_start: bool = False, ignored: tuple[int, ...] = ()) -> tuple[subprocess.Popen, Path]:
+        """``ignored``: signals the launcher inherits ignored (nohup's SIGHUP, say)."""
         tmpdir = tmp_path / "tmp"
         tmpdir.mkdir(exist_ok=True)
         command, env = launcher_command(extension, args, tmpdir=tmpdir)
         if slow_start:
             env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
+
+        def ignore() -> None:  # in the child, before it runs the launcher
+            for signum in ignored:
+                signal.signal(signum, signal.SIG_IGN)
+
         processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                          stderr=subprocess.PIPE, text=True))
+                                          stderr=subprocess.PIPE, text=True, preexec_fn=ignore if ignored else None))
         return processes[-1], tmpdir
 
     yield start
