@@ -86,7 +86,13 @@ def absolute_path(filepath: str) -> Path:
     """``filepath`` with ``//`` resolved against the .blend file's folder."""
     if not filepath:
         raise ExportError("Name a file to export to (filepath)")
-    return paths.absolute(filepath)
+    # {blend} is filled in as a bake fills it; {object} and {model} have nothing to stand for
+    # in an export of one image: refused, rather than written as a file named "{object}.png".
+    inapplicable = [p for p in ("{object}", "{model}") if p in filepath]
+    if inapplicable:
+        raise ExportError(f"{filepath}: {' and '.join(inapplicable)} name what a bake made; an export writes one "
+                          "image: name its file")
+    return paths.absolute(paths.fill(filepath, {"blend": paths.blend_name()}))
 
 
 def context_image(context):

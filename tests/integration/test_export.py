@@ -488,3 +488,17 @@ def test_an_export_over_the_memory_limit_is_refused_before_reading_pixels(tmp_pa
     assert folder_names(tmp_path) == []
     monkeypatch.setattr(memory, "LIMIT", memory.export_bytes(64 * 64))
     assert export(image="Img", filepath=str(tmp_path / "a.png"), format="PNG") == {"FINISHED"}
+
+
+def test_an_export_fills_in_blend_and_refuses_the_placeholders_of_a_bake(tmp_path):
+    """{blend} is the .blend's name, as in a bake; {object} and {model} name what a bake made
+    and stand for nothing in an export of one image: refused, nothing written (it wrote a file
+    named "{object}.png" before)."""
+    new_image("Img", np.zeros((8, 8, 4)), float_buffer=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    for template in ("{object}.png", "{model}_x.png", "{Object}.png"):
+        with pytest.raises(RuntimeError, match=r"\{(object|model|Object)\}"):
+            export(image="Img", filepath=str(tmp_path / "out" / template), format="PNG")
+    assert not (tmp_path / "out").exists()
+    assert export(image="Img", filepath=str(tmp_path / "out" / "{blend}_img.png"), format="PNG") == {"FINISHED"}
+    assert folder_names(tmp_path / "out") == ["shot_img.png"]
