@@ -355,6 +355,6 @@ def finish(invocation: Invocation, args: argparse.Namespace, outcomes: list[Outc
         return stop.code(signum)
     failed = sum(not o.ok for o in outcomes)
     if failed:
-        error(invocation, f"{failed} of {len(outcomes)} files failed", "batch")
+        error(invocation, f"{failed} of {_files(len(outcomes))} failed", "batch")
         return EXIT_FAILED
     return EXIT_OK
