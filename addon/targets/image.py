@@ -169,7 +169,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     )
     done, total = 0, sum(len(g) for _, g in groups)
     shaded = []
-    for (_, members), tiles, notes in zip(groups, candidates, extra_notes, strict=True):
+    for (name, members), tiles, notes in zip(groups, candidates, extra_notes, strict=True):
         clock = Stopwatch()
         offsets = [udim_tiles.tile_offset(n) for n in tiles]
         buffers = [(np.zeros((width * height, 4), np.float32), np.zeros(width * height, bool)) for _ in offsets]
@@ -192,6 +192,9 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
                 rgba[:, :3] *= np.float32(options.scale)
             baked[int(number)] = rgba
         del buffers
+        if name in inputs.images:  # read as a texture by this bake (keyed by name_full: a local image's name)
+            notes.append(f"'{name}' is a texture this bake read Od from: it now holds the lit result, which the next "
+                         "bake would read as Od (bake into another image to keep the texture)")
         if not baked:
             raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in members)} cover no texel of any UDIM tile")
         clock.lap("margin")

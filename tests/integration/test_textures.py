@@ -356,3 +356,20 @@ def test_a_texture_with_alpha_below_one_is_read_as_stored_with_a_warning(capfd):
     assert bake(target="IMAGE", model="PHONG", width=W, height=H, margin=0) == {"FINISHED"}
     assert "The image 'Albedo' (Base Color of material 'Textured') has texels with alpha down to 0.50" in capfd.readouterr().out
     np.testing.assert_allclose(baked_image("Phong"), expected_od("Albedo"), atol=2e-6)
+
+
+def test_baking_into_the_texture_the_bake_reads_says_the_next_bake_reads_the_lit_result(capfd):
+    """The image named for the bake is the Base Color texture it read Od from: the bake is
+    right once, but it replaces the texture, so it says so; into another image, nothing."""
+    plane = scenes.uv_plane(cuts=1)
+    img = bpy.data.images.new("Albedo", W, H, alpha=True)
+    img.generated_type = "COLOR_GRID"
+    plane.data.materials.append(scenes.textured_material("Textured", img, "Linear", **AMBIENT))
+    select_only(plane)
+    warning = "'Albedo' is a texture this bake read Od from: it now holds the lit result"
+    capfd.readouterr()
+    assert bake(target="IMAGE", model="PHONG", name="Other", width=W, height=H, margin=0, float_image=False) == {"FINISHED"}
+    assert warning not in capfd.readouterr().out
+    assert bake(target="IMAGE", model="PHONG", name="Albedo", width=W, height=H, margin=0) == {"FINISHED"}
+    assert warning in capfd.readouterr().out
+    np.testing.assert_array_equal(scenes.image_pixels("Albedo"), scenes.image_pixels("Other"))  # right once
