@@ -15,6 +15,7 @@ itself.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 from collections import deque
@@ -102,14 +103,7 @@ def background(work: Callable[..., R], *args) -> Callable[[], R]:
     that waits for it (and raises what it raised). On one thread, or inside a worker, it
     runs when first asked for."""
     if serial():
-        done: list = []
-
-        def later() -> R:
-            if not done:
-                done.append(work(*args))
-            return done[0]
-
-        return later
+        return functools.cache(lambda: work(*args))
     return _executor(worker_count()).submit(work, *args).result
 
 
