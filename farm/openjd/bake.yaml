@@ -34,8 +34,9 @@ parameterDefinitions:
     type: STRING
     default: "--model phong"
     description: >
-      The command's options, split on whitespace, e.g. "--model phong --target image
-      --resolution 1024 --output //bakes/{blend}_{object}.png" (bin/shading-models COMMAND --help).
+      The command's options, split into words at blanks and newlines; quotes keep blanks
+      inside a word and nothing is expanded, e.g. "--model phong --target image
+      --resolution 1024 --output '//bakes/{blend} {object}.png'" (bin/shading-models COMMAND --help).
   - name: Save
     type: STRING
     allowedValues: ["yes", "no"]
@@ -55,12 +56,33 @@ steps:
           runnable: true
           data: |
             #!/usr/bin/env bash
-            # One file: bin/shading-models FILE COMMAND OPTIONS [--save]; its exit code is the task's.
+            # One file: LAUNCHER FILE COMMAND OPTIONS… [--save]; its exit code is the task's.
+            # The parameters arrive as arguments, never as shell text: quotes, $(…) or
+            # backquotes in a file name or in Options are passed on as they are; none runs.
             set -euo pipefail
-            read -r -a options <<< '{{Param.Options}}'
-            save=()
-            if [[ '{{Param.Save}}' == yes ]]; then save=(--save); fi
-            exec '{{Param.ShadingModels}}' '{{Task.Param.BlendFile}}' '{{Param.Command}}' "${options[@]}" "${save[@]}"
+            launcher=$1 blend=$2 command=$3 save=$4 options=$5
+            # Options become words as xargs makes them: blanks and newlines separate words,
+            # '…' or "…" keep blanks inside one, a backslash escapes the next character;
+            # nothing is expanded and nothing runs (printf only prints each word).
+            words=$(mktemp)
+            trap 'rm -f -- "$words"' EXIT
+            if ! printf '%s' "$options" | xargs -r printf '%s\0' >"$words"; then
+                echo "bake.yaml: error: the Options parameter cannot be split into words (a quote without its pair?): $options" >&2
+                exit 2
+            fi
+            mapfile -d '' -t argv <"$words"
+            if [[ $save == yes ]]; then argv+=(--save); fi
+            rm -f -- "$words"
+            trap - EXIT
+            exec "$launcher" "$blend" "$command" "${argv[@]}"
       actions:
         onRun:
           command: "{{Task.File.run}}"
+          # Each parameter is one argument of the script: Open Job Description passes args
+          # to the program as they are, without a shell.
+          args:
+            - "{{Param.ShadingModels}}"
+            - "{{Task.Param.BlendFile}}"
+            - "{{Param.Command}}"
+            - "{{Param.Save}}"
+            - "{{Param.Options}}"
