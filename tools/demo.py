@@ -73,7 +73,7 @@ def tile_label(model: str) -> str:
     as Gouraud is (the models' registry says which), so its label says so."""
     models = importlib.import_module(f"{blender_env.MODULE}.addon.shading.models").MODELS
     label = showcase.ATTRIBUTES[model]
-    return f"{label}: vertex colours, as Gouraud" if models[model].per_sample else f"{label}: vertex colours"
+    return f"{label}: vertex colours, as Gouraud" if models[model].vertex_colors_as else f"{label}: vertex colours"
 
 
 def main() -> int:

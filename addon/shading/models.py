@@ -13,11 +13,14 @@ FAST_PHONG every sample                            Bishop & Weimer's Taylor poly
 
 A target (a colour attribute, an image, the preview) decides where its samples lie; a
 model decides how they are lit. Each model is one entry of :data:`MODELS`: its label,
-whether it interpolates per sample, how it lights a mesh's vertices (a colour
-attribute) and its :class:`Shader` for samples inside triangles (texels, pixels). At the
-vertices PHONG and FAST_PHONG have nothing to interpolate, so they are GOURAUD there.
-A new model is one shader class plus one entry (and its tests); the UI's enum, default
-names and preview labels are derived from the registry.
+where it evaluates the equation (:data:`EVALUATED_AT`), how it lights a mesh's vertices
+(a colour attribute) and its :class:`Shader` for samples inside triangles (texels,
+pixels). At the vertices PHONG and FAST_PHONG have nothing to interpolate, so they are
+GOURAUD there (``vertex_colors_as``). A new model is one shader class plus one entry (and
+its tests); the UI's enum, default names and preview labels are derived from the registry.
+
+Every model returns what the surface's ``outputs`` ask (``equation.Outputs``: one colour
+per group of terms, side by side), from one shading pass.
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
-from .illumination import Lighting, SurfaceSamples, illuminate
+from .equation import FULL, Outputs
+from .illumination import Lighting, SampleFactors, SurfaceSamples, illuminate
 from .materials import Materials
 from .mesh import FloatArray, IntArray, MeshArrays
 from .normals import FaceNormals, face_normals
@@ -39,6 +43,22 @@ from .texture import SurfaceTextures
 from .vectors import normalize, rows
 
 Domain = Literal["POINT", "CORNER"]
+
+# Where a model evaluates the equation (the spec's table, "Shading models"):
+EVALUATED_AT = {
+    "FACE_CENTROID": "each face's centroid, with the face normal; the face's one colour everywhere on it",
+    "VERTEX": "each vertex (or face corner), with its normal; colours interpolated between",
+    "SAMPLE": "every sample, with the position and normal interpolated (the normal renormalised)",
+    "HELD_AT_CENTROID": "every sample's normal, with L, V and the held light factors at its triangle's centroid",
+}
+
+
+class GivenFactors(Protocol):
+    """Factors of the equation computed outside it at the points a model lights (a ray cast:
+    shadows' ``V_l``, ambient occlusion's ``A``): called with (N, 3) positions and unit
+    normals, returns their :class:`~.lighting.SampleFactors` (or None: none)."""
+
+    def __call__(self, positions: FloatArray, normals: FloatArray) -> SampleFactors | None: ...
 
 # Corner normals closer than this (per component) count as one normal. Blender stores
 # custom normals compressed: on a flat-shaded mesh the corners of one vertex read back up
@@ -58,7 +78,9 @@ class Surface:
     ``triangle_face`` (T,) its face: Blender's loop triangles, for samples inside them.
     ``textures``: the material rows whose ``Od`` is a texture, and the corners' UVs; each
     model reads ``Od`` where it lights (FLAT at the face centroid's UV, GOURAUD at each
-    corner's, PHONG and FAST_PHONG at each sample's).
+    corner's, PHONG and FAST_PHONG at each sample's). ``outputs``: the groups of terms every
+    model returns. ``given``: the factors computed outside the equation (shadows, ambient
+    occlusion), asked for wherever a model lights.
     """
 
     mesh: MeshArrays
@@ -72,6 +94,8 @@ class Surface:
     # FAST_PHONG's largest difference from PHONG: triangles whose bound exceeds it are
     # shaded by exact Phong (taylor_error.py).
     fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
+    outputs: Outputs = FULL
+    given: GivenFactors | None = None
 
     @cached_property
     def face_normals(self) -> FaceNormals:
@@ -92,8 +116,10 @@ class Surface:
 
     def shade(self, samples: SurfaceSamples, material_rows: IntArray, diffuse: FloatArray | None = None) -> np.ndarray:
         """Light samples whose materials are rows of this surface's table (``diffuse``: their
-        own ``Od``, where textured); (N, 3) float32."""
-        return illuminate(samples, self.materials.at(material_rows, diffuse), self.lighting)
+        own ``Od``, where textured); (N, 3·groups) float32."""
+        if self.given is not None and samples.factors is None:
+            samples = SurfaceSamples(samples.positions, samples.normals, self.given(samples.positions, samples.normals))
+        return illuminate(samples, self.materials.at(material_rows, diffuse), self.lighting, self.outputs)
 
     # ``Od`` where a texture gives it: None when no sample is textured (the table's ``Od``
     # then holds everywhere, and nothing was computed: not even the samples' material rows,
@@ -142,7 +168,7 @@ class VertexColors:
     """A colour per vertex (``POINT``) or per face corner (``CORNER``)."""
 
     domain: Domain
-    colors: np.ndarray  # (V or L, 3) float32 linear RGB
+    colors: np.ndarray  # (V or L, 3·groups) float32 linear RGB, a colour per group of the surface's outputs
 
 
 def flat_at_vertices(surface: Surface) -> VertexColors:
@@ -236,7 +262,7 @@ class Shader:
         self.triangles = np.asarray(surface.triangles, np.int64).reshape(-1, 3)
 
     def corners(self, per_corner: FloatArray) -> list[FloatArray]:
-        """A per-face-corner (L, 3) array as three (3, T) arrays, one per triangle corner."""
+        """A per-face-corner (L, C) array as three (C, T) arrays, one per triangle corner."""
         # Made contiguous first: gathering columns of the transposed view is 4x slower (measured).
         values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
         return [np.take(values, self.triangles[:, k], axis=1) for k in range(3)]
@@ -246,7 +272,7 @@ class Shader:
         return [np.take(self.surface.mesh.points, corner_vertex[:, k], axis=1) for k in range(3)]
 
     def __call__(self, triangle: IntArray, bary: FloatArray) -> np.ndarray:
-        """(S, 3) float32 linear RGB of the samples."""
+        """(S, 3·groups) float32 linear RGB of the samples, a colour per group of the surface's outputs."""
         raise NotImplementedError
 
     @property
@@ -256,7 +282,7 @@ class Shader:
 
     @staticmethod
     def interpolate(corners: list[FloatArray], triangle: IntArray, bary: FloatArray) -> FloatArray:
-        """Σ_k b_k·value_k over the three corners' (3, T) values; (S, 3) as a view of (3, S)."""
+        """Σ_k b_k·value_k over the three corners' (C, T) values; (S, C) as a view of (C, S)."""
         total = np.take(corners[0], triangle, axis=1) * bary[:, 0]
         for k in (1, 2):
             total += np.take(corners[k], triangle, axis=1) * bary[:, k]
@@ -319,28 +345,35 @@ class FastPhongShader(Shader):
         points = self.corner_points()
         largest = None if surface.textures is None else surface.textures.largest_diffuse(surface.materials.diffuse)
         bound = fast_phong_error_bounds(
-            normals, points, surface.triangle_material, surface.materials, surface.lighting, largest
+            normals, points, surface.triangle_material, surface.materials, surface.lighting, largest, surface.outputs
         )
         self.exact = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
+        self._points, self._normals = points, normals
         self._phong = PhongShader(surface, points, normals) if self.exact.any() else None
         # The polynomials are set up for every triangle (those that fall back are rarely many):
         # samples then keep their triangle numbers.
         self._fast_phong = FastPhong(
             tuple(normals), (sum(points) / 3.0).T, surface.triangle_material, surface.materials, surface.lighting,
-            textured=None if surface.textures is None else surface.textures.textured,
+            textured=None if surface.textures is None else surface.textures.textured, outputs=surface.outputs,
         )
 
-    def __call__(self, triangle, bary):
+    def _fast(self, triangle, bary):
         surface = self.surface
+        given = None
+        if surface.given is not None:  # the factors computed outside the equation, at the samples
+            points = self.interpolate(self._points, triangle, bary)
+            given = surface.given(points, normalize(self.interpolate(self._normals, triangle, bary)))
+        return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary), given)
+
+    def __call__(self, triangle, bary):
         if self._phong is None:
-            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
+            return self._fast(triangle, bary)
         exact = self.exact[triangle]
         if not exact.any():
-            return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary))
-        out = np.empty((len(triangle), 3), np.float32)
+            return self._fast(triangle, bary)
+        out = np.empty((len(triangle), self.surface.outputs.width), np.float32)
         fast = ~exact
-        tri, weights = triangle[fast], bary[fast]
-        out[fast] = self._fast_phong(tri, weights, surface.sample_diffuse(tri, weights))
+        out[fast] = self._fast(triangle[fast], bary[fast])
         out[exact] = self._phong(triangle[exact], bary[exact])
         return out
 
@@ -370,20 +403,27 @@ def describe_fallback(fell_back: int, triangles: int, tolerance: float) -> str:
 
 @dataclass(frozen=True)
 class ShadingModel:
-    """One shading model: what the UI shows and the two ways it shades.
+    """One shading model: what the UI shows, where it evaluates the equation, and the two
+    ways it shades.
 
     ``smooth``: it shades with vertex (or corner) normals, not only face normals.
-    ``per_sample``: it interpolates normals between vertices, so at the vertices of a
-    colour attribute it equals GOURAUD (and the bake says so).
+    ``evaluated_at``: one of :data:`EVALUATED_AT`. ``vertex_colors_as``: the model it equals
+    on a colour attribute, where it has nothing to interpolate between the vertices (the
+    bake says so), or None.
     """
 
     id: str
     label: str
     description: str
     smooth: bool
-    per_sample: bool
+    evaluated_at: str
     at_vertices: Callable[[Surface], VertexColors]
     shader: type[Shader]
+    vertex_colors_as: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.evaluated_at not in EVALUATED_AT:
+            raise ValueError(f"{self.id}: evaluated at {self.evaluated_at!r}, not one of {', '.join(EVALUATED_AT)}")
 
 
 _EQUALS_GOURAUD = "(equals Gouraud on vertex colours)"
@@ -391,13 +431,13 @@ MODELS: dict[str, ShadingModel] = {
     m.id: m
     for m in (
         ShadingModel("FLAT", "Flat", "One colour per face, lit at its centroid with the face normal",
-                     False, False, flat_at_vertices, FlatShader),
+                     False, "FACE_CENTROID", flat_at_vertices, FlatShader),
         ShadingModel("GOURAUD", "Gouraud", "Lit at the vertices with vertex normals, colours interpolated",
-                     True, False, gouraud_at_vertices, GouraudShader),
+                     True, "VERTEX", gouraud_at_vertices, GouraudShader),
         ShadingModel("PHONG", "Phong", f"Normals interpolated and lit at every sample {_EQUALS_GOURAUD}",
-                     True, True, gouraud_at_vertices, PhongShader),
+                     True, "SAMPLE", gouraud_at_vertices, PhongShader, vertex_colors_as="GOURAUD"),
         ShadingModel("FAST_PHONG", "Fast Phong", f"Bishop & Weimer's Taylor-series Phong {_EQUALS_GOURAUD}",
-                     True, True, gouraud_at_vertices, FastPhongShader),
+                     True, "HELD_AT_CENTROID", gouraud_at_vertices, FastPhongShader, vertex_colors_as="GOURAUD"),
     )
 }
 MODEL_IDS: tuple[str, ...] = tuple(MODELS)

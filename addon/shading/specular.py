@@ -1,25 +1,35 @@
-"""The specular models: how the highlight's cosine is measured (docs/theory.md, "The
-illumination equation").
+"""The specular models: how the highlight's cosine is measured, and the lobe that turns it
+into ``spec`` (docs/theory.md, "The illumination equation").
 
-Each model is one function of the dot products at a sample, so the exact evaluation
-(``illumination.py``) and fast Phong's Taylor polynomials (``taylor.py``) share it: the
-first hands it dot products of exact unit vectors, the second its polynomials.
+Each model is one entry of :data:`SPECULAR_MODELS` carrying everything its consumers need
+(pbrt-v4's BxDF: no consumer switches on a model):
+
+- ``cosine``: one function of the dot products at a sample, so the exact evaluation
+  (``illumination.py``) and fast Phong's Taylor polynomials (``taylor.py``) share it: the
+  first hands it dot products of exact unit vectors, the second its polynomials;
+- ``lobe``: the cosine to ``spec`` (the spec's: clamped to [0, 1], raised to ``n``, 0 where
+  ``N·L ≤ 0``), with the bound of its change for a bounded change of the cosine;
+- ``bound``: fast Phong's error bound of the cosine on a triangle (``taylor_error.py``). A
+  model without one has its materials shaded by exact Phong wherever fast Phong is asked.
 
     PHONG  spec = max(R·V, 0)^n,  R·V = 2(N·L)(N·V) − L·V   (R = 2(N·L)N − L, never formed)
     BLINN  spec = max(N·H, 0)^n,  H = normalize(L + V)
 
-A new specular model is one entry of :data:`SPECULAR_MODELS` (and its tests); the UI's
-enum, the material table's integer column and fast Phong's set-up are derived from it.
+A new specular model is one entry (and its tests, which loop over the registry); the UI's
+enum, the material table's integer column, fast Phong's set-up and its bound are derived
+from it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from .held import Highlight, dot, extent
 from .mesh import FloatArray
 
 
@@ -39,12 +49,56 @@ class Dots(Protocol):
 
 
 @dataclass(frozen=True)
+class Lobe:
+    """How a highlight's cosine becomes ``spec``, and how far ``spec`` can move.
+
+    ``evaluate(cosine, shininess, n_dot_l, out)`` writes ``spec`` into ``out`` (it may
+    overwrite ``cosine``). ``bound(top, error, shininess)``: given ``top``, an upper bound of
+    the cosine on a triangle (for fast and exact Phong alike), and ``error``, a bound of the
+    cosine's difference between them, the highlight's largest value and the bound of its
+    difference."""
+
+    id: str
+    evaluate: Callable[[FloatArray, FloatArray | float, FloatArray, FloatArray], FloatArray]
+    bound: Callable[[FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+
+
+def _clamped_power(cosine: FloatArray, shininess, n_dot_l: FloatArray, out: FloatArray) -> FloatArray:
+    """``spec = min(max(cosine, 0), 1)^n``, and 0 where ``N·L ≤ 0`` (the spec's).
+
+    The power is taken only where both cosines are positive: that mask is the clamp at 0,
+    and it keeps zeros out of pow(), which takes a slow path on them (1.6 ns a sample
+    against 5.9 for clip-then-power on a typical chunk, measured)."""
+    np.minimum(cosine, 1.0, out=cosine)
+    lit = n_dot_l > 0.0
+    lit &= cosine > 0.0
+    out.fill(0.0)
+    return np.power(cosine, shininess, out=out, where=lit)
+
+
+def _clamped_power_bound(top: FloatArray, error: FloatArray, shininess: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``|xⁿ − yⁿ| ≤ n·mⁿ⁻¹·|x − y|`` with ``m`` an upper bound of both (clamped to [0, 1]),
+    and never more than the highlight's largest value ``mⁿ``."""
+    top = np.clip(top, 0.0, 1.0)
+    highlight = top**shininess
+    slope = shininess * top ** (shininess - 1.0)
+    return highlight, np.minimum(highlight, slope * error)
+
+
+CLAMPED_POWER = Lobe("CLAMPED_POWER", _clamped_power, _clamped_power_bound)
+
+
+@dataclass(frozen=True)
 class SpecularModel:
-    """One way of measuring the highlight's cosine.
+    """One way of measuring the highlight's cosine, its lobe, and fast Phong's bound of it.
 
     ``uses`` names the methods of :class:`Dots` that ``cosine`` calls, so fast Phong
-    builds only the polynomials a material in use needs. ``cosine`` returns a new array:
-    the caller clamps it in place (``N·L`` itself is still needed afterwards).
+    builds only the polynomials a material in use needs. ``cosine`` returns a new array
+    (the lobe may write into it; ``N·L`` itself is still needed afterwards).
+    ``bound(highlight)``: per triangle, ``(top, error)`` of the cosine, an upper bound of it
+    on the triangle and a bound of fast Phong's difference from exact Phong
+    (docs/theory.md, "Fast Phong's error bound"); None: fast Phong shades this model's
+    materials by exact Phong.
     """
 
     id: str
@@ -53,6 +107,8 @@ class SpecularModel:
     formula: str  # as the material panel shows it
     cosine: Callable[[Dots], FloatArray]
     uses: frozenset[str]
+    lobe: Lobe = CLAMPED_POWER
+    bound: Callable[[Highlight], tuple[FloatArray, FloatArray]] | None = None
 
 
 def _phong(dots: Dots) -> FloatArray:
@@ -68,14 +124,52 @@ def _blinn(dots: Dots) -> FloatArray:
     return dots.n_h()
 
 
+def _phong_bound(h: Highlight) -> tuple[FloatArray, FloatArray]:
+    """``R·V = 2(N̂·L)(N̂·V) − L·V``: each polynomial is within ``e_T``, so the product within
+    ``2e_T(2 + e_T)``. Moving L and V at N̂ fixed, its linear part is
+    ``(J_V·R_L + J_L·R_V)·r``, with ``R_L = 2(N̂·L)N̂ − L`` and ``R_V`` the mirror directions
+    (unit), and ``V·R_L = L·R_V = R·V`` itself; the rest is bounded."""
+    light, view, w = h.light, h.view, h.spread
+    x = 2.0 * h.n_l * h.n_v - dot(light.u, view.u)
+    mirror_l = [2.0 * h.n_l * nr - lr for nr, lr in zip(h.normal_along, light.along, strict=True)]
+    mirror_v = [2.0 * h.n_v * nr - vr for nr, vr in zip(h.normal_along, view.along, strict=True)]
+    shift = extent(view.linear(mirror_l, x), light.linear(mirror_v, x))
+    shift = shift + 4.0 * w * (light.moved + view.moved) + light.rho + view.rho + 3.0 * light.moved * view.moved
+    error = 2.0 * h.taylor * (2.0 + h.taylor) + shift
+    return x + 4.0 * w + error, error
+
+
+def _blinn_bound(h: Highlight) -> tuple[FloatArray, FloatArray]:
+    """``N̂·H``, ``H = S/σ``, ``S = L + V``, ``σ = |S| = √(2 + 2L·V)``: within ``e_T`` of its
+    polynomial, and ``H`` moves by ``J_H·ΔS + ρ_H`` with ``J_H = (I − H·Hᵀ)/σ``;
+    ``y = J_H·N̂`` enters through ``y·rₖ``, ``y·L`` and ``y·V``."""
+    light, view = h.light, h.view
+    l_v = dot(light.u, view.u)
+    sigma = np.sqrt(np.maximum(2.0 + 2.0 * l_v, 0.0))
+    inv_sigma = np.where(sigma > 0.0, 1.0 / np.where(sigma > 0.0, sigma, 1.0), np.inf)
+    n_h = (h.n_l + h.n_v) * inv_sigma
+    h_l = h_v = (1.0 + l_v) * inv_sigma  # H·L = H·V
+    y_along = [(nr - n_h * (lr + vr) * inv_sigma) * inv_sigma
+               for nr, lr, vr in zip(h.normal_along, light.along, view.along, strict=True)]
+    y_l, y_v = (h.n_l - n_h * h_l) * inv_sigma, (h.n_v - n_h * h_v) * inv_sigma
+    moved_s = light.moved + view.moved
+    slack = sigma - moved_s
+    moved_h = np.where(slack > 0.0, np.minimum(moved_s / np.where(slack > 0.0, slack, 1.0), 2.0), 2.0)
+    rho_h = np.where(slack > 0.0, moved_h * moved_h / math.sqrt(2.0), np.inf)
+    shift = extent(light.linear(y_along, y_l), view.linear(y_along, y_v))
+    shift = np.minimum(shift + inv_sigma * (light.rho + view.rho) + rho_h + h.spread * moved_h, 2.0)
+    error = h.taylor + shift
+    return n_h + h.spread + error, error
+
+
 SPECULAR_MODELS: tuple[SpecularModel, ...] = (
     SpecularModel(
         "PHONG", "Phong", "Specular (R·V)^n, with R the mirror direction of L (the notes' model)",
-        "spec = (R·V)^n", _phong, frozenset({"n_v", "l_v"}),
+        "spec = (R·V)^n", _phong, frozenset({"n_v", "l_v"}), bound=_phong_bound,
     ),
     SpecularModel(
         "BLINN", "Blinn", "Specular (N·H)^n, with H the half-way vector of L and V",
-        "spec = (N·H)^n", _blinn, frozenset({"n_h"}),
+        "spec = (N·H)^n", _blinn, frozenset({"n_h"}), bound=_blinn_bound,
     ),
 )
 SPECULAR_IDS: tuple[str, ...] = tuple(m.id for m in SPECULAR_MODELS)
@@ -89,17 +183,31 @@ def specular_index(model_id: str) -> int:
         raise ValueError(f"unknown specular model {model_id!r}") from None
 
 
-def specular_cosine(dots: Dots, column: np.ndarray, in_use: np.ndarray) -> FloatArray:
-    """The highlight's cosine of every sample, by each sample's specular model.
+def specular(dots: Dots, column, in_use, shininess, out: FloatArray) -> FloatArray:
+    """``spec`` of every sample, by each sample's specular model, written into ``out``.
 
     ``column`` holds each sample's model index (or one index for all); ``in_use`` the
-    distinct indices among them. With one model in use there is no per-sample choice.
+    distinct indices among them. With one model in use there is no per-sample choice;
+    models that share a lobe pick their cosines per sample and raise them once.
     """
-    cosine = None
+    lobes: dict[str, list[int]] = {}
     for index in in_use:
-        value = SPECULAR_MODELS[int(index)].cosine(dots)
-        cosine = value if cosine is None else np.where(column == index, value, cosine)
-    return cosine
+        lobes.setdefault(SPECULAR_MODELS[int(index)].lobe.id, []).append(int(index))
+    result = None
+    for indices in lobes.values():
+        cosine = None
+        for index in indices:
+            value = SPECULAR_MODELS[index].cosine(dots)
+            cosine = value if cosine is None else np.where(column == index, value, cosine)
+        lobe = SPECULAR_MODELS[indices[0]].lobe
+        if result is None:
+            result = lobe.evaluate(cosine, shininess, dots.n_l, out)
+        else:
+            mine = np.isin(column, indices)
+            result = np.where(mine, lobe.evaluate(cosine, shininess, dots.n_l, np.empty_like(out)), result)
+    if result is not out:
+        out[...] = result
+    return out
 
 
 def uses(in_use) -> frozenset[str]:

@@ -14,8 +14,9 @@ with ``a=W·A, b=W·B, c=W·C, d=A·A, e=A·B, f=A·C, g=B·B, h=B·C, i=C·C`` 
     T3 = (3c·h² − c·g·i − 2b·h·i)/(2i²√i)  T4 = (3c·f·h − c·e·i − b·f·i − a·h·i)/(i²√i)
     T5 = (3c·f² − c·d·i − 2a·f·i)/(2i²√i)
 
-Per triangle, ``L``, ``V`` (hence ``H``), ``f_att`` and the spot factor ``S`` are held at
-the triangle's centroid, so per sample only the polynomials are left to evaluate: no
+Per triangle, ``L``, ``V`` (hence ``H``) and the light factors fast Phong holds (``f_att``
+and the spot factor ``S``: ``lighting.LIGHT_FACTORS``) are held at the triangle's
+centroid, so per sample only the polynomials are left to evaluate: no
 position, no renormalised normal, no per-sample light or view vector, which is what makes
 the method cheaper than exact Phong (``PHONG`` in models.py).
 
@@ -38,12 +39,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import Lighting, attenuation, light_vectors, spot_cone
+from .equation import FULL, Accumulator, Outputs
+from .lighting import At, Lighting, SampleFactors, light_factor, light_vectors
 from .materials import Materials
 from .materials import rows_in_use as used_rows
 from .mesh import FloatArray, IntArray
-from .specular import specular_cosine, uses
-from .vectors import cm_add, cm_dot, cm_matvec, cm_unit
+from .specular import specular, uses
+from .vectors import cm_add, cm_dot, cm_unit
 
 # Samples are shaded in chunks so that the float64 temporaries (about 25 rows of CHUNK
 # numbers with two lights) stay a few tens of MB.
@@ -204,7 +206,7 @@ class _LightTerms:
     specular inputs the models in use ask for (``L·V``; ``N̂·H`` coefficients)."""
 
     n_dot_l: slice  # six rows T0..T5
-    factor: int | None  # None for a sun: f_att = S = 1
+    factor: int | None  # the held factors' product f_att·S; None for a sun (1)
     l_dot_v: int | float | None  # a constant under a sun with an orthographic viewer
     n_dot_h: slice | None
 
@@ -260,11 +262,14 @@ class FastPhong:
     ``H``, ``f_att`` and ``S`` at each centroid and the polynomials' coefficients (about
     0.2 µs a triangle with two lights, measured); a call does the per-sample half.
 
-    The equation is illuminate()'s, ``ka·Od·Ia + Σ f_att·S·Il·(kd·Od·max(N̂·L, 0) + ks·Os·spec)``,
-    with ``N̂·L``, ``N̂·V`` and ``N̂·H`` the polynomials (docs/theory.md, "Fast Phong"), each clamped
-    to [0, 1] (before the power, for the specular one). Each specular model of
-    ``specular.py`` reads the polynomials it asks for (PHONG's ``R·V`` is
-    ``2(N̂·L)(N̂·V) − L·V``, BLINN's ``N̂·H``); ``spec = 0`` where ``N̂·L ≤ 0``.
+    The equation is illuminate()'s, ``ka·Od·Ia·A + Σ F_l·Il·(kd·Od·max(N̂·L, 0) + ks·Os·spec)``,
+    summed by the same accumulator (``equation.py``), with ``N̂·L``, ``N̂·V`` and ``N̂·H`` the
+    polynomials (docs/theory.md, "Fast Phong"), ``N̂·L`` clamped to [0, 1]. Each specular
+    model of ``specular.py`` reads the polynomials it asks for (PHONG's ``R·V`` is
+    ``2(N̂·L)(N̂·V) − L·V``, BLINN's ``N̂·H``) and its lobe makes ``spec`` of it. ``F_l`` is
+    the held factors' product at the centroid times the factors given per sample (a
+    call's ``factors``: shadows' ``V_l``), and ``A`` is given per sample too.
+    ``outputs``: the groups of terms a call returns, side by side (``equation.Outputs``).
     As in illuminate(), a viewer is needed only when a sample lies on a triangle whose
     material has ``ks > 0``: without one, such samples raise ValueError.
 
@@ -283,6 +288,7 @@ class FastPhong:
         materials: Materials,
         lighting: Lighting,
         textured: np.ndarray | None = None,
+        outputs: Outputs = FULL,
     ):
         corners = _corner_columns(triangle_normals)
         self.count = corners[0].shape[1]
@@ -291,9 +297,10 @@ class FastPhong:
         if not (len(centroids) == len(self.material) == self.count):
             raise ValueError("triangle normals, centroids and materials must have one row per triangle")
         rows_in_use = used_rows(self.material, len(materials))
+        self.outputs = outputs
         # Without a viewer the specular term cannot be formed; that is an error only for
         # samples that land on a shiny triangle (checked per call), not for the others.
-        blind = lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
+        blind = "SPECULAR" in outputs and lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
         self._shiny = (materials.ks > 0.0) if blind else None
         per_sample_od = textured is not None and bool(np.any(np.asarray(textured, bool)[rows_in_use]))
         plan = None
@@ -304,7 +311,7 @@ class FastPhong:
             def chunk_plan(start: int, out: FloatArray | None = None) -> _Plan:
                 part = slice(start, start + SETUP_CHUNK)
                 return _Plan([c[:, part] for c in corners], centroids[part], self.material[part], rows_in_use,
-                             materials, lighting, not blind, per_sample_od, out)
+                             materials, lighting, outputs, not blind, per_sample_od, out)
 
             plan = chunk_plan(0)
             if self.count > SETUP_CHUNK:
@@ -315,9 +322,11 @@ class FastPhong:
                 plan.table = table
         self._plan = plan
 
-    def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray, diffuse: FloatArray | None = None) -> np.ndarray:
-        """(S, 3) float32 linear RGB of samples given by triangle and barycentric weights
-        (``diffuse``: each sample's own ``Od``, (S, 3); needs ``textured`` at construction)."""
+    def __call__(self, sample_triangle: IntArray, sample_bary: FloatArray, diffuse: FloatArray | None = None,
+                 factors: SampleFactors | None = None) -> np.ndarray:
+        """(S, 3·groups) float32 linear RGB of samples given by triangle and barycentric weights
+        (``diffuse``: each sample's own ``Od``, (S, 3); needs ``textured`` at construction;
+        ``factors``: those given per sample, shadows' ``V_l`` and ambient occlusion's ``A``)."""
         sample_triangle = np.asarray(sample_triangle, np.int64).ravel()
         bary = np.asarray(sample_bary, np.float64).reshape(-1, 3)
         if len(bary) != len(sample_triangle):
@@ -328,7 +337,7 @@ class FastPhong:
                 raise ValueError("per-sample diffuse colours must have one row per sample")
             if self._plan is not None and not self._plan.per_sample_od:
                 raise ValueError("per-sample Od needs the textured rows at construction")
-        out = np.empty((len(sample_triangle), 3), np.float32)
+        out = np.empty((len(sample_triangle), self.outputs.width), np.float32)
         if not len(out):
             return out
         if sample_triangle.min() < 0 or sample_triangle.max() >= self.count:
@@ -342,8 +351,8 @@ class FastPhong:
             x = bary[start:stop, 1] - _THIRD
             y = bary[start:stop, 2] - _THIRD
             od = None if diffuse is None else np.ascontiguousarray(diffuse[start:stop].T)
-            color = plan.shade(gathered, x, y, od)
-            for channel in range(3):  # one strided row at a time: 8x faster than out[...] = color.T (measured)
+            color = plan.shade(gathered, x, y, od, None if factors is None else factors[start:stop])
+            for channel in range(len(color)):  # one strided row at a time: 8x faster than out[...] = color.T (measured)
                 out[start:stop, channel] = color[channel]
         return out
 
@@ -383,6 +392,10 @@ class _Plan:
     and whether materials are constants or per-triangle rows); ``specular=False`` leaves
     the specular term out (no viewer: samples that would need it are refused earlier);
     ``out``: where to write the chunk's table (its columns of the surface's).
+
+    Per chunk of samples, :meth:`shade` hands the accumulator (``equation.py``) each
+    term's weights (constants, or the gathered rows) and, per light, ``x`` of the
+    per-light terms: the clamped ``N̂·L`` and ``spec``, times ``F_l``.
     """
 
     def __init__(
@@ -393,6 +406,7 @@ class _Plan:
         rows_in_use: IntArray,
         mats: Materials,
         lighting: Lighting,
+        outputs: Outputs = FULL,
         specular: bool = True,
         per_sample_od: bool = False,
         out: FloatArray | None = None,
@@ -402,9 +416,13 @@ class _Plan:
         geometry = _NormalField.from_vectors(n1 - n0, n2 - n0, (n0 + n1 + n2) * _THIRD)
         p = np.ascontiguousarray(centroids.T)
         table = _Table(count)
-        self.colors = [np.asarray(light.color, np.float64) for light in lighting.lights]
+        self.outputs = outputs
+        self.lighting, self.lights = lighting, lighting.lights
+        self.colors = np.stack([np.asarray(light.color, np.float64) for light in lighting.lights], axis=1) \
+            if lighting.lights else np.zeros((3, 0))  # (3, lights)
 
-        self.specular_on = specular and bool(lighting.lights) and bool(np.any(mats.ks[rows_in_use] > 0.0))
+        self.specular_on = (specular and "SPECULAR" in outputs and bool(lighting.lights)
+                            and bool(np.any(mats.ks[rows_in_use] > 0.0)))
         # The specular models in use, and which dot products they read (specular.py).
         self.models_in_use = np.unique(mats.specular_model[rows_in_use]) if self.specular_on else np.zeros(0, np.int64)
         needed = uses(self.models_in_use)
@@ -434,14 +452,10 @@ class _Plan:
         v = lighting.viewer.vectors(p) if self.specular_on else None  # (3,) orthographic or (3, T)
         self.n_dot_v = table.add(geometry.coefficients(v)) if "n_v" in needed else None
         self.terms = []
-        for light in lighting.lights:
+        for j, light in enumerate(lighting.lights):
             l, distance = light_vectors(p, light)  # at the centroids (Bishop & Weimer), like f_att and S
-            factor = None
-            if distance is not None:
-                f = attenuation(distance, lighting.attenuation)
-                if light.kind == "SPOT":
-                    f = f * spot_cone(l, light)
-                factor = table.add(f)
+            held = light_factor(At(light, j, lighting, l, distance), held=True)
+            factor = None if held is None else table.add(held)
             l_dot_v = n_dot_h = None
             if "l_v" in needed:
                 l_dot_v = cm_dot(l, v)
@@ -451,55 +465,40 @@ class _Plan:
             self.terms.append(_LightTerms(table.add(geometry.coefficients(l)), factor, l_dot_v, n_dot_h))
         self.table = table.stack(out)
 
-    def shade(self, g: FloatArray, x: FloatArray, y: FloatArray, od: FloatArray | None = None) -> FloatArray:
-        """(3, n) colours of one chunk from its gathered table rows ``g`` and coordinates
-        (``od``: each sample's own ``Od``, (3, n), when textured)."""
-        n = len(x)
-        lights = len(self.terms)
-        if od is not None:
-            return self._shade_per_sample_od(g, self._factors(g, x, y) if lights else None, od)
-        if not lights:
-            color = np.empty((3, n))
-            color[:] = self.ambient if self.single else g[self.ambient]
-            return color
-        factors = self._factors(g, x, y)
-        il = np.stack(self.colors, axis=1)  # (3, lights)
-        if self.single:
-            weights = il * self.kd_od[:, None]
+    def shade(self, g: FloatArray, x: FloatArray, y: FloatArray, od: FloatArray | None = None,
+              given: SampleFactors | None = None) -> FloatArray:
+        """(3·groups, n) colours of one chunk from its gathered table rows ``g`` and coordinates
+        (``od``: each sample's own ``Od``, (3, n), when textured; ``given``: the factors
+        given per sample)."""
+        total = Accumulator(self.outputs, len(x), self._weights(g, od))
+        if self.terms:
+            lights = len(self.terms)
+            factors = self._factors(g, x, y, given)
+            per_light = {"DIFFUSE": slice(0, lights)}
             if self.specular_on:
-                weights = np.concatenate([weights, il * self.ks_os[:, None]], axis=1)
-            color = cm_matvec(weights, factors)  # BLAS on this thread (vectors.py)
-            color += self.ambient
-            return color
-        color = cm_matvec(il, factors[:lights])
-        color *= g[self.kd_od]
-        color += g[self.ambient]
-        if self.specular_on:
-            specular = cm_matvec(il, factors[lights:])
-            specular *= g[self.ks_os]
-            color += specular
-        return color
+                per_light["SPECULAR"] = slice(lights, 2 * lights)
+            total.lights(factors, per_light, self.colors)
+        total.ambient(None, None if given is None else given.ambient)
+        return total.result()
 
-    def _shade_per_sample_od(self, g: FloatArray, factors: FloatArray | None, od: FloatArray) -> FloatArray:
-        """``(ka·Ia + kd·Σ f·Il·N̂·L)·Od + ks·Os·Σ f·Il·spec`` with each sample's ``Od``."""
-        ka_ia, kd = (self.ka_ia, self.kd) if self.single else (g[self.ka_ia], g[self.kd])
-        if factors is None:
-            return ka_ia * od
-        lights = len(self.terms)
-        il = np.stack(self.colors, axis=1)  # (3, lights)
-        color = cm_matvec(il, factors[:lights])
-        color *= kd
-        color += ka_ia
-        color *= od
+    def _weights(self, g: FloatArray, od: FloatArray | None) -> dict[str, FloatArray]:
+        """Each term's material weight for a chunk: (3, 1) constants with one material in use,
+        else the gathered rows; ``ka·Od·Ia`` for the ambient term (``Ia`` folded in)."""
+        if od is not None:  # per-sample Od (textures): ka·Ia and kd without Od, which each sample's multiplies
+            ka_ia, kd = (self.ka_ia, self.kd) if self.single else (g[self.ka_ia], g[self.kd])
+            weights = {"AMBIENT": ka_ia * od, "DIFFUSE": kd * od}
+        elif self.single:
+            weights = {"AMBIENT": self.ambient, "DIFFUSE": self.kd_od[:, None]}
+        else:
+            weights = {"AMBIENT": g[self.ambient], "DIFFUSE": g[self.kd_od]}
         if self.specular_on:
-            specular = cm_matvec(il, factors[lights:])
-            specular *= self.ks_os[:, None] if self.single else g[self.ks_os]
-            color += specular
-        return color
+            weights["SPECULAR"] = self.ks_os[:, None] if self.single else g[self.ks_os]
+        return weights
 
-    def _factors(self, g: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-        """Per light, the diffuse (and specular) factor of each sample, ``f_att·S`` folded in:
-        rows ``0..lights-1`` diffuse, then (if specular) ``lights..2·lights-1`` specular."""
+    def _factors(self, g: FloatArray, x: FloatArray, y: FloatArray, given: SampleFactors | None = None) -> FloatArray:
+        """Per light, ``x`` of the per-light terms at each sample, ``F_l`` folded in: rows
+        ``0..lights-1`` diffuse (the clamped ``N̂·L``), then (if specular) ``lights..2·lights-1``
+        specular (``spec``, by each sample's model and its lobe)."""
         n = len(x)
         lights = len(self.terms)
         # The colours are spread over the channels afterwards, once, by one matrix product.
@@ -513,19 +512,13 @@ class _Plan:
             spec = None
             if self.specular_on:
                 dots = _TaylorDots(self, g, x, y, terms, n_dot_l, shared)
-                cosine = specular_cosine(dots, column, self.models_in_use)
-                # Clamped to [0, 1] and raised to n, with spec = 0 where N̂·L <= 0: the power
-                # is taken only where both cosines are positive. That mask is the clamp at 0,
-                # and it keeps zeros out of pow(), which takes a slow path on them: 1.6 ns a
-                # sample against 5.9 for clip-then-power on a typical chunk (measured).
-                np.minimum(cosine, 1.0, out=cosine)
-                lit = n_dot_l > 0.0
-                lit &= cosine > 0.0
-                spec = factors[lights + j]
-                spec.fill(0.0)
-                np.power(cosine, shininess, out=spec, where=lit)
-            if terms.factor is not None:
-                factor = g[terms.factor]
+                spec = specular(dots, column, self.models_in_use, shininess, factors[lights + j])
+            factor = None if terms.factor is None else g[terms.factor]
+            if given is not None:
+                per_sample = light_factor(At(self.lights[j], j, self.lighting, given=given), held=False)
+                if per_sample is not None:
+                    factor = per_sample if factor is None else factor * per_sample
+            if factor is not None:
                 diffuse *= factor
                 if spec is not None:
                     spec *= factor

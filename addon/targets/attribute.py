@@ -146,10 +146,10 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     )
     if bake.byte_cost is not None:
         text += "; 8-bit: " + describe_byte_cost(*bake.byte_cost)
-    if model.per_sample:
+    if model.vertex_colors_as:
         text += (
-            f". {model.label} on vertex colours equals Gouraud (it is evaluated at the vertices); "
-            "bake to an image for per-pixel shading"
+            f". {model.label} on vertex colours equals {MODELS[model.vertex_colors_as].label} (it is evaluated at "
+            "the vertices); bake to an image for per-pixel shading"
         )
     lines.append(("INFO", text))
     return lines

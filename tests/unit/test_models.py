@@ -1,6 +1,7 @@
 """Where each model is evaluated on a colour attribute (spec, "Shading models", "Targets")."""
 
 import numpy as np
+import pytest
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
@@ -93,3 +94,20 @@ def test_rows_in_use_are_the_distinct_rows_in_order():
     assert rows_in_use(np.full(1000, 2), 4).tolist() == [2]
     assert rows_in_use(np.array([3, 0, 3, 1, 0]), 5).tolist() == [0, 1, 3]
     assert rows_in_use(np.zeros(0, np.int64), 3).tolist() == []
+
+
+def test_every_model_says_where_it_is_evaluated_and_what_it_equals_on_vertex_colours():
+    from addon.shading.models import EVALUATED_AT, ShadingModel
+
+    mesh = MeshArrays.from_faces(POSITIONS, FACES, face_material=[0, 1])
+    normals, _ = vertex_normals(mesh)
+    surface = Surface(mesh, table([Material(), Material(ks=0.9, specular_model="BLINN")]), LIGHTING, vertex_normals=normals)
+    for model in MODELS.values():
+        assert model.evaluated_at in EVALUATED_AT, model.id
+        if model.vertex_colors_as is not None:  # the bake's note says so: it must be true
+            same = MODELS[model.vertex_colors_as].at_vertices(surface)
+            got = model.at_vertices(surface)
+            assert got.domain == same.domain
+            np.testing.assert_array_equal(got.colors, same.colors, err_msg=model.id)
+    with pytest.raises(ValueError, match="evaluated at"):
+        ShadingModel("CEL", "Cel", "", True, "EVERYWHERE", MODELS["GOURAUD"].at_vertices, MODELS["GOURAUD"].shader)

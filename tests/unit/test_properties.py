@@ -109,21 +109,25 @@ class Baked:
         return MODELS[model].shader(self.surface)(triangle, bary)
 
     def bound(self, model: str, triangle: np.ndarray, bary: np.ndarray) -> np.ndarray:
-        """Each sample's upper bound, with ``f_att`` where the model evaluates it."""
+        """Each sample's upper bound, with ``f_att`` where the model evaluates it (its
+        registry entry says where; a place this test does not know fails it)."""
         rows = self.material[triangle]
-        if model == "FLAT":
+        evaluated_at = MODELS[model].evaluated_at
+        if evaluated_at == "FACE_CENTROID":
             return upper_bound(self.materials, self.lighting, self.mesh.face_centroids[self.triangle_face[triangle]], rows)
-        if model == "GOURAUD":  # a convex combination of the corners' values
+        if evaluated_at == "VERTEX":  # a convex combination of the corners' values
             corners = [
                 upper_bound(self.materials, self.lighting, self.corner_points[self.triangles[triangle, k]], rows)
                 for k in range(3)
             ]
             return np.maximum(np.maximum(corners[0], corners[1]), corners[2])
-        if model == "PHONG":
+        if evaluated_at == "SAMPLE":
             points = interpolate(self.corner_points, self.triangles, triangle, bary)
             return upper_bound(self.materials, self.lighting, points, rows)
-        centroids = self.corner_points[self.triangles].mean(axis=1)
-        return upper_bound(self.materials, self.lighting, centroids[triangle], rows)
+        if evaluated_at == "HELD_AT_CENTROID":
+            centroids = self.corner_points[self.triangles].mean(axis=1)
+            return upper_bound(self.materials, self.lighting, centroids[triangle], rows)
+        raise AssertionError(f"{model} is evaluated at {evaluated_at!r}, which this test does not know")
 
     def corner_colors(self) -> np.ndarray:
         """The illumination at every face corner, with its normal and its face's material."""
@@ -178,11 +182,12 @@ def test_every_model_is_finite_and_within_its_bounds(scene, uv_image, extra):
         assert np.all(np.isfinite(got)), model
         bound = baked.bound(model, triangle, bary)
         slack = 1e-6 * bound + TINY
-        if model == "GOURAUD":
+        interpolates = MODELS[model].evaluated_at == "VERTEX"
+        if interpolates:
             # Raster weights may dip below zero by the rasteriser's snap (1/256 texel):
             # interpolation then extrapolates the corner values by that much.
             slack = slack + 2.0 * np.maximum(-bary.min(axis=1), 0.0)[:, None] * bound
-        low = got < (-slack if model == "GOURAUD" else 0.0)
+        low = got < (-slack if interpolates else 0.0)
         assert not low.any(), f"{model}: {got[low.any(axis=1)][:3]} below 0"
         high = got > bound + slack
         assert not high.any(), f"{model}: {got[high.any(axis=1)][:3]} above {bound[high.any(axis=1)][:3]}"
@@ -371,7 +376,7 @@ def ill_conditioned_faces(mesh: MeshArrays, extent: float) -> np.ndarray:
 def fragile_samples(baked: Baked, model: str, triangle, bary, extent: float) -> np.ndarray:
     scene, mesh = baked.scene, baked.mesh
     ill = ill_conditioned_faces(mesh, extent)
-    if model == "FLAT":
+    if MODELS[model].evaluated_at == "FACE_CENTROID":
         faces = face_normals(mesh)
         per_face = _fragile(
             baked.materials, baked.lighting, mesh.face_centroids, faces.normals, mesh.face_material, scene.scale
@@ -390,21 +395,24 @@ def fragile_samples(baked: Baked, model: str, triangle, bary, extent: float) -> 
 def _fragile_interpolated(baked: Baked, model: str, triangle, bary) -> np.ndarray:
     scene, materials, lighting = baked.scene, baked.materials, baked.lighting
     rows = baked.material[triangle]
-    if model == "GOURAUD":
+    evaluated_at = MODELS[model].evaluated_at
+    if evaluated_at == "VERTEX":
         per_corner = _fragile(
             materials, lighting, baked.corner_points, baked.corner_normals, baked.mesh.corner_material, scene.scale
         )
         # A sample's value is Σ b_k·c_k: only the corners it weighs can move it.
         return (per_corner[baked.triangles[triangle]] & (bary != 0.0)).any(axis=1)
     raw = interpolate(baked.corner_normals, baked.triangles, triangle, bary)
-    if model == "PHONG":
+    if evaluated_at == "SAMPLE":
         points = interpolate(baked.corner_points, baked.triangles, triangle, bary)
         length = np.linalg.norm(raw, axis=1)
         unit = raw / np.maximum(length, 1e-300)[:, None]
         # Normals that (almost) cancel in the interpolation: their sum's direction is noise.
         corners = np.linalg.norm(baked.corner_normals[baked.triangles[triangle]], axis=2).max(axis=1)
         return _fragile(materials, lighting, points, unit, rows, scene.scale) | ((length < 1e-6 * corners) & (corners > 0))
-    # FAST_PHONG: L, V, f_att at the centroid; N̂·L the Taylor polynomial of the triangle.
+    if evaluated_at != "HELD_AT_CENTROID":
+        raise AssertionError(f"{model} is evaluated at {evaluated_at!r}, which this test does not know")
+    # L, V, f_att at the centroid; N̂·L the Taylor polynomial of the triangle.
     n = baked.corner_normals[baked.triangles]  # (T, 3, 3)
     A, B, C = n[:, 1] - n[:, 0], n[:, 2] - n[:, 0], n.mean(axis=1)
     size = (A**2).sum(1) + (B**2).sum(1) + (C**2).sum(1)

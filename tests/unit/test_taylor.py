@@ -25,33 +25,13 @@ from addon.shading.illumination import (
 from addon.shading.materials import Material, Materials
 from addon.shading.taylor import FastPhong, evaluate, shade_fast_phong, taylor_coefficients
 from addon.shading.vectors import normalize
+from geometry import cone, unit
 
 rng = np.random.default_rng(1986)
 
 SUN = Light("SUN", axis=tuple(normalize(np.array([0.3, -0.4, 0.8]))))
 ORTHO = Viewer(direction=tuple(normalize(np.array([-0.2, -0.5, 0.85]))))
 LAMBERT = Material(ka=0.0, kd=1.0, ks=0.0, diffuse_color=(1, 1, 1))
-
-
-def unit(v):
-    return normalize(np.asarray(v, float).reshape(-1, 3)).reshape(np.shape(v))
-
-
-def cone(axes, spread, count, gen=rng):
-    """``count`` random unit vectors per axis, uniform over the cap of apex angle ``spread``
-    (half-angle ``spread/2``): any two of them are at most ``spread`` apart. (T, count, 3)."""
-    cos_max = math.cos(spread / 2.0)
-    z = gen.uniform(cos_max, 1.0, (len(axes), count))
-    phi = gen.uniform(0.0, 2.0 * math.pi, (len(axes), count))
-    r = np.sqrt(1.0 - z * z)
-    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = unit(np.cross(axes, helper))
-    w = np.cross(axes, u)
-    return (
-        (r * np.cos(phi))[..., None] * u[:, None]
-        + (r * np.sin(phi))[..., None] * w[:, None]
-        + z[..., None] * axes[:, None]
-    )
 
 
 def random_triangles(count, spread, gen=rng):
@@ -132,7 +112,7 @@ def test_value_at_the_expansion_point_is_exact():
 
 def test_derivatives_match_finite_differences_of_the_exact_function():
     # Fields from unit vertex normals up to 60° apart, as a triangle's would be.
-    normals = cone(unit(rng.normal(size=(300, 3))), math.radians(60), 3)
+    normals = cone(unit(rng.normal(size=(300, 3))), math.radians(60), 3, rng)
     A, B, C = normals[:, 1] - normals[:, 0], normals[:, 2] - normals[:, 0], normals.mean(1)
     L = unit(rng.normal(size=3))
     t0, t1, t2, t3, t4, t5 = taylor_coefficients(A, B, C, L)

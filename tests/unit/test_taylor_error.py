@@ -14,10 +14,14 @@ import pytest
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
+from addon.shading.mesh import MeshArrays
+from addon.shading.models import MODELS, Surface
+from addon.shading.specular import SPECULAR_IDS, SPECULAR_MODELS, SpecularModel
 from addon.shading.taylor import FastPhong
-from addon.shading.taylor_error import TAYLOR_REMAINDER, fast_phong_error_bounds, normal_spread
+from addon.shading.taylor_error import FAST_PHONG_TOLERANCE, TAYLOR_REMAINDER, fast_phong_error_bounds, normal_spread
 from addon.shading.vectors import normalize
-from test_taylor import cone, unit
+from geometry import cone, unit
+from registries import register_specular_model
 
 
 def barycentric_samples(per_triangle: int, gen) -> np.ndarray:
@@ -30,9 +34,9 @@ def barycentric_samples(per_triangle: int, gen) -> np.ndarray:
     return np.concatenate([fixed, random, edges])
 
 
-def random_scene(gen, count: int, spread: float):
+def random_scene(gen, count: int, spread: float, models=("PHONG", "BLINN")):
     """Triangles with corner normals within ``spread`` radians, lights of every kind close to
-    them and far, a perspective or orthographic camera, materials of both specular models."""
+    them and far, a perspective or orthographic camera, materials of the specular ``models``."""
     axes = unit(gen.normal(size=(count, 3)))
     normals = cone(axes, spread, 3, gen)
     size = gen.choice([0.01, 0.1, 0.5], count)[:, None, None]
@@ -60,7 +64,7 @@ def random_scene(gen, count: int, spread: float):
         Material(ka=gen.uniform(0, 0.3), kd=gen.uniform(0.2, 1.0), ks=gen.uniform(0.0, 1.0),
                  shininess=float(gen.choice([1.0, 5.0, 32.0, 200.0])),
                  diffuse_color=tuple(gen.uniform(0, 1, 3)), specular_color=tuple(gen.uniform(0, 1, 3)),
-                 specular_model=str(gen.choice(["PHONG", "BLINN"])))
+                 specular_model=str(gen.choice(list(models))))
         for _ in range(3)
     ])
     attenuation = tuple(gen.choice([(1.0, 0.0, 0.0), (1.0, 0.3, 0.05), (0.2, 0.0, 0.5)]))
@@ -119,7 +123,10 @@ def test_the_bound_is_zero_where_fast_phong_is_exact():
 
 
 def test_the_polynomial_term_is_the_cube_of_the_spread():
-    # Normals 2w' apart on a great circle: w = max|Dₖ|/min|N| is known in closed form.
+    # Normals 2w' apart on a great circle: w = max|Dₖ|/min|N| is known in closed form. Under a
+    # sun along the centroid's normal, with an orthographic camera and no specular term,
+    # nothing but the polynomial moves on the triangle: the bound is Il·kd·Od·w³/√2, the
+    # Taylor remainder alone (largest channel), and every other part of it is zero.
     half = 0.1
     n = np.array([[math.sin(-half), 0, math.cos(half)], [math.sin(half), 0, math.cos(half)], [0, 0, 1.0]])
     n = unit(n)
@@ -131,6 +138,84 @@ def test_the_polynomial_term_is_the_cube_of_the_spread():
     assert w[0] == pytest.approx(spread / r_min, rel=1e-12)
     np.testing.assert_allclose(unit_c[:, 0], c / np.linalg.norm(c), atol=1e-15)
     assert TAYLOR_REMAINDER == pytest.approx(1 / math.sqrt(2), rel=1e-15)
+    lighting = Lighting(lights=(Light("SUN", color=(1.0, 2.0, 0.5), axis=tuple(unit_c[:, 0])),),
+                        viewer=Viewer(direction=(0.0, 0.0, 1.0)))
+    materials = Materials.from_list([Material(ka=0.3, kd=0.5, ks=0.0, diffuse_color=(0.2, 0.8, 0.4))])
+    positions = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    bound = bounds_of(n[None], positions, np.zeros(1, np.int64), materials, lighting)
+    remainder = spread / r_min
+    assert bound[0] == pytest.approx(2.0 * 0.5 * 0.8 * remainder**3 / math.sqrt(2), rel=1e-12)
+
+
+def test_the_default_tolerance_is_one_step_of_an_8_bit_channel():
+    assert FAST_PHONG_TOLERANCE == 1 / 255  # the spec's default
+
+
+@pytest.mark.parametrize("model_id", SPECULAR_IDS)
+@pytest.mark.parametrize("seed", range(3))
+def test_each_specular_models_bound_holds_on_its_own(model_id, seed):
+    # Every registered model, materials of it alone: its own bound (specular.py) is never
+    # below the true error; a model without one gets an infinite bound on its shiny
+    # materials' triangles (exact Phong shades them).
+    gen = np.random.default_rng(70 + seed)
+    scene = random_scene(gen, 200, (0.1, 0.5, 1.5)[seed], models=(model_id,))
+    normals, positions, material, materials, lighting = scene
+    bound = bounds_of(*scene)
+    if SPECULAR_MODELS[SPECULAR_IDS.index(model_id)].bound is None:
+        shiny = materials.ks[material] > 0.0
+        assert np.all(np.isinf(bound[shiny]))
+        return
+    error, largest = true_errors(*scene, barycentric_samples(30, gen))
+    assert np.all(error <= bound + 4e-7 * max(largest, 1.0)), f"{model_id}: worst {(error - bound).max():.3g}"
+
+
+def _wide_cosine(dots):
+    """A specular model as specular.py describes one, without a bound: ``(1 + R·V)/2``."""
+    cosine = dots.n_l * dots.n_v()
+    cosine *= 2.0
+    cosine -= dots.l_v()
+    cosine += 1.0
+    cosine *= 0.5
+    return cosine
+
+
+WIDE = SpecularModel("WIDE", "Wide", "Specular ((1 + R·V)/2)^n, a wider lobe (a test's model)",
+                     "spec = ((1 + R·V)/2)^n", _wide_cosine, frozenset({"n_v", "l_v"}))
+
+
+def triangle_surface(normals, positions, material, materials, lighting, tolerance):
+    """Separate triangles with their own corner normals, as a Surface (normals from the mesh)."""
+    count = len(normals)
+    corners = np.arange(3 * count).reshape(count, 3)
+    mesh = MeshArrays.from_faces(positions.reshape(-1, 3), [tuple(c) for c in corners], face_material=material,
+                                 corner_normals=normals.reshape(-1, 3))
+    return Surface(mesh, materials, lighting, triangles=corners, triangle_face=np.arange(count),
+                   fast_phong_tolerance=tolerance)
+
+
+def test_a_specular_model_without_a_bound_has_its_materials_shaded_by_exact_phong(monkeypatch):
+    # Before the registry carried bounds, taylor_error.py switched on PHONG and BLINN: a new
+    # model silently got PHONG's bound (about 3x too small for this one) or none.
+    wide = register_specular_model(monkeypatch, WIDE)
+    gen = np.random.default_rng(12)
+    normals, positions, _, _, lighting = random_scene(gen, 240, 0.6)
+    materials = Materials.from_list([
+        Material(ks=0.8, shininess=20.0, specular_model="PHONG"),
+        Material(ks=0.8, shininess=20.0, specular_model="WIDE"),
+        Material(ks=0.0, specular_model="WIDE"),  # no specular term: its model does not matter
+    ])
+    material = np.arange(240) % 3
+    assert materials.specular_model.tolist() == [0, wide, wide]
+    surface = triangle_surface(normals, positions, material, materials, lighting, FAST_PHONG_TOLERANCE)
+    shader = MODELS["FAST_PHONG"].shader(surface)
+    np.testing.assert_array_equal(shader.exact[material == 1], True)
+    assert not shader.exact[material != 1].all(), "the other triangles keep their own bound"
+    tri = np.repeat(np.arange(240), 12)
+    bary = gen.dirichlet((1.0, 1.0, 1.0), len(tri))
+    fast, phong = shader(tri, bary), MODELS["PHONG"].shader(surface)(tri, bary)
+    mine = material[tri] == 1
+    np.testing.assert_array_equal(fast[mine], phong[mine])
+    assert np.abs(fast - phong).max() <= FAST_PHONG_TOLERANCE + 1e-6
 
 
 def test_fine_triangles_under_a_distant_light_pass_the_default_tolerance():
