@@ -8,7 +8,11 @@
   coefficients, a light's ``intensity``, the scene's ambient light, attenuation and
   bake settings; Blender sends no depsgraph update for them, measured on bpy 5.0.1), and
   a ``depsgraph_update_post`` handler for what Blender's own data does (a light's power,
-  colour or transform, the camera, the mesh or its object, materials' node trees).
+  colour or transform, the camera, the mesh or its object, materials' node trees), and a
+  ``frame_change_post`` handler for what the animation does when the frame changes
+  (playback, ``frame_set``): Blender sends the frame's updates there only (measured, bpy
+  5.0.1: after ``frame_set`` no ``depsgraph_update_post`` runs; the frame's depsgraph lists
+  the animated IDs — a keyframed light, a material whose coefficient is keyframed).
 - **Coalescing.** The first note registers one ``bpy.app.timers`` callback, :func:`tick`;
   later notes while it waits add nothing, so a slider drag queues no work. The timer waits
   until at least :data:`MIN_INTERVAL` after the end of the last re-bake (one frame at
@@ -40,6 +44,7 @@ from dataclasses import dataclass, field
 import bpy
 
 from .errors import BakeError
+from .settings import option_names, scene_options
 from .surface import gather, mesh_objects
 from .targets import attribute, run
 
@@ -103,14 +108,12 @@ def is_on(scene) -> bool:
 
 
 def options(scene) -> attribute.AttributeOptions:
-    """The colour bake Live keeps current: the sidebar's settings (never its preview material,
-    which changes material slots and is a one-off: press Bake Shading for it)."""
-    settings = scene.shading_models
-    return attribute.AttributeOptions(
-        normal_source=settings.normal_source, weighting=settings.weighting, respect_sharp=settings.respect_sharp,
-        light_only=settings.light_only, model=settings.model, name=settings.attribute_name, scale=settings.scale,
-        color_type=settings.color_type, preview_material=False,
-    )
+    """The colour bake Live keeps current: every attribute option the sidebar's settings hold
+    (never its preview material, which changes material slots and is a one-off: press Bake
+    Shading for it); the others at their defaults."""
+    values = scene_options(scene.shading_models, option_names(attribute.TARGET.options))
+    values["preview_material"] = False
+    return attribute.TARGET.options(**values)
 
 
 def start(context, in_background: bool = False) -> Session:
@@ -195,6 +198,16 @@ def property_changed(_self, _context) -> None:
 @bpy.app.handlers.persistent
 def on_depsgraph_update(scene, depsgraph) -> None:
     """Note whether an update touches what the live bake reads; nothing more."""
+    _note_updates(scene, depsgraph)
+
+
+@bpy.app.handlers.persistent
+def on_frame_change(scene, depsgraph) -> None:
+    """A new frame: note whether the animation touched what the live bake reads."""
+    _note_updates(scene, depsgraph)
+
+
+def _note_updates(scene, depsgraph) -> None:
     live = _session
     if live is None or live.busy or scene.name != live.scene or depsgraph.view_layer.name != live.view_layer:
         return
@@ -332,7 +345,8 @@ def _redraw() -> None:
                 area.tag_redraw()
 
 
-_HANDLERS = (("depsgraph_update_post", on_depsgraph_update),)  # installed while Live is on
+# Installed while Live is on.
+_HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("frame_change_post", on_frame_change))
 
 
 def register() -> None:

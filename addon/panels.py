@@ -6,8 +6,10 @@ import bpy
 
 from . import live
 from .blender.textures import diffuse_source
+from .settings import option_names, scene_options
 from .shading.color import readout
 from .shading.specular import SPECULAR_MODELS, specular_index
+from .targets import BAKE_TARGETS, preview
 
 
 class _PropertiesPanel:
@@ -120,6 +122,8 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         layout.prop(settings, "attribute_name")
         layout.prop(settings, "color_type")
         layout.prop(settings, "light_only")
+        layout.prop(settings, "terms")
+        layout.prop(settings, "split_terms")
         layout.prop(settings, "scale")
         if settings.model == "FAST_PHONG":
             layout.prop(settings, "fast_phong_tolerance", text="Tolerance")
@@ -133,19 +137,17 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         operator = layout.operator("shading_models.recompute_normals", icon="NORMALS_VERTEX")
         operator.weighting = settings.weighting
         operator = layout.operator("shading_models.bake", icon="RENDER_STILL")
-        shared = ("model", "target", "normal_source", "weighting", "respect_sharp", "light_only", "scale", "color_type",
-                  "preview_material", "fast_phong_tolerance")
-        for name in shared:
-            setattr(operator, name, getattr(settings, name))
-        operator.name = settings.attribute_name
+        operator.target = settings.target
+        for name, value in scene_options(settings, option_names(*(t.options for t in BAKE_TARGETS.values()))).items():
+            setattr(operator, name, value)
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
         if settings.lights_used:
             layout.label(text=f"Lit by: {settings.lights_used}", icon="LIGHT")
         draw_live(layout, context.scene)
         layout.separator()
         operator = layout.operator("shading_models.preview", icon="IMAGE_DATA")
-        for name in ("normal_source", "weighting", "respect_sharp", "light_only", "fast_phong_tolerance"):
-            setattr(operator, name, getattr(settings, name))
+        for name, value in scene_options(settings, option_names(preview.TARGET.options)).items():
+            setattr(operator, name, value)
         sheet = bpy.data.images.get("Shading Models Preview")
         if sheet is not None and sheet.preview is not None:
             layout.template_icon(icon_value=sheet.preview.icon_id, scale=8.0)

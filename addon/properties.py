@@ -10,6 +10,8 @@ bake settings. Defaults are those of docs/theory.md.
 
 from __future__ import annotations
 
+from dataclasses import MISSING, fields
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -22,13 +24,32 @@ from bpy.props import (
 )
 
 from . import live
+from .shading.equation import TERMS
 from .shading.materials import Material
 from .shading.models import MODELS
 from .shading.specular import SPECULAR_MODELS
+from .surface import BakeOptions
 from .targets import BAKE_TARGETS
+from .targets.attribute import AttributeOptions
+from .targets.image import ImageOptions
 from .targets.sheet import EXTRAS
 
 DEFAULT = Material()
+
+
+def option_default(options: type, name: str):
+    """The default of the option field ``name`` of the dataclass ``options``: the one place a
+    bake option's default is written, which its properties take."""
+    for f in fields(options):
+        if f.name == name:
+            if f.default is MISSING:
+                raise ValueError(f"{options.__name__}.{name} has no default")
+            return f.default
+    raise ValueError(f"{options.__name__} has no option {name!r}")
+
+
+def _default(name: str):
+    return option_default(BakeOptions, name)
 
 # Enum items derived from the registries: a new model, target, extra or specular model
 # appears here by being registered there.
@@ -65,6 +86,8 @@ DIFFUSE_SOURCE_ITEMS = [
      "Any node tree: Cycles bakes the material's albedo (its Diffuse Color pass, specular layer taken out) into a "
      "temporary image through the active render UV map, and Od is read from it"),
 ]
+TERM_ITEMS = [(t.id, t.label, t.description) for t in TERMS]
+PACK_ITEMS = [("NONE", "Empty", "0 in this channel"), *TERM_ITEMS]
 COLOR_TYPE_ITEMS = [
     ("FLOAT_COLOR", "Float", "32-bit float per channel, linear and unclamped"),
     ("BYTE_COLOR", "Byte", "8-bit per channel, clamped to 0–1 and stored sRGB-encoded"),
@@ -76,7 +99,7 @@ COLOR_TYPE_ITEMS = [
 
 
 def model_property():
-    return EnumProperty(name="Model", description="Shading model to bake", items=MODEL_ITEMS, default="GOURAUD")
+    return EnumProperty(name="Model", description="Shading model to bake", items=MODEL_ITEMS, default=_default("model"))
 
 
 def target_property():
@@ -84,17 +107,41 @@ def target_property():
 
 
 def normal_source_property(description: str = "Which vertex normals the bake uses"):
-    return EnumProperty(name="Normals", description=description, items=NORMAL_SOURCE_ITEMS, default="FACE_AVERAGE")
+    return EnumProperty(
+        name="Normals", description=description, items=NORMAL_SOURCE_ITEMS, default=_default("normal_source"),
+    )
 
 
 def weighting_property(description: str = "How faces are weighted when averaging normals"):
-    return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default="UNIFORM")
+    return EnumProperty(name="Weighting", description=description, items=WEIGHTING_ITEMS, default=_default("weighting"))
 
 
 def threads_property():
     return IntProperty(
         name="Threads", description="Threads for the bake's hot passes; 0 uses every core (the result is the same)",
-        default=0, min=0, soft_max=64,
+        default=_default("threads"), min=0, soft_max=64,
+    )
+
+
+def terms_property():
+    return EnumProperty(
+        name="Terms",
+        description=(
+            "The terms of the illumination equation the bake holds, added up (all three: the full illumination; "
+            "only the diffuse and ambient terms need no camera)"
+        ),
+        items=TERM_ITEMS, options={"ENUM_FLAG"}, default=set(_default("terms")),
+    )
+
+
+def split_terms_property():
+    return BoolProperty(
+        name="Split Terms",
+        description=(
+            "One output per chosen term ('<name> Diffuse', …; files get '_diffuse', …) instead of their sum, from one "
+            "shading pass: they add up to the sum within float rounding"
+        ),
+        default=_default("split_terms"),
     )
 
 
@@ -105,7 +152,7 @@ def light_only_property():
             "The light reaching the surface: the equation with Od = Os = 1, for engines that multiply vertex "
             "colours by their own albedo texture"
         ),
-        default=False,
+        default=_default("light_only"),
     )
 
 
@@ -117,7 +164,7 @@ def fast_phong_tolerance_property():
             "could exceed it are shaded by exact Phong (1/255 = 0.0039, one step of an 8-bit channel; a large "
             "value shows Bishop & Weimer's method alone)"
         ),
-        default=1.0 / 255.0, min=0.0, soft_max=0.1, precision=4, step=1,
+        default=_default("fast_phong_tolerance"), min=0.0, soft_max=0.1, precision=4, step=1,
     )
 
 
@@ -128,7 +175,7 @@ def respect_sharp_property():
             "Face Average only within each smooth fan: split at sharp edges and flat faces, as Blender's own "
             "normals are (a cube shades as a cube); off averages all faces around a vertex (the notes' formula)"
         ),
-        default=False,
+        default=_default("respect_sharp"),
     )
 
 
@@ -136,7 +183,7 @@ def scale_property():
     return FloatProperty(
         name="Scale",
         description="Multiply the values by this before they are stored (0.5 for engines that double vertex colours)",
-        default=1.0, min=0.0, soft_max=4.0, step=10,
+        default=_default("scale"), min=0.0, soft_max=4.0, step=10,
     )
 
 
@@ -149,7 +196,19 @@ def file_property(description: str):
 
 def color_type_property():
     return EnumProperty(
-        name="Colour Type", description="Storage of the colour attribute", items=COLOR_TYPE_ITEMS, default="FLOAT_COLOR",
+        name="Colour Type", description="Storage of the colour attribute", items=COLOR_TYPE_ITEMS,
+        default=option_default(AttributeOptions, "color_type"),
+    )
+
+
+def pack_property(channel: str):
+    return EnumProperty(
+        name=f"Pack {channel}",
+        description=(
+            f"Channel packing: the term whose luminance (Rec. 709 Y of the linear colour) the image's {channel} "
+            "channel holds, e.g. R diffuse, G specular, B ambient; Empty in all three: not packed"
+        ),
+        items=PACK_ITEMS, default=option_default(ImageOptions, f"pack_{channel.lower()}"),
     )
 
 
@@ -233,16 +292,19 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     fast_phong_tolerance: fast_phong_tolerance_property()
     respect_sharp: live_input(respect_sharp_property())
     color_type: live_input(color_type_property())
+    terms: live_input(terms_property())
+    split_terms: live_input(split_terms_property())
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",
-        default=False,
+        default=option_default(AttributeOptions, "preview_material"),
     )
     lights_used: StringProperty(
         name="Lights Used", description="The lights the last bake or preview counted (those Cycles bakes with)",
         default="",
     )
     attribute_name: StringProperty(
-        name="Name", description="Colour attribute to write; empty uses the model's name", default="", update=LIVE,
+        name="Name", description="Colour attribute to write; empty uses the model's name",
+        default=option_default(AttributeOptions, "name"), update=LIVE,
     )
     live: BoolProperty(
         name="Live",

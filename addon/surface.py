@@ -19,6 +19,9 @@ from .blender import images, textures
 from .blender import scene as read
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
+from .shading.color import luminance
+from .shading.equation import TERM_IDS, Outputs
+from .shading.equation import term as term_entry
 from .shading.models import MODELS, Surface
 from .shading.normals import (
     WEIGHTINGS,
@@ -39,9 +42,35 @@ def _check_choice(value: str, allowed, what: str) -> None:
 
 
 @dataclass(frozen=True)
+class Output:
+    """One thing a bake writes for each object (an attribute, an image) from its one shading
+    pass: ``label`` joins the bake's name ("" for the bake itself, "Diffuse" for a split
+    term); it holds the colour of the pass's group ``group``, or, packed, in each of R, G, B
+    the luminance of a group (``channels``; None: 0)."""
+
+    label: str = ""
+    group: int | None = 0
+    channels: tuple[int | None, int | None, int | None] | None = None
+
+    def name(self, base: str) -> str:
+        return f"{base} {self.label}" if self.label else base
+
+    def rgb(self, values: np.ndarray) -> np.ndarray:
+        """(S, 3) float32 of a pass's (S, 3·groups) values."""
+        if self.channels is None:
+            return values[:, 3 * self.group:3 * self.group + 3]
+        out = np.zeros((len(values), 3), np.float32)
+        for channel, group in enumerate(self.channels):
+            if group is not None:
+                out[:, channel] = luminance(values[:, 3 * group:3 * group + 3])
+        return out
+
+
+@dataclass(frozen=True)
 class NormalOptions:
-    """How every target shades a surface: which normals (docs/theory.md, "Normals"), and
-    ``light_only``: the equation with ``Od = Os = (1, 1, 1)``."""
+    """How every target shades a surface: which normals (docs/theory.md, "Normals"),
+    ``light_only``: the equation with ``Od = Os = (1, 1, 1)``, and which terms of it
+    (``terms``, added up, or with ``split_terms`` one output each)."""
 
     normal_source: str = "FACE_AVERAGE"
     weighting: str = "UNIFORM"
@@ -53,10 +82,18 @@ class NormalOptions:
     # FAST_PHONG's largest difference from PHONG (per channel); a triangle whose Taylor error
     # could exceed it is shaded by exact Phong (spec, "Fast Phong is error-bounded").
     fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
+    # The terms of the equation a bake holds (spec, "Beyond the notes"): added up, or one output each.
+    terms: tuple[str, ...] = TERM_IDS
+    split_terms: bool = False
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
         _check_choice(self.weighting, WEIGHTINGS, "weighting")
+        for term in self.terms:
+            _check_choice(term, TERM_IDS, "term")
+        object.__setattr__(self, "terms", tuple(t for t in TERM_IDS if t in set(self.terms)))  # the enum gives a set
+        if not self.terms:
+            raise BakeError("Choose at least one term to bake (ambient, diffuse, specular)")
         if not (isinstance(self.threads, int) and self.threads >= 0):
             raise BakeError(f"threads {self.threads} must be 0 (every core) or a number of threads")
         if not self.fast_phong_tolerance >= 0.0:  # NaN too
@@ -66,6 +103,18 @@ class NormalOptions:
     def shading_tolerance(self) -> float:
         """FAST_PHONG's tolerance on the values as shaded (before anything scales them)."""
         return self.fast_phong_tolerance
+
+    @property
+    def outputs(self) -> Outputs:
+        """The groups of terms the shading pass returns."""
+        return Outputs.choose(self.terms, self.split_terms)
+
+    @property
+    def written(self) -> tuple[Output, ...]:
+        """What is written for each object: one output per group of the pass."""
+        if not self.split_terms:
+            return (Output(),)
+        return tuple(Output(term_entry(t).label, k) for k, t in enumerate(self.terms))
 
 
 @dataclass(frozen=True)
@@ -146,9 +195,17 @@ class Stopwatch:
         return sum(self.stages.values())
 
 
-def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
-    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
-    if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
+def check_viewer(obj, lighting: SceneLighting, outputs: Outputs, arrays: read.ObjectArrays | None = None) -> None:
+    """A specular term needs ``V``: refuse a bake without a camera when it holds the specular
+    term and a face has ks > 0 under a light. The faces' materials come from ``arrays`` when
+    the mesh was read already, else from the object's material slots (no mesh arrays read)."""
+    if "SPECULAR" not in outputs or lighting.lighting.viewer is not None:
+        return
+    if arrays is not None:
+        materials, rows = arrays.materials, arrays.mesh.face_material
+    else:
+        materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
+    if lighting.lighting.needs_viewer(materials, rows):
         no_material = all(slot.material is None for slot in obj.material_slots)
         raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name, no_material))
 
@@ -201,12 +258,6 @@ def check_not_instances(obj, depsgraph, mesh) -> None:
             )
 
 
-def check_viewer(obj, lighting: SceneLighting) -> None:
-    """:func:`require_viewer` from the object's material slots alone (no mesh arrays read)."""
-    materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
-    require_viewer(obj, lighting, materials, rows)
-
-
 def blender_angle_normals(arrays: read.ObjectArrays, mesh) -> np.ndarray | None:
     """World-space ANGLE vertex normals from Blender's own ``vertex_normals``, where they are
     the spec's: Blender weights each face's Newell normal by its corner angle, as ANGLE does.
@@ -254,7 +305,7 @@ def prepare_surface(
     mesh_normals = smooth and options.normal_source == "MESH"
     arrays = read.read_object(obj, mesh, corner_normals=mesh_normals)
     check_finite(obj, arrays)
-    require_viewer(obj, inputs.lighting, arrays.materials, arrays.mesh.face_material)
+    check_viewer(obj, inputs.lighting, options.outputs, arrays)
     triangle_corners = triangle_face = None
     if triangles:
         triangle_corners, triangle_face = images.triangles(mesh)
@@ -281,7 +332,7 @@ def prepare_surface(
         materials = arrays.materials
     surface = Surface(
         shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
-        options.shading_tolerance,
+        options.shading_tolerance, options.outputs,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
 

@@ -10,7 +10,10 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..addon import properties
 from ..addon.errors import BakeError
+from ..addon.properties import option_default
 from ..addon.targets import BAKE_TARGETS
+from ..addon.targets.attribute import AttributeOptions
+from ..addon.targets.image import ImageOptions
 from .common import make_options, poll_selected_meshes, report, run_target, selected_meshes, start
 
 FILE_DEPTH_ITEMS = [
@@ -37,7 +40,7 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
         name="Name", description=(
             "Colour attribute or image to write; empty uses the model's name ('Gouraud'), for images "
             "'<Model>_<object>' ('Phong_Spot')"
-        ), default=""
+        ), default=option_default(ImageOptions, "name"),
     )
     normal_source: properties.normal_source_property()
     weighting: properties.weighting_property()
@@ -47,40 +50,52 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     fast_phong_tolerance: properties.fast_phong_tolerance_property()
     scale: properties.scale_property()
     color_type: properties.color_type_property()
+    terms: properties.terms_property()
+    split_terms: properties.split_terms_property()
     preview_material: BoolProperty(
         name="Preview Material",
         description=(
             "Show the bake in Material Preview and renders: the object's material slots are linked to an "
-            "emission material reading the colour attribute or image (the mesh keeps its own materials)"
+            "emission material reading the colour attribute or image (the mesh keeps its own materials; with "
+            "split terms, the first)"
         ),
-        default=False,
+        default=option_default(AttributeOptions, "preview_material"),
     )
     resolution: IntProperty(
-        name="Resolution", description="Width and height of the image", default=1024, min=64, max=16384, soft_max=8192,
-        subtype="PIXEL",
+        name="Resolution", description="Width and height of the image", default=option_default(ImageOptions, "resolution"),
+        min=64, max=16384, soft_max=8192, subtype="PIXEL",
     )
     width: IntProperty(
-        name="Width", description="Image width; 0 uses the resolution", default=0, min=0, max=16384, subtype="PIXEL",
+        name="Width", description="Image width; 0 uses the resolution", default=option_default(ImageOptions, "width"),
+        min=0, max=16384, subtype="PIXEL",
     )
     height: IntProperty(
-        name="Height", description="Image height; 0 uses the resolution", default=0, min=0, max=16384, subtype="PIXEL",
+        name="Height", description="Image height; 0 uses the resolution", default=option_default(ImageOptions, "height"),
+        min=0, max=16384, subtype="PIXEL",
     )
     margin: IntProperty(
         name="Margin", description="Texels by which colours extend past the UV islands, so seams survive filtering",
-        default=16, min=0, soft_max=64, max=1024, subtype="PIXEL",
+        default=option_default(ImageOptions, "margin"), min=0, soft_max=64, max=1024, subtype="PIXEL",
     )
-    uv_map: StringProperty(name="UV Map", description="UV map to bake through; empty uses the active render UV map", default="")
+    uv_map: StringProperty(
+        name="UV Map", description="UV map to bake through; empty uses the active render UV map",
+        default=option_default(ImageOptions, "uv_map"),
+    )
     float_image: BoolProperty(
-        name="Float Image", description="32-bit float linear image (off: 8-bit sRGB-encoded)", default=True,
+        name="Float Image", description="32-bit float linear image (off: 8-bit sRGB-encoded)",
+        default=option_default(ImageOptions, "float_image"),
     )
     filepath: properties.file_property(
         "Also save the image here (.exr, .png, .tif; '//' is relative to the .blend; {object} and {model} are "
         "filled in); an existing file is replaced"
     )
-    file_depth: EnumProperty(name="File Depth", description="Bit depth of the saved file", items=FILE_DEPTH_ITEMS, default="DEFAULT")
+    file_depth: EnumProperty(
+        name="File Depth", description="Bit depth of the saved file", items=FILE_DEPTH_ITEMS,
+        default=option_default(ImageOptions, "file_depth"),
+    )
     shared: BoolProperty(
         name="Shared Image", description="Bake all selected objects into one image (they must share one UV layout)",
-        default=False,
+        default=option_default(ImageOptions, "shared"),
     )
     udim: BoolProperty(
         name="UDIM",
@@ -88,8 +103,11 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
             "Bake each UV tile the UVs reach (1001, 1002, …) into its tile of a tiled image, one file per tile "
             "(the path gets <UDIM>); an existing tiled image is always baked this way"
         ),
-        default=False,
+        default=option_default(ImageOptions, "udim"),
     )
+    pack_r: properties.pack_property("R")
+    pack_g: properties.pack_property("G")
+    pack_b: properties.pack_property("B")
 
     @classmethod
     def poll(cls, context):

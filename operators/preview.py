@@ -6,6 +6,7 @@ import bpy
 from bpy.props import EnumProperty, IntProperty
 
 from ..addon import properties
+from ..addon.properties import option_default
 from ..addon.targets import preview
 from .common import make_options, poll_selected_meshes, run_target
 
@@ -19,24 +20,32 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
 
     resolution: IntProperty(
         name="Resolution", description="Width of each tile (the height follows the render's aspect)",
-        default=512, min=64, max=4096, soft_max=1024, subtype="PIXEL",
+        default=option_default(preview.PreviewOptions, "resolution"), min=64, max=4096, soft_max=1024, subtype="PIXEL",
     )
     models: EnumProperty(
         name="Models", description="Models to show", items=properties.MODEL_ITEMS, options={"ENUM_FLAG"},
-        default=set(properties.MODEL_IDS),
+        default=set(option_default(preview.PreviewOptions, "models")),
     )
-    extras: EnumProperty(name="Extras", description="Difference maps to add", items=properties.EXTRA_ITEMS, options={"ENUM_FLAG"}, default=set())
+    extras: EnumProperty(
+        name="Extras", description="Difference maps to add", items=properties.EXTRA_ITEMS, options={"ENUM_FLAG"},
+        default=set(option_default(preview.PreviewOptions, "extras")),
+    )
     samples: EnumProperty(
         name="Samples", description="Samples per pixel, on a rotated grid: silhouettes and edges are antialiased",
-        items=properties.SAMPLES_ITEMS, default="4",
+        items=properties.SAMPLES_ITEMS, default=str(option_default(preview.PreviewOptions, "samples")),
     )
-    framing: EnumProperty(name="Framing", description="What each tile shows", items=properties.FRAMING_ITEMS, default="CAMERA")
+    framing: EnumProperty(
+        name="Framing", description="What each tile shows", items=properties.FRAMING_ITEMS,
+        default=option_default(preview.PreviewOptions, "framing"),
+    )
     normal_source: properties.normal_source_property("Which vertex normals to shade with")
     weighting: properties.weighting_property()
     respect_sharp: properties.respect_sharp_property()
     light_only: properties.light_only_property()
     threads: properties.threads_property()
     fast_phong_tolerance: properties.fast_phong_tolerance_property()
+    terms: properties.terms_property()
+    split_terms: properties.split_terms_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod

@@ -28,6 +28,18 @@ def opaque_rgba(rgb: ArrayLike) -> NDArray[np.float32]:
     return rgba
 
 
+# Rec. 709 luminance weights of linear RGB (Blender's scene-linear primaries).
+LUMINANCE = (0.2126, 0.7152, 0.0722)
+
+
+def luminance(linear_rgb: ArrayLike) -> NDArray[np.float32]:
+    """``Y = 0.2126·R + 0.7152·G + 0.0722·B`` of (N, 3) linear colours: one channel of a
+    packed image (a grey colour is its own luminance)."""
+    rgb = np.asarray(linear_rgb, np.float32)
+    r, g, b = LUMINANCE
+    return (r * rgb[:, 0] + g * rgb[:, 1] + b * rgb[:, 2]).astype(np.float32)
+
+
 def srgb_decode(encoded: ArrayLike) -> NDArray[np.float64]:
     """Inverse of :func:`srgb_encode`."""
     c = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)
@@ -50,12 +62,6 @@ def rgb_to_cmyk(rgb: ArrayLike) -> NDArray[np.float64]:
     safe = np.where(white > 0.0, white, 1.0)
     cmy = np.where(white[..., None] > 0.0, (1.0 - rgb - k[..., None]) / safe[..., None], 0.0)
     return np.concatenate([cmy, k[..., None]], axis=-1)
-
-
-def cmyk_to_rgb(cmyk: ArrayLike) -> NDArray[np.float64]:
-    """``R = (1−C)(1−K)``, likewise G, B."""
-    cmyk = np.asarray(cmyk, np.float64)
-    return (1.0 - cmyk[..., :3]) * (1.0 - cmyk[..., 3:4])
 
 
 def readout(linear_rgb: ArrayLike) -> str:

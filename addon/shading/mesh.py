@@ -48,14 +48,6 @@ class MeshArrays:
             normals = np.asarray(self.corner_normals, np.float64).reshape(-1, 3)
             object.__setattr__(self, "corner_normals", normals)
 
-    @classmethod
-    def from_faces(cls, positions, faces, face_material=None, corner_normals=None) -> MeshArrays:
-        """Build from a list of faces, each a sequence of vertex indices (for tests and tools)."""
-        sizes = np.array([len(f) for f in faces], np.int64)
-        starts = np.concatenate(([0], np.cumsum(sizes)[:-1])) if len(sizes) else np.zeros(0, np.int64)
-        corner_verts = np.concatenate([np.asarray(f, np.int64) for f in faces]) if faces else np.zeros(0, np.int64)
-        return cls(positions, corner_verts, starts, face_material, corner_normals)
-
     @cached_property
     def points(self) -> FloatArray:
         """Positions channel-major, (3, V) contiguous (free when ``positions`` is a ``.T`` view)."""

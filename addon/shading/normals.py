@@ -127,15 +127,6 @@ def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tu
     return vectors, np.where(valid, 0.5 * length, 0.0)
 
 
-def face_subset(mesh: MeshArrays, faces: IntArray) -> MeshArrays:
-    """The faces ``faces`` of ``mesh`` as a mesh of their own (same vertices), in that order."""
-    faces = np.asarray(faces, np.int64)
-    sizes = mesh.face_sizes[faces]
-    local = np.cumsum(sizes) - sizes
-    corners = np.repeat(mesh.face_starts[faces] - local, sizes) + np.arange(int(sizes.sum()))
-    return MeshArrays(mesh.positions, mesh.corner_verts[corners], local, mirrored=mesh.mirrored)
-
-
 # A chunk of faces adds its normals into the window of vertex indices its corners span
 # (meshes number neighbouring vertices alike, so a window is a few times the chunk): its
 # sums stay in cache and the chunks' windows are added in order. A chunk whose window would

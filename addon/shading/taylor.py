@@ -71,22 +71,8 @@ MIN_MEAN_RUN = 3.0
 _THIRD = 1.0 / 3.0
 
 
-def taylor_coefficients(A: FloatArray, B: FloatArray, C: FloatArray, L: FloatArray) -> np.ndarray:
-    """The coefficients ``T0..T5`` of ``L·N/|N|`` about ``x = y = 0``; (6, T).
-
-    ``A, B, C`` are (T, 3): the normal field ``N(x, y) = A·x + B·y + C`` of each triangle.
-    ``L`` is a unit vector, one per triangle (T, 3) or shared (3,). Row ``k`` of the result
-    is ``Tk``, so the value at ``(x, y)`` is
-    ``T0 + T1·y + T2·x + T3·y² + T4·x·y + T5·x²``. A triangle whose ``C`` is zero (relative
-    to ``A`` and ``B``, see ``ZERO_NORMAL``) gets all-zero coefficients, not NaN.
-    """
-    field_ = _NormalField.from_vectors(*(np.asarray(v, np.float64).reshape(-1, 3).T for v in (A, B, C)))
-    L = np.asarray(L, np.float64)
-    return field_.coefficients(L if L.ndim == 1 else L.reshape(-1, 3).T)
-
-
 @dataclass(frozen=True, eq=False)
-class _NormalField:
+class NormalField:
     """The geometry half of the coefficients: everything that does not depend on ``W``.
 
     Channel-major ``A, B, C`` (3, T). The formulas of docs/theory.md are used with their powers of
@@ -107,7 +93,7 @@ class _NormalField:
     p5: FloatArray  # (3f² − d·i)/(2i²) = 1.5·f̂² − 0.5·d̂, the factor of ĉ in T5
 
     @classmethod
-    def from_vectors(cls, A: FloatArray, B: FloatArray, C: FloatArray) -> _NormalField:
+    def from_vectors(cls, A: FloatArray, B: FloatArray, C: FloatArray) -> NormalField:
         # W·N/|N| does not change when N is scaled, so each field is scaled to components of
         # at most 1 first: then d..i neither overflow nor underflow, whatever the input's size.
         largest = np.maximum(np.maximum(np.abs(A).max(0), np.abs(B).max(0)), np.abs(C).max(0))
@@ -229,30 +215,6 @@ class _TaylorDots:
 
     def n_h(self) -> FloatArray:
         return evaluate(self._g[self._terms.n_dot_h], self._x, self._y)
-
-
-def shade_fast_phong(
-    triangle_normals: FloatArray,
-    triangle_centroids: FloatArray,
-    triangle_material: IntArray,
-    materials: Materials,
-    sample_triangle: IntArray,
-    sample_bary: FloatArray,
-    lighting: Lighting,
-) -> np.ndarray:
-    """FAST_PHONG: light each sample from its triangle's Taylor polynomials; (S, 3) float32.
-
-    ``triangle_normals`` (T, 3, 3): the unit vertex normals of each triangle's corners
-    0, 1, 2 (or those of each corner as three channel-major (3, T) arrays); ``triangle_centroids`` (T, 3): where ``L``, ``V`` and ``f_att`` are held;
-    ``triangle_material`` (T,): rows of ``materials``; ``sample_triangle`` (S,)
-    and ``sample_bary`` (S, 3): each sample's triangle and barycentric weights.
-
-    One call does the per-triangle work and then the samples; to shade several chunks of
-    samples of the same triangles, build a :class:`FastPhong` once and call it per chunk.
-    """
-    return FastPhong(triangle_normals, triangle_centroids, triangle_material, materials, lighting)(
-        sample_triangle, sample_bary
-    )
 
 
 class FastPhong:
@@ -413,7 +375,7 @@ class _Plan:
     ):
         n0, n1, n2 = corners
         count = n0.shape[1]
-        geometry = _NormalField.from_vectors(n1 - n0, n2 - n0, (n0 + n1 + n2) * _THIRD)
+        geometry = NormalField.from_vectors(n1 - n0, n2 - n0, (n0 + n1 + n2) * _THIRD)
         p = np.ascontiguousarray(centroids.T)
         table = _Table(count)
         self.outputs = outputs

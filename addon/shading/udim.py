@@ -62,9 +62,3 @@ def candidate_tiles(uv: FloatArray) -> tuple[IntArray, int]:
     u = first[owner, 0] + step % counts[owner, 0]
     v = first[owner, 1] + step // counts[owner, 0]
     return np.unique(FIRST + u + COLUMNS * v), outside
-
-
-def reaches_past_first_tile(uv: FloatArray) -> bool:
-    """Whether any UV triangle reaches outside the 0–1 square (where an ordinary image bakes nothing)."""
-    tiles, outside = candidate_tiles(uv)
-    return bool(outside) or bool(np.any(tiles != FIRST))

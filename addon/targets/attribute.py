@@ -19,7 +19,7 @@ from ..blender import scene as read
 from ..blender import write
 from ..errors import BakeError
 from ..shading.color import byte_cost
-from ..shading.models import MODELS, VertexColors
+from ..shading.models import MODELS
 from ..surface import (
     BakeOptions,
     Inputs,
@@ -30,7 +30,7 @@ from ..surface import (
     prepare_surface,
 )
 from . import memory
-from .base import Report, Steps, Target, Timed, describe_byte_cost, plural
+from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_terms, plural
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,7 @@ class AttributeResult(Timed):
     samples: int
     stages: dict[str, float]
     notes: tuple[str, ...] = ()
+    attributes: tuple[str, ...] = ()  # every attribute written (split terms: one per term)
 
 
 @dataclass(frozen=True)
@@ -63,11 +64,28 @@ class AttributeBake:
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
 
 
-def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch, tuple[str, ...]]:
-    """Light one mesh object at its vertices (nothing written); with the surface's notes."""
+@dataclass(frozen=True)
+class ShadedObject:
+    """One object lit at its vertices (nothing written yet): per output, its colours."""
+
+    obj: object
+    domain: str
+    colors: list[np.ndarray]  # (V or L, 3) float32 per output of the bake
+    clock: Stopwatch
+    notes: tuple[str, ...]
+
+
+def attribute_names(options: AttributeOptions) -> list[str]:
+    """The attribute each output of the bake is written to."""
+    return [output.name(options.output_name) for output in options.written]
+
+
+def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> ShadedObject:
+    """Light one mesh object at its vertices (nothing written), with the surface's notes."""
     clock = Stopwatch()
     check_writable(obj)
-    write.check_attribute_name(obj.data, options.output_name)
+    for name in attribute_names(options):
+        write.check_attribute_name(obj.data, name)
     evaluated = read.evaluated_mesh(obj, inputs.depsgraph)
     check_not_instances(obj, inputs.depsgraph, evaluated)
     if not read.same_topology(obj, evaluated):
@@ -79,10 +97,55 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
     values = model.at_vertices(prepared.surface)
+    colors = [output.rgb(values.colors) for output in options.written]
     if options.scale != 1.0:
-        values = VertexColors(values.domain, values.colors * np.float32(options.scale))
+        colors = [c * np.float32(options.scale) for c in colors]
     clock.lap("shading")
-    return values, clock, prepared.notes
+    return ShadedObject(obj, values.domain, colors, clock, prepared.notes)
+
+
+def shade(inputs: Inputs, options: AttributeOptions) -> Steps:
+    """Light every object, yielding the fraction done; returns the :class:`ShadedObject`
+    list and one message for each object that failed."""
+    shaded, failures = [], []
+    for index, obj in enumerate(inputs.objects):
+        try:
+            shaded.append(shade_object(obj, inputs, options))
+        except BakeError as error:
+            failures.append(str(error))
+        except Exception as error:  # keep Blender running; say what failed
+            traceback.print_exc()
+            failures.append(f"'{obj.name}' failed: {type(error).__name__}: {error}")
+        yield (index + 1) / max(len(inputs.objects), 1)
+    return shaded, failures
+
+
+def commit(shaded: list[ShadedObject], options: AttributeOptions) -> AttributeBake:
+    """Write every object's attributes: staged under temporary names first, so a failure
+    leaves none of them written."""
+    names = attribute_names(options)
+    staged: list[list] = []
+    try:
+        for item in shaded:
+            staged.append([])
+            for name, colors in zip(names, item.colors, strict=True):
+                staged[-1].append(write.StagedAttribute(item.obj.data, name, item.domain, colors, options.color_type))
+    except BaseException:
+        for attribute in (a for each in staged for a in each):
+            attribute.discard()
+        raise
+    cost = None
+    if options.color_type == "BYTE_COLOR":
+        cost = byte_cost(np.concatenate([c for item in shaded for c in item.colors]))
+    results = []
+    for item, attributes in zip(shaded, staged, strict=True):
+        written = tuple(attribute.commit().name for attribute in attributes)
+        if options.preview_material:
+            write.show_preview(item.obj, write.preview_material())
+        item.clock.lap("write")
+        results.append(AttributeResult(item.obj.name, written[0], item.domain, len(item.colors[0]), item.clock.stages,
+                                       item.notes, written))
+    return AttributeBake(results, [], cost)
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
@@ -92,42 +155,15 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     check_single_users(inputs.objects, "lighting in its colour attribute")
     meshes = [(len(obj.data.vertices), len(obj.data.loops)) for obj in inputs.objects]
     memory.check(
-        memory.attribute_bake_bytes(meshes), f"A colour bake of {plural(sum(v for v, _ in meshes), 'vertex', 'vertices')}",
-        "bake fewer objects at once",
+        memory.attribute_bake_bytes(meshes, len(options.written)),
+        f"A colour bake of {plural(sum(v for v, _ in meshes), 'vertex', 'vertices')}", "bake fewer objects at once",
     )
-    shaded, failures = [], []
-    for index, obj in enumerate(inputs.objects):
-        try:
-            shaded.append((obj, *shade_object(obj, inputs, options)))
-        except BakeError as error:
-            failures.append(str(error))
-        except Exception as error:  # keep Blender running; say what failed
-            traceback.print_exc()
-            failures.append(f"'{obj.name}' failed: {type(error).__name__}: {error}")
-        yield (index + 1) / max(len(inputs.objects), 1)
+    shaded, failures = yield from shade(inputs, options)
     if failures:
         if shaded:
             failures.append(f"Nothing was written: {plural(len(shaded), 'object')} that could be baked were left as they were")
         return AttributeBake([], failures)
-    staged = []
-    try:
-        for obj, values, _, _ in shaded:
-            staged.append(write.StagedAttribute(obj.data, options.output_name, values.domain, values.colors, options.color_type))
-    except BaseException:
-        for attribute in staged:
-            attribute.discard()
-        raise
-    cost = None
-    if options.color_type == "BYTE_COLOR":
-        cost = byte_cost(np.concatenate([values.colors for _, values, _, _ in shaded]))
-    results = []
-    for (obj, values, clock, notes), attribute in zip(shaded, staged, strict=True):
-        name = attribute.commit().name
-        if options.preview_material:
-            write.show_preview(obj, write.preview_material())
-        clock.lap("write")
-        results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages, notes))
-    return AttributeBake(results, [], cost)
+    return commit(shaded, options)
 
 
 def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
@@ -140,8 +176,9 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     values = sum(r.samples for r in baked)
     seconds = sum(r.seconds for r in baked)
     domains = "/".join(sorted({r.domain.lower() for r in baked}))
+    into = ", ".join(f"'{name}'" for name in baked[0].attributes or (baked[0].attribute,))
     text = (
-        f"Baked {model.label} into '{baked[0].attribute}' on {plural(len(baked), 'object')} "
+        f"Baked {model.label}{describe_terms(options)} into {into} on {plural(len(baked), 'object')} "
         f"({plural(values, domains + ' value')}, {seconds:.2f} s)"
     )
     if bake.byte_cost is not None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..shading import parallel
+from ..shading.equation import TERM_IDS
 from ..surface import Inputs
 
 Steps = Generator[float, None, Any]
@@ -91,6 +92,20 @@ def scaled(steps: Steps, done: int, total: int) -> Steps:
 def describe_byte_cost(clipped: float, worst: float) -> str:
     """What 8-bit storage cost, for a report: the share of values clipped and the largest error."""
     return f"{100 * clipped:.2f} % of values clipped to 0–1, largest quantisation error {worst:.2g}"
+
+
+def describe_terms(options) -> str:
+    """What of the equation a bake holds, for its report: nothing to say for the full
+    illumination; ' (diffuse + specular)', ' (split: ambient, diffuse, specular)', ' (packed:
+    R diffuse, G specular, B ambient)' otherwise."""
+    packed = getattr(options, "packing", False)
+    if packed:
+        return " (packed: " + ", ".join(f"{c} {t.lower()}" for c, t in zip("RGB", options.packed_terms, strict=True)
+                                        if t != "NONE") + ")"
+    names = [t.lower() for t in options.terms]
+    if options.split_terms:
+        return f" (split: {', '.join(names)})"
+    return "" if len(names) == len(TERM_IDS) else f" ({' + '.join(names)})"
 
 
 def plural(count: int, word: str, words: str | None = None) -> str:

@@ -23,13 +23,17 @@ from ..errors import BakeError
 from ..shading import parallel, raster_cache
 from ..shading import udim as udim_tiles
 from ..shading.color import byte_cost, opaque_rgba
+from ..shading.equation import TERM_IDS, Outputs
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS, add_fallback, describe_fallback
-from ..surface import BakeOptions, Inputs, Stopwatch, check_not_instances, check_viewer, prepare_surface
+from ..surface import BakeOptions, Inputs, Output, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
-from .base import Report, Steps, Target, Timed, describe_byte_cost, plural, scaled
+from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_terms, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
+
+
+PACK_CHANNELS = ("pack_r", "pack_g", "pack_b")
 
 
 @dataclass(frozen=True)
@@ -41,15 +45,46 @@ class ImageOptions(BakeOptions):
     uv_map: str = ""  # empty: the active render UV map
     float_image: bool = True
     filepath: str = ""
-    file_depth: str = ""  # empty or DEFAULT: the format's default (EXR half, PNG/TIFF 8-bit)
+    file_depth: str = "DEFAULT"  # DEFAULT (or empty): the format's default (EXR half, PNG/TIFF 8-bit); stored as ""
     shared: bool = False
     preview_material: bool = False
     udim: bool = False  # bake each UV tile into its tile of a tiled image (an existing tiled image always is)
+    # Channel packing: the term whose luminance each of R, G, B holds ("NONE": 0); all NONE: not packed.
+    pack_r: str = "NONE"
+    pack_g: str = "NONE"
+    pack_b: str = "NONE"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.file_depth == "DEFAULT":
             object.__setattr__(self, "file_depth", "")
+        packed = self.packed_terms
+        for channel, term in zip("RGB", packed, strict=True):
+            if term != "NONE" and term not in self.terms:
+                raise BakeError(f"Pack {channel} is the {term.lower()} term, which Terms leaves out: add it to Terms")
+        if any(t != "NONE" for t in packed) and self.split_terms:
+            raise BakeError("Packed channels put the terms into one image, Split Terms into one image each: choose one")
+
+    @property
+    def packed_terms(self) -> tuple[str, str, str]:
+        return tuple(getattr(self, name) for name in PACK_CHANNELS)
+
+    @property
+    def packing(self) -> bool:
+        return any(t != "NONE" for t in self.packed_terms)
+
+    @property
+    def outputs(self) -> Outputs:
+        if not self.packing:
+            return super().outputs
+        return Outputs(tuple((t,) for t in TERM_IDS if t in self.packed_terms))
+
+    @property
+    def written(self) -> tuple[Output, ...]:
+        if not self.packing:
+            return super().written
+        groups = [g[0] for g in self.outputs.groups]
+        return (Output(group=None, channels=tuple(None if t == "NONE" else groups.index(t) for t in self.packed_terms)),)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -79,158 +114,248 @@ class ImageResult(Timed):
     tiles: tuple[int, ...] = ()  # UDIM: the tiles baked
     kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
     fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
+    output: str = ""  # the label of the bake's output it holds ("" for the bake, "Diffuse" for a split term)
 
 
-def image_groups(objects: list, options: ImageOptions) -> list[tuple[str, list]]:
+def image_groups(objects: list, options: ImageOptions, base: str | None = None) -> list[tuple[str, list]]:
     """Which objects go into which image. One rule, whatever the selection's size: without
     a name each object gets its own image '<Model>_<object>'; a name given is used as it is
     for one object and as '<name>_<object>' for several; Shared Image bakes all of them
-    into the one image '<name or Model>'."""
+    into the one image '<name or Model>'. ``base``: the name's part before the object's
+    (a split term's '<name> Diffuse'), by default the bake's name."""
+    name = options.output_name if base is None else base
     if options.shared:
-        return [(options.output_name, list(objects))]
+        return [(name, list(objects))]
     if options.name and len(objects) == 1:
-        return [(options.name, list(objects))]
-    return [(f"{options.output_name}_{obj.name}", [obj]) for obj in objects]
+        return [(name, list(objects))]
+    return [(f"{name}_{obj.name}", [obj]) for obj in objects]
 
 
-def output_path(options: ImageOptions, obj_names: list[str], several: bool) -> str:
+def output_path(options: ImageOptions, obj_names: list[str], several: bool, output: Output | None = None) -> str:
     """The file for one image: ``{object}``, ``{model}`` and ``{blend}`` are filled in (made
     safe: they cannot leave the folder they stand in); with several images and no
-    ``{object}``, the object's name is added before the extension."""
+    ``{object}``, the object's name is added before the extension; a split term's image
+    adds its term ('_diffuse') there too."""
     if not options.filepath:
         return ""
     template = options.filepath
     if several and "{object}" not in template:
         root, ext = os.path.splitext(template)
         template = f"{root}_{{object}}{ext}"
-    return paths.fill(template, {"object": "_".join(obj_names), "model": options.model.lower(), "blend": paths.blend_name()})
+    path = paths.fill(template, {"object": "_".join(obj_names), "model": options.model.lower(), "blend": paths.blend_name()})
+    if output is not None and output.label:
+        root, ext = os.path.splitext(path)
+        path = f"{root}_{output.label.lower()}{ext}"
+    return path
 
 
-def _check_distinct(paths_: list[str], groups: list[tuple[str, list]]) -> None:
+def _check_distinct(images: list[PlannedImage]) -> None:
     """Two images must not be saved to one file (object names that differ only in characters
     a path cannot hold, like 'a/b' and 'a_b', fill {object} alike)."""
     seen: dict[str, str] = {}
-    for path, (name, _) in zip(paths_, groups, strict=True):
-        if not path:
+    for image in images:
+        if not image.path:
             continue
-        key = str(paths.absolute(path))
+        key = str(paths.absolute(image.path))
         if key in seen:
             raise BakeError(
-                f"The images '{seen[key]}' and '{name}' would both be saved as {key}: "
+                f"The images '{seen[key]}' and '{image.name}' would both be saved as {key}: "
                 "rename one of the objects, or put {object} where their names differ"
             )
-        seen[key] = name
+        seen[key] = image.name
+
+
+# --- the steps: plan, shade, commit -------------------------------------------------------
+
+
+@dataclass
+class PlannedImage:
+    """One image the bake writes, checked before anything is shaded: its name and file, and
+    how (``plan``: an ordinary or a tiled image; ``file``: the file's (format, depth), or None)."""
+
+    name: str
+    path: str
+    tiled: bool
+    output: Output
+    plan: images.ImagePlan | None = None
+    file: tuple[str, str] | None = None
+
+
+@dataclass
+class PlannedGroup:
+    """Objects shaded together (their images are the pass's outputs), the UDIM tiles their
+    UVs may reach, and the notes of the plan."""
+
+    members: list
+    images: list[PlannedImage]
+    tiles: np.ndarray
+    notes: list[str]
+
+
+@dataclass
+class ShadedGroup:
+    """A group's images shaded into memory: per image, tile number → (W·H, 4) RGBA."""
+
+    planned: PlannedGroup
+    baked: list[dict[int, np.ndarray]]
+    covered: int
+    margin: int
+    degenerate: int
+    overlapped: int
+    clock: Stopwatch
+    notes: tuple[str, ...]
+    fallback: tuple[int, int] | None
+
+
+def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
+    """Every image's name, file and plan, and the tiles each group's UVs reach: everything
+    checked, nothing written."""
+    width, height = options.size
+    outputs = options.written
+    named = [image_groups(inputs.objects, options, o.name(options.output_name)) for o in outputs]
+    groups = []
+    for index, (_, members) in enumerate(named[0]):
+        planned = []
+        for output, names in zip(outputs, named, strict=True):
+            name = names[index][0]
+            tiled = options.udim or udim.is_tiled(name)
+            path = output_path(options, [o.name for o in members], len(named[0]) > 1, output)
+            planned.append(PlannedImage(name, udim.udim_path(path) if tiled else path, tiled, output))
+        groups.append(PlannedGroup(members, planned, np.array([udim_tiles.FIRST]), []))
+    _check_distinct([image for group in groups for image in group.images])
+    for group in groups:  # fail before anything is shaded
+        tiled = any(image.tiled for image in group.images)
+        reach = []
+        for obj in group.members:
+            mesh = read.evaluated_mesh(obj, inputs.depsgraph)
+            check_not_instances(obj, inputs.depsgraph, mesh)
+            uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
+            check_viewer(obj, inputs.lighting, options.outputs)
+            reach.append(_uv_tiles(mesh, uv_map, obj.name, tiled, group.notes))
+        if tiled:
+            group.tiles = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
+        for image in group.images:
+            if image.tiled:
+                image.plan = udim.plan_tiled(image.name, width, height, options.float_image, image.path,
+                                             options.file_depth, group.tiles)
+                image.file = (image.plan.file_format, image.plan.depth)
+            else:
+                image.file = images.check_output(image.path, options.file_depth) if image.path else None
+                image.plan = images.plan_image(image.name, width, height, options.float_image, image.path)
+    return groups
+
+
+def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> Steps:
+    """Shade every group's texels into memory, yielding the fraction done; returns its
+    :class:`ShadedGroup` list. Nothing is written."""
+    width, height = options.size
+    done, total = 0, sum(len(g.members) for g in groups)
+    shaded = []
+    for group in groups:
+        clock = Stopwatch()
+        notes = group.notes
+        offsets = [udim_tiles.tile_offset(n) for n in group.tiles]
+        # Per tile, one coverage mask and per image an RGBA buffer: the images of a pass share the coverage.
+        buffers = [([np.zeros((width * height, 4), np.float32) for _ in group.images], np.zeros(width * height, bool))
+                   for _ in offsets]
+        degenerate = overlapped = 0
+        fallback = None
+        for obj in group.members:
+            texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets,
+                                         [image.output for image in group.images])
+            counts = yield from scaled(texels, done, total)
+            degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
+            fallback = add_fallback(fallback, counts.fallback)
+            done += 1
+        covered, grown = 0, 0
+        baked: list[dict[int, np.ndarray]] = [{} for _ in group.images]
+        for number, (rgbas, filled) in zip(group.tiles, buffers, strict=True):
+            tile_covered = int(filled.sum())
+            if not tile_covered and len(group.tiles) > 1:
+                continue  # a tile only a sliver's box reached: nothing to bake there
+            covered += tile_covered
+            for k, rgba in enumerate(rgbas):
+                mask = filled.copy() if k < len(rgbas) - 1 else filled  # each image grows its own margin
+                grown_here = extend_margin(rgba, mask, width, height, options.margin)  # per tile: never across tiles
+                if options.scale != 1.0:
+                    rgba[:, :3] *= np.float32(options.scale)
+                baked[k][int(number)] = rgba
+            grown += grown_here
+        del buffers
+        for image in group.images:
+            if image.name in inputs.images:  # read as a texture by this bake (keyed by name_full: a local image's name)
+                notes.append(f"'{image.name}' is a texture this bake read Od from: it now holds the lit result, which "
+                             "the next bake would read as Od (bake into another image to keep the texture)")
+        if not baked[0]:
+            raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in group.members)} cover no texel of any UDIM tile")
+        clock.lap("margin")
+        shaded.append(ShadedGroup(group, baked, covered, grown, degenerate, overlapped, clock,
+                                  tuple(dict.fromkeys(notes)), fallback))
+    return shaded
+
+
+def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult]:
+    """Write every image (and its files): all of them, or on a failure none."""
+    written = [(group, image, baked) for group in shaded for image, baked in zip(group.planned.images, group.baked,
+                                                                                  strict=True)]
+    for _, image, baked in written:
+        if image.tiled:
+            image.plan = image.plan.with_tiles(baked)
+    tiled_results, rollback = udim.commit_tiled([(i.plan, b) for _, i, b in written if i.tiled]) \
+        if any(i.tiled for _, i, _ in written) else ([], lambda: None)
+    try:
+        plain_results = images.commit_images([(i.plan, b[udim_tiles.FIRST], i.path, options.file_depth)
+                                              for _, i, b in written if not i.tiled])
+    except BaseException:
+        rollback()
+        raise
+    results = []
+    for group, image, baked in written:
+        datablock, saved, created = tiled_results.pop(0) if image.tiled else plain_results.pop(0)
+        if options.preview_material and image is group.planned.images[0]:  # the preview shows the first output
+            for obj in group.planned.members:
+                uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
+                write.show_preview(obj, write.preview_material(datablock, uv_map))
+        # A file decides the depth the image reads back; without one, the image's own depth.
+        eight_bit = image.file[1] == "8" if image.file is not None else not image.plan.float_buffer
+        cost = _tiles_byte_cost(list(baked.values())) if eight_bit else None
+        group.clock.lap("write image")
+        is_tiled = isinstance(image.plan, udim.TiledPlan)
+        width, height = options.size
+        results.append(ImageResult(
+            datablock.name, tuple(o.name for o in group.planned.members), width, height, group.covered, group.margin,
+            group.degenerate, group.overlapped, saved, image.plan.notes + group.notes, created, cost, group.clock.stages,
+            tuple(sorted(baked)) if is_tiled else (), image.plan.kept if is_tiled else (), fallback=group.fallback,
+            output=image.output.label,
+        ))
+    return results
 
 
 def steps(inputs: Inputs, options: ImageOptions) -> Steps:
-    """Bake every object's texels into its image, yielding the fraction done after each
+    """Bake every object's texels into its images, yielding the fraction done after each
     chunk of texels; returns one :class:`ImageResult` per image.
 
-    All or nothing: every image is shaded into memory first; only when all are, are the
-    images written (and their files saved). Closing the generator before it finishes, or
-    a failure while shading, leaves every image and file untouched.
+    All or nothing: every image is planned and checked (:func:`plan`), then shaded into
+    memory (:func:`shade`); only when all are, are the images written and their files
+    saved (:func:`commit`). Closing the generator before it finishes, or a failure while
+    shading, leaves every image and file untouched. A group's objects are shaded once for
+    all of its images (split terms: one image per term, from one pass).
 
     UDIM: an image is tiled when ``options.udim`` is on or the image of that name is tiled
     already; each tile its objects' UVs reach is baked from the UVs shifted by the tile's
     offset (``shading.udim``), with its own margin, and written by ``blender.udim``.
     """
     width, height = options.size
-    groups = image_groups(inputs.objects, options)
-    tiled = [options.udim or udim.is_tiled(name) for name, _ in groups]
-    paths_ = [output_path(options, [o.name for o in members], len(groups) > 1) for _, members in groups]
-    paths_ = [udim.udim_path(path) if is_tiled else path for path, is_tiled in zip(paths_, tiled, strict=True)]
-    _check_distinct(paths_, groups)
-    plans, formats, candidates, extra_notes = [], [], [], []  # formats: each file's (format, depth), or None
-    for path, (name, members), is_tiled in zip(paths_, groups, tiled, strict=True):  # fail before anything is shaded
-        notes: list[str] = []
-        reach = []
-        for obj in members:
-            mesh = read.evaluated_mesh(obj, inputs.depsgraph)
-            check_not_instances(obj, inputs.depsgraph, mesh)
-            uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
-            check_viewer(obj, inputs.lighting)
-            reach.append(_uv_tiles(mesh, uv_map, obj.name, is_tiled, notes))
-        if is_tiled:
-            reached = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
-            plan = udim.plan_tiled(name, width, height, options.float_image, path, options.file_depth, reached)
-            formats.append((plan.file_format, plan.depth))
-            candidates.append(reached)
-        else:
-            formats.append(images.check_output(path, options.file_depth) if path else None)
-            plan = images.plan_image(name, width, height, options.float_image, path)
-            candidates.append(np.array([udim_tiles.FIRST]))
-        plans.append(plan)
-        extra_notes.append(notes)
-    entries = [(p.float_buffer, p.exists) for p, c in zip(plans, candidates, strict=True) for _ in c]
+    groups = plan(inputs, options)
+    entries = [(i.plan.float_buffer, i.plan.exists) for g in groups for i in g.images for _ in g.tiles]
     memory.check(
-        memory.image_bake_bytes(width * height, entries, [f for f, c in zip(formats, candidates, strict=True) for _ in c]),
-        f"A {width}×{height} bake of {plural(len(entries), 'image' if not any(tiled) else 'image tile')}",
+        memory.image_bake_bytes(width * height, entries, [i.file for g in groups for i in g.images for _ in g.tiles]),
+        f"A {width}×{height} bake of "
+        f"{plural(len(entries), 'image' if not any(i.tiled for g in groups for i in g.images) else 'image tile')}",
         "lower the resolution",
     )
-    done, total = 0, sum(len(g) for _, g in groups)
-    shaded = []
-    for (name, members), tiles, notes in zip(groups, candidates, extra_notes, strict=True):
-        clock = Stopwatch()
-        offsets = [udim_tiles.tile_offset(n) for n in tiles]
-        buffers = [(np.zeros((width * height, 4), np.float32), np.zeros(width * height, bool)) for _ in offsets]
-        degenerate = overlapped = 0
-        fallback = None
-        for obj in members:
-            texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets)
-            counts = yield from scaled(texels, done, total)
-            degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
-            fallback = add_fallback(fallback, counts.fallback)
-            done += 1
-        covered, grown, baked = 0, 0, {}
-        for number, (rgba, filled) in zip(tiles, buffers, strict=True):
-            tile_covered = int(filled.sum())
-            if not tile_covered and len(tiles) > 1:
-                continue  # a tile only a sliver's box reached: nothing to bake there
-            covered += tile_covered
-            grown += extend_margin(rgba, filled, width, height, options.margin)  # per tile: never across tiles
-            if options.scale != 1.0:
-                rgba[:, :3] *= np.float32(options.scale)
-            baked[int(number)] = rgba
-        del buffers
-        if name in inputs.images:  # read as a texture by this bake (keyed by name_full: a local image's name)
-            notes.append(f"'{name}' is a texture this bake read Od from: it now holds the lit result, which the next "
-                         "bake would read as Od (bake into another image to keep the texture)")
-        if not baked:
-            raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in members)} cover no texel of any UDIM tile")
-        clock.lap("margin")
-        shaded.append((baked, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes)), fallback))
-    plans = [p.with_tiles(baked) if t else p for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True)]
-    tiled_writes = [(p, baked) for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True) if t]
-    tiled_written, rollback = udim.commit_tiled(tiled_writes) if tiled_writes else ([], lambda: None)
-    try:
-        plain_written = images.commit_images([
-            (plan, baked[udim_tiles.FIRST], path, options.file_depth)
-            for plan, path, t, (baked, *_) in zip(plans, paths_, tiled, shaded, strict=True) if not t
-        ])
-    except BaseException:
-        rollback()
-        raise
-    written = [tiled_written.pop(0) if t else plain_written.pop(0) for t in tiled]
-    results = []
-    for (_, members), plan, file, (image, saved, created), (baked, covered, grown, degenerate, overlapped, clock, notes,
-                                                             fallback) in zip(
-        groups, plans, formats, written, shaded, strict=True
-    ):
-        if options.preview_material:
-            for obj in members:
-                uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
-                write.show_preview(obj, write.preview_material(image, uv_map))
-        # A file decides the depth the image reads back; without one, the image's own depth.
-        eight_bit = file[1] == "8" if file is not None else not plan.float_buffer
-        cost = _tiles_byte_cost(list(baked.values())) if eight_bit else None
-        clock.lap("write image")
-        is_tiled = isinstance(plan, udim.TiledPlan)
-        results.append(ImageResult(
-            image.name, tuple(o.name for o in members), width, height, covered, grown, degenerate, overlapped, saved,
-            plan.notes + notes, created, cost, clock.stages,
-            tuple(sorted(baked)) if is_tiled else (), plan.kept if is_tiled else (), fallback=fallback,
-        ))
-    return results
+    shaded = yield from shade(inputs, options, groups)
+    return commit(shaded, options)
 
 
 def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
@@ -278,13 +403,15 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, block: np.ndarray) -> None
 
 def shade_object_texels(
     obj, inputs: Inputs, options: ImageOptions, buffers, size: tuple[int, int], clock: Stopwatch,
-    notes: list[str] | None = None, offsets=((0, 0),),
+    notes: list[str] | None = None, offsets=((0, 0),), outputs: list[Output] | None = None,
 ) -> Steps:
-    """Shade every texel that ``obj``'s UV triangles cover, into each (rgba, filled) of
+    """Shade every texel that ``obj``'s UV triangles cover, into each (rgbas, filled) of
     ``buffers``: the tile at the matching (u, v) of ``offsets``, rasterised from the UVs
-    shifted by it (clipped to the tile: a texel belongs to one tile). Yields the fraction
-    done; returns the counts of degenerate UV triangles and of texels covered twice (the
-    surface's notes go into ``notes``)."""
+    shifted by it (clipped to the tile: a texel belongs to one tile), one RGBA buffer per
+    image of ``outputs`` (what each holds of the pass). Yields the fraction done; returns
+    the counts of degenerate UV triangles and of texels covered twice (the surface's notes
+    go into ``notes``)."""
+    outputs = outputs or [Output()]
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
     if notes is not None:
@@ -295,17 +422,19 @@ def shade_object_texels(
     clock.lap("model set-up")
     triangle_uv = uv[prepared.surface.triangles]
     degenerate = overlapped = 0
-    for index, ((rgba, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
+    for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
         tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
-        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgba, filled, clock), index, len(buffers))
+        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs), index, len(buffers))
         degenerate = counted[0]  # the same triangles in every tile
         overlapped += counted[1]
     return TexelCounts(degenerate, overlapped, shader.fallback)
 
 
-def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, clock: Stopwatch) -> Steps:
-    """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile), yielding
-    the fraction done; returns (degenerate UV triangles, texels written more than once).
+def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, filled, clock: Stopwatch,
+               outputs: list[Output]) -> Steps:
+    """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile) per output
+    (``rgbas``, one buffer each; ``filled``, their coverage), yielding the fraction done;
+    returns (degenerate UV triangles, texels written more than once).
 
     The UV layout comes from the raster cache when these UVs were rasterised at this size
     before, else from a new raster (then kept in the cache when it fits). Blocks of rows are
@@ -326,8 +455,11 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
         chunks = block if layout is not None else raster.block_samples(block)
         rastered = time.perf_counter()
         # Made opaque here, on the worker: the main thread, which stores the chunks one after
-        # another, then only scatters them.
-        shaded = [(chunk, opaque_rgba(shader(chunk.triangle, chunk.bary))) for chunk in chunks]
+        # another, then only scatters them. One pass, each output's colours taken from it.
+        shaded = []
+        for chunk in chunks:
+            values = shader(chunk.triangle, chunk.bary)
+            shaded.append((chunk, [opaque_rgba(output.rgb(values)) for output in outputs]))
         return shaded, rastered - start, time.perf_counter() - rastered
 
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
@@ -335,9 +467,10 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
     kept, kept_bytes = ([] if layout is None else None), 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
         clock.split(("raster", raster_s), ("shading", shading_s))
-        for k, (chunk, opaque_block) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
+        for k, (chunk, opaque_blocks) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
             writes += len(chunk.texel)
-            store_texels(rgba, chunk.texel, opaque_block)
+            for rgba, opaque_block in zip(rgbas, opaque_blocks, strict=True):
+                store_texels(rgba, chunk.texel, opaque_block)
             filled[chunk.texel] = True
             if kept is not None:  # keep the layout for the cache only while it fits in it
                 kept.append(chunk)
@@ -355,20 +488,21 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgba, filled, cloc
 
 
 def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
-    lines: list[Report] = [("WARNING", note) for r in results for note in r.notes]
+    lines: list[Report] = [("WARNING", note) for note in dict.fromkeys(n for r in results for n in r.notes)]
     lines += [("INFO", r.created) for r in results if r.created]
+    first = [r for r in results if r.output == results[0].output]  # one image per group of objects
     lines += [("INFO", f"'{r.image}': {describe_fallback(*r.fallback, options.fast_phong_tolerance)}")
-              for r in results if r.fallback]
+              for r in first if r.fallback]
     lines += [("INFO", f"'{r.image}' in 8 bits: {describe_byte_cost(*r.byte_cost)}") for r in results if r.byte_cost]
     lines += [
         ("WARNING", f"'{r.image}': skipped {plural(r.degenerate, 'triangle')} with no area in the UV map")
-        for r in results
+        for r in first
         if r.degenerate
     ]
     lines += [
         ("WARNING", f"'{r.image}': {plural(r.overlapped, 'texel')} covered by more than one triangle (overlapping "
                     "UVs, e.g. a Mirror or Array modifier): each shows the last triangle shaded")
-        for r in results
+        for r in first
         if r.overlapped
     ]
     lines += [
@@ -378,14 +512,16 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
         for r in results
         if r.tiles
     ]
-    seconds = sum(r.seconds for r in results)
-    first = results[0]
+    seconds = sum(r.seconds for r in first)
+    covered = sum(r.covered for r in first)
     saved = [r.filepath for r in results if r.filepath]
+    first = results[0]
     lines.append((
         "INFO",
-        f"Baked {MODELS[options.model].label} into {plural(len(results), 'image')} ('{first.image}'"
+        f"Baked {MODELS[options.model].label}{describe_terms(options)} into {plural(len(results), 'image')} "
+        f"('{first.image}'"
         f"{', …' if len(results) > 1 else ''}) at {first.width}×{first.height}{' a tile' if first.tiles else ''}: "
-        f"{plural(sum(r.covered for r in results), 'texel')} covered, margin {options.margin} px, {seconds:.2f} s"
+        f"{plural(covered, 'texel')} covered, margin {options.margin} px, {seconds:.2f} s"
         + (f"; saved {', '.join(saved)} (undo leaves the file{'s' if len(saved) > 1 else ''} on disk)" if saved else ""),
     ))
     return lines

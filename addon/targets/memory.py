@@ -82,10 +82,11 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     return int(HEADROOM * (FIXED + chunks + exr + layout + texels * (held + writing)))
 
 
-def attribute_bake_bytes(meshes: list[tuple[int, int]]) -> int:
-    """Peak of a colour-attribute bake of ``meshes`` ((vertices, corners) each)."""
+def attribute_bake_bytes(meshes: list[tuple[int, int]], outputs: int = 1) -> int:
+    """Peak of a colour-attribute bake of ``meshes`` ((vertices, corners) each) into ``outputs``
+    attributes each (split terms: one per term; each more adds its colours and staging)."""
     lighting = max((ATTRIBUTE_CORNER * corners for _, corners in meshes), default=0)
-    held = sum(16 * corners for _, corners in meshes)
+    held = sum(16 * corners for _, corners in meshes) * outputs
     chunks = (parallel.worker_count() - 1) * ATTRIBUTE_FIXED  # each further thread's chunk of normals or lighting
     return int(HEADROOM * (ATTRIBUTE_FIXED + chunks + lighting + held))
 

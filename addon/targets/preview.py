@@ -166,14 +166,16 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     prepared = [prepare_surface(obj, inputs, options, triangles=True) for obj in inputs.objects]
     triangles = [world_triangles(p) for p in prepared]
     cam = framed_camera(inputs, options, triangles)
+    groups = len(options.outputs.groups)
     memory.check(
-        memory.preview_bytes(cam.width * cam.height, len(options.shaded), len(options.extras), len(prepared)),
+        memory.preview_bytes(cam.width * cam.height, len(options.shaded) * groups, len(options.extras), len(prepared)),
         f"A preview of {cam.width}×{cam.height} pixels a tile", "lower the resolution (the height follows the render's aspect)",
     )
     shaded = options.shaded
     shaders = {model: [MODELS[model].shader(p.surface) for p in prepared] for model in shaded}
     pixels = cam.width * cam.height
-    total = Accumulated({m: np.zeros((pixels, 3)) for m in shaded}, np.zeros((len(prepared), pixels), np.int64))
+    width = options.outputs.width
+    total = Accumulated({m: np.zeros((pixels, width)) for m in shaded}, np.zeros((len(prepared), pixels), np.int64))
     seconds = {"samples": time.perf_counter() - started, **dict.fromkeys(shaded, 0.0)}
     offsets = sample_offsets(options.samples)
     for index, (dx, dy) in enumerate(offsets):
@@ -190,10 +192,16 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
             seconds[model] += time.perf_counter() - start
         yield (index + 1) / len(offsets)
     start = time.perf_counter()
-    tiles = {m: model_tile(total.colour[m], total.coverage, len(offsets), cam) for m in shaded}
+    split = [[model_tile(total.colour[m][:, 3 * g:3 * g + 3], total.coverage, len(offsets), cam) for g in range(groups)]
+             for m in shaded]
+    per_group = dict(zip(shaded, split, strict=True))
+    # A model's tile for the extras: its colours added up over the groups (the chosen terms' sum).
+    tiles = {m: t[0] if groups == 1 else _added(t) for m, t in per_group.items()}
     owner = owners(total.coverage).reshape(cam.height, cam.width)
     names = [p.obj.name for p in prepared]
-    shown = [(MODELS[m].label, tiles[m], None) for m in options.models]
+    labels = [output.label for output in options.written]
+    shown = [(f"{MODELS[m].label} · {label}" if label else MODELS[m].label, tile, None)
+             for m in options.models for label, tile in zip(labels, per_group[m], strict=True)]
     scales = {}
     for extra in options.extras:
         values, alpha = extra_map(extra, tiles)
@@ -236,6 +244,14 @@ def model_tile(colour: np.ndarray, coverage: np.ndarray, samples: int, cam: Came
     tile[:, :3] = colour / np.maximum(covered, 1)[:, None]
     tile[:, 3] = covered / samples
     return tile.reshape(cam.height, cam.width, 4)
+
+
+def _added(tiles: list[np.ndarray]) -> np.ndarray:
+    """One tile of the groups' colours added up (their alpha is the same coverage)."""
+    out = tiles[0].copy()
+    for tile in tiles[1:]:
+        out[..., :3] += tile[..., :3]
+    return out
 
 
 def owners(coverage: np.ndarray) -> np.ndarray:

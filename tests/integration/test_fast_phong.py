@@ -20,7 +20,7 @@ from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
-from test_camera import sheet_tile
+from sheets import sheet_tile
 
 # Every image these tests make must survive saving the .blend and opening it again.
 pytestmark = pytest.mark.usefixtures("survives_reopen")

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import scenes
-from scenes import colors, select_only
+from rna_values import other_value, settable
+from scenes import attribute_snapshot, colors, select_only
 
 LIVE_NAME = "Gouraud"  # the sidebar's default: model GOURAUD, empty name
 
@@ -59,6 +60,9 @@ def installed_handlers(live) -> list[str]:
     return [f"{kind}:{function.__name__}" for kind, function in live._HANDLERS if function in getattr(bpy.app.handlers, kind)]
 
 
+LIVE_HANDLERS = ["depsgraph_update_post:on_depsgraph_update", "frame_change_post:on_frame_change"]
+
+
 def test_off_by_default_and_refused_in_background_unless_asked(lit_ball, live):
     settings = bpy.context.scene.shading_models
     assert settings.live is False and live.session() is None
@@ -77,7 +81,7 @@ def test_on_bakes_at_once_and_installs_its_handlers(lit_ball, live):
     session = turn_on(live)
     assert bpy.context.scene.shading_models.live is True
     assert session.objects == ("Ball",)
-    assert installed_handlers(live) == ["depsgraph_update_post:on_depsgraph_update"]
+    assert installed_handlers(live) == LIVE_HANDLERS
     assert live.on_load_pre in bpy.app.handlers.load_pre, "always there while the extension is enabled"
     np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
 
@@ -386,7 +390,7 @@ def test_a_failing_rebake_turns_it_off_with_its_message(lit_ball, live, capfd, f
 
 
 def test_the_sidebar_shows_the_toggle_what_it_bakes_and_why_it_stopped(lit_ball, live):
-    from test_panels import Context, draw
+    from panel_draw import Context, draw
 
     context = Context(scene=bpy.context.scene)
     log = draw("SHADING_MODELS_PT_sidebar", context)
@@ -398,3 +402,202 @@ def test_the_sidebar_shows_the_toggle_what_it_bakes_and_why_it_stopped(lit_ball,
     scenes.update()
     live.tick()
     assert ("label", "the mesh object 'Ball' is gone") in draw("SHADING_MODELS_PT_sidebar", context)
+
+
+# --- nothing written unasked, and every input followed ---------------------------------------
+
+
+def test_live_writes_only_the_meshes_selected_when_it_was_turned_on(lit_ball, live):
+    # A visible mesh that was not selected keeps every byte of its attributes, whatever is
+    # selected later (issue "Nothing lost III", item 4).
+    obj = lit_ball[0]
+    bystander = ball("Bystander")
+    bystander.location = (3.0, 0.0, 0.0)
+    select_only(obj)
+    scenes.update()
+    assert bystander.visible_get() and not bystander.select_get()
+    untouched = attribute_snapshot(bystander.data)
+    session = turn_on(live)
+    obj.active_material.shading_models.kd = 0.3
+    bystander.active_material.shading_models.kd = 0.2
+    live.tick()
+    select_only(bystander)  # selected now: still not Live's
+    lit_ball[1].data.shading_models.intensity = 2.5
+    live.tick()
+    assert session.bakes == 3 and session.objects == ("Ball",)
+    assert attribute_snapshot(bystander.data) == untouched
+    assert LIVE_NAME not in bystander.data.color_attributes
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def test_live_follows_the_frame_when_a_light_is_animated(lit_ball, live):
+    obj, light, _ = lit_ball
+    scene = bpy.context.scene
+    light.location = (2.0, -2.0, 3.0)
+    light.keyframe_insert("location", frame=1)
+    light.location = (-3.0, -1.0, 0.5)
+    light.keyframe_insert("location", frame=20)
+    scene.frame_set(1)
+    session = turn_on(live)
+    at_first = colors(obj.data, LIVE_NAME).copy()
+    scene.frame_set(12)  # what playback does every frame
+    assert session.dirty, "the frame change is noted"
+    assert bpy.ops.shading_models.live(action="UPDATE") == {"FINISHED"}
+    after = colors(obj.data, LIVE_NAME).copy()
+    assert np.abs(after - at_first).max() > 0.05
+    np.testing.assert_array_equal(after, fresh(obj))
+    live.tick()  # the fresh bake's write
+    scene.frame_current = 18  # set without frame_set: the next evaluation sees it
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def test_live_follows_the_frame_when_a_coefficient_is_animated(lit_ball, live):
+    obj = lit_ball[0]
+    settings = obj.active_material.shading_models
+    scene = bpy.context.scene
+    settings.ks = 0.0
+    settings.keyframe_insert("ks", frame=1)
+    settings.ks = 1.0
+    settings.keyframe_insert("ks", frame=10)
+    scene.frame_set(1)
+    session = turn_on(live)
+    scene.frame_set(10)
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def test_a_frame_that_changes_nothing_live_reads_is_not_noted(lit_ball, live):
+    other = scenes.cube("Animated elsewhere", location=(6, 0, 0))
+    other.keyframe_insert("location", frame=1)
+    other.location = (8, 0, 0)
+    other.keyframe_insert("location", frame=10)
+    select_only(lit_ball[0])
+    session = turn_on(live)
+    live.tick()
+    bakes = session.bakes
+    bpy.context.scene.frame_set(5)
+    assert not session.dirty
+    assert session.bakes == bakes
+
+
+# The add-on's own settings that do not change a colour bake, and why: a new property is
+# either a Live input (it has Live's update and re-bakes) or named here.
+NOT_LIVE_INPUTS = {
+    "ShadingModelsScene": {
+        "target": "the sidebar's bake target; Live bakes colour attributes",
+        "fast_phong_tolerance": "Fast Phong is Gouraud on colour attributes: the tolerance changes nothing there",
+        "preview_material": "Live never links the preview material (a one-off of Bake Shading)",
+        "lights_used": "what the last bake said, not a bake input",
+        "live": "the toggle itself",
+    },
+    "ShadingModelsMaterial": {},
+    "ShadingModelsLight": {},
+}
+
+
+def settings_owners(obj, light):
+    return {"ShadingModelsScene": bpy.context.scene.shading_models,
+            "ShadingModelsMaterial": obj.active_material.shading_models,
+            "ShadingModelsLight": light.data.shading_models}
+
+
+def fresh_like_live(live, obj) -> dict:
+    """The bake Live keeps current, made now by the operator: {attribute: colours}."""
+    options = live.options(bpy.context.scene)
+    names = live.attribute.attribute_names(options) if hasattr(live, "attribute") else None
+    kwargs = {f: getattr(options, f) for f in ("model", "normal_source", "weighting", "respect_sharp", "light_only",
+                                               "scale", "color_type", "split_terms")}
+    kwargs["terms"] = set(options.terms)
+    select_only(obj)
+    assert bpy.ops.shading_models.bake(name="Fresh live", **kwargs) == {"FINISHED"}
+    baked = {}
+    for name in names:
+        fresh_name = "Fresh live" + name[len(options.output_name):]
+        baked[name] = colors(obj.data, fresh_name).copy()
+        obj.data.color_attributes.remove(obj.data.color_attributes[fresh_name])
+    return baked
+
+
+def test_every_setting_of_the_add_on_that_changes_the_bake_rebakes_it(lit_ball, live, installed):
+    # Derived from the properties: every one either re-bakes (and the re-bake is what a bake
+    # now gives) or is named in NOT_LIVE_INPUTS with its reason (issue 21, item 9).
+    obj, light, _ = lit_ball
+    live.attribute = installed("addon.targets.attribute")
+    session = turn_on(live)
+    checked = []
+    for owner_name, settings in settings_owners(obj, light).items():
+        for prop in settings.bl_rna.properties:
+            if prop.identifier in ("rna_type", "name", "live") or not settable(prop):  # not the toggle itself
+                continue
+            if prop.identifier == "diffuse_source":  # Cycles Albedo would run Cycles: Custom is another source
+                value = "CUSTOM"
+            else:
+                value = other_value(prop, getattr(settings, prop.identifier))
+            bakes = session.bakes
+            setattr(settings, prop.identifier, value)
+            scenes.update()
+            live.tick()
+            if prop.identifier in NOT_LIVE_INPUTS[owner_name]:
+                assert session.bakes == bakes, f"{owner_name}.{prop.identifier} re-baked, but is not a Live input"
+                continue
+            assert session.bakes == bakes + 1, f"{owner_name}.{prop.identifier} changed and Live did not re-bake"
+            for name, expected in fresh_like_live(live, obj).items():
+                np.testing.assert_array_equal(colors(obj.data, name), expected, err_msg=f"{owner_name}.{prop.identifier}")
+            live.tick()  # the fresh bake's own writes
+            checked.append(prop.identifier)
+    for expected in ("ka", "kd", "ks", "shininess", "diffuse_color", "specular_color", "diffuse_source",
+                     "specular_model", "intensity", "ambient_color", "ambient_intensity", "attenuation", "model",
+                     "terms", "split_terms", "scale", "normal_source"):
+        assert expected in checked
+    assert live.session() is session, "Live stayed on through every change"
+
+
+def test_every_setting_of_a_light_is_noted_and_rebaked(lit_ball, live):
+    # Blender's own light settings (colour, type, spot size and blend, …): each change is a
+    # depsgraph update of the light, which Live follows; the re-bake is what a bake now gives.
+    obj, light, _ = lit_ball
+    light.data.type = "SPOT"
+    light.rotation_euler = (0.6, 0.0, 0.8)
+    session = turn_on(live)
+    changed = 0
+    of_every_id = {p.identifier for p in bpy.types.ID.bl_rna.properties}  # a fake user, a name: no light setting
+    for prop in light.data.bl_rna.properties:
+        if prop.identifier in of_every_id or not settable(prop) or prop.identifier == "type":
+            continue
+        try:
+            setattr(light.data, prop.identifier, other_value(prop, getattr(light.data, prop.identifier)))
+        except (TypeError, ValueError, AttributeError):
+            continue  # not settable in this state
+        scenes.update()
+        assert session.dirty, f"Light.{prop.identifier} changed and Live did not note it"
+        live.tick()
+        np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj), err_msg=prop.identifier)
+        live.tick()
+        changed += 1
+    assert changed > 20
+    for kind in ("SUN", "AREA", "POINT"):
+        light.data.type = kind
+        scenes.update()
+        assert session.dirty, kind
+        live.tick()
+        np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj), err_msg=kind)
+        live.tick()
+
+
+def test_a_base_colour_change_in_the_node_tree_rebakes(lit_ball, live):
+    obj = lit_ball[0]
+    material = obj.active_material
+    material.shading_models.diffuse_source = "BASE_COLOR"
+    if material.node_tree is None:  # Blender 4.5's new materials have no nodes
+        material.use_nodes = True
+    principled = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    session = turn_on(live)
+    principled.inputs["Base Color"].default_value = (0.1, 0.7, 0.2, 1.0)
+    scenes.update()
+    assert session.dirty
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))

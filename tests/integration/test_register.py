@@ -172,8 +172,9 @@ def test_disable_while_live_is_on_removes_its_handlers_and_timer(enabled_state, 
     tick = live.tick
     assert bpy.app.timers.is_registered(tick)
     on = state(capfd)
-    assert on["our handlers"] == sorted(enabled_state["our handlers"] + ["depsgraph_update_post:on_depsgraph_update"]), (
-        "Live's handler is found by this test while it is on"
+    live_handlers = [f"{kind}:{function.__name__}" for kind, function in live._HANDLERS]
+    assert on["our handlers"] == sorted(enabled_state["our handlers"] + live_handlers), (
+        "Live's handlers are found by this test while it is on"
     )
 
     assert bpy.ops.preferences.addon_disable(module=MODULE) == {"FINISHED"}

@@ -25,6 +25,7 @@ from addon.shading.mesh import MeshArrays
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import SUBPIXEL
 from addon.shading.specular import SPECULAR_IDS
+from geometry import mesh_of
 
 # --- profiles -----------------------------------------------------------------------------
 
@@ -105,7 +106,7 @@ class Scene:
     scale: float
 
     def mesh(self) -> MeshArrays:
-        mesh = MeshArrays.from_faces(self.positions, list(self.faces), self.face_material, self.mesh_normals)
+        mesh = mesh_of(self.positions, list(self.faces), self.face_material, self.mesh_normals)
         return replace(mesh, mirrored=self.mirrored) if self.mirrored else mesh
 
     def vertex_normals(self, mesh: MeshArrays) -> np.ndarray | None:

@@ -8,7 +8,8 @@ rounding the inks adds half a step. Near black no fixed tolerance holds.
 
 import numpy as np
 
-from addon.shading.color import cmyk_to_rgb, rgb_to_cmyk
+from addon.shading.color import rgb_to_cmyk
+from geometry import cmyk_to_rgb
 
 STEPS = 255.0
 

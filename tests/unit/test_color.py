@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from addon.shading.color import cmyk_to_rgb, opaque_rgba, readout, rgb_to_cmyk, srgb_decode, srgb_encode, to_bytes
+from addon.shading.color import opaque_rgba, readout, rgb_to_cmyk, srgb_decode, srgb_encode, to_bytes
+from geometry import cmyk_to_rgb
 
 
 def test_srgb_known_values_and_round_trip():

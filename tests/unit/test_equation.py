@@ -10,10 +10,10 @@ from addon.shading.equation import FULL, TERM_IDS, TERMS, Accumulator, Outputs
 from addon.shading.illumination import Light, Lighting, SampleFactors, SurfaceSamples, Viewer, illuminate
 from addon.shading.lighting import LIGHT_FACTORS
 from addon.shading.materials import Material, Materials
-from addon.shading.mesh import MeshArrays
 from addon.shading.models import EVALUATED_AT, MODELS, Surface
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import UVRaster
+from geometry import mesh_of
 
 XS, YS = np.meshgrid(np.linspace(0, 3, 5), np.linspace(0, 2, 4))
 POSITIONS = np.stack([XS.ravel(), YS.ravel(), 0.4 * np.sin(XS.ravel() * 2) * np.cos(YS.ravel() * 2)], 1)
@@ -27,7 +27,7 @@ MATERIALS = [Material(ka=0.3), Material(ka=0.2, diffuse_color=(0.2, 0.5, 0.9), k
 
 
 def surface(outputs=FULL, given=None, lights=LIGHTS, tolerance=1.0 / 255.0):
-    mesh = MeshArrays.from_faces(POSITIONS, QUADS, face_material=[f % 2 for f in range(len(QUADS))])
+    mesh = mesh_of(POSITIONS, QUADS, face_material=[f % 2 for f in range(len(QUADS))])
     count = len(QUADS)
     triangles = np.array([(4 * f, 4 * f + 1, 4 * f + 2) for f in range(count)] + [(4 * f, 4 * f + 2, 4 * f + 3) for f in range(count)])
     normals, _ = vertex_normals(mesh)

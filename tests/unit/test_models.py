@@ -5,9 +5,9 @@ import pytest
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
-from addon.shading.mesh import MeshArrays
 from addon.shading.models import MODELS, Surface, face_colors, vertex_samples
 from addon.shading.normals import face_normals, vertex_normals
+from geometry import mesh_of
 
 # Two triangles folded along the shared edge 1-2.
 POSITIONS = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0.5)]
@@ -31,7 +31,7 @@ def lit(positions, normals, rows, materials=(Material(),)):
 
 
 def test_flat_is_lit_once_per_face_at_its_centroid_with_the_face_normal():
-    mesh = MeshArrays.from_faces(POSITIONS, FACES)
+    mesh = mesh_of(POSITIONS, FACES)
     faces = face_normals(mesh)
     colors = face_colors(Surface(mesh, table(), LIGHTING))
     centroids = np.array([np.mean([POSITIONS[i] for i in f], axis=0) for f in FACES])
@@ -43,7 +43,7 @@ def test_flat_is_lit_once_per_face_at_its_centroid_with_the_face_normal():
 
 
 def test_gouraud_with_one_material_uses_the_point_domain():
-    mesh = MeshArrays.from_faces(POSITIONS, FACES)
+    mesh = mesh_of(POSITIONS, FACES)
     normals, _ = vertex_normals(mesh)
     samples, rows, domain = vertex_samples(mesh, normals)
     assert domain == "POINT" and len(samples) == 4
@@ -58,7 +58,7 @@ def test_gouraud_with_one_material_uses_the_point_domain():
 
 def test_faces_of_different_materials_at_a_vertex_need_the_corner_domain():
     red, blue = Material(ks=0, diffuse_color=(1, 0, 0)), Material(ks=0, diffuse_color=(0, 0, 1))
-    mesh = MeshArrays.from_faces(POSITIONS, FACES, face_material=[0, 1])
+    mesh = mesh_of(POSITIONS, FACES, face_material=[0, 1])
     normals, _ = vertex_normals(mesh)
     samples, rows, domain = vertex_samples(mesh, normals)
     assert domain == "CORNER" and len(samples) == 6
@@ -69,19 +69,19 @@ def test_faces_of_different_materials_at_a_vertex_need_the_corner_domain():
 
 
 def test_mesh_normals_split_a_vertex_only_where_they_differ():
-    mesh = MeshArrays.from_faces(POSITIONS, FACES)
+    mesh = mesh_of(POSITIONS, FACES)
     faces = face_normals(mesh)
     sharp = faces.normals[mesh.corner_face]  # flat shading: each corner carries its face's normal
-    split, _, domain = vertex_samples(MeshArrays.from_faces(POSITIONS, FACES, corner_normals=sharp))
+    split, _, domain = vertex_samples(mesh_of(POSITIONS, FACES, corner_normals=sharp))
     assert domain == "CORNER"
     np.testing.assert_allclose(split.normals, sharp)
     smooth = vertex_normals(mesh)[0][mesh.corner_verts] + 1e-5  # agree within Blender's compression
-    _, _, domain = vertex_samples(MeshArrays.from_faces(POSITIONS, FACES, corner_normals=smooth))
+    _, _, domain = vertex_samples(mesh_of(POSITIONS, FACES, corner_normals=smooth))
     assert domain == "POINT"
 
 
 def test_loose_vertices_are_lit_with_material_row_zero():
-    mesh = MeshArrays.from_faces(POSITIONS + [(9, 9, 9)], FACES, face_material=[1, 1])
+    mesh = mesh_of(POSITIONS + [(9, 9, 9)], FACES, face_material=[1, 1])
     normals, _ = vertex_normals(mesh, fallback=np.tile([0, 0, 1.0], (5, 1)))
     _, rows, domain = vertex_samples(mesh, normals)
     assert domain == "POINT"
@@ -99,7 +99,7 @@ def test_rows_in_use_are_the_distinct_rows_in_order():
 def test_every_model_says_where_it_is_evaluated_and_what_it_equals_on_vertex_colours():
     from addon.shading.models import EVALUATED_AT, ShadingModel
 
-    mesh = MeshArrays.from_faces(POSITIONS, FACES, face_material=[0, 1])
+    mesh = mesh_of(POSITIONS, FACES, face_material=[0, 1])
     normals, _ = vertex_normals(mesh)
     surface = Surface(mesh, table([Material(), Material(ks=0.9, specular_model="BLINN")]), LIGHTING, vertex_normals=normals)
     for model in MODELS.values():

@@ -21,13 +21,14 @@ from addon.shading.normals import (
     vertex_normals,
 )
 from addon.shading.vectors import normalize
+from geometry import mesh_of
 
 CUBE_POSITIONS = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
 CUBE_FACES = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
 
 
 def cube():
-    return MeshArrays.from_faces(CUBE_POSITIONS, CUBE_FACES)
+    return mesh_of(CUBE_POSITIONS, CUBE_FACES)
 
 
 def test_cube_face_normals_and_areas():
@@ -48,7 +49,7 @@ def test_uniform_area_and_angle_weightings_of_a_known_vertex():
     # Vertex 0 at the origin is shared by a flat triangle A (normal +Z, area 2, right angle
     # at the origin) and a wall triangle B (normal -Y, area 0.5, 45° at the origin).
     positions = [(0, 0, 0), (2, 0, 0), (0, 2, 0), (1, 0, 1)]
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2), (0, 1, 3)])
+    mesh = mesh_of(positions, [(0, 1, 2), (0, 1, 3)])
     faces = face_normals(mesh)
     np.testing.assert_allclose(faces.normals, [[0, 0, 1], [0, -1, 0]], atol=1e-15)
     np.testing.assert_allclose(faces.areas, [2.0, 1.0])
@@ -65,9 +66,9 @@ def test_uniform_area_and_angle_weightings_of_a_known_vertex():
 
 def test_zero_area_faces_take_no_part_and_get_no_normal():
     positions = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (2, 0, 0), (0, 0, 0)]
-    good = MeshArrays.from_faces(positions[:3], [(0, 1, 2)])
+    good = mesh_of(positions[:3], [(0, 1, 2)])
     # Append a collinear triangle and one with two coincident corners, both touching vertex 0.
-    bad = MeshArrays.from_faces(positions, [(0, 1, 2), (0, 1, 3), (0, 4, 2)])
+    bad = mesh_of(positions, [(0, 1, 2), (0, 1, 3), (0, 4, 2)])
     faces = face_normals(bad)
     np.testing.assert_array_equal(faces.areas[1:], 0.0)
     np.testing.assert_array_equal(faces.normals[1:], 0.0)
@@ -78,14 +79,14 @@ def test_zero_area_faces_take_no_part_and_get_no_normal():
 
 def test_loose_and_isolated_vertices_keep_the_fallback():
     positions = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (5, 5, 5)]
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2)])
+    mesh = mesh_of(positions, [(0, 1, 2)])
     fallback = np.array([[0, 0, 1]] * 3 + [[0, 3, 4]], float)
     calls = []
     normals, fell_back = vertex_normals(mesh, "UNIFORM", fallback=lambda: calls.append(1) or fallback)
     assert fell_back.tolist() == [False, False, False, True]
     np.testing.assert_allclose(normals[3], [0, 0.6, 0.8])
     assert calls == [1]
-    untouched = MeshArrays.from_faces(positions[:3], [(0, 1, 2)])
+    untouched = mesh_of(positions[:3], [(0, 1, 2)])
     vertex_normals(untouched, fallback=lambda: calls.append(2))
     assert calls == [1], "the fallback is read only when a vertex needs it"
 
@@ -93,12 +94,12 @@ def test_loose_and_isolated_vertices_keep_the_fallback():
 def test_newell_on_a_regular_pentagon_and_a_non_planar_quad():
     angles = np.arange(5) * 2 * math.pi / 5
     pentagon = np.stack([np.cos(angles), np.sin(angles), np.full(5, 3.0)], 1)
-    faces = face_normals(MeshArrays.from_faces(pentagon, [range(5)]))
+    faces = face_normals(mesh_of(pentagon, [range(5)]))
     np.testing.assert_allclose(faces.normals[0], [0, 0, 1], atol=1e-15)
     assert faces.areas[0] == pytest.approx(5 / 2 * math.sin(2 * math.pi / 5))
     quad = np.array([(0, 0, 0), (1, 0, 0.3), (1, 1, 0), (0, 1, 0.2)])
     direct = sum(np.cross(quad[i], quad[(i + 1) % 4]) for i in range(4))
-    got = face_normals(MeshArrays.from_faces(quad, [range(4)]))
+    got = face_normals(mesh_of(quad, [range(4)]))
     np.testing.assert_allclose(got.normals[0], direct / np.linalg.norm(direct), atol=1e-14)
     assert got.areas[0] == pytest.approx(np.linalg.norm(direct) / 2)
 
@@ -107,7 +108,7 @@ def test_closed_forms_agree_with_the_general_newell_sum():
     rng = np.random.default_rng(3)
     positions = rng.normal(size=(40, 3))
     faces = [rng.choice(40, size=k, replace=False) for k in [3, 4, 3, 4, 6, 4, 3, 5]]
-    mesh = MeshArrays.from_faces(positions, faces)
+    mesh = mesh_of(positions, faces)
     doubled, _ = _newell_ngons(mesh, np.arange(mesh.face_count))
     np.testing.assert_allclose(face_normals(mesh).normals, normalize(doubled.T), atol=1e-12)
 
@@ -183,7 +184,7 @@ def test_sharp_edges_split_a_fan_only_where_they_cut_it_apart():
 def test_an_edge_of_three_faces_or_of_two_faces_wound_apart_splits_once_anything_is_sharp():
     # Three triangles on the edge 0–1, and one more triangle beside, whose outer edge is sharp.
     positions = [(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, -1, 0.2), (0.5, 0, 1), (-1, 1, 0)]
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2), (1, 0, 3), (0, 1, 4), (0, 2, 5)])
+    mesh = mesh_of(positions, [(0, 1, 2), (1, 0, 3), (0, 1, 4), (0, 2, 5)])
     corner_edge, edges = corner_edges(mesh)
     joined = smooth_fans(mesh, corner_edge)
     assert len(np.unique(joined)) == mesh.vertex_count  # nothing sharp: no split at all, as Blender
@@ -191,7 +192,7 @@ def test_an_edge_of_three_faces_or_of_two_faces_wound_apart_splits_once_anything
     corner_at_0 = np.flatnonzero(mesh.corner_verts == 0)
     # At vertex 0: the three faces on 0–1 are each alone; faces 0 and 3 still meet across 0–2.
     assert len(np.unique(fans[corner_at_0])) == 3
-    flipped = MeshArrays.from_faces(positions[:4], [(0, 1, 2), (0, 1, 3)])  # both run 0 → 1
+    flipped = mesh_of(positions[:4], [(0, 1, 2), (0, 1, 3)])  # both run 0 → 1
     corner_edge, edges = corner_edges(flipped)
     assert len(np.unique(smooth_fans(flipped, corner_edge))) == 4
     assert len(np.unique(smooth_fans(flipped, corner_edge, sharp(edges, (1, 2))))) == 6
@@ -219,7 +220,7 @@ def test_fans_are_the_connected_components_of_their_smooth_edges():
 
 def test_a_fan_whose_normals_cancel_takes_the_fallback_of_its_vertex():
     positions = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2), (0, 2, 1)])  # a double-sided triangle
+    mesh = mesh_of(positions, [(0, 1, 2), (0, 2, 1)])  # a double-sided triangle
     corner_edge, edges = corner_edges(mesh)
     fans = smooth_fans(mesh, corner_edge, sharp_face=np.array([False, False]), sharp_edge=sharp(edges, (5, 5)))
     fallback = np.array([[0, 0, 2.0], [0, 1, 0], [1, 0, 0]])
@@ -314,9 +315,9 @@ def test_a_zero_area_face_is_found_as_face_normals_judges_it(monkeypatch, triang
             valid = face_normals(squashed).valid
             assert not valid[face]  # a sliver of sine 1e-7 counts as zero-area, as a segment does
             assert has_zero_area_face(squashed) == (not valid.all())
-    mixed = MeshArrays.from_faces(
+    mixed = mesh_of(
         [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (3, 0, 0), (4, 0, 0)],
         [(0, 1, 2, 3), (1, 4, 2), (0, 1, 4, 5, 6)],  # the pentagon's corners lie on one line
     )
     assert has_zero_area_face(mixed) and face_normals(mixed).valid.tolist() == [True, True, False]
-    assert not has_zero_area_face(MeshArrays.from_faces(mixed.positions, [(0, 1, 2, 3), (1, 4, 2)]))
+    assert not has_zero_area_face(mesh_of(mixed.positions, [(0, 1, 2, 3), (1, 4, 2)]))

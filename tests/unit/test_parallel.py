@@ -12,9 +12,10 @@ from addon.shading import parallel, raster_cache
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
 from addon.shading.mesh import MeshArrays
-from addon.shading.normals import face_normals, face_subset, vertex_normals
+from addon.shading.normals import face_normals, vertex_normals
 from addon.shading.raster import UVRaster
 from addon.shading.vectors import normalize
+from geometry import face_subset, mesh_of
 
 rng = np.random.default_rng(14)
 THREADS = (2, 3, 8)
@@ -42,7 +43,7 @@ def mixed_mesh() -> MeshArrays:
     for k, face in enumerate(faces):
         out += [face[:3], [face[0], face[2], face[3]]] if k % 2 else [face]
     out.append([0, 1, 2, 42, 40])  # a pentagon (Newell's sum in full)
-    return MeshArrays.from_faces(grid.positions, out)
+    return mesh_of(grid.positions, out)
 
 
 @pytest.fixture(autouse=True)

@@ -22,7 +22,8 @@ from addon.shading.normals import CANCELLED, corner_angles, face_normals, vertex
 from addon.shading.raster import SUBPIXEL, UVRaster
 from addon.shading.screen import Camera, nearest, rasterize
 from addon.shading.specular import specular_index
-from addon.shading.taylor import evaluate, taylor_coefficients
+from addon.shading.taylor import evaluate
+from geometry import mesh_of, taylor_coefficients
 from strategies import (
     CORNERS,
     Scene,
@@ -262,7 +263,7 @@ def test_a_vertex_whose_face_normals_cancel_keeps_its_fallback():
     # normals.CANCELLED the core gave (-0.447, 0, 0.894), the direction of the rounding
     # error, which a rotation of the mesh changed at will (found by
     # test_a_rigid_motion_of_the_whole_scene_changes_no_bake).
-    mesh = MeshArrays.from_faces([(0.1, 0.2, 0.3), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)], [(0, 1, 2), (1, 0, 2)])
+    mesh = mesh_of([(0.1, 0.2, 0.3), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)], [(0, 1, 2), (1, 0, 2)])
     fallback = np.tile([0.0, 0.0, 1.0], (3, 1))
     for weighting in ("UNIFORM", "AREA", "ANGLE"):
         normals, fell_back = vertex_normals(mesh, weighting, fallback=fallback)

@@ -23,9 +23,9 @@ from addon.shading.illumination import (
     spot_factor,
 )
 from addon.shading.materials import Material, Materials
-from addon.shading.taylor import FastPhong, evaluate, shade_fast_phong, taylor_coefficients
+from addon.shading.taylor import FastPhong, evaluate
 from addon.shading.vectors import normalize
-from geometry import cone, unit
+from geometry import cone, shade_fast_phong, taylor_coefficients, unit
 
 rng = np.random.default_rng(1986)
 

@@ -14,13 +14,12 @@ import pytest
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
-from addon.shading.mesh import MeshArrays
 from addon.shading.models import MODELS, Surface
 from addon.shading.specular import SPECULAR_IDS, SPECULAR_MODELS, SpecularModel
 from addon.shading.taylor import FastPhong
 from addon.shading.taylor_error import FAST_PHONG_TOLERANCE, TAYLOR_REMAINDER, fast_phong_error_bounds, normal_spread
 from addon.shading.vectors import normalize
-from geometry import cone, unit
+from geometry import cone, mesh_of, unit
 from registries import register_specular_model
 
 
@@ -187,7 +186,7 @@ def triangle_surface(normals, positions, material, materials, lighting, toleranc
     """Separate triangles with their own corner normals, as a Surface (normals from the mesh)."""
     count = len(normals)
     corners = np.arange(3 * count).reshape(count, 3)
-    mesh = MeshArrays.from_faces(positions.reshape(-1, 3), [tuple(c) for c in corners], face_material=material,
+    mesh = mesh_of(positions.reshape(-1, 3), [tuple(c) for c in corners], face_material=material,
                                  corner_normals=normals.reshape(-1, 3))
     return Surface(mesh, materials, lighting, triangles=corners, triangle_face=np.arange(count),
                    fast_phong_tolerance=tolerance)

@@ -6,11 +6,11 @@ import pytest
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.margin import extend_margin
 from addon.shading.materials import Material, Materials
-from addon.shading.mesh import MeshArrays
 from addon.shading.models import MODELS, Surface
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import UVRaster
 from addon.shading.vectors import normalize
+from geometry import mesh_of
 
 # A bumpy quad strip: 3×2 quads, triangulated as (0, 1, 2), (0, 2, 3) per quad.
 XS, YS = np.meshgrid(np.linspace(0, 3, 4), np.linspace(0, 2, 3))
@@ -25,7 +25,7 @@ MATERIALS = [Material(), Material(diffuse_color=(0.2, 0.5, 0.9), specular_model=
 
 
 def setup():
-    mesh = MeshArrays.from_faces(POSITIONS, QUADS, face_material=FACE_MATERIAL)
+    mesh = mesh_of(POSITIONS, QUADS, face_material=FACE_MATERIAL)
     triangles = np.array([(4 * f, 4 * f + 1, 4 * f + 2) for f in range(6)] + [(4 * f, 4 * f + 2, 4 * f + 3) for f in range(6)])
     triangle_face = np.array(list(range(6)) * 2)
     lighting = Lighting(lights=(POINT, SUN), viewer=Viewer(position=EYE), attenuation=ATTENUATION)
@@ -124,7 +124,7 @@ def test_phong_catches_a_highlight_that_gouraud_misses():
     # light about the centre's normal points at the viewer: a highlight inside the face.
     positions = np.array([(-1.0, -1.0, 0.0), (1.0, -1.0, 0.0), (0.0, 1.0, 0.0)])
     corner_normals = normalize(np.array([(-0.5, -0.5, 1.0), (0.5, -0.5, 1.0), (0.0, 0.6, 1.0)]))
-    mesh = MeshArrays.from_faces(positions, [(0, 1, 2)], corner_normals=corner_normals)
+    mesh = mesh_of(positions, [(0, 1, 2)], corner_normals=corner_normals)
     lighting = Lighting(lights=(Light("SUN", axis=(0.0, 0.0, 1.0)),), viewer=Viewer(direction=(0.0, 0.0, 1.0)))
     materials = Materials.from_list([Material(ka=0.0, kd=0.2, ks=0.8, shininess=60)])
     uv = np.array([(0.0, 0.0), (1.0, 0.0), (0.5, 1.0)])

@@ -10,12 +10,12 @@ import numpy as np
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
-from addon.shading.mesh import MeshArrays
 from addon.shading.models import MODELS, Surface
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import UVRaster
 from addon.shading.texture import SurfaceTextures, Texture
 from addon.shading.vectors import normalize
+from geometry import mesh_of
 
 XS, YS = np.meshgrid(np.linspace(0, 3, 4), np.linspace(0, 2, 3))
 POSITIONS = np.stack([XS.ravel(), YS.ravel(), 0.3 * np.sin(XS.ravel() * 2) * np.cos(YS.ravel() * 2)], 1)
@@ -37,7 +37,7 @@ def od_at(uv):
 
 def setup(lights=(POINT, SUN), viewer=Viewer(position=(1.0, -3.0, 4.0)), flat=False):
     positions = POSITIONS * (1, 1, 0) if flat else POSITIONS
-    mesh = MeshArrays.from_faces(positions, QUADS, face_material=FACE_MATERIAL)
+    mesh = mesh_of(positions, QUADS, face_material=FACE_MATERIAL)
     triangles = np.array([(4 * f, 4 * f + 1, 4 * f + 2) for f in range(6)] + [(4 * f, 4 * f + 2, 4 * f + 3) for f in range(6)])
     lighting = Lighting(lights=lights, viewer=viewer, attenuation=(1.0, 0.1, 0.05))
     normals, _ = vertex_normals(mesh)
@@ -142,7 +142,7 @@ def test_vertex_colours_go_to_the_corner_domain_when_a_vertexs_corners_read_diff
     attribute = MODELS["GOURAUD"].at_vertices(surface)
     assert attribute.domain == "CORNER"  # two materials meet at vertices already; see below for one
     one = Surface(
-        MeshArrays.from_faces(POSITIONS, QUADS), Materials.from_list(MATERIALS[:1]), surface.lighting,
+        mesh_of(POSITIONS, QUADS), Materials.from_list(MATERIALS[:1]), surface.lighting,
         surface.vertex_normals, textures=SurfaceTextures((Texture(PIXELS, interpolation="Closest"),), (0,), (texture_uv,)),
     )
     # Continuous UVs: every corner of a vertex has the vertex's UV, so one Od per vertex.

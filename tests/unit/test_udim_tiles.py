@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from addon.shading.raster import UVRaster
-from addon.shading.udim import candidate_tiles, reaches_past_first_tile, tile_number, tile_offset
+from addon.shading.udim import candidate_tiles, tile_number, tile_offset
+from geometry import reaches_past_first_tile
 
 
 @pytest.mark.parametrize(("u", "v", "number"), [(0, 0, 1001), (1, 0, 1002), (9, 0, 1010), (0, 1, 1011), (3, 7, 1074), (9, 99, 2000)])
