@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import importlib
 import os
+import subprocess
 import sys
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,16 +85,35 @@ def _ensure_enabled() -> None:
             pytest.fail(f"could not re-enable {ADDON_MODULE}: {result}", pytrace=False)
 
 
+def current_zip(say=print) -> Path:
+    """The zip to test: ``$SHADING_MODELS_ZIP`` as it is, else dist/'s newest, rebuilt first
+    (tools/build_extension.py, with this interpreter's Blender) when there is none or the
+    add-on's sources are newer: a test never runs an old build, and a build that fails fails
+    the session."""
+    if os.environ.get("SHADING_MODELS_ZIP"):
+        return _find_zip()
+    zips = sorted((REPO_ROOT / "dist").glob(f"{blender_env.EXTENSION_ID}-*.zip"), key=lambda p: p.stat().st_mtime)
+    if zips and zips[-1].stat().st_mtime >= _newest_source_mtime():
+        return zips[-1].resolve()
+    say(f"{zips[-1].name if zips else 'no zip'} is older than the add-on's sources: rebuilding it")
+    built = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py")], capture_output=True,
+                           text=True, cwd=REPO_ROOT)
+    if built.returncode != 0:
+        pytest.fail(f"the extension zip is out of date and rebuilding it failed:\n{built.stdout}{built.stderr}",
+                    pytrace=False)
+    return _find_zip()
+
+
 @pytest.fixture(scope="session")
-def extension() -> ExtensionInfo:
-    """Install and enable the built zip once per session."""
-    zip_path = _find_zip()
-    if not os.environ.get("SHADING_MODELS_ZIP") and zip_path.stat().st_mtime < _newest_source_mtime():
-        warnings.warn(
-            f"{zip_path.name} is older than the add-on's sources: these tests run the old "
-            "build; run `make build` (or `make test`)",
-            stacklevel=1,
-        )
+def extension(request) -> ExtensionInfo:
+    """Install and enable the built zip (rebuilt when out of date) once per session."""
+    capture = request.config.pluginmanager.get_plugin("capturemanager")
+
+    def say(line: str) -> None:  # on the terminal, not into the first test's captured output
+        with capture.global_and_fixture_disabled():
+            print(f"\n{line}", flush=True)
+
+    zip_path = current_zip(say)
     try:
         blender_env.install(bpy, zip_path)
     except blender_env.SetupError as failure:
@@ -199,10 +218,27 @@ def undo(clean_scene) -> UndoHelper:
 _HERE = Path(__file__).resolve().parent
 
 
+# Fixtures that start the launcher, Blender in another process (test_cli.py): seconds a test.
+_LAUNCHER_FIXTURES = {"run", "start"}
+
+
+def _starts_blender(item) -> bool:
+    """A test that starts Blender in another process: through the launcher fixtures, or in a
+    module that runs the launcher itself (it imports ``launcher_command`` from elsewhere)."""
+    parametrized = set(getattr(getattr(item, "callspec", None), "params", {}))  # an argument called run is no fixture
+    if _LAUNCHER_FIXTURES & (set(getattr(item, "fixturenames", ())) - parametrized):
+        return True
+    module = getattr(item, "module", None)
+    command = getattr(module, "launcher_command", None)
+    return command is not None and command.__module__ != module.__name__
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if _HERE in Path(str(item.path)).resolve().parents:
             item.add_marker(pytest.mark.integration)
+            if _starts_blender(item):  # the fast loop (README) leaves these out: -m "not slow"
+                item.add_marker(pytest.mark.slow)
 
 
 def _session_lines() -> list[str]:

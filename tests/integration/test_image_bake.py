@@ -59,6 +59,56 @@ def test_phong_texels_match_the_spec_at_their_centres_and_uncovered_texels_stay_
         np.testing.assert_allclose(got[j, i, :3], expected, rtol=1e-5, atol=1e-6)
 
 
+def hand_margin(rgba: np.ndarray, rings: int) -> np.ndarray:
+    """Blender's "Extend" margin written out with loops: ring by ring, every empty texel next
+    to a filled one (8-neighbours, inside the image) takes the mean colour of the neighbours
+    filled before this ring, and alpha 1."""
+    out = rgba.astype(np.float64).copy()
+    height, width = out.shape[:2]
+    for _ in range(rings):
+        filled = out[..., 3] > 0
+        ring = []
+        for j in range(height):
+            for i in range(width):
+                if filled[j, i]:
+                    continue
+                around = [(j + dj, i + di) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (dj or di)
+                          and 0 <= j + dj < height and 0 <= i + di < width and filled[j + dj, i + di]]
+                if around:
+                    ring.append((j, i, np.mean([out[a][:3] for a in around], axis=0)))
+        for j, i, colour in ring:
+            out[j, i, :3], out[j, i, 3] = colour, 1.0
+    return out
+
+
+def test_the_margin_extends_the_covered_colours_ring_by_ring():
+    # The margin's colours, not only its coverage: a triangle's texels with a gradient across
+    # them (Phong under a close light), then 3 rings of margin, against the loops above.
+    mesh = bpy.data.meshes.new("Wedge")
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0.3), (-0.2, 1, 0)], [], [(0, 1, 2)])
+    uv = mesh.uv_layers.new(name="UVMap")
+    for loop, corner in zip(mesh.loops, [(0.2, 0.15), (0.85, 0.3), (0.35, 0.8)], strict=True):
+        uv.data[loop.index].uv = corner
+    wedge = bpy.data.objects.new("Wedge", mesh)
+    bpy.context.scene.collection.objects.link(wedge)
+    wedge.data.materials.append(scenes.material("Graded", ka=0.1, kd=0.8, ks=0.4, shininess=8,
+                                                diffuse_color=(0.9, 0.5, 0.2)))
+    scenes.point_light((0.5, -0.6, 1.0))
+    scenes.camera((0.0, -2.0, 2.5))
+    select_only(wedge)
+    assert bake(model="PHONG", resolution=32, margin=0, name="Bare") == {"FINISHED"}
+    assert bake(model="PHONG", resolution=32, margin=3, name="Margin") == {"FINISHED"}
+    bare, grown = pixels(bpy.data.images["Bare"]), pixels(bpy.data.images["Margin"])
+    covered = bare[..., 3] > 0
+    assert covered.sum() > 100 and np.ptp(bare[covered, 0]) > 0.1, "a gradient across the covered texels"
+    np.testing.assert_array_equal(grown[covered], bare[covered])
+    expected = hand_margin(bare, 3)
+    ring = (expected[..., 3] > 0) & ~covered
+    assert ring.sum() > 100
+    np.testing.assert_array_equal(grown[..., 3] > 0, expected[..., 3] > 0)
+    np.testing.assert_allclose(grown[ring], expected[ring], rtol=1e-6, atol=1e-7)
+
+
 @pytest.mark.parametrize("model", ["FLAT", "GOURAUD", "PHONG", "FAST_PHONG"])
 def test_every_model_bakes_a_uv_sphere(model):
     sphere = scenes.uv_sphere(segments=32, rings=16)

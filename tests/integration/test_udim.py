@@ -428,6 +428,7 @@ def test_the_preview_material_shows_the_tiled_image(grid):
     assert node.image == bpy.data.images["Tiles"] and node.image.source == "TILED"
 
 
+@pytest.mark.slow  # starts the launcher
 def test_the_command_line_bakes_udim_tiles_into_files_and_saves_the_blend(extension, files, tmp_path):
     """``bin/shading-models FILE bake --target IMAGE --udim --output //t.exr --save``: one file
     a tile, each equal to the same bake done here, and the saved .blend's image reads them."""

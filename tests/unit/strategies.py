@@ -2,8 +2,11 @@
 
 Profiles, chosen with the environment variable ``HYPOTHESIS_PROFILE`` (default ``ci``):
 
-- ``ci``: the examples ``make test`` runs, sized to keep tests/unit within ~30 s on two cores;
-- ``nightly``: 20× as many (``make fuzz``);
+- ``ci``: the examples ``make test`` runs, sized to keep tests/unit within ~30 s on two cores,
+  derandomised: the same examples every run, so what they catch does not come and go
+  between runs (a new example set needs a change here or in the strategies);
+- ``nightly``: 20× as many, random (``make fuzz``: it explores; a failure prints the blob
+  that reproduces it);
 - ``dev``: a handful, for editing the tests.
 
 Nothing here needs a conftest: importing this module registers and loads the profile.
@@ -33,7 +36,7 @@ CI_EXAMPLES = 100
 NIGHTLY_FACTOR = 20
 
 _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large], print_blob=True)
-settings.register_profile("ci", max_examples=CI_EXAMPLES, **_common)
+settings.register_profile("ci", max_examples=CI_EXAMPLES, derandomize=True, **_common)
 settings.register_profile("nightly", max_examples=CI_EXAMPLES * NIGHTLY_FACTOR, **_common)
 settings.register_profile("dev", max_examples=10, **_common)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")

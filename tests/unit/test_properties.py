@@ -566,3 +566,12 @@ def test_the_depth_test_keeps_each_pixel_once_and_the_nearest(camera, objects):
     np.minimum.at(nearest_depth, every, np.concatenate([s.depth for s in samples]))
     np.testing.assert_array_equal(won_depth, nearest_depth[won_pixel])
 
+
+
+def test_the_ci_profile_is_derandomised_and_the_nightly_one_explores():
+    # What the CI's property tests catch must not change between runs (a failure that comes
+    # and goes is no signal); make fuzz explores with fresh random examples.
+    from hypothesis import settings
+
+    assert settings.get_profile("ci").derandomize and settings.get_profile("ci").database is None
+    assert not settings.get_profile("nightly").derandomize

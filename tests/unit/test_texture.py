@@ -8,7 +8,9 @@ out, never the module's own helpers.
 import numpy as np
 import pytest
 
-from addon.shading.texture import EXTENSIONS, MISSING, SurfaceTextures, Texture, missing_tiles, sample
+from addon.shading.texture import EXTENSIONS, SurfaceTextures, Texture, missing_tiles, sample
+
+MAGENTA = (1.0, 0.0, 1.0)  # what Cycles shows for a missing tile (test_cycles.py compares with Cycles itself)
 
 W, H = 4, 3
 # Texel (i, j) holds (i/10, j/10, (i + 10j)/100): every texel different, easy to read.
@@ -133,10 +135,56 @@ def test_udim_reads_the_tile_of_the_uvs_integer_part_in_its_own_coordinates():
     np.testing.assert_allclose(got[0], texel(1, 2), atol=1e-7)
     np.testing.assert_allclose(got[1], [0.5, 0.5, 0.5], atol=1e-7)
     np.testing.assert_allclose(got[2], texel(0, H - 1), atol=1e-7)
-    np.testing.assert_array_equal(got[3], MISSING)
+    np.testing.assert_array_equal(got[3], MAGENTA)
     np.testing.assert_allclose(got[4], texel(W - 1, 0), atol=1e-7)
-    np.testing.assert_array_equal(got[5], MISSING)
+    np.testing.assert_array_equal(got[5], MAGENTA)
     assert missing_tiles(tex, uv) == {1003: 1, 0: 1}
+
+
+def hand_closest(pixels, u, v, extension):
+    """The Closest texel of ``pixels`` at UV (u, v) in the tile's own coordinates, the extension
+    written out: REPEAT wraps, EXTEND clamps, CLIP reads 0 outside, MIRROR reflects."""
+    height, width = pixels.shape[:2]
+    i, j = int(np.floor(u * width)), int(np.floor(v * height))
+
+    def fold(k, size):
+        if extension == "REPEAT":
+            return k % size
+        if extension == "MIRROR":
+            k = -k - 1 if k < 0 else k
+            k %= 2 * size
+            return 2 * size - 1 - k if k >= size else k
+        return min(max(k, 0), size - 1)
+
+    if extension == "CLIP" and not (0 <= i < width and 0 <= j < height):
+        return np.zeros(3)
+    return pixels[fold(j, height), fold(i, width), :3].astype(np.float64)
+
+
+@pytest.mark.parametrize("extension", ["EXTEND", "CLIP", "MIRROR", "REPEAT"])
+def test_udim_tiles_past_1001_are_read_in_their_own_coordinates_under_every_extension(extension):
+    # Under REPEAT any integer offset is invisible; EXTEND, CLIP and MIRROR show a tile read at
+    # the wrong (u, v) offset (say (v, u)): tile 1013 is column 2, row 1, and 1003 column 2, row 0.
+    gen = np.random.default_rng(9)
+    tiles = {n: gen.uniform(0, 1, (H, W, 4)).astype(np.float32) for n in (1001, 1002, 1003, 1012, 1013)}
+    tex = Texture(tiles=tiles, interpolation="Closest", extension=extension)
+    for number, (column, row) in {1002: (1, 0), 1003: (2, 0), 1012: (1, 1), 1013: (2, 1)}.items():
+        # Texel centres, and points just inside the tile's edges, where the extension decides.
+        local = [((i + 0.5) / W, (j + 0.5) / H) for i in range(W) for j in range(H)] + [
+            (0.001, 0.5), (0.999, 0.5), (0.5, 0.001), (0.5, 0.999), (0.001, 0.999)]
+        uv = [(column + u, row + v) for u, v in local]
+        got = sample(tex, uv)
+        expected = [hand_closest(tiles[number], u, v, extension) for u, v in local]
+        np.testing.assert_allclose(got, expected, atol=1e-7, err_msg=f"tile {number}, {extension}")
+    # Linear at a tile's edge blends with the extension's neighbours: the tile's own, not another's.
+    linear = Texture(tiles=tiles, interpolation="Linear", extension=extension)
+    u, v = 2 + 0.2 / W, 1 + 0.3 / H  # tile 1013, near its lower-left corner
+    x, y = 0.2 - 0.5, 0.3 - 0.5  # the texel coordinates minus the half texel
+    weights = {(-1, -1): (-x) * (-y), (0, -1): (1 + x) * (-y), (-1, 0): (-x) * (1 + y),
+               (0, 0): (1 + x) * (1 + y)}
+    expected = sum(w * hand_closest(tiles[1013], (i + 0.5) / W, (j + 0.5) / H, extension)
+                   for (i, j), w in weights.items())
+    np.testing.assert_allclose(sample(linear, [(u, v)])[0], expected, atol=1e-7, err_msg=extension)
 
 
 def test_huge_and_nan_uvs_do_not_break_the_lookup():
