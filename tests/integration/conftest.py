@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -44,6 +45,8 @@ except blender_env.SetupError as failure:
     raise pytest.UsageError(
         f"tests/integration/conftest.py: {failure}; do not import bpy in tests/unit or in a root conftest."
     ) from None
+
+from launcher import launcher_command, make_scene, slow_import_of_bpy  # noqa: E402  (imports bpy: after its set-up)
 
 
 # --- the zip ---------------------------------------------------------------------------
@@ -279,6 +282,58 @@ def pytest_unconfigure(config):
         # bpy 4.5 can deadlock in its own exit handlers (seen in CI): everything is
         # reported by now, so leave without running them.
         blender_env.leave(_EXIT_STATUS[-1])
+
+
+# --- the command line: the launcher run in subprocesses (launcher.py), main() in-process ---
+@pytest.fixture(scope="module")
+def cli(addon_module):
+    """The installed add-on's command-line package, ``addon.cli``."""
+    return importlib.import_module(addon_module.__name__ + ".addon.cli")
+
+
+@pytest.fixture
+def run(extension, tmp_path):
+    """Run ``bin/shading-models ARGS`` in ``tmp_path``."""
+
+    def run(*args: str, through_sh: bool = False, tmpdir: Path | None = None) -> subprocess.CompletedProcess:
+        command, env = launcher_command(extension, args, through_sh, tmpdir)
+        return subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
+
+    return run
+
+
+@pytest.fixture
+def start(extension, tmp_path):
+    """Start ``bin/shading-models ARGS`` in ``tmp_path`` with $TMPDIR an empty ``tmp_path/"tmp"``;
+    returns the process and that folder. A process still running at the end is killed."""
+    processes = []
+
+    def start(*args: str, slow_start: bool = False, ignored: tuple[int, ...] = ()) -> tuple[subprocess.Popen, Path]:
+        """``ignored``: signals the launcher inherits ignored (nohup's SIGHUP, say)."""
+        tmpdir = tmp_path / "tmp"
+        tmpdir.mkdir(exist_ok=True)
+        command, env = launcher_command(extension, args, tmpdir=tmpdir)
+        if slow_start:
+            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
+
+        def ignore() -> None:  # in the child, before it runs the launcher
+            for signum in ignored:
+                signal.signal(signum, signal.SIG_IGN)
+
+        processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                                          stderr=subprocess.PIPE, text=True, preexec_fn=ignore if ignored else None))
+        return processes[-1], tmpdir
+
+    yield start
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+
+
+@pytest.fixture
+def blend(tmp_path) -> Path:
+    return make_scene(tmp_path / "scene.blend")
 
 
 @pytest.fixture

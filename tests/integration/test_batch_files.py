@@ -18,10 +18,7 @@ from pathlib import Path
 import bpy
 
 import scenes
-import test_cli
-from test_cli import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
-
-blend, cli, run = test_cli.blend, test_cli.cli, test_cli.run  # fixtures
+from launcher import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
 
 EXIT_FAILED, EXIT_NO_FILE = 1, 3
 

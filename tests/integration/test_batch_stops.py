@@ -19,10 +19,7 @@ from pathlib import Path
 
 import pytest
 
-import test_cli
-from test_cli import blend_state, leftovers, wait_for
-
-blend, start = test_cli.blend, test_cli.start  # fixtures
+from launcher import blend_state, leftovers, wait_for
 
 INSTALLED = "shading-models-cli-*/extensions/user_default/shading_models/addon/cli"
 
@@ -81,7 +78,7 @@ def test_ctrl_c_while_blender_starts_stops_before_the_file_is_opened(start, blen
     before = blend.read_bytes()
     process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save", slow_start=True)
     # The user folder is made just before `import bpy`, which takes half a second (here
-    # seconds more: test_cli.slow_import_of_bpy).
+    # seconds more: launcher.slow_import_of_bpy).
     if not wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process):
         pytest.fail("the launcher ended before it made its user folder: " + "".join(process.communicate()))
     process.send_signal(signal.SIGINT)

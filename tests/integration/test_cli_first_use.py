@@ -14,10 +14,7 @@ import bpy
 import pytest
 
 import scenes
-import test_cli
-from test_cli import EXIT_FAILED, EXIT_USAGE, make_scene
-
-cli, run = test_cli.cli, test_cli.run  # fixtures
+from launcher import EXIT_FAILED, EXIT_USAGE, make_scene
 
 
 @pytest.fixture

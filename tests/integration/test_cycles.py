@@ -16,18 +16,8 @@ import numpy as np
 import pytest
 
 import scenes
+from cycles_bake import cycles_scene, report
 from scenes import select_only
-
-
-def cycles_scene():
-    sun = scenes.sun((0.3, -0.5, 0.8))
-    sun.data.energy = 1.0
-    sun.data.angle = 0.0
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 1
-    scene.render.bake.margin = 0
 
 
 def colours(mesh, name):
@@ -35,11 +25,6 @@ def colours(mesh, name):
     buffer = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", buffer)
     return buffer.reshape(-1, 4)[:, 0]
-
-
-def report(what, difference):
-    print(f"\n{what}: {difference.size} samples, median {np.median(difference):.1e}, "
-          f"99th percentile {np.percentile(difference, 99):.1e}, max {difference.max():.1e}")
 
 
 def test_vertex_colours_equal_pi_times_cycles_on_a_smooth_sphere():

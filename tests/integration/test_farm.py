@@ -25,10 +25,7 @@ import psutil
 import pytest
 from distributed import Client
 
-import test_cli
-from test_cli import appended_object, blend_state, launcher_command, leftovers, make_scene
-
-run = test_cli.run  # fixture
+from launcher import appended_object, blend_state, launcher_command, leftovers, make_scene
 
 EXIT_FAILED, EXIT_NO_FILE, EXIT_SCHEDULER = 1, 3, 6
 DASK = Path(sys.executable).parent / "dask"

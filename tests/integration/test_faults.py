@@ -9,6 +9,7 @@ import pytest
 
 import scenes
 import state
+from faults import fail_on_call
 from scenes import select_only
 
 MODULE = "bl_ext.user_default.shading_models"
@@ -70,28 +71,6 @@ def test_blender_keeps_working_after_a_failed_bake(monkeypatch):
         with pytest.raises(RuntimeError):
             bpy.ops.shading_models.bake(target="IMAGE", resolution=64)
     assert bpy.ops.shading_models.bake(target="IMAGE", resolution=64) == {"FINISHED"}
-
-
-class Fault(Exception):
-    """The injected failure."""
-
-
-def fail_on_call(n: int):
-    """A replacement that lets ``n − 1`` calls through to ``original`` and fails on the nth."""
-
-    def wrap(original):
-        calls = {"count": 0}
-
-        def replacement(*args, **kwargs):
-            calls["count"] += 1
-            if calls["count"] >= n:
-                raise Fault(f"injected on call {calls['count']}")
-            return original(*args, **kwargs)
-
-        replacement.calls = calls
-        return replacement
-
-    return wrap
 
 
 def shiny_scene(tmp_path):

@@ -255,7 +255,7 @@ def test_udim_into_an_ordinary_image_is_refused_and_writes_nothing(grid, tmp_pat
 
 
 def fail_on_call(n):
-    from test_faults import fail_on_call as fail
+    from faults import fail_on_call as fail
 
     return fail(n)
 
@@ -320,7 +320,7 @@ def test_each_tile_is_pi_times_cycles_bake_into_the_same_tiled_image(files, tmp_
     """Blender's own UDIM convention: Cycles bakes a tiled target tile by tile (DIFFUSE/DIRECT,
     sun of strength 1: cosθ/π, facts.md); PHONG through the mesh's normals must be π × it
     in every tile, so each UV tile lands in the tile Blender puts it in, the right way up."""
-    from test_cycles import cycles_scene, report
+    from cycles_bake import cycles_scene, report
 
     obj, _ = spanning_grid()
     scenes.cycles_white(obj)
@@ -434,7 +434,7 @@ def test_the_command_line_bakes_udim_tiles_into_files_and_saves_the_blend(extens
     a tile, each equal to the same bake done here, and the saved .blend's image reads them."""
     import subprocess
 
-    from test_cli import launcher_command
+    from launcher import launcher_command
 
     scenes.sun()
     scenes.camera()
