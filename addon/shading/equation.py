@@ -25,35 +25,175 @@ one group each). A pass computes each term once, whatever the groups.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import specular as specular_models
+from .held import Held, Highlight
 from .mesh import FloatArray
+from .specular import Dots
 from .vectors import cm_matvec
+
+
+@dataclass(frozen=True, eq=False)
+class Coefficients:
+    """The material coefficients at the points a pass evaluates (or of the triangles fast
+    Phong sets up), as a term's weight reads them: ``ka, kd, ks`` (n,) or (1,); ``od``, ``os``
+    (3, n) or (3, 1)."""
+
+    ka: FloatArray
+    kd: FloatArray
+    ks: FloatArray
+    od: FloatArray
+    os: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class TermInputs:
+    """What a per-light term may read at the points besides the dot products: each point's
+    shininess and specular model (``model``: its index, or one for all; ``models``: those in use)."""
+
+    shininess: FloatArray | float
+    model: np.ndarray | float
+    models: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class TriangleLight:
+    """What a per-light term's fast-Phong bound knows of a chunk of triangles under one light
+    (taylor_error.py): the held light and viewer (``view`` None without a specular term),
+    ``N̂·rₖ`` of the centroid's unit normal, ``N̂·L`` and ``N̂·V`` there, the normals' spread
+    ``w``, the Taylor remainder ``e_T`` of every polynomial, how far ``N̂·L`` moves with ``L``
+    (``light_shift``) and the largest ``N̂·L`` either model may have (``reach``)."""
+
+    light: Held
+    view: Held | None
+    normal_along: list[FloatArray]
+    n_l: FloatArray
+    n_v: FloatArray | None
+    spread: FloatArray
+    taylor: FloatArray
+    light_shift: FloatArray
+    reach: FloatArray
+
+    def highlight(self) -> Highlight:
+        return Highlight(self.light, self.view, self.normal_along, self.n_l, self.n_v, self.spread, self.taylor)
+
+
+@dataclass(frozen=True, eq=False)
+class TriangleMaterials:
+    """Per triangle of a chunk, what a term's bound reads of its material: ``ks``, the
+    shininess and the specular model (index), and the models the rows in use have."""
+
+    ks: FloatArray
+    shininess: FloatArray
+    model: np.ndarray
+    models: tuple[int, ...]
 
 
 @dataclass(frozen=True)
 class Term:
-    """One term of the equation: its name in the UI and whether it is summed over the lights."""
+    """One term of the equation, carrying everything its consumers need (no evaluation names one).
+
+    ``weight(c)``: its material weight ``W_t`` from the :class:`Coefficients`. A term summed
+    over the lights has ``value(dots, inputs, out)``: ``x_{t,l}`` before ``F_l``, written into
+    ``out``, from the dot products of the exact equation or of fast Phong's polynomials
+    (``specular.Dots``), with ``uses(inputs)`` the dot products it reads; and ``bound(light,
+    materials)``: per triangle ``(x_max, e_x)``, the largest ``x`` either model may have and
+    the bound of fast Phong's difference from exact Phong (taylor_error.py). A term that is not
+    has ``light(lighting)``, the light it receives ((3, 1): ``Ia``), times each point's given
+    factor ``given(factors)`` (ambient occlusion's ``A``). ``needs_viewer``: its value reads ``V``.
+    """
 
     id: str
     label: str
     description: str
     formula: str
-    per_light: bool
+    weight: Callable[[Coefficients], FloatArray]
+    value: Callable[[Dots, TermInputs, FloatArray], FloatArray] | None = None
+    uses: Callable[[TermInputs], frozenset[str]] = lambda inputs: frozenset()
+    bound: Callable[[TriangleLight, TriangleMaterials], tuple[FloatArray, FloatArray]] | None = None
+    light: Callable[[object], FloatArray] | None = None
+    given: Callable[[object], FloatArray | None] = lambda factors: None
+    needs_viewer: bool = False
+
+    @property
+    def per_light(self) -> bool:
+        return self.value is not None
+
+
+def _diffuse(dots: Dots, inputs: TermInputs, out: FloatArray) -> FloatArray:
+    """``max(N·L, 0)`` (clamped at 1 too: a polynomial may pass it; exact unit vectors only by rounding)."""
+    return np.clip(dots.n_l, 0.0, 1.0, out=out)
+
+
+def _diffuse_bound(light: TriangleLight, materials: TriangleMaterials) -> tuple[FloatArray, FloatArray]:
+    """``N̂·L`` is within ``e_T`` of its polynomial and moves by ``light_shift`` with ``L``;
+    clamped, neither model's exceeds ``clip(reach, 0, 1)``."""
+    top = np.clip(light.reach, 0.0, 1.0)
+    return top, np.minimum(light.taylor + light.light_shift, top)
+
+
+def _specular(dots: Dots, inputs: TermInputs, out: FloatArray) -> FloatArray:
+    return specular_models.specular(dots, inputs.model, inputs.models, inputs.shininess, out)
+
+
+def _specular_uses(inputs: TermInputs) -> frozenset[str]:
+    return specular_models.uses(inputs.models)
+
+
+def _specular_bound(light: TriangleLight, materials: TriangleMaterials) -> tuple[FloatArray, FloatArray]:
+    """Each triangle's specular model's bound of its cosine, then its lobe's (specular.py).
+    Where ``N̂·L`` may change sign the highlight may be cut at the terminator by one model and
+    not the other: the error is then the highlight's largest value; where it is ≤ 0
+    everywhere neither model has one. A model without a bound gets an infinite one on its
+    shiny triangles: exact Phong shades them."""
+    registry = specular_models.SPECULAR_MODELS
+    highlight = light.highlight()
+    top = error = None
+    for index in materials.models:
+        model = registry[index]
+        if model.bound is None:
+            continue
+        mine_top, mine_error = model.lobe.bound(*model.bound(highlight), materials.shininess)
+        if top is None:
+            top, error = mine_top, mine_error
+        else:
+            mine = materials.model == index
+            top, error = np.where(mine, mine_top, top), np.where(mine, mine_error, error)
+    if top is None:
+        top = error = np.zeros_like(light.n_l)
+    may_cut = np.abs(light.n_l) <= light.spread + np.maximum(light.light_shift, light.taylor)
+    unlit = light.reach <= 0.0
+    error = np.where(unlit, 0.0, np.where(may_cut, top, error))
+    top = np.where(unlit, 0.0, top)
+    unbounded = [i for i in materials.models if registry[i].bound is None]
+    if unbounded:
+        exact = np.isin(materials.model, unbounded) & (materials.ks > 0.0)
+        top, error = np.where(exact, np.inf, top), np.where(exact, np.inf, error)
+    return top, error
 
 
 TERMS: tuple[Term, ...] = (
-    Term("AMBIENT", "Ambient", "The ambient light the surface reflects: ka·Od·Ia", "ka·Od·Ia", False),
+    Term("AMBIENT", "Ambient", "The ambient light the surface reflects: ka·Od·Ia", "ka·Od·Ia",
+         weight=lambda c: c.ka * c.od, light=lambda lighting: np.asarray(lighting.ambient, np.float64)[:, None],
+         given=lambda factors: factors.ambient),
     Term("DIFFUSE", "Diffuse", "Each light's diffuse reflection: f_att·S·Il·kd·Od·max(N·L, 0)",
-         "Σ f_att·S·Il·kd·Od·(N·L)", True),
-    Term("SPECULAR", "Specular", "Each light's highlight: f_att·S·Il·ks·Os·spec", "Σ f_att·S·Il·ks·Os·spec", True),
+         "Σ f_att·S·Il·kd·Od·(N·L)", weight=lambda c: c.kd * c.od, value=_diffuse, bound=_diffuse_bound),
+    Term("SPECULAR", "Specular", "Each light's highlight: f_att·S·Il·ks·Os·spec", "Σ f_att·S·Il·ks·Os·spec",
+         weight=lambda c: c.ks * c.os, value=_specular, uses=_specular_uses, bound=_specular_bound,
+         needs_viewer=True),
 )
 TERM_IDS: tuple[str, ...] = tuple(t.id for t in TERMS)
-AMBIENT, DIFFUSE, SPECULAR = TERM_IDS
 _BY_ID = {t.id: t for t in TERMS}
+
+
+def needs_viewer(outputs: Outputs, materials, rows, lighting) -> bool:
+    """True when ``outputs`` hold a term that reads ``V`` (the specular term) and a material in
+    use (of ``rows``, or any) has a specular term under a light."""
+    return any(t.needs_viewer for t in TERMS if t.id in outputs) and lighting.needs_viewer(materials, rows)
 
 
 def term(term_id: str) -> Term:
@@ -144,15 +284,16 @@ class Accumulator:
                 total = self._sums[g] = np.empty((3, self.count))
                 total[:] = value
 
-    def ambient(self, light: FloatArray | None, factor: FloatArray | None = None) -> None:
-        """The ambient term, ``W_ambient ⊙ Ia`` (times each point's ``A`` when given);
-        ``light`` None: the weight holds ``Ia`` already."""
-        if not self.needs("AMBIENT"):
+    def unlit(self, term_id: str, light: FloatArray | None, factor: FloatArray | None = None) -> None:
+        """A term not summed over the lights: ``W_t ⊙ E_t`` with ``E_t`` the light it receives
+        (the ambient term's ``Ia``), times each point's given factor when there is one (``A``);
+        ``light`` None: the weight holds it already."""
+        if not self.needs(term_id):
             return
-        value = self.weights["AMBIENT"] if light is None else self.weights["AMBIENT"] * light
+        value = self.weights[term_id] if light is None else self.weights[term_id] * light
         if factor is not None:
             value = value * factor
-        self._add("AMBIENT", value, fresh=light is not None or factor is not None)
+        self._add(term_id, value, fresh=light is not None or factor is not None)
 
     def light(self, term_id: str, x: FloatArray, color: FloatArray) -> None:
         """One light's share of a per-light term: ``x ⊙ (W_t·Il)``, ``x`` one number per point."""

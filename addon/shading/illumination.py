@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .equation import FULL, Accumulator, Outputs
+from . import equation
+from .equation import FULL, Accumulator, Coefficients, Outputs, TermInputs, needs_viewer
 from .lighting import (  # noqa: F401  (the equation's inputs, named from here by its callers)
     At,
     Light,
@@ -35,7 +36,6 @@ from .lighting import (  # noqa: F401  (the equation's inputs, named from here b
 from .materials import SampleMaterials
 from .mesh import FloatArray
 from .parallel import map_chunks
-from .specular import specular
 from .vectors import cm_add, cm_dot, cm_unit
 
 # Samples are lit in chunks so that the float64 temporaries stay a few tens of MB.
@@ -88,7 +88,7 @@ def illuminate(samples: SurfaceSamples, materials: SampleMaterials, lighting: Li
     normals = np.asarray(samples.normals, np.float64).reshape(-1, 3)
     if not (len(points) == len(normals) == len(materials)):
         raise ValueError("points, normals and materials must have one row per sample")
-    if "SPECULAR" in outputs and lighting.viewer is None and lighting.needs_viewer(materials.table, materials.rows):
+    if lighting.viewer is None and needs_viewer(outputs, materials.table, materials.rows, lighting):
         raise ValueError("a material has a specular term (ks > 0) but there is no viewer")
     out = np.empty((len(points), outputs.width), np.float32)
     given = samples.factors
@@ -106,41 +106,36 @@ def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, 
                       outputs: Outputs, given: SampleFactors | None) -> FloatArray:
     """:func:`illuminate` on one chunk of channel-major (3, N) points and normals.
 
-    Per light, the diffuse and specular factors are formed as one number per sample
-    (``F_l`` folded in) and only then spread over the three channels (``Accumulator``).
+    Each term of ``outputs`` (``equation.TERMS``) gives its weight; a term summed over the
+    lights gives, per light, ``x`` as one number per sample (``F_l`` folded in), which the
+    accumulator only then spreads over the three channels.
     """
     mats, rows = materials.table, materials.rows
     if rows.min() == rows.max():
         rows = rows[:1]  # one material: its row broadcasts, no per-sample gather
     od = mats.diffuse[rows].T if materials.diffuse is None else materials.diffuse.T  # (3, 1) or (3, N)
-    specular_on = "SPECULAR" in outputs and bool(lighting.lights) and bool(np.any(mats.ks[rows] > 0.0))
-    weights = {"AMBIENT": mats.ka[rows] * od, "DIFFUSE": mats.kd[rows] * od}
-    if specular_on:
-        weights["SPECULAR"] = mats.ks[rows] * mats.specular[rows].T
+    coefficients = Coefficients(mats.ka[rows], mats.kd[rows], mats.ks[rows], od, mats.specular[rows].T)
+    terms = [t for t in equation.TERMS if t.id in outputs]
+    weights = {t.id: t.weight(coefficients) for t in terms}
     total = Accumulator(outputs, p.shape[1], weights)
-    total.ambient(np.asarray(lighting.ambient, np.float64)[:, None], None if given is None else given.ambient)
-    if not lighting.lights or not (total.needs("DIFFUSE") or specular_on):
+    for t in terms:
+        if not t.per_light:
+            total.unlit(t.id, t.light(lighting), None if given is None else t.given(given))
+    # The terms summed over the lights: those with a weight anywhere (none adds 0·x), and a viewer when they read V.
+    lit = [t for t in terms if t.per_light and lighting.lights and np.any(weights[t.id])]
+    if not lit:
         return total.result()
-    if specular_on:
-        shininess = mats.shininess[rows]
-        column = mats.specular_model[rows]
-        in_use = np.unique(column)
-        v = lighting.viewer.vectors(p)
-        shared: dict = {}
+    inputs = TermInputs(mats.shininess[rows], mats.specular_model[rows], np.unique(mats.specular_model[rows]))
+    v = lighting.viewer.vectors(p) if any(t.needs_viewer for t in lit) else None
+    shared: dict = {}
     for j, light in enumerate(lighting.lights):
         l, distance = light_vectors(p, light)
-        n_dot_l = cm_dot(n, l)
-        diffuse = np.maximum(n_dot_l, 0.0)
-        spec = None
-        if specular_on:
-            spec = specular(ExactDots(n, l, v, n_dot_l, shared), column, in_use, shininess, np.empty_like(n_dot_l))
+        dots = ExactDots(n, l, v, cm_dot(n, l), shared)
         factor = light_factor(At(light, j, lighting, l, distance, given))
-        if factor is not None:
-            diffuse *= factor
-            if spec is not None:
-                spec *= factor
         il = np.asarray(light.color, np.float64)[:, None]
-        total.light("DIFFUSE", diffuse, il)
-        if spec is not None:
-            total.light("SPECULAR", spec, il)
+        for t in lit:
+            x = t.value(dots, inputs, np.empty(p.shape[1]))
+            if factor is not None:
+                x *= factor
+            total.light(t.id, x, il)
     return total.result()

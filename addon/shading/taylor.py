@@ -39,12 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .equation import FULL, Accumulator, Outputs
+from . import equation
+from .equation import FULL, Accumulator, Coefficients, Outputs, TermInputs, needs_viewer
 from .lighting import At, Lighting, SampleFactors, light_factor, light_vectors
 from .materials import Materials
 from .materials import rows_in_use as used_rows
 from .mesh import FloatArray, IntArray
-from .specular import specular, uses
 from .vectors import cm_add, cm_dot, cm_unit
 
 # Samples are shaded in chunks so that the float64 temporaries (about 25 rows of CHUNK
@@ -262,7 +262,7 @@ class FastPhong:
         self.outputs = outputs
         # Without a viewer the specular term cannot be formed; that is an error only for
         # samples that land on a shiny triangle (checked per call), not for the others.
-        blind = "SPECULAR" in outputs and lighting.viewer is None and lighting.needs_viewer(materials, rows_in_use)
+        blind = lighting.viewer is None and needs_viewer(outputs, materials, rows_in_use, lighting)
         self._shiny = (materials.ks > 0.0) if blind else None
         per_sample_od = textured is not None and bool(np.any(np.asarray(textured, bool)[rows_in_use]))
         plan = None
@@ -352,12 +352,12 @@ class _Plan:
 
     ``rows_in_use``: the material rows that samples may name (decides which terms exist,
     and whether materials are constants or per-triangle rows); ``specular=False`` leaves
-    the specular term out (no viewer: samples that would need it are refused earlier);
-    ``out``: where to write the chunk's table (its columns of the surface's).
+    the terms that read ``V`` out (no viewer: samples that would need them are refused
+    earlier); ``out``: where to write the chunk's table (its columns of the surface's).
 
-    Per chunk of samples, :meth:`shade` hands the accumulator (``equation.py``) each
-    term's weights (constants, or the gathered rows) and, per light, ``x`` of the
-    per-light terms: the clamped ``N̂·L`` and ``spec``, times ``F_l``.
+    Per chunk of samples, :meth:`shade` hands the accumulator (``equation.py``) each term's
+    weight (constants, or the gathered rows) and, per light, ``x`` of each term summed over
+    the lights (``Term.value`` of the polynomials), times ``F_l``.
     """
 
     def __init__(
@@ -383,33 +383,47 @@ class _Plan:
         self.colors = np.stack([np.asarray(light.color, np.float64) for light in lighting.lights], axis=1) \
             if lighting.lights else np.zeros((3, 0))  # (3, lights)
 
-        self.specular_on = (specular and "SPECULAR" in outputs and bool(lighting.lights)
-                            and bool(np.any(mats.ks[rows_in_use] > 0.0)))
-        # The specular models in use, and which dot products they read (specular.py).
-        self.models_in_use = np.unique(mats.specular_model[rows_in_use]) if self.specular_on else np.zeros(0, np.int64)
-        needed = uses(self.models_in_use)
-
         # Materials: one in use means constants (as in illuminate); several, per-triangle rows.
         self.single = len(rows_in_use) == 1
         m = rows_in_use[:1] if self.single else material
         od = mats.diffuse[m].T  # (3, 1) or (3, T)
-        ia = np.asarray(lighting.ambient, np.float64)[:, None]
-        ambient, kd_od = mats.ka[m] * od * ia, mats.kd[m] * od
-        ks_os, shininess = mats.ks[m] * mats.specular[m].T, mats.shininess[m]
-        self.model_column: int | float = float(self.models_in_use[0]) if len(self.models_in_use) == 1 else 0.0
+        coefficients = Coefficients(mats.ka[m], mats.kd[m], mats.ks[m], od, mats.specular[m].T)
+        terms = [t for t in equation.TERMS if t.id in outputs]
+        weights = {t.id: t.weight(coefficients) for t in terms}
+        # The terms summed over the lights that are there: a weight on a row in use (Od white: a
+        # texture may give any), and V when they read it. The same for every chunk of the set-up.
+        used = Coefficients(mats.ka[rows_in_use], mats.kd[rows_in_use], mats.ks[rows_in_use],
+                            np.ones((3, len(rows_in_use))), mats.specular[rows_in_use].T)
+        self.lit = [t for t in terms if t.per_light and lighting.lights and np.any(t.weight(used))
+                    and (specular or not t.needs_viewer)]
+        self.specular_on = any(t.needs_viewer for t in self.lit)
+        # The specular models in use, and which dot products the terms read (specular.py).
+        models_in_use = np.unique(mats.specular_model[rows_in_use]) if self.specular_on else np.zeros(0, np.int64)
+        model_column: int | float = float(models_in_use[0]) if len(models_in_use) == 1 else 0.0
+        shininess = mats.shininess[m]
         if self.single:
-            self.ambient, self.kd_od, self.ks_os = ambient, kd_od[:, 0], ks_os[:, 0]
-            self.shininess = float(shininess[0])
+            shininess = float(shininess[0])
         else:
-            self.ambient, self.kd_od, self.ks_os = table.add(ambient), table.add(kd_od), table.add(ks_os)
-            self.shininess = table.add(shininess)
-            if len(self.models_in_use) > 1:
-                self.model_column = table.add(mats.specular_model[material].astype(np.float64))
-        # Per-sample Od (textures): kd and ka·Ia without Od, which the sample's Od multiplies.
+            shininess = table.add(shininess)
+            if len(models_in_use) > 1:
+                model_column = table.add(mats.specular_model[material].astype(np.float64))
+        self.inputs = TermInputs(shininess, model_column, models_in_use)  # table references, picked per chunk
+        needed = frozenset().union(*(t.uses(self.inputs) for t in self.lit))
+        # Each term's weight: constants with one material, else rows of the table. The terms not
+        # summed over the lights take their light in (the ambient term's Ia). With per-sample Od
+        # (textures) the weights are formed per chunk from the coefficients and each sample's Od.
         self.per_sample_od = per_sample_od
+        self.unlit = [t for t in terms if not t.per_light]
+        self.weights: dict[str, object] = {}
+        self.coefficients: dict[str, object] = {}
+        for t in terms:  # samples a call gives no Od of their own use these
+            weight = weights[t.id] if t.per_light else weights[t.id] * t.light(lighting)
+            self.weights[t.id] = weight if self.single else table.add(weight)
         if per_sample_od:
-            ka_ia, kd = mats.ka[m] * ia, mats.kd[m]
-            self.ka_ia, self.kd = (ka_ia, float(kd[0])) if self.single else (table.add(ka_ia), table.add(kd))
+            for name in ("ka", "kd", "ks"):
+                column = getattr(coefficients, name)
+                self.coefficients[name] = float(column[0]) if self.single else table.add(column)
+            self.coefficients["os"] = coefficients.os if self.single else table.add(coefficients.os)
 
         v = lighting.viewer.vectors(p) if self.specular_on else None  # (3,) orthographic or (3, T)
         self.n_dot_v = table.add(geometry.coefficients(v)) if "n_v" in needed else None
@@ -433,55 +447,46 @@ class _Plan:
         (``od``: each sample's own ``Od``, (3, n), when textured; ``given``: the factors
         given per sample)."""
         total = Accumulator(self.outputs, len(x), self._weights(g, od))
-        if self.terms:
+        if self.terms and self.lit:
             lights = len(self.terms)
-            factors = self._factors(g, x, y, given)
-            per_light = {"DIFFUSE": slice(0, lights)}
-            if self.specular_on:
-                per_light["SPECULAR"] = slice(lights, 2 * lights)
-            total.lights(factors, per_light, self.colors)
-        total.ambient(None, None if given is None else given.ambient)
+            total.lights(self._factors(g, x, y, given), {t.id: slice(k * lights, (k + 1) * lights)
+                                                         for k, t in enumerate(self.lit)}, self.colors)
+        for t in self.unlit:
+            light = None if od is None else t.light(self.lighting)  # folded into the weight when not textured
+            total.unlit(t.id, light, None if given is None else t.given(given))
         return total.result()
 
     def _weights(self, g: FloatArray, od: FloatArray | None) -> dict[str, FloatArray]:
         """Each term's material weight for a chunk: (3, 1) constants with one material in use,
-        else the gathered rows; ``ka·Od·Ia`` for the ambient term (``Ia`` folded in)."""
-        if od is not None:  # per-sample Od (textures): ka·Ia and kd without Od, which each sample's multiplies
-            ka_ia, kd = (self.ka_ia, self.kd) if self.single else (g[self.ka_ia], g[self.kd])
-            weights = {"AMBIENT": ka_ia * od, "DIFFUSE": kd * od}
-        elif self.single:
-            weights = {"AMBIENT": self.ambient, "DIFFUSE": self.kd_od[:, None]}
-        else:
-            weights = {"AMBIENT": g[self.ambient], "DIFFUSE": g[self.kd_od]}
-        if self.specular_on:
-            weights["SPECULAR"] = self.ks_os[:, None] if self.single else g[self.ks_os]
-        return weights
+        else the gathered rows; with ``od`` (textures) formed from the coefficients and it."""
+        if od is not None:
+            c = {name: ref if self.single else g[ref] for name, ref in self.coefficients.items()}
+            coefficients = Coefficients(c["ka"], c["kd"], c["ks"], od, c["os"])
+            return {t.id: t.weight(coefficients) for t in equation.TERMS if t.id in self.outputs}
+        if self.single:
+            return {term_id: np.asarray(w).reshape(3, -1) for term_id, w in self.weights.items()}
+        return {term_id: g[ref] for term_id, ref in self.weights.items()}
 
     def _factors(self, g: FloatArray, x: FloatArray, y: FloatArray, given: SampleFactors | None = None) -> FloatArray:
-        """Per light, ``x`` of the per-light terms at each sample, ``F_l`` folded in: rows
-        ``0..lights-1`` diffuse (the clamped ``N̂·L``), then (if specular) ``lights..2·lights-1``
-        specular (``spec``, by each sample's model and its lobe)."""
+        """Per light, ``x`` of each term summed over the lights at each sample, ``F_l`` folded
+        in: rows ``k·lights + j`` for term ``k`` of ``self.lit`` and light ``j`` (the clamped
+        ``N̂·L``, then ``spec`` by each sample's model and its lobe)."""
         n = len(x)
         lights = len(self.terms)
         # The colours are spread over the channels afterwards, once, by one matrix product.
-        factors = np.empty((2 * lights if self.specular_on else lights, n))
-        shininess = _pick(g, self.shininess)
-        column = _pick(g, self.model_column)
+        factors = np.empty((len(self.lit) * lights, n))
+        inputs = TermInputs(_pick(g, self.inputs.shininess), _pick(g, self.inputs.model), self.inputs.models)
         shared: dict = {}
         for j, terms in enumerate(self.terms):
             n_dot_l = evaluate(g[terms.n_dot_l], x, y)
-            diffuse = np.clip(n_dot_l, 0.0, 1.0, out=factors[j])
-            spec = None
-            if self.specular_on:
-                dots = _TaylorDots(self, g, x, y, terms, n_dot_l, shared)
-                spec = specular(dots, column, self.models_in_use, shininess, factors[lights + j])
+            dots = _TaylorDots(self, g, x, y, terms, n_dot_l, shared)
+            values = [t.value(dots, inputs, factors[k * lights + j]) for k, t in enumerate(self.lit)]
             factor = None if terms.factor is None else g[terms.factor]
             if given is not None:
                 per_sample = light_factor(At(self.lights[j], j, self.lighting, given=given), held=False)
                 if per_sample is not None:
                     factor = per_sample if factor is None else factor * per_sample
             if factor is not None:
-                diffuse *= factor
-                if spec is not None:
-                    spec *= factor
+                for value in values:
+                    value *= factor
         return factors

@@ -47,9 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import specular as specular_models
-from .equation import FULL, Accumulator, Outputs
-from .held import Held, Highlight, Triangles, along, dot, extent
+from . import equation
+from .equation import FULL, Accumulator, Coefficients, Outputs, TriangleLight, TriangleMaterials
+from .held import Held, Triangles, along, dot, extent
 from .lighting import Light, Lighting, factor_interval
 from .materials import Materials, rows_in_use
 from .mesh import FloatArray, IntArray
@@ -113,12 +113,13 @@ def fast_phong_error_bounds(
         return out
     rows = rows_in_use(material, len(materials))
     od = materials.diffuse if diffuse_max is None else np.maximum(diffuse_max, materials.diffuse)
-    specular = "SPECULAR" in outputs and bool(np.any(materials.ks[rows] > 0.0)) and lighting.viewer is not None
-    table = _MaterialTerms(
-        kd_od=materials.kd[:, None] * od, ks_os=materials.ks[:, None] * materials.specular,
-        shininess=np.maximum(materials.shininess, 1.0), model=materials.specular_model, specular=specular,
-        models=tuple(np.unique(materials.specular_model[rows]).tolist()) if specular else (),
-    )
+    # The terms whose fast value differs from the exact one: those summed over the lights (the
+    # others are the same in both), a term that reads V only with a viewer and a weight in use.
+    coefficients = Coefficients(materials.ka, materials.kd, materials.ks, od.T, materials.specular.T)
+    lit = [t for t in equation.TERMS if t.id in outputs and t.per_light
+           and (not t.needs_viewer or (lighting.viewer is not None and np.any(t.weight(coefficients)[:, rows])))]
+    table = _Rows(coefficients, np.maximum(materials.shininess, 1.0), materials.specular_model,
+                  tuple(np.unique(materials.specular_model[rows]).tolist()))
     normals = [np.asarray(n, np.float64) for n in corner_normals]
     points = [np.asarray(p, np.float64) for p in corner_points]
     # Infinite terms (normals that cancel, a light on the triangle) times zero ones give NaN:
@@ -127,46 +128,45 @@ def fast_phong_error_bounds(
         for start in range(0, count, CHUNK):
             part = slice(start, start + CHUNK)
             out[part] = _bounds([n[:, part] for n in normals], [p[:, part] for p in points], material[part],
-                                table, lighting, outputs)
-    # A specular model without a bound: its shiny materials' triangles are shaded by exact Phong.
-    unbounded = [i for i in table.models if specular_models.SPECULAR_MODELS[i].bound is None]
-    if unbounded:
-        exact_rows = np.isin(materials.specular_model, unbounded) & (materials.ks > 0.0)
-        out[exact_rows[material]] = np.inf
+                                table, lit, lighting, outputs)
     return np.where(np.isnan(out), np.inf, out)
 
 
 @dataclass(frozen=True, eq=False)
-class _MaterialTerms:
-    """Per material row: ``kd·Od`` and ``ks·Os`` (M, 3), ``n``, its specular model; and for the
-    rows in use whether any has a specular term and which specular models they use."""
+class _Rows:
+    """The material table as the bound reads it, per row: the coefficients (``Od`` its largest),
+    ``n``, the specular model; and the models of the rows in use."""
 
-    kd_od: FloatArray
-    ks_os: FloatArray
+    coefficients: Coefficients
     shininess: FloatArray
     model: np.ndarray
-    specular: bool
     models: tuple[int, ...]
+
+    def of(self, material: IntArray) -> tuple[Coefficients, TriangleMaterials]:
+        c = self.coefficients
+        picked = Coefficients(c.ka[material], c.kd[material], c.ks[material], c.od[:, material], c.os[:, material])
+        return picked, TriangleMaterials(picked.ks, self.shininess[material], self.model[material], self.models)
 
 
 def _held_light(light: Light, triangles: Triangles) -> Held:
     return triangles.held(direction=light.axis) if light.kind == "SUN" else triangles.held(point=light.position)
 
 
-def _bounds(normals: list[FloatArray], points: list[FloatArray], material: IntArray, table: _MaterialTerms,
+def _bounds(normals: list[FloatArray], points: list[FloatArray], material: IntArray, table: _Rows, lit: list,
             lighting: Lighting, outputs: Outputs) -> FloatArray:
-    """The bounds of one chunk of triangles."""
+    """The bounds of one chunk of triangles: per light and per term summed over the lights,
+    ``Δ(F)·x_max + F_max·e_x`` into the equation's own sum."""
     w, unit_c = normal_spread(*normals)
     taylor = TAYLOR_REMAINDER * w**3
     triangles = Triangles.of(points)
     normal_along = along(unit_c, triangles.offsets)
-    weights = {"DIFFUSE": table.kd_od[material].T, "SPECULAR": table.ks_os[material].T}  # (3, t)
-    view = None
-    if table.specular:
+    coefficients, mine = table.of(material)
+    total = Accumulator(outputs, len(material), {t.id: t.weight(coefficients) for t in lit})
+    view = n_v = None
+    if any(t.needs_viewer for t in lit):
         viewer = lighting.viewer
         view = triangles.held(viewer.position, viewer.direction)
         n_v = dot(view.u, unit_c)
-    total = Accumulator(outputs, len(material), weights)  # the ambient term: the same in both models
     for light in lighting.lights:
         held = _held_light(light, triangles)
         factor_change, factor_max = factor_interval(light, lighting, held, triangles)
@@ -174,38 +174,9 @@ def _bounds(normals: list[FloatArray], points: list[FloatArray], material: IntAr
         # How far N̂·L moves with L on the triangle: the linear part exactly, the rest bounded.
         light_shift = extent(held.linear(normal_along, n_l)) + w * held.moved + held.rho
         reach = n_l + w + np.maximum(light_shift, taylor)  # N̂·L can be no larger anywhere, for either model
-        diffuse_top = np.clip(reach, 0.0, 1.0)
-        diffuse_error = np.minimum(taylor + light_shift, diffuse_top)
+        on_triangles = TriangleLight(held, view, normal_along, n_l, n_v, w, taylor, light_shift, reach)
         il = np.asarray(light.color, np.float64)[:, None]
-        total.light("DIFFUSE", factor_change * diffuse_top + factor_max * diffuse_error, il)
-        if view is not None:
-            highlight, highlight_error = _specular(
-                material, table, Highlight(held, view, normal_along, n_l, n_v, w, taylor)
-            )
-            # Where N̂·L may change sign the highlight may be cut by one model and not the other;
-            # where it is ≤ 0 everywhere, neither model has one.
-            may_cut = np.abs(n_l) <= w + np.maximum(light_shift, taylor)
-            unlit = reach <= 0.0
-            highlight_error = np.where(unlit, 0.0, np.where(may_cut, highlight, highlight_error))
-            highlight = np.where(unlit, 0.0, highlight)
-            total.light("SPECULAR", factor_change * highlight + factor_max * highlight_error, il)
+        for t in lit:
+            top, error = t.bound(on_triangles, mine)
+            total.light(t.id, factor_change * top + factor_max * error, il)
     return np.max(total.result(), axis=0)
-
-
-def _specular(material: IntArray, table: _MaterialTerms, highlight: Highlight):
-    """The highlight's largest value ``mⁿ`` on each triangle and the bound of its error, by
-    each triangle's specular model: its cosine's bound, then its lobe's. (A model without
-    a bound is left at 0 here: its triangles' bounds are made infinite afterwards.)"""
-    shininess = table.shininess[material]
-    top = error = None
-    for index in table.models:
-        model = specular_models.SPECULAR_MODELS[index]
-        if model.bound is None:
-            continue
-        mine_top, mine_error = model.lobe.bound(*model.bound(highlight), shininess)
-        if top is None:
-            top, error = mine_top, mine_error
-        else:
-            mine = table.model[material] == index
-            top, error = np.where(mine, mine_top, top), np.where(mine, mine_error, error)
-    return (0.0, 0.0) if top is None else (top, error)

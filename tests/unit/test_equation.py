@@ -63,7 +63,7 @@ def test_the_terms_are_the_registry_and_outputs_keep_their_order():
 def test_the_accumulator_adds_each_term_into_every_group_that_holds_it():
     weights = {"AMBIENT": np.array([[1.0], [2.0], [3.0]]), "DIFFUSE": np.full((3, 2), 0.5), "SPECULAR": np.ones((3, 1))}
     total = Accumulator(Outputs((("AMBIENT", "DIFFUSE"), ("DIFFUSE",), ("SPECULAR",))), 2, weights)
-    total.ambient(np.array([[1.0], [1.0], [1.0]]))
+    total.unlit("AMBIENT", np.array([[1.0], [1.0], [1.0]]))
     total.light("DIFFUSE", np.array([1.0, 2.0]), np.array([[2.0], [2.0], [2.0]]))
     result = total.result()
     np.testing.assert_array_equal(result[0:3], [[2.0, 3.0], [3.0, 4.0], [4.0, 5.0]])

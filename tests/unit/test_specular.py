@@ -15,6 +15,7 @@ from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, 
 from addon.shading.materials import Material, Materials, SampleMaterials
 from addon.shading.specular import SPECULAR_IDS, SPECULAR_MODELS, specular_index
 from addon.shading.taylor import FastPhong
+from registry_checks import check_lobe
 
 rng = np.random.default_rng(1975)
 
@@ -237,31 +238,5 @@ def test_a_viewer_is_needed_only_for_a_shiny_row_in_use_under_a_light():
 
 
 @pytest.mark.parametrize("model_id", SPECULAR_IDS)
-def test_each_models_lobe_is_the_clamped_power_and_zero_where_the_light_is_behind(model_id):
-    lobe = SPECULAR_MODELS[specular_index(model_id)].lobe
-    cosine = np.concatenate([np.linspace(-1.5, 1.5, 301), [0.0, 1.0, -0.0]])
-    n_dot_l = np.tile([0.7, 0.0, -0.2, 1.0], len(cosine) // 4 + 1)[: len(cosine)]
-    for shininess in (1.0, 3.5, 64.0, np.full(len(cosine), 12.0)):
-        got = lobe.evaluate(cosine.copy(), shininess, n_dot_l, np.empty_like(cosine))
-        expected = np.where(n_dot_l > 0.0, np.clip(cosine, 0.0, 1.0) ** shininess, 0.0)
-        np.testing.assert_allclose(got, expected, rtol=1e-15, atol=0.0)
-
-
-@pytest.mark.parametrize("model_id", SPECULAR_IDS)
-def test_each_models_lobe_bound_holds_for_any_two_cosines_within_the_error(model_id):
-    # Fast Phong's bound (taylor_error.py) trusts the lobe's: for cosines x, y ≤ top with
-    # |x − y| ≤ error, |spec(x) − spec(y)| ≤ the bound's error and spec ≤ its top.
-    lobe = SPECULAR_MODELS[specular_index(model_id)].lobe
-    gen = np.random.default_rng(3)
-    count = 20000
-    top = gen.uniform(-0.2, 1.3, count)
-    error = np.exp(gen.uniform(np.log(1e-6), np.log(0.5), count))
-    x = top - gen.uniform(0.0, 1.0, count) * error * 3
-    y = np.clip(x + gen.uniform(-1.0, 1.0, count) * error, None, top)
-    shininess = gen.choice([1.0, 4.0, 32.0, 500.0], count)
-    lit = np.ones(count)
-    spec_x = lobe.evaluate(x.copy(), shininess, lit, np.empty(count))
-    spec_y = lobe.evaluate(y.copy(), shininess, lit, np.empty(count))
-    highest, bound = lobe.bound(top, error, shininess)
-    assert np.all(spec_x <= highest + 1e-15) and np.all(spec_y <= highest + 1e-15)
-    assert np.all(np.abs(spec_x - spec_y) <= bound * (1 + 1e-12) + 1e-300)
+def test_each_models_lobe_and_its_bound_as_their_consumers_use_them(model_id):
+    check_lobe(SPECULAR_MODELS[specular_index(model_id)])

@@ -12,84 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
+from addon.shading.illumination import Light, Lighting, Viewer
 from addon.shading.materials import Material, Materials
 from addon.shading.models import MODELS, Surface
-from addon.shading.specular import SPECULAR_IDS, SPECULAR_MODELS, SpecularModel
-from addon.shading.taylor import FastPhong
-from addon.shading.taylor_error import FAST_PHONG_TOLERANCE, TAYLOR_REMAINDER, fast_phong_error_bounds, normal_spread
-from addon.shading.vectors import normalize
+from addon.shading.specular import SPECULAR_IDS, SpecularModel
+from addon.shading.taylor_error import FAST_PHONG_TOLERANCE, TAYLOR_REMAINDER, normal_spread
 from geometry import cone, mesh_of, unit
 from registries import register_specular_model
-
-
-def barycentric_samples(per_triangle: int, gen) -> np.ndarray:
-    """The corners, edge midpoints, centroid and random points: (k, 3) weights."""
-    fixed = np.array(
-        [[1, 0, 0], [0, 1, 0], [0, 0, 1], [0.5, 0.5, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [1 / 3, 1 / 3, 1 / 3]]
-    )
-    random = gen.dirichlet((1.0, 1.0, 1.0), per_triangle)
-    edges = gen.uniform(size=(per_triangle // 4, 1)) * np.array([[1.0, -1.0, 0.0]]) + [[0.0, 1.0, 0.0]]
-    return np.concatenate([fixed, random, edges])
-
-
-def random_scene(gen, count: int, spread: float, models=("PHONG", "BLINN")):
-    """Triangles with corner normals within ``spread`` radians, lights of every kind close to
-    them and far, a perspective or orthographic camera, materials of the specular ``models``."""
-    axes = unit(gen.normal(size=(count, 3)))
-    normals = cone(axes, spread, 3, gen)
-    size = gen.choice([0.01, 0.1, 0.5], count)[:, None, None]
-    positions = gen.normal(size=(count, 1, 3)) + size * gen.normal(size=(count, 3, 3))
-    lights = []
-    for kind in gen.choice(["SUN", "POINT", "SPOT"], gen.integers(1, 4)):
-        color = tuple(gen.uniform(0.2, 2.0, 3))
-        axis = tuple(unit(gen.normal(size=3)))
-        position = tuple(gen.normal(size=3) * gen.choice([1.5, 4.0, 20.0]))
-        frame = None
-        if kind == "SPOT":  # pointed at the triangles, so the cone's edge crosses some
-            axis = tuple(unit(np.asarray(position)))
-            if gen.uniform() < 0.5:  # a non-uniformly scaled spot: a stretched cone
-                z = np.asarray(axis)
-                x = unit(np.cross(z, [0.3, 0.5, 0.8]))
-                rotation = np.stack([x, np.cross(z, x), z], axis=1)
-                frame = tuple(map(tuple, np.linalg.inv(rotation @ np.diag(gen.uniform(0.4, 2.5, 3)))))
-        lights.append(Light(kind, color=color, position=position, axis=axis, spot_frame=frame,
-                            spot_size=gen.uniform(0.3, 2.5), spot_blend=gen.choice([0.0, 0.2, 1.0])))
-    if gen.uniform() < 0.5:
-        viewer = Viewer(direction=tuple(unit(gen.normal(size=3))))
-    else:
-        viewer = Viewer(position=tuple(gen.normal(size=3) * gen.choice([2.0, 6.0, 30.0])))
-    materials = Materials.from_list([
-        Material(ka=gen.uniform(0, 0.3), kd=gen.uniform(0.2, 1.0), ks=gen.uniform(0.0, 1.0),
-                 shininess=float(gen.choice([1.0, 5.0, 32.0, 200.0])),
-                 diffuse_color=tuple(gen.uniform(0, 1, 3)), specular_color=tuple(gen.uniform(0, 1, 3)),
-                 specular_model=str(gen.choice(list(models))))
-        for _ in range(3)
-    ])
-    attenuation = tuple(gen.choice([(1.0, 0.0, 0.0), (1.0, 0.3, 0.05), (0.2, 0.0, 0.5)]))
-    lighting = Lighting(lights=tuple(lights), ambient=(0.3, 0.3, 0.3), attenuation=attenuation, viewer=viewer)
-    material = gen.integers(0, 3, count)
-    return normals, positions, material, materials, lighting
-
-
-def true_errors(normals, positions, material, materials, lighting, bary):
-    """(T,) the largest |fast Phong − Phong| over each triangle's samples and channels."""
-    count = len(normals)
-    fast = FastPhong(normals, positions.mean(1), material, materials, lighting)
-    tri = np.repeat(np.arange(count), len(bary))
-    weights = np.tile(bary, (count, 1))
-    got = fast(tri, weights).astype(np.float64)
-    points = np.einsum("sk,skc->sc", weights, positions[tri])
-    n = normalize(np.einsum("sk,skc->sc", weights, normals[tri]))
-    exact = illuminate(SurfaceSamples(points, n), materials.at(material[tri]), lighting).astype(np.float64)
-    return np.abs(got - exact).max(axis=1).reshape(count, len(bary)).max(axis=1), np.abs(exact).max()
-
-
-def bounds_of(normals, positions, material, materials, lighting):
-    return fast_phong_error_bounds(
-        tuple(normals[:, k].T for k in range(3)), tuple(positions[:, k].T for k in range(3)),
-        material, materials, lighting,
-    )
+from registry_checks import barycentric_samples, bounds_of, check_bound_holds, random_scene, true_errors
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -153,19 +83,8 @@ def test_the_default_tolerance_is_one_step_of_an_8_bit_channel():
 @pytest.mark.parametrize("model_id", SPECULAR_IDS)
 @pytest.mark.parametrize("seed", range(3))
 def test_each_specular_models_bound_holds_on_its_own(model_id, seed):
-    # Every registered model, materials of it alone: its own bound (specular.py) is never
-    # below the true error; a model without one gets an infinite bound on its shiny
-    # materials' triangles (exact Phong shades them).
-    gen = np.random.default_rng(70 + seed)
-    scene = random_scene(gen, 200, (0.1, 0.5, 1.5)[seed], models=(model_id,))
-    normals, positions, material, materials, lighting = scene
-    bound = bounds_of(*scene)
-    if SPECULAR_MODELS[SPECULAR_IDS.index(model_id)].bound is None:
-        shiny = materials.ks[material] > 0.0
-        assert np.all(np.isinf(bound[shiny]))
-        return
-    error, largest = true_errors(*scene, barycentric_samples(30, gen))
-    assert np.all(error <= bound + 4e-7 * max(largest, 1.0)), f"{model_id}: worst {(error - bound).max():.3g}"
+    # Every registered model, materials of it alone (registry_checks.check_bound_holds).
+    check_bound_holds(model_id, seed)
 
 
 def _wide_cosine(dots):

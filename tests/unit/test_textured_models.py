@@ -6,6 +6,8 @@ expected Od is the texel under the UV, looked up here by hand (⌊u·W⌋, ⌊v�
 equation is illuminate(), tested on its own against the spec in test_illumination.py.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
@@ -164,3 +166,14 @@ def test_vertex_colours_go_to_the_corner_domain_when_a_vertexs_corners_read_diff
     expected = illuminate(SurfaceSamples(mesh.positions[mesh.corner_verts], one.vertex_normals[mesh.corner_verts]),
                           one.materials.at(np.zeros(24, int), od_at(seam_uv)), one.lighting)
     np.testing.assert_allclose(corner.colors, expected, rtol=1e-6, atol=1e-7)
+
+
+def test_fast_phong_shades_a_call_without_textured_samples_as_a_mixed_call_does():
+    # A chunk of samples all on untextured rows (no per-sample Od) on a textured surface: the
+    # untextured weights, the same as those samples get inside a call that mixes both.
+    surface, _, bake_uv, _ = setup()
+    tri, bary = texels(surface, bake_uv)
+    shader = MODELS["FAST_PHONG"].shader(replace(surface, fast_phong_tolerance=np.inf))
+    plain = surface.triangle_material[tri] == 1
+    assert plain.any() and not plain.all()
+    np.testing.assert_array_equal(shader(tri[plain], bary[plain]), shader(tri, bary)[plain])
