@@ -115,12 +115,6 @@ def world_triangles(prepared: ObjectSurface) -> np.ndarray:
     return np.take(surface.mesh.positions, surface.mesh.corner_verts[surface.triangles], axis=0)
 
 
-def object_view(obj, inputs: Inputs, cam: Camera, options: NormalOptions) -> ObjectView:
-    """``obj``'s surface and its samples at ``cam``'s pixel centres."""
-    prepared = prepare_surface(obj, inputs, options, triangles=True)
-    return ObjectView(prepared, rasterize(cam, world_triangles(prepared)))
-
-
 @dataclass(frozen=True)
 class Preview:
     sheet: np.ndarray  # (H, W, 4) linear RGBA, rows from the bottom

@@ -1,4 +1,5 @@
-"""The preview's contact sheet read back by tile (a helper module the tests share)."""
+"""The preview read back: its contact sheet by tile, and one object's pixel samples (a helper
+module the tests share)."""
 
 import importlib
 
@@ -28,3 +29,12 @@ def tile_size(width):
     render = bpy.context.scene.render
     aspect = render.resolution_y * render.pixel_aspect_y / (render.resolution_x * render.pixel_aspect_x)
     return width, max(round(width * aspect), 1)
+
+
+def object_view(addon_module, obj, inputs, cam, options):
+    """``obj``'s surface and its samples at ``cam``'s pixel centres: the preview's first steps."""
+    preview = importlib.import_module(addon_module.__name__ + ".addon.targets.preview")
+    surface = importlib.import_module(addon_module.__name__ + ".addon.surface")
+    screen = importlib.import_module(addon_module.__name__ + ".addon.shading.screen")
+    prepared = surface.prepare_surface(obj, inputs, options, triangles=True)
+    return preview.ObjectView(prepared, screen.rasterize(cam, preview.world_triangles(prepared)))

@@ -16,7 +16,7 @@ from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
-from sheets import sheet_tile, tile_size
+from sheets import object_view, sheet_tile, tile_size
 
 KINDS = ("PERSP", "ORTHO")
 FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
@@ -217,12 +217,12 @@ def test_each_pixel_is_the_mean_of_its_samples(addon_module):
     four = base.finish(preview.render(inputs, preview.PreviewOptions(models=("PHONG",), resolution=48, samples=4)))
     tile = four.tiles["PHONG"]
     cam = preview.camera(inputs.scene, inputs.depsgraph, 48)
-    view = preview.object_view(sphere, inputs, cam, surface.NormalOptions())
+    view = object_view(addon_module, sphere, inputs, cam, surface.NormalOptions())
     models = importlib.import_module(addon_module.__name__ + ".addon.shading.models")
     shader = models.MODELS["PHONG"].shader(view.prepared.surface)
     total, count = np.zeros((48 * 48, 3)), np.zeros(48 * 48)
     for dx, dy in [(-3 / 8, -1 / 8), (-1 / 8, 3 / 8), (1 / 8, -3 / 8), (3 / 8, 1 / 8)]:
-        moved = preview.object_view(sphere, inputs, cam.offset(dx, dy), surface.NormalOptions()).samples
+        moved = object_view(addon_module, sphere, inputs, cam.offset(dx, dy), surface.NormalOptions()).samples
         (front,), _ = screen.nearest([moved])  # the sphere's far side is hidden
         total[moved.pixel[front]] += shader(moved.triangle[front], moved.bary[front])
         count[moved.pixel[front]] += 1

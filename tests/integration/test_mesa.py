@@ -30,6 +30,7 @@ import scenes
 from fixed_function import local_viewer, prepare, specular_from_behind, spot_cone
 from mesa_gl import draw_triangles, last_vertex_provokes, lit_colours, open_mesa, render
 from scenes import colors, select_only
+from sheets import object_view
 
 WIDTH = 160  # preview width in pixels; the render's 4:3 aspect gives 120 rows
 
@@ -290,7 +291,7 @@ def our_visible_triangles(addon_module, obj):
     preview, surface, screen = (addon(addon_module, n) for n in ("targets.preview", "surface", "shading.screen"))
     inputs = surface.gather(bpy.context, [obj])
     cam = preview.camera(inputs.scene, inputs.depsgraph, WIDTH)
-    view = preview.object_view(obj, inputs, cam, surface.NormalOptions())
+    view = object_view(addon_module, obj, inputs, cam, surface.NormalOptions())
     (visible,), _ = screen.nearest([view.samples])
     return view.samples.pixel[visible], view.samples.triangle[visible]
 
