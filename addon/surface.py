@@ -17,6 +17,7 @@ import numpy as np
 
 from .blender import images, textures
 from .blender import scene as read
+from .blender.library import unwritable
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
@@ -154,8 +155,10 @@ def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
 
 
 def check_writable(obj) -> None:
-    if read.is_linked(obj):
-        raise BakeError(f"'{obj.name}' is linked from a library and cannot be written to; make it local first")
+    """Refuse a mesh whose edits would not be saved: linked, or a library override."""
+    problem = unwritable(obj)
+    if problem:
+        raise BakeError(problem)
 
 
 def check_single_users(objects: list, what: str) -> None:

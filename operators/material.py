@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from ..addon.blender.library import MAKE_MATERIALS_LOCAL, library_problem
 from ..addon.blender.textures import node_label, principled_bsdf
 from ..addon.shading.materials import principled_specular
 
@@ -30,8 +31,9 @@ def poll_material(cls, context) -> bool:
     if material is None:
         cls.poll_message_set("No active material")
         return False
-    if material.library is not None:
-        cls.poll_message_set("The material is linked from a library")
+    problem = library_problem(material, f"The material '{material.name}'", f"make it local first ({MAKE_MATERIALS_LOCAL})")
+    if problem:
+        cls.poll_message_set(problem)
         return False
     return True
 

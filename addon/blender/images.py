@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.color import srgb_encode
 from . import files, paths
+from .library import library_problem
 
 LINEAR = "Linear Rec.709"  # Blender's name for linear sRGB primaries (4.5 and 5.x)
 SRGB = "sRGB"
@@ -100,8 +101,9 @@ def plan_image(
     image = bpy.data.images.get(name)
     if image is None:
         return ImagePlan(name, width, height, float_buffer, False, not float_buffer, (), alpha_mode)
-    if image.library is not None:
-        raise BakeError(f"The image '{image.name}' is linked from a library and cannot be written to")
+    problem = library_problem(image, f"The image '{image.name}'", "bake into another name")
+    if problem:
+        raise BakeError(problem)
     if image.source not in ("GENERATED", "FILE"):
         raise BakeError(f"The image '{image.name}' is a {image.source.lower()}, not a still image: choose another name")
     if image.source == "FILE" and not len(image.pixels):  # asking for the pixels loads the file

@@ -272,9 +272,3 @@ def same_topology(obj, evaluated) -> bool:
     ):
         return False
     return bool(np.array_equal(corner_vert_array(original), corner_vert_array(evaluated)))
-
-
-def is_linked(obj) -> bool:
-    """Library data cannot be written to."""
-    return obj.library is not None or (obj.data is not None and obj.data.library is not None)
-

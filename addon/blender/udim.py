@@ -35,6 +35,7 @@ from ..shading.color import srgb_decode
 from ..shading.udim import tile_offset
 from . import files, paths
 from .images import BYTE_SPACES, LINEAR, MAX_NAME_BYTES, SRGB, ImagePlan, check_output, write_packed_tiles
+from .library import library_problem
 
 TOKEN = "<UDIM>"
 
@@ -92,8 +93,9 @@ def plan_tiled(
     notes: list[str] = []
     exists = image is not None
     if exists:
-        if image.library is not None:
-            raise BakeError(f"The image '{image.name}' is linked from a library and cannot be written to")
+        problem = library_problem(image, f"The image '{image.name}'", "bake into another name")
+        if problem:
+            raise BakeError(problem)
         if image.source != "TILED":
             raise BakeError(
                 f"The image '{image.name}' is not a tiled (UDIM) image: turn off UDIM, or bake into another name "

@@ -11,8 +11,10 @@ import bpy
 import numpy as np
 import pytest
 
+import artist
 import scenes
 import state
+from fresh import in_fresh_process
 from scenes import select_only
 
 MODULE = "bl_ext.user_default.shading_models"
@@ -428,3 +430,46 @@ def test_messages_about_images_say_what_is_true_of_them(tmp_path, capfd):
         bpy.ops.shading_models.bake(
             target="IMAGE", model="FLAT", name="Bytes", resolution=64, filepath="/proc/shading-models-none/x.png"
         )
+
+
+# --- Nothing lost III: artists' files, saved and reopened in a fresh process --------------
+
+
+def test_a_library_override_mesh_is_refused_naming_the_fix_and_the_fix_keeps_the_bake(tmp_path, extension):
+    """Blender saves no geometry edits on a library-override mesh (a colour attribute and
+    custom normals written there were gone after save and reopen, while the bake said
+    FINISHED): bake and Recompute Normals refuse it, naming the object, the mesh and Make
+    Local, and write nothing; an override material refuses the material operators, whose
+    settings would be lost too. Following the advice, the bake and the normals survive a
+    save and a fresh process."""
+    library = artist.character_library(tmp_path / "character.blend")
+    shot = artist.override_shot(tmp_path / "shot.blend", library, editable_material=True)
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    body = artist.local_object("Body")
+    assert body.data.override_library is not None and body.data.library is None, "an editable override mesh"
+    select_only(body)
+    before = state.snapshot(tmp_path)
+    advice = r"The mesh 'Sphere' of 'Body' is a library override.*Make Local → Selected Objects and Data"
+    with pytest.raises(RuntimeError, match=advice):
+        bpy.ops.shading_models.bake(model="GOURAUD")
+    with pytest.raises(RuntimeError, match=advice):
+        bpy.ops.shading_models.recompute_normals()
+    assert state.snapshot(tmp_path) == before
+    bpy.context.view_layer.objects.active = body
+    assert not bpy.ops.shading_models.diffuse_from_base.poll(), "an override material keeps none of the add-on's settings"
+
+    assert bpy.ops.object.make_local(type="SELECT_OBDATA") == {"FINISHED"}  # the advice
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
+    baked = scenes.colors(body.data, "Gouraud").tolist()
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    reopened = in_fresh_process(extension, shot, """
+        body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
+        attribute = body.data.color_attributes.get("Gouraud")
+        colors = np.empty(len(attribute.data) * 4, np.float32) if attribute else None
+        if attribute:
+            attribute.data.foreach_get("color", colors)
+        result({"colors": colors.reshape(-1, 4).tolist() if attribute else None, "normals": body.data.has_custom_normals})
+    """)
+    assert reopened["normals"], "the custom normals were saved"
+    assert reopened["colors"] == baked, "the bake was saved"
