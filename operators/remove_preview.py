@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import bpy
 
-from ..addon.blender.scene import PREVIEW_STASH
-from ..addon.blender.write import remove_preview
+from ..addon.blender.preview_slots import remove_preview, shows_preview
 from ..addon.targets.base import plural
 from .common import allowed, selected_meshes, selected_objects
 
 
 def poll_showing_preview(cls, context) -> bool:
     """``poll``: a selected object shows the bake preview material, in Object Mode."""
-    showing = context.mode == "OBJECT" and any(PREVIEW_STASH in obj for obj in selected_objects(context))
+    showing = context.mode == "OBJECT" and any(shows_preview(obj) for obj in selected_objects(context))
     return allowed(cls, None if showing else "No selected object shows the bake preview material")
 
 
@@ -25,7 +24,13 @@ class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):
     poll = classmethod(poll_showing_preview)
 
     def execute(self, context):
-        restored = [obj.name for obj in selected_meshes(self, context) if remove_preview(obj)]
+        restored = []
+        for obj in selected_meshes(self, context):
+            removed, warnings = remove_preview(obj)
+            for warning in warnings:
+                self.report({"WARNING"}, warning)
+            if removed:
+                restored.append(obj.name)
         if not restored:
             self.report({"WARNING"}, "No selected object shows the bake preview material")
             return {"CANCELLED"}

@@ -231,27 +231,49 @@ def row_materials(obj) -> tuple[list, np.ndarray]:
 
 
 PREVIEW_TAG = "shading_models_preview"  # custom property marking the bake preview material
+# A preview material stands in for what a slot showed before: the slot's link ("DATA" or
+# "OBJECT"; DATA when absent) and its object-level material (an ID reference, absent for
+# none). The base preview material stands for (DATA, none), the common slot; any other
+# slot gets a copy of it carrying its own (``preview_slots.slot_preview``). So what a slot
+# showed moves with the slot's material: deleting, moving or adding slots under the
+# preview cannot misplace it (issue "Nothing lost III").
+PREVIEW_LINK = "shading_models_link"
+PREVIEW_OWN = "shading_models_own"
 
 
 def is_preview_material(material) -> bool:
     return material is not None and bool(material.get(PREVIEW_TAG, False))
 
 
-# Custom property of an object showing the bake preview: what its slots held before
-# ("links": each slot's link, comma-separated; "added": 1 when the preview added the slot;
-# str(index): the slot's own object-linked material, an ID reference that keeps it alive).
+# Custom property of an object showing the bake preview: "added" (1 when the preview added
+# the object's only slot) and "own" (the object-level materials the preview put aside, by
+# number: kept by a fake user and said if their slot is deleted meanwhile). Files baked
+# by add-on 0.1.0 hold instead "links" (each slot's link, comma-separated) and str(index)
+# (the slot's object material), by slot index: :func:`preview_origin` still reads them.
 PREVIEW_STASH = "shading_models_slots"
+
+
+def preview_origin(obj, index: int, material) -> tuple[str, object]:
+    """(link, object-level material) that slot ``index`` of ``obj`` showed before the preview
+    material ``material`` replaced it."""
+    if PREVIEW_LINK in material:
+        return str(material[PREVIEW_LINK]), material.get(PREVIEW_OWN)
+    stash = obj.get(PREVIEW_STASH)
+    if stash is not None and "links" in stash:  # a preview made by add-on 0.1.0, by slot index
+        links = [link for link in stash["links"].split(",") if link]
+        return (links[index] if index < len(links) else "DATA"), stash.get(str(index))
+    return "DATA", None
 
 
 def _slot_material(obj, index: int, slot):
     """The slot's material, looking through the bake preview to what the slot showed before."""
     material = slot.material
     if slot.link == "OBJECT" and is_preview_material(material):
-        stash = obj.get(PREVIEW_STASH)
-        if stash is not None and str(index) in stash:
-            return stash[str(index)]
-        own = obj.data.materials
-        return own[index] if index < len(own) else None
+        link, own = preview_origin(obj, index, material)
+        if link == "OBJECT":
+            return own
+        mesh = obj.data.materials
+        return mesh[index] if index < len(mesh) else None
     return material
 
 

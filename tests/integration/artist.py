@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import bpy
+import numpy as np
 
 import scenes
 
@@ -53,3 +54,60 @@ def override_shot(path: Path, library: Path, *, editable_mesh: bool = True, edit
 def local_object(name: str):
     """The local object (an override or the artist's own) of that name, not the linked one."""
     return next(o for o in bpy.data.objects if o.name == name and o.library is None)
+
+
+def head_with_object_linked_slots(path: Path) -> Path:
+    """``path``: 'Head', a sphere whose faces use four slots in bands, as a character's
+    head does: 'Skin' (on the mesh), 'Body' and 'Eyes' (object-only materials: slots
+    linked to the object, the mesh's material under them 'Skin'), 'Teeth' (on the mesh);
+    and a material 'Spare' no slot uses (it has a fake user). A sun, a camera."""
+    empty_file()
+    head = scenes.uv_sphere("Head", segments=16, rings=8)
+    skin, teeth = (scenes.material(name, kd=0.6) for name in ("Skin", "Teeth"))
+    for material in (skin, skin, skin, teeth):
+        head.data.materials.append(material)
+    for index, name in ((1, "Body"), (2, "Eyes")):
+        head.material_slots[index].link = "OBJECT"
+        head.material_slots[index].material = scenes.material(name, kd=0.6)
+    scenes.material("Spare").use_fake_user = True
+    bands = np.empty(len(head.data.polygons), np.int32)
+    head.data.polygons.foreach_get("index", bands)
+    head.data.polygons.foreach_set("material_index", (bands * 4 // len(bands)).astype(np.int32))
+    scenes.sun((0.3, -0.4, 1.0))
+    scenes.camera()
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+# What an artist does to the slots of 'Head' (the active object), as code a fresh process runs too.
+SLOT_EDITS = {
+    "delete the Body slot": "head.active_material_index = 1\nbpy.ops.object.material_slot_remove()\n",
+    "move the Eyes slot up": "head.active_material_index = 2\nbpy.ops.object.material_slot_move(direction='UP')\n",
+    "add a slot and move it first": (
+        "head.active_material_index = 3\nbpy.ops.object.material_slot_add()\n"
+        "head.material_slots[head.active_material_index].material = bpy.data.materials['Spare']\n"
+        "for _ in range(len(head.material_slots)):\n    bpy.ops.object.material_slot_move(direction='UP')\n"
+    ),
+}
+
+# Each face's material as rendered, each slot's (link, material) and the materials a
+# reopened file keeps, of 'Head' in the open file: the same code here and in a fresh process.
+SHOWN = """
+def shown(head):
+    faces = np.empty(len(head.data.polygons), np.int32)
+    head.data.polygons.foreach_get("material_index", faces)
+    slots = head.material_slots
+    names = [slot.material.name if slot.material else None for slot in slots]
+    return {
+        "faces": [names[min(i, len(names) - 1)] for i in faces.tolist()],
+        "slots": [[slot.link, slot.material.name if slot.material else None] for slot in slots],
+    }
+"""
+
+
+def select_head():
+    head = bpy.data.objects["Head"]
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj == head)
+    bpy.context.view_layer.objects.active = head
+    return head

@@ -473,3 +473,78 @@ def test_a_library_override_mesh_is_refused_naming_the_fix_and_the_fix_keeps_the
     """)
     assert reopened["normals"], "the custom normals were saved"
     assert reopened["colors"] == baked, "the bake was saved"
+
+
+@pytest.mark.parametrize("edit", artist.SLOT_EDITS)
+def test_slot_edits_under_the_preview_cannot_misplace_or_drop_a_slots_material(tmp_path, extension, edit):
+    """The slots of a head with object-only materials are edited while the preview shows
+    (a fresh process, as the next day): Remove Preview Material gives every face the
+    material it would show had the same edit been made without the preview, and after
+    saving and reopening every material is still there: the one whose slot was deleted
+    is kept with a fake user and said. Before, the stash by slot index gave the body's
+    faces the eyes' material and dropped 'Body' on save."""
+    blend = artist.head_with_object_linked_slots(tmp_path / "head.blend")
+    namespace = {"bpy": bpy, "np": np}
+    exec(artist.SHOWN, namespace)
+    head = artist.select_head()
+    exec(artist.SLOT_EDITS[edit], {"bpy": bpy, "head": head})
+    expected = namespace["shown"](head)
+
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    artist.select_head()
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    got = in_fresh_process(extension, blend, artist.SHOWN + """
+head = bpy.data.objects["Head"]
+for obj in bpy.context.view_layer.objects:
+    obj.select_set(obj == head)
+bpy.context.view_layer.objects.active = head
+""" + artist.SLOT_EDITS[edit] + """
+import io, contextlib
+assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+after = shown(head)
+bpy.ops.wm.save_as_mainfile(filepath=values["blend"])
+bpy.ops.wm.open_mainfile(filepath=values["blend"])
+after["kept"] = sorted(m.name for m in bpy.data.materials)
+after["fake"] = sorted(m.name for m in bpy.data.materials if m.use_fake_user)
+result(after)
+""")
+    assert got["faces"] == expected["faces"], "each face shows the material it would without the preview"
+    assert [name for _, name in got["slots"]] == [name for _, name in expected["slots"]]
+    # A slot added under the preview copies the object link of the slot it was added after,
+    # so 'Spare' assigned to it lands on the object: the artist's doing, left as made.
+    links = [[link for link, name in slots if name != "Spare"] for slots in (got["slots"], expected["slots"])]
+    assert links[0] == links[1], "every slot that was there gets its link back"
+    assert {"Skin", "Body", "Eyes", "Teeth", "Spare"} <= set(got["kept"]), "no material of the artist's is lost on save"
+    assert not any(name.startswith("Shading Models Preview (") for name in got["kept"]), "the slots' preview copies are gone"
+    if edit == "delete the Body slot":
+        assert "Body" in got["fake"]
+
+
+def test_a_preview_made_by_the_first_version_is_still_removed_by_slot_index():
+    """Add-on 0.1.0 kept what each slot showed on the object, by slot index (the stash
+    this replaces): such a file's preview still reads and is still given back."""
+    sphere = scenes.uv_sphere()
+    flat = {"ka": 1.0, "kd": 0.0, "ks": 0.0}  # under ambient 1 the bake is Od itself
+    mesh_material = scenes.material("OnMesh", diffuse_color=(0.2, 0.2, 0.2), **flat)
+    own = scenes.material("OnObject", diffuse_color=(0.9, 0.9, 0.9), **flat)
+    for _ in range(2):
+        sphere.data.materials.append(mesh_material)
+    select_only(sphere)
+    scenes.sun()
+    scenes.camera()
+    preview = bpy.data.materials.new("Shading Models Preview")
+    preview["shading_models_preview"] = True
+    for slot in sphere.material_slots:
+        slot.link, slot.material = "OBJECT", preview
+    sphere["shading_models_slots"] = {"links": "DATA,OBJECT", "added": 0, "1": own}  # as 0.1.0 wrote it
+    sphere.data.polygons[0].material_index = 1
+    bpy.context.scene.shading_models.ambient_color, bpy.context.scene.shading_models.ambient_intensity = (1, 1, 1), 1.0
+    assert bpy.ops.shading_models.bake(model="FLAT") == {"FINISHED"}
+    corners = scenes.colors(sphere.data, "Flat")[:, 0]
+    first = sphere.data.polygons[0]
+    np.testing.assert_allclose(corners[first.loop_start: first.loop_start + first.loop_total], 0.9, rtol=1e-6)
+    np.testing.assert_allclose(corners[first.loop_start + first.loop_total:], 0.2, rtol=1e-6)  # read through the old stash
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    assert [(s.link, s.material.name) for s in sphere.material_slots] == [("DATA", "OnMesh"), ("OBJECT", "OnObject")]
+    assert "shading_models_slots" not in sphere
