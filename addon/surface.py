@@ -148,8 +148,9 @@ class Stopwatch:
 
 
 def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
-    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
-    if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
+    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0 under a light."""
+    own = lighting.for_object(obj)  # the lights that light it (light linking)
+    if own.viewer is None and own.needs_viewer(materials, face_rows):
         no_material = all(slot.material is None for slot in obj.material_slots)
         raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name, no_material))
 
@@ -283,7 +284,7 @@ def prepare_surface(
     else:
         materials = arrays.materials
     surface = Surface(
-        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        shaded, materials, inputs.lighting.for_object(obj), normals, triangle_corners, triangle_face, faces, surface_textures,
         options.shading_tolerance,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))

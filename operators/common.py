@@ -121,6 +121,9 @@ def start(operator, context, meshes: list) -> Inputs:
     names = inputs.lighting.light_names
     if names:
         operator.report({"INFO"}, f"Lit by {plural(len(names), 'light')}: {', '.join(repr(n) for n in names)}")
+    for light, objects in inputs.lighting.unlit(meshes).items():
+        operator.report({"INFO"}, f"Light linking: '{light}' does not light {', '.join(repr(n) for n in objects)} (its "
+                                  "receiver collection leaves them out, as in Cycles)")
     context.scene.shading_models.lights_used = ", ".join(names) or "none (ambient light only)"
     return inputs
 

@@ -12,7 +12,11 @@ vertex bakes and the viewport depsgraph, docs/theory.md "Which lights count"):
 - not counted: ``hide_render`` on the light, on a collection on its path, or on the
   instancing object; a collection excluded from the view layer; a light whose Diffuse and
   Glossy ray visibility are both off (Cycles then lights nothing with it; with one of them
-  off the add-on counts the light and says that Cycles lights only the other term).
+  off the add-on counts the light and says that Cycles lights only the other term);
+- the lights of the scene's background sets count too, recursively, each set through the
+  view layer it renders with; a light's light linking (its receiver collection) decides
+  which objects it lights, per object (``SceneLighting.for_object``); its blocker
+  collection is read alongside, for shadows (``LightLinks.blocked_by``).
 
 The context's depsgraph is a viewport one and Python cannot build a render one, so it
 cannot be asked which lights render: it leaves out what the viewport hides with the
@@ -27,7 +31,7 @@ in a warning when it has any.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -40,20 +44,72 @@ MAX_INSTANCE_DEPTH = 8
 KINDS = ("POINT", "SUN", "SPOT", "AREA")
 
 
+@dataclass(frozen=True)
+class LinkSet:
+    """A light's receiver or blocker collection as Blender resolves it
+    (``depsgraph_light_linking.cc``; measured against Cycles' bake, docs/crosschecks.md):
+    an object directly in the collection has its own Include/Exclude state, an object in a
+    child collection (at any depth) the state of that first-level child; an object reached
+    twice takes the last state, children before the collection's own objects. When any
+    object ends up included, only included objects are in the set; else every object
+    but the excluded ones (an empty collection holds everyone)."""
+
+    states: dict[int, bool]  # original object pointer → included
+    any_included: bool
+
+    def __contains__(self, obj) -> bool:
+        state = self.states.get(obj.original.as_pointer())
+        return (not self.any_included) if state is None else state
+
+
+@dataclass(frozen=True)
+class LightLinks:
+    """One light's light linking (Blender 4.0+): the objects it lights (``receivers``) and
+    those that may shadow it (``blockers``, for shadows); None: every object."""
+
+    receivers: LinkSet | None = None
+    blockers: LinkSet | None = None
+
+    def lights(self, obj) -> bool:
+        return self.receivers is None or obj in self.receivers
+
+    def blocked_by(self, obj) -> bool:
+        return self.blockers is None or obj in self.blockers
+
+
 @dataclass
 class SceneLighting:
     """The scene's lights and camera, before a mesh's materials are added.
 
     ``light_names``: the lights counted, in the order of ``lighting.lights``; a light
-    inside a collection instance is named with its instancers, ``"Empty › Light"``.
+    inside a collection instance is named with its instancers, ``"Empty › Light"``, a
+    light of a background set with its scene, ``"Set › Light"``.
     ``viewer_problem``: why there is no viewer (``lighting.viewer`` is None), as the
     start of a sentence (see :func:`missing_viewer_reason`), or None when there is one.
+    ``links``: each light's light linking, in the same order.
     """
 
     lighting: Lighting
     warnings: list[str]
     light_names: list[str] = field(default_factory=list)
     viewer_problem: str | None = None
+    links: list[LightLinks] = field(default_factory=list)
+
+    def for_object(self, obj) -> Lighting:
+        """The lighting of ``obj``: only the lights light linking lets light it (as Cycles)."""
+        if all(link.receivers is None for link in self.links):
+            return self.lighting
+        lights = tuple(light for light, link in zip(self.lighting.lights, self.links, strict=True) if link.lights(obj))
+        return replace(self.lighting, lights=lights)
+
+    def unlit(self, objects) -> dict[str, list[str]]:
+        """Light name → the names of ``objects`` that light linking keeps it from lighting."""
+        out: dict[str, list[str]] = {}
+        for name, link in zip(self.light_names, self.links, strict=True):
+            left_out = [obj.name for obj in objects if not link.lights(obj)]
+            if left_out:
+                out[name] = left_out
+        return out
 
 
 @dataclass(frozen=True)
@@ -73,7 +129,8 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     unevaluated: list[str] = []
     evaluated = Evaluated(depsgraph)
     one_ray: list[str] = []
-    for found in render_lights(view_layer, evaluated):
+    links: list[LightLinks] = []
+    for found in render_lights(scene, view_layer, evaluated):
         obj = found.obj
         if not (obj.visible_diffuse and obj.visible_glossy):
             one_ray.append(found.name)
@@ -96,6 +153,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
             Light(kind=kind, color=color, position=tuple(matrix[:3, 3]), axis=tuple(matrix[:3, 2]), **spot)
         )
         names.append(found.name)
+        links.append(light_links(obj))
     if area_lights:
         warnings.append(_area_warning(area_lights))
     if unevaluated:
@@ -110,7 +168,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     viewer, problem = read_viewer(scene, evaluated)
     ambient = tuple(float(c) * settings.ambient_intensity for c in settings.ambient_color)
     lighting = Lighting(lights=tuple(lights), ambient=ambient, attenuation=tuple(settings.attenuation), viewer=viewer)
-    return SceneLighting(lighting, warnings, names, problem)
+    return SceneLighting(lighting, warnings, names, problem, links)
 
 
 def _stretch(matrix: np.ndarray) -> tuple | None:
@@ -128,13 +186,63 @@ def _stretch(matrix: np.ndarray) -> tuple | None:
 # --- which lights a render counts ----------------------------------------------------------
 
 
-def render_lights(view_layer, evaluated: Evaluated) -> Iterator[_Found]:
-    """Every light a render of ``view_layer`` counts, each instance once (see the module doc).
+def render_lights(scene, view_layer, evaluated: Evaluated) -> Iterator[_Found]:
+    """Every light a render of ``view_layer`` of ``scene`` counts, each instance once (see
+    the module doc), then those of the scene's background sets (``Scene.background_set``,
+    recursively), each set through the view layer it renders with (:func:`render_layer`).
+    An object in several of them counts once.
 
     ``evaluated`` only places collection instances (their instancers' evaluated matrices).
     """
-    for obj in _enabled_objects(view_layer.layer_collection):
-        yield from _lights_of(obj, None, obj.name, evaluated, 0)
+    seen: set[int] = set()
+    for owner, layer in [(None, view_layer), *((s, render_layer(s)) for s in background_sets(scene))]:
+        for obj in _enabled_objects(layer.layer_collection):
+            if obj.as_pointer() in seen:
+                continue
+            seen.add(obj.as_pointer())
+            name = obj.name if owner is None else f"{owner.name} › {obj.name}"
+            yield from _lights_of(obj, None, name, evaluated, 0)
+
+
+def background_sets(scene) -> list:
+    """The scene's background set, its set, and so on (each once: Blender refuses a loop,
+    and a file could still hold one)."""
+    sets, seen = [], {scene.as_pointer()}
+    current = scene.background_set
+    while current is not None and current.as_pointer() not in seen:
+        seen.add(current.as_pointer())
+        sets.append(current)
+        current = current.background_set
+    return sets
+
+
+def render_layer(scene):
+    """The view layer a background set renders with: its first one enabled for render
+    ("Use for Rendering"), else its first (``BKE_view_layer_default_render``; measured:
+    Cycles lit the bake with a set's second layer when the first was not for rendering)."""
+    return next((layer for layer in scene.view_layers if layer.use), scene.view_layers[0])
+
+
+def light_links(obj) -> LightLinks:
+    """``obj``'s receiver and blocker collections (Object → Shading → Light Linking)."""
+    linking = getattr(obj, "light_linking", None)
+    if linking is None:
+        return LightLinks()
+    return LightLinks(_link_set(linking.receiver_collection), _link_set(linking.blocker_collection))
+
+
+def _link_set(collection) -> LinkSet | None:
+    """:class:`LinkSet` of a light linking collection (its rules are in the class's doc)."""
+    if collection is None:
+        return None
+    states: dict[int, bool] = {}
+    for child, entry in zip(collection.children, collection.collection_children, strict=True):
+        included = entry.light_linking.link_state == "INCLUDE"
+        for obj in child.all_objects:
+            states[obj.as_pointer()] = included
+    for obj, entry in zip(collection.objects, collection.collection_objects, strict=True):
+        states[obj.as_pointer()] = entry.light_linking.link_state == "INCLUDE"
+    return LinkSet(states, any(states.values()))
 
 
 def _enabled_objects(layer_collection) -> list:

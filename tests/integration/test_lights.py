@@ -14,6 +14,7 @@ import pytest
 from mathutils import Euler, Matrix, Vector
 
 import scenes
+from fresh import in_fresh_process
 from scenes import colors, reference_color, select_only
 
 # Cycles point lights of power P are the spec's point light of Il = P/(4π) under
@@ -509,3 +510,141 @@ def test_a_spot_cone_is_the_one_cycles_bakes_with_when_its_object_is_scaled(scal
     lit = np.count_nonzero(got[:, 0] > 1e-3)
     assert 50 < lit < len(got) - 50, "the cone's edge crosses the plane"
     np.testing.assert_allclose(cycles(plane), got, atol=2e-4)
+
+
+# --- Blender's own light rules on saved files: light linking, background sets ----------------------
+
+# In a fresh process on the saved file: each named object's GOURAUD bake by the add-on (the
+# operator's report too), and π × Cycles' DIFFUSE/DIRECT vertex bake of it, one light at a
+# time (the others at energy 0, their visibility untouched: one Cycles sample picks one
+# light, facts.md), summed; both as lists per object, and per light for Cycles.
+BAKE_AND_CYCLES = """
+import math
+def colours(mesh, name):
+    attribute = mesh.color_attributes[name]
+    out = np.empty(len(attribute.data) * 4, np.float32)
+    attribute.data.foreach_get("color", out)
+    return out.reshape(-1, 4)[:, :3]
+def select(obj):
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+scene = bpy.context.scene
+objects = [bpy.data.objects[name] for name in values["objects"]]
+for obj in objects:
+    obj.select_set(True)
+bpy.context.view_layer.objects.active = objects[0]
+import io, contextlib
+log = io.StringIO()
+with contextlib.redirect_stdout(log):
+    assert bpy.ops.shading_models.bake(model="GOURAUD", normal_source="MESH") == {"FINISHED"}
+ours = {obj.name: colours(obj.data, "Gouraud").tolist() for obj in objects}
+lamps = [obj for obj in bpy.data.objects if obj.type == "LIGHT"]
+energies = {lamp.name: lamp.data.energy for lamp in lamps}
+scene.render.engine = "CYCLES"
+scene.cycles.device, scene.cycles.samples = "CPU", 1
+cycles = {obj.name: {} for obj in objects}
+for lamp in lamps:
+    for other in lamps:
+        other.data.energy = energies[other.name] if other == lamp else 0.0
+    for obj in objects:
+        select(obj)
+        attributes = obj.data.color_attributes
+        attributes.active_color = attributes.new("Cycles " + lamp.name, "FLOAT_COLOR", "POINT")
+        assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="VERTEX_COLORS") == {"FINISHED"}
+        cycles[obj.name][lamp.name] = (math.pi * colours(obj.data, "Cycles " + lamp.name)).tolist()
+result({"ours": ours, "cycles": cycles, "log": log.getvalue()})
+"""
+
+
+def white_grid(name, location):
+    plane = grid(subdivisions=6)
+    plane.name, plane.location = name, location
+    scenes.cycles_white(plane)
+    return plane
+
+
+def compare_with_cycles(extension, path, names, expected_lit) -> dict:
+    """Bake ``names`` in a fresh process on ``path``; assert that the add-on equals the sum of
+    Cycles' lights for each, and that each object is lit by exactly the lights of
+    ``expected_lit`` (name → light names); returns the fresh process's result."""
+    got = in_fresh_process(extension, path, BAKE_AND_CYCLES, objects=names)
+    for name in names:
+        ours = np.array(got["ours"][name])
+        per_light = {light: np.array(values) for light, values in got["cycles"][name].items()}
+        lit = sorted(light for light, values in per_light.items() if values.max() > 1e-3)
+        assert lit == sorted(expected_lit[name]), f"Cycles lights '{name}' with {lit}"
+        difference = np.abs(ours - sum(per_light.values())).max()
+        print(f"{name}: lit by {lit}, max |ours − Σ π·Cycles| = {difference:.2g} (of {ours.max():.3f})")
+        assert difference < 2e-4
+    return got
+
+
+def test_light_linking_lights_each_object_with_the_lights_cycles_lights_it_with(tmp_path, extension):
+    """A shot with light linking (Blender 4.0+: Object → Light Linking), saved: 'Key' lights
+    only what its receiver collection includes (the child collection 'Props', included,
+    holds 'Crate' and 'Hero'; 'Hero' is also in it directly, excluded, and that entry
+    wins); 'Fill's collection only excludes ('Crate'), so it lights everything else; 'Rim'
+    has none. Each object's bake equals Cycles' sum of the lights that light it (before:
+    every light lit every object); the bake says which light leaves out which object."""
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    hero, crate, extra = (white_grid(n, (x, 0, 0)) for n, x in (("Hero", -2.5), ("Crate", 0.0), ("Extra", 2.5)))
+    key, fill = light("Key", (-1.5, -1.0, 2.5)), light("Fill", (1.5, 1.0, 2.0))
+    light("Rim", (0, 2.0, 3.0))
+    props = bpy.data.collections.new("Props")  # outside the scene, as Blender makes them
+    props.objects.link(crate)
+    props.objects.link(hero)
+    receivers = bpy.data.collections.new("Key Receivers")
+    receivers.children.link(props)
+    receivers.objects.link(hero)
+    receivers.collection_children[0].light_linking.link_state = "INCLUDE"
+    receivers.collection_objects[0].light_linking.link_state = "EXCLUDE"  # 'Hero' itself
+    key.light_linking.receiver_collection = receivers
+    fill.light_linking.receiver_collection = bpy.data.collections.new("Fill Receivers")
+    fill.light_linking.receiver_collection.objects.link(crate)
+    fill.light_linking.receiver_collection.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    key.light_linking.blocker_collection = props  # shadows: read, not applied yet
+    path = tmp_path / "linked lights.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = compare_with_cycles(extension, path, ["Hero", "Crate", "Extra"], {
+        "Hero": ["Fill", "Rim"], "Crate": ["Key", "Rim"], "Extra": ["Fill", "Rim"],
+    })
+    assert "Light linking: 'Key' does not light 'Hero', 'Extra'" in got["log"]
+    assert "Light linking: 'Fill' does not light 'Crate'" in got["log"]
+
+
+def test_light_linking_is_read_into_each_lights_data_with_its_blockers_for_shadows(lights_module):
+    hero = white_grid("Hero", (0, 0, 0))
+    other = white_grid("Other", (3, 0, 0))
+    key = light("Key", (0, 0, 3))
+    blockers = bpy.data.collections.new("Blockers")
+    blockers.objects.link(other)
+    blockers.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    key.light_linking.blocker_collection = blockers
+    (links,) = lights_module.read_lighting(bpy.context.scene, bpy.context.view_layer, bpy.context.evaluated_depsgraph_get()).links
+    assert links.receivers is None and links.lights(hero) and links.lights(other)
+    assert links.blocked_by(hero) and not links.blocked_by(other)
+
+
+def test_the_lights_of_background_sets_light_the_bake_as_in_cycles(tmp_path, extension):
+    """A shot whose lights live in a background set (Scene → Background Scene), whose own
+    set has another: both light the bake as Cycles does (before: ambient only, "No lights
+    enabled for render"). The set renders through its view layer for rendering: a
+    collection excluded only from its other layer still counts; a light disabled for
+    render in a set does not."""
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    white_grid("Hero", (0, 0, 0))
+    lighting, environment = bpy.data.scenes.new("Lighting"), bpy.data.scenes.new("Environment")
+    bpy.context.scene.background_set = lighting
+    lighting.background_set = environment
+    rig = bpy.data.collections.new("Rig")
+    lighting.collection.children.link(rig)
+    light("Key", (-1.0, -1.0, 2.5), rig)
+    light("Off", (1.0, 1.0, 2.0), lighting.collection).hide_render = True
+    light("Sky", (1.0, -1.5, 3.0), environment.collection)
+    lighting.view_layers.new("Matte").layer_collection.children["Rig"].exclude = True
+    path = tmp_path / "shot with sets.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = compare_with_cycles(extension, path, ["Hero"], {"Hero": ["Key", "Sky"]})
+    assert "No lights enabled" not in got["log"]
+    assert "Lit by 2 lights: 'Lighting › Key', 'Environment › Sky'" in got["log"]
