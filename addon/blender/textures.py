@@ -202,18 +202,21 @@ def _uv_map(node) -> tuple[str, str, str]:
 # --- pixels --------------------------------------------------------------------------------
 
 
-def read_texture(source: DiffuseSource, material_name: str, cache: dict | None = None) -> tuple[Texture, float]:
+def read_texture(source: DiffuseSource, material_name: str, cache: dict | None = None) -> tuple[Texture, float, float]:
     """The core's texture for a ``TEXTURE`` source: the image's pixels (read once per bake
-    when ``cache`` is given) with the node's interpolation and extension; and the image's
-    smallest alpha (alpha is not read: Cycles renders texels with alpha below 1 darker)."""
+    when ``cache`` is given) with the node's interpolation and extension; the image's
+    smallest alpha (alpha is not read: Cycles renders texels with alpha below 1 darker);
+    and the share of its colour values below 0 (a wide-gamut image converted to Blender's
+    Rec.709 working space: ACEScg, Rec.2020, Display P3 …), which the core clamps at 0
+    after sampling, as Cycles does)."""
     node = source.node
     image = node.image
     cache = {} if cache is None else cache
     key = image.name_full
     if key not in cache:
         cache[key] = _read_image(image, material_name)
-    pixels, tiles, srgb, alpha = cache[key]
-    return Texture(pixels, srgb, node.interpolation, node.extension, tiles, image.name), alpha
+    pixels, tiles, srgb, alpha, below = cache[key]
+    return Texture(pixels, srgb, node.interpolation, node.extension, tiles, image.name), alpha, below
 
 
 def _missing(image, material_name: str, path: str = "") -> BakeError:
@@ -225,14 +228,23 @@ def _missing(image, material_name: str, path: str = "") -> BakeError:
 
 
 def _read_image(image, material_name: str):
-    """(pixels or None, tiles or None, srgb, smallest alpha) of an image, as Blender holds them."""
+    """(pixels or None, tiles or None, srgb, smallest alpha, share of values below 0) of an
+    image, as Blender holds them."""
     if image.source == "TILED":
         tiles, srgb, alpha = _read_tiles(image, material_name)
-        return None, tiles, srgb, alpha
+        return None, tiles, srgb, alpha, _below_zero(list(tiles.values()))
     pixels, alpha = rgb_pixels(image)
     if pixels is None:
         raise _missing(image, material_name)
-    return pixels, None, _stored_srgb(image), alpha
+    return pixels, None, _stored_srgb(image), alpha, _below_zero([pixels]) if image.is_float else 0.0
+
+
+def _below_zero(images: list[np.ndarray]) -> float:
+    """The share of RGB values below 0 over ``images`` ((H, W, 3) each)."""
+    values = sum(p[..., :3].size for p in images)
+    if not values:
+        return 0.0
+    return sum(int(np.count_nonzero(p[..., :3] < 0.0)) for p in images) / values
 
 
 def _stored_srgb(image) -> bool:
@@ -347,7 +359,14 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
         if name not in names:
             names.append(name)
         if source.textured:
-            textures[row], alpha = read_texture(source, material.name, cache)
+            textures[row], alpha, below = read_texture(source, material.name, cache)
+            if below:
+                image = source.node.image
+                notes.append(
+                    f"The image '{image.name}' (Base Color of material '{material.name}', colour space "
+                    f"'{image.colorspace_settings.name}') has {100 * below:.1f} % of its colour values below 0 in "
+                    "Blender's working space (its gamut is wider than Rec.709): Od is clamped at 0 there, as Cycles does"
+                )
             if alpha < 1.0:
                 notes.append(
                     f"The image '{textures[row].name}' (Base Color of material '{material.name}') has texels with "

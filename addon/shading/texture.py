@@ -104,12 +104,16 @@ class Texture:
 
 
 def sample(texture: Texture, uv: FloatArray) -> np.ndarray:
-    """``Od`` at each UV: (N, 3) float64 linear RGB, as Cycles samples ``texture`` there."""
+    """``Od`` at each UV: (N, 3) float64 linear RGB, as Cycles samples ``texture`` there;
+    below 0 (a wide-gamut texture in Blender's Rec.709 working space) it is 0, as Cycles'
+    Principled BSDF takes it: clamped after interpolation (measured: an ACEScg texture,
+    Linear, matched Cycles to 3.3e-4 so, and was 0.46 off when its texels were clamped
+    first)."""
     uv = np.asarray(uv, np.float64).reshape(-1, 2)
     images = texture._rgb
     if texture.tiles is None:
         rgb, width, height = images[FIRST_TILE]
-        return _decode(_lookup(rgb, width, height, uv, texture), texture.srgb)
+        return np.maximum(_decode(_lookup(rgb, width, height, uv, texture), texture.srgb), 0.0)
     out = np.empty((len(uv), 3))
     out[:] = MISSING
     numbers = texture.tile_numbers(uv)
@@ -120,7 +124,7 @@ def sample(texture: Texture, uv: FloatArray) -> np.ndarray:
         where = np.flatnonzero(numbers == number)
         offset = np.array([(number - FIRST_TILE) % 10, (number - FIRST_TILE) // 10], np.float64)
         out[where] = _decode(_lookup(rgb, width, height, uv[where] - offset, texture), texture.srgb)
-    return out
+    return np.maximum(out, 0.0)
 
 
 def missing_tiles(texture: Texture, uv: FloatArray) -> dict[int, int]:

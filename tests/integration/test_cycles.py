@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import scenes
+from fresh import in_fresh_process
 from scenes import select_only
 
 
@@ -269,3 +270,65 @@ def test_the_cycles_albedo_fallback_reads_any_node_tree_as_cycles_renders_its_co
     theirs = cycles_image_bake(plane, size, {"COLOR"})[:, :3]
     compare(ours, theirs, "Linear", None, "Od from the Cycles albedo fallback (a Mix node) vs Cycles' DIFFUSE COLOR")
     assert np.ptp(ours, axis=0).max() > 0.2
+
+
+# --- artists' files in a fresh process --------------------------------------------------------
+
+# In a fresh process on the saved file: the add-on's PHONG image bake of 'Plane' (its report
+# too) and Cycles' DIFFUSE bake with ``values["passes"]`` into a float image, through UVMap.
+OURS_AND_CYCLES = """
+import io, contextlib, math
+plane = bpy.data.objects["Plane"]
+for obj in bpy.context.view_layer.objects:
+    obj.select_set(obj == plane)
+bpy.context.view_layer.objects.active = plane
+size = values["size"]
+log = io.StringIO()
+with contextlib.redirect_stdout(log):
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0, name="Ours") == {"FINISHED"}
+ours = np.empty(size * size * 4, np.float32)
+bpy.data.images["Ours"].pixels.foreach_get(ours)
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.device, scene.cycles.samples = "CPU", 1
+target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
+for material in plane.data.materials:
+    node = material.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = target
+    material.node_tree.nodes.active = node
+assert bpy.ops.object.bake(type="DIFFUSE", pass_filter=set(values["passes"]), target="IMAGE_TEXTURES", margin=0,
+                           uv_layer="UVMap") == {"FINISHED"}
+theirs = np.empty(size * size * 4, np.float32)
+target.pixels.foreach_get(theirs)
+result({"ours": ours.reshape(-1, 4)[:, :3].tolist(), "theirs": theirs.reshape(-1, 4)[:, :3].tolist(),
+        "log": log.getvalue()})
+"""
+
+
+def saturated(seed=3) -> np.ndarray:
+    """(4, 6, 4) float texels: the primaries and secondaries at full strength, then random
+    colours: far outside Rec.709 once read as a wider gamut."""
+    pixels = np.ones((4, 6, 4), np.float32)
+    pixels[..., :3] = np.random.default_rng(seed).uniform(0, 1, (4, 6, 3))
+    pixels[0, :, :3] = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]]
+    return pixels
+
+
+@pytest.mark.parametrize("space", ["ACEScg", "Linear Rec.2020", "Display P3"])
+def test_a_wide_gamut_texture_gives_od_clamped_at_zero_as_cycles_does(space, tmp_path, extension):
+    """A float EXR texture in a gamut wider than Rec.709 comes out of Blender's colour
+    management with negative components; Cycles takes them as 0 (after interpolating).
+    A saved file, baked in a fresh process: Od equals Cycles' DIFFUSE COLOR bake, and the
+    bake says how much was clamped (before: up to 0.62 below Cycles, silently)."""
+    texture = scenes.image("Wide", saturated(), "FILE", tmp_path, float_buffer=True, colour_space=space)
+    sampling_scene(texture, "Linear", "REPEAT", skewed)
+    texels = np.empty(len(texture.pixels), np.float32)
+    texture.pixels.foreach_get(texels)
+    assert texels.min() < -0.1, f"{space} reaches outside Rec.709"
+    path = tmp_path / "wide.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = in_fresh_process(extension, path, OURS_AND_CYCLES, size=64, passes=["COLOR"])
+    ours, theirs = np.array(got["ours"]), np.array(got["theirs"])
+    assert theirs.min() >= 0.0
+    compare(ours, theirs, "Linear", None, f"Od of a float {space} texture (Linear, REPEAT) vs Cycles")
+    assert f"colour space '{space}') has" in got["log"] and "Od is clamped at 0 there, as Cycles does" in got["log"]
