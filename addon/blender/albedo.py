@@ -2,11 +2,13 @@
 
 For one object: its materials each get a temporary Image Texture node holding a
 temporary float image (the node Cycles bakes into), every Principled BSDF's Specular IOR
-Level is set to 0 (measured: Cycles' DIFFUSE/COLOR pass is then the Base Color, not the
-Base Color darkened by the specular layer), and Cycles bakes ``DIFFUSE`` with
+Level is set to 0, in node groups too (nested), with any link into it muted (measured:
+Cycles' DIFFUSE/COLOR pass is then the Base Color, not the Base Color darkened by the
+specular layer; a Principled BSDF inside a group, or one whose Specular IOR Level a Value
+node drives, left Od 2–3 % dark), and Cycles bakes ``DIFFUSE`` with
 ``pass_filter={'COLOR'}`` through the mesh's active render UV map, with an EXTEND margin
 so that bilinear lookups near UV seams stay inside the bake. The pixels are read once; then the
-nodes, the image, the Specular IOR Levels, the render engine, its sample count and the
+nodes, the image, the Specular IOR Levels and their links, the render engine, its sample count and the
 selection are put back as they were, whatever happened. The result is the core's
 ``Texture`` (linear float, Linear, EXTEND), sampled like any texture at each sample's UV.
 """
@@ -39,6 +41,14 @@ def bake_albedo(obj, uv_map: str, resolution: int) -> Texture:
             raise BakeError(f"Cycles cannot bake the albedo of '{obj.name}': its material '{material.name}' is linked from a library")
     if not materials:
         raise BakeError(f"'{obj.name}' has no material whose albedo Cycles could bake")
+    for bsdf in principled_nodes([material.node_tree for material in materials]):
+        tree = bsdf.id_data
+        if tree.library is not None:
+            raise BakeError(
+                f"Cycles cannot bake the albedo of '{obj.name}' without its specular layer: the node group "
+                f"'{tree.name}' is linked from a library, so the Specular IOR Level of its {bsdf.name} cannot be set "
+                "to 0 for the bake; make the group local (Object → Relations → Make Local → All)"
+            )
     state = _State(bpy.context, obj, materials)
     image = bpy.data.images.new(IMAGE_NAME, resolution, resolution, alpha=True, float_buffer=True)
     try:
@@ -71,6 +81,7 @@ class _State:
         self.active = view_layer.objects.active
         self.nodes: list[tuple[object, object, object]] = []  # (tree, node added, node active before)
         self.levels: list[tuple[object, float]] = []  # (socket, value before)
+        self.muted: list[object] = []  # links into a Specular IOR Level, muted for the bake
 
     def prepare(self, image) -> None:
         for material in self.materials:
@@ -79,10 +90,14 @@ class _State:
             node.image = image
             self.nodes.append((tree, node, tree.nodes.active))
             tree.nodes.active = node
-            for bsdf in (n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"):
-                socket = bsdf.inputs["Specular IOR Level"]
-                self.levels.append((socket, socket.default_value))
-                socket.default_value = 0.0
+        for bsdf in principled_nodes([material.node_tree for material in self.materials]):
+            socket = bsdf.inputs["Specular IOR Level"]
+            self.levels.append((socket, socket.default_value))
+            socket.default_value = 0.0
+            for link in socket.links:
+                if not link.is_muted:
+                    link.is_muted = True
+                    self.muted.append(link)
         self.scene.render.engine = "CYCLES"
         if self.samples is not None:
             self.scene.cycles.samples = 1  # the colour pass is not sampled noise: one is exact
@@ -93,6 +108,8 @@ class _State:
         view_layer.objects.active = self.obj
 
     def restore(self) -> None:
+        for link in reversed(self.muted):
+            link.is_muted = False
         for socket, value in reversed(self.levels):
             socket.default_value = value
         for tree, node, active in reversed(self.nodes):
@@ -107,3 +124,21 @@ class _State:
         for other in self.selected:
             other.select_set(True)
         view_layer.objects.active = self.active
+
+
+def principled_nodes(trees: list) -> list:
+    """Every Principled BSDF of ``trees`` and of the node groups they use, nested groups
+    included, each group once (a group several materials share is one tree)."""
+    found, seen, pending = [], set(), list(trees)
+    while pending:
+        tree = pending.pop()
+        if tree is None or tree.as_pointer() in seen:
+            continue
+        seen.add(tree.as_pointer())
+        for node in tree.nodes:
+            if node.type == "BSDF_PRINCIPLED":
+                found.append(node)
+            elif node.type == "GROUP":
+                pending.append(node.node_tree)
+    return found
+

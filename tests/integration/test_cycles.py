@@ -276,7 +276,7 @@ def test_the_cycles_albedo_fallback_reads_any_node_tree_as_cycles_renders_its_co
 
 # In a fresh process on the saved file: the add-on's PHONG image bake of 'Plane' (its report
 # too) and Cycles' DIFFUSE bake with ``values["passes"]`` into a float image, through UVMap.
-OURS_AND_CYCLES = """
+OURS = """
 import io, contextlib, math
 plane = bpy.data.objects["Plane"]
 for obj in bpy.context.view_layer.objects:
@@ -288,6 +288,8 @@ with contextlib.redirect_stdout(log):
     assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=size, margin=0, name="Ours") == {"FINISHED"}
 ours = np.empty(size * size * 4, np.float32)
 bpy.data.images["Ours"].pixels.foreach_get(ours)
+"""
+CYCLES = """
 scene = bpy.context.scene
 scene.render.engine = "CYCLES"
 scene.cycles.device, scene.cycles.samples = "CPU", 1
@@ -300,8 +302,9 @@ assert bpy.ops.object.bake(type="DIFFUSE", pass_filter=set(values["passes"]), ta
                            uv_layer="UVMap") == {"FINISHED"}
 theirs = np.empty(size * size * 4, np.float32)
 target.pixels.foreach_get(theirs)
-result({"ours": ours.reshape(-1, 4)[:, :3].tolist(), "theirs": theirs.reshape(-1, 4)[:, :3].tolist(),
-        "log": log.getvalue()})
+"""
+OURS_AND_CYCLES = OURS + CYCLES + """
+result({"ours": ours.reshape(-1, 4)[:, :3].tolist(), "theirs": theirs.reshape(-1, 4)[:, :3].tolist(), "log": log.getvalue()})
 """
 
 
@@ -332,3 +335,87 @@ def test_a_wide_gamut_texture_gives_od_clamped_at_zero_as_cycles_does(space, tmp
     assert theirs.min() >= 0.0
     compare(ours, theirs, "Linear", None, f"Od of a float {space} texture (Linear, REPEAT) vs Cycles")
     assert f"colour space '{space}') has" in got["log"] and "Od is clamped at 0 there, as Cycles does" in got["log"]
+
+
+def skin_group():
+    """A node group as shading artists make them: 'Skin Shader', its Principled BSDF's Base
+    Color from the group's input, its Specular IOR Level 0.5 (the default) inside."""
+    group = bpy.data.node_groups.new("Skin Shader", "ShaderNodeTree")
+    group.interface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
+    group.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    inputs, outputs = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    principled = group.nodes.new("ShaderNodeBsdfPrincipled")
+    principled.inputs["Specular IOR Level"].default_value = 0.5
+    group.links.new(inputs.outputs["Albedo"], principled.inputs["Base Color"])
+    group.links.new(principled.outputs["BSDF"], outputs.inputs["Shader"])
+    return group
+
+
+# In a fresh process: the add-on's Od (ambient only) of 'Plane', whose materials take the
+# Cycles Albedo fallback, and every Specular IOR Level (its value, its links' mute state)
+# before and after; then, as the reference, every level set to 0 by hand (links into it
+# removed, in groups too) and Cycles' DIFFUSE COLOR bake.
+LEVELS = """
+def levels():
+    trees = [(m.name, m.node_tree) for m in bpy.data.materials if m.node_tree] + [(g.name, g) for g in bpy.data.node_groups]
+    return [[name, node.name, node.inputs["Specular IOR Level"].default_value,
+             [link.is_muted for link in node.inputs["Specular IOR Level"].links]]
+            for name, tree in trees for node in tree.nodes if node.type == "BSDF_PRINCIPLED"]
+"""
+ALBEDO_AGAINST_CYCLES = LEVELS + "before = levels()\n" + OURS + "after = levels()\n" + """
+for tree in [m.node_tree for m in plane.data.materials] + list(bpy.data.node_groups):
+    for node in tree.nodes:
+        if node.type == "BSDF_PRINCIPLED":
+            socket = node.inputs["Specular IOR Level"]
+            for link in list(socket.links):
+                tree.links.remove(link)
+            socket.default_value = 0.0
+""" + CYCLES + """
+result({"ours": ours.reshape(-1, 4)[:, :3].tolist(), "theirs": theirs.reshape(-1, 4)[:, :3].tolist(),
+        "before": before, "after": after})
+"""
+
+
+def test_the_albedo_fallback_takes_the_specular_layer_out_inside_node_groups_and_when_linked(tmp_path, extension):
+    """The Cycles Albedo fallback bakes Od without the Principled BSDF's specular layer. An
+    artist's materials hide the BSDF in a node group, or drive its Specular IOR Level from
+    a Value node: the fallback sets every level to 0 there too (groups, nested, and links
+    muted for the bake), so Od equals Cycles' colour pass without the layer (before: 2–3 %
+    dark), and the file's nodes, groups and links are as they were afterwards."""
+    texture = scenes.image("Albedo", scenes.pattern(16, 16, seed=4), "PACKED")
+    plane = scenes.uv_plane(cuts=2)
+    grouped = scenes.textured_material("Grouped", texture, ka=1.0, kd=0.0, ks=0.0)
+    tree = grouped.node_tree
+    principled = tree.nodes["Principled BSDF"]
+    wrapper = bpy.data.node_groups.new("Character Skin", "ShaderNodeTree")  # the skin group, nested in another
+    wrapper.interface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
+    wrapper.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    inner = wrapper.nodes.new("ShaderNodeGroup")
+    inner.node_tree = skin_group()
+    wrapper.links.new(wrapper.nodes.new("NodeGroupInput").outputs["Albedo"], inner.inputs["Albedo"])
+    wrapper.links.new(inner.outputs["Shader"], wrapper.nodes.new("NodeGroupOutput").inputs["Shader"])
+    outer = tree.nodes.new("ShaderNodeGroup")
+    outer.node_tree = wrapper
+    tree.links.new(tree.nodes["Albedo"].outputs["Color"], outer.inputs["Albedo"])
+    tree.links.new(outer.outputs["Shader"], tree.get_output_node("CYCLES").inputs["Surface"])
+    tree.nodes.remove(principled)
+    driven = scenes.textured_material("Driven", texture, ka=1.0, kd=0.0, ks=0.0)
+    level = driven.node_tree.nodes.new("ShaderNodeValue")
+    level.outputs[0].default_value = 0.5
+    driven.node_tree.links.new(level.outputs[0], driven.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"])
+    for material in (grouped, driven):
+        material.shading_models.diffuse_source = "CYCLES_ALBEDO"
+        material.shading_models.albedo_resolution = 64
+        plane.data.materials.append(material)
+    halves = np.arange(len(plane.data.polygons)) % 2
+    plane.data.polygons.foreach_set("material_index", halves.astype(np.int32))
+    cycles_scene()
+    path = tmp_path / "skin.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = in_fresh_process(extension, path, ALBEDO_AGAINST_CYCLES, size=64, passes=["COLOR"])
+    ours, theirs = np.array(got["ours"]), np.array(got["theirs"])
+    compare(ours, theirs, "Linear", None, "Od from the Cycles albedo fallback (a nested node group; a driven "
+            "Specular IOR Level) vs Cycles' DIFFUSE COLOR without the specular layer")
+    assert np.ptp(ours, axis=0).max() > 0.2
+    assert got["after"] == got["before"], "every Specular IOR Level and its link are as they were"
+    assert sorted(got["before"]) == [["Driven", "Principled BSDF", 0.0, [False]], ["Skin Shader", "Principled BSDF", 0.5, []]]
