@@ -29,6 +29,12 @@ IMAGE_NAME = "Shading Models albedo (temporary)"
 
 def bake_albedo(obj, uv_map: str, resolution: int) -> Texture:
     """Cycles' albedo of ``obj``'s materials at ``resolution``² through ``uv_map``."""
+    if "cycles" not in bpy.context.preferences.addons:  # its render engine is gone with it
+        raise BakeError(
+            f"A material of '{obj.name}' takes its Diffuse Source from Cycles Albedo, which needs Cycles, and the "
+            "Cycles Render Engine add-on is disabled: enable it (Edit → Preferences → Add-ons), or set the "
+            "material's Diffuse Source to Base Color or Custom"
+        )
     materials = []
     for slot in obj.material_slots:
         material = slot.material

@@ -282,6 +282,30 @@ def evaluated_mesh(obj, depsgraph):
     return obj.evaluated_get(depsgraph).data
 
 
+# Modifier types that move vertices (or edit normals, UVs, weights) and keep the mesh's
+# vertices, faces and corners: a topology change comes from one of the others.
+KEEP_TOPOLOGY = frozenset({
+    "ARMATURE", "CAST", "CLOTH", "COLLISION", "CORRECTIVE_SMOOTH", "CURVE", "DATA_TRANSFER", "DISPLACE", "HOOK",
+    "LAPLACIANDEFORM", "LAPLACIANSMOOTH", "LATTICE", "MESH_CACHE", "MESH_DEFORM", "NORMAL_EDIT", "SHRINKWRAP",
+    "SIMPLE_DEFORM", "SMOOTH", "SOFT_BODY", "SURFACE", "SURFACE_DEFORM", "UV_PROJECT", "UV_WARP", "VERTEX_WEIGHT_EDIT",
+    "VERTEX_WEIGHT_MIX", "VERTEX_WEIGHT_PROXIMITY", "WARP", "WAVE", "WEIGHTED_NORMAL", "PARTICLE_SYSTEM",
+})
+
+
+def topology_error(obj) -> str:
+    """The message for a mesh whose modifiers change its topology, naming the modifiers
+    (of those enabled in the viewport, whose evaluation the bake reads) that can."""
+    enabled = [m for m in obj.modifiers if m.show_viewport]
+    suspects = [m for m in enabled if m.type not in KEEP_TOPOLOGY] or enabled
+    named = ", ".join(f"'{m.name}' ({m.bl_rna.name.removesuffix(' Modifier')})" for m in suspects)
+    one = len(suspects) == 1
+    which, it = (f"The modifier {named}", "it") if one else (f"One of the modifiers {named}", "them")
+    return (
+        f"{which} of '{obj.name}' changes its topology (its vertices or faces), so its vertex colours cannot hold "
+        f"the bake: apply {it} (Modifier Properties → ⌄ → Apply), turn {it} off in the viewport, or bake to an image"
+    )
+
+
 def same_topology(obj, evaluated) -> bool:
     """True when ``evaluated`` has the original's vertices, faces and corners, in order."""
     original = obj.data

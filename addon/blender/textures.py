@@ -98,11 +98,15 @@ def principled_bsdf(material):
     if output is not None:
         link = input_link(output.inputs["Surface"])
         if link is not None:
-            if link.from_node.type == "BSDF_PRINCIPLED" and not link.from_node.mute:
-                return link.from_node, ""
-            return None, f"its Surface is {node_label(link.from_node)}, not a Principled BSDF"
+            node = link.from_node
+            if node.type == "BSDF_PRINCIPLED" and node.mute:
+                return None, f"its {node_label(node)} is muted, which Cycles renders black (no surface): unmute it " \
+                             "(Shader Editor: select it, M)"
+            if node.type == "BSDF_PRINCIPLED":
+                return node, ""
+            return None, f"its Surface is {node_label(node)}, not a Principled BSDF"
     for node in tree.nodes:
-        if node.type == "BSDF_PRINCIPLED":
+        if node.type == "BSDF_PRINCIPLED" and not node.mute:
             return node, ""
     return None, "it has no Principled BSDF"
 

@@ -71,10 +71,7 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[Vertex
     evaluated = read.evaluated_mesh(obj, inputs.depsgraph)
     check_not_instances(obj, inputs.depsgraph, evaluated)
     if not read.same_topology(obj, evaluated):
-        raise BakeError(
-            f"A modifier of '{obj.name}' changes its topology, so its vertex colours cannot hold the "
-            "bake: apply it or bake to an image"
-        )
+        raise BakeError(read.topology_error(obj))
     clock.lap("checks")
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)

@@ -6,6 +6,7 @@ import pytest
 
 import scenes
 import state
+from fresh import in_fresh_process
 from scenes import colors, select_only
 
 
@@ -79,7 +80,7 @@ def test_a_modifier_that_changes_topology_is_refused_for_vertex_colours():
     sphere.data.color_attributes.new("Gouraud", "BYTE_COLOR", "CORNER")  # an old bake it must not replace
     select_only(sphere)
     before = state.snapshot()
-    with pytest.raises(RuntimeError, match="apply it or bake to an image"):
+    with pytest.raises(RuntimeError, match="The modifier .Subdivision. .Subdivision Surface. of .Sphere. changes its topology.*: apply it .*or bake to an image"):
         bake()
     assert state.snapshot() == before
 
@@ -112,3 +113,68 @@ def test_linked_library_data_is_refused(tmp_path):
         bake()
     with pytest.raises(RuntimeError, match="linked from a library"):
         bpy.ops.shading_models.recompute_normals()
+
+
+# --- messages that tell the truth, on a saved file in a fresh process --------------------------
+
+# Each named bake in a fresh process: (result or error, the reports, whether a traceback was
+# printed); with ``values["disable_cycles"]`` the Cycles add-on is disabled first.
+MESSAGES = """
+import io, contextlib
+if values.get("disable_cycles"):
+    assert bpy.ops.preferences.addon_disable(module="cycles") == {"FINISHED"}
+out = {}
+for name, options in values["bakes"].items():
+    obj = bpy.data.objects[name]
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            outcome = sorted(bpy.ops.shading_models.bake(**options))
+        except RuntimeError as error:
+            outcome = str(error)
+    out[name] = {"outcome": outcome, "log": stdout.getvalue(), "traceback": "Traceback" in stderr.getvalue()}
+result(out)
+"""
+
+
+def test_messages_name_the_modifier_the_muted_bsdf_and_the_disabled_cycles_add_on(tmp_path, extension):
+    """An artist's file: a rigged body with a Subdivision Surface after its Armature, a
+    statue whose Principled BSDF is muted, a painted prop whose Diffuse Source is Cycles
+    Albedo. The topology error names the Subdivision modifier (not the Armature); the muted
+    BSDF is said to be muted (Cycles renders it black), not "not a Principled BSDF"; with
+    the Cycles add-on disabled the albedo bake says so and how to fix it, with no traceback
+    (before: a TypeError about the render engine enum, and its traceback)."""
+    body = scenes.uv_sphere("Rig Body", segments=8, rings=4)
+    rig = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+    bpy.context.scene.collection.objects.link(rig)
+    body.modifiers.new("Armature", "ARMATURE").object = rig
+    body.modifiers.new("Subdivision", "SUBSURF")
+    statue = scenes.uv_sphere("Statue", segments=8, rings=4, location=(3, 0, 0))
+    stone = scenes.material("Stone")
+    if stone.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        stone.use_nodes = True
+    stone.node_tree.nodes["Principled BSDF"].mute = True
+    statue.data.materials.append(stone)
+    prop = scenes.uv_sphere("Prop", segments=8, rings=4, location=(-3, 0, 0))
+    paint = scenes.material("Paint", diffuse_source="CYCLES_ALBEDO")
+    if paint.node_tree is None:
+        paint.use_nodes = True
+    prop.data.materials.append(paint)
+    scenes.sun()
+    scenes.camera()
+    path = tmp_path / "messages.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = in_fresh_process(extension, path, MESSAGES, bakes={"Rig Body": {}, "Statue": {}})
+    topology = got["Rig Body"]["outcome"]
+    assert "The modifier 'Subdivision' (Subdivision Surface) of 'Rig Body' changes its topology" in topology, topology
+    assert "Armature" not in topology and "apply it" in topology
+    statue_log = got["Statue"]["log"]
+    assert got["Statue"]["outcome"] == ["FINISHED"]
+    assert "its Principled BSDF 'Principled BSDF' is muted, which Cycles renders black" in statue_log, statue_log
+    assert "not a Principled BSDF" not in statue_log
+    got = in_fresh_process(extension, path, MESSAGES, bakes={"Prop": {}}, disable_cycles=True)["Prop"]
+    assert "the Cycles Render Engine add-on is disabled: enable it (Edit → Preferences → Add-ons)" in got["outcome"], got
+    assert not got["traceback"]
