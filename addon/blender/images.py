@@ -49,6 +49,33 @@ def uv_map_name(mesh, requested: str, owner: str = "") -> str:
     raise BakeError(f"'{who}' has no UV map: unwrap it (UV → Unwrap) or bake to a colour attribute")
 
 
+def no_texel_error(objects: list, depsgraph, uv_map: str, size: tuple[int, int], tiled: bool) -> str:
+    """Why the UV triangles of ``objects`` cover no texel centre of a ``size`` image (or of
+    any UDIM tile when ``tiled``), with what to do; read from their UVs, only when it happens."""
+    names = ", ".join(repr(obj.name) for obj in objects)
+    corners = []
+    for obj in objects:
+        mesh = obj.evaluated_get(depsgraph).data
+        triangle_corners, _ = triangles(mesh)
+        corners.append(corner_uvs(mesh, uv_map_name(mesh, uv_map, obj.name))[triangle_corners])
+    uv = np.concatenate(corners) if corners else np.zeros((0, 3, 2))
+    edges = uv[:, 1:] - uv[:, :1]
+    area = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0])
+    width, height = size
+    if not len(uv) or not np.any(area * width * height > 1e-9):
+        return (f"The bake covers no texel: the UV map of {names} has no area (every UV triangle is a point or a "
+                "line): unwrap it (UV → Unwrap) and bake again")
+    u, v = uv[..., 0], uv[..., 1]
+    if tiled and not np.any((u >= 0.0) & (u < 10.0) & (v >= 0.0)):
+        return (f"The bake covers no texel: the UVs of {names} lie outside every UDIM tile (the tiles hold "
+                "0 ≤ u < 10, v ≥ 0): move them into the tiles (UV Editor) and bake again")
+    if not tiled and not np.any((u > 0.0) & (u < 1.0) & (v > 0.0) & (v < 1.0)):
+        return (f"The bake covers no texel: the UVs of {names} lie outside 0–1, the only UV tile an ordinary image "
+                "holds: turn on UDIM to bake the tiles they reach, or move them into 0–1 (UV Editor)")
+    return (f"The bake covers no texel: the UV triangles of {names} are too small to hold the centre of a texel of "
+            f"the {width}×{height} image: raise the resolution, or scale the UV islands up (UV Editor)")
+
+
 def corner_uvs(mesh, name: str) -> np.ndarray:
     """(L, 2) UV of every face corner."""
     buffer = np.empty(len(mesh.loops) * 2, np.float32)

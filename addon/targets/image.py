@@ -169,7 +169,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     )
     done, total = 0, sum(len(g) for _, g in groups)
     shaded = []
-    for (name, members), tiles, notes in zip(groups, candidates, extra_notes, strict=True):
+    for (name, members), tiles, notes, is_tiled in zip(groups, candidates, extra_notes, tiled, strict=True):
         clock = Stopwatch()
         offsets = [udim_tiles.tile_offset(n) for n in tiles]
         buffers = [(np.zeros((width * height, 4), np.float32), np.zeros(width * height, bool)) for _ in offsets]
@@ -195,8 +195,8 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         if name in inputs.images:  # read as a texture by this bake (keyed by name_full: a local image's name)
             notes.append(f"'{name}' is a texture this bake read Od from: it now holds the lit result, which the next "
                          "bake would read as Od (bake into another image to keep the texture)")
-        if not baked:
-            raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in members)} cover no texel of any UDIM tile")
+        if not covered:  # an empty image is no bake: say why, before anything is written
+            raise BakeError(images.no_texel_error(members, inputs.depsgraph, options.uv_map, (width, height), is_tiled))
         clock.lap("margin")
         shaded.append((baked, covered, grown, degenerate, overlapped, clock, tuple(dict.fromkeys(notes)), fallback))
     plans = [p.with_tiles(baked) if t else p for p, t, (baked, *_) in zip(plans, tiled, shaded, strict=True)]

@@ -178,3 +178,83 @@ def test_messages_name_the_modifier_the_muted_bsdf_and_the_disabled_cycles_add_o
     got = in_fresh_process(extension, path, MESSAGES, bakes={"Prop": {}}, disable_cycles=True)["Prop"]
     assert "the Cycles Render Engine add-on is disabled: enable it (Edit → Preferences → Add-ons)" in got["outcome"], got
     assert not got["traceback"]
+
+
+# Each case in a fresh process: select the object, bake (its options), then run the
+# advice's code (as an artist would follow it) and bake again; the outcomes, and the texels
+# the second bake covered (the image's alpha).
+FOLLOW_THE_ADVICE = """
+out = {}
+for name, case in values["cases"].items():
+    obj = bpy.data.objects[name]
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+    try:
+        first = sorted(bpy.ops.shading_models.bake(target="IMAGE", resolution=64, name=name, **case["options"]))
+    except RuntimeError as error:
+        first = str(error)
+    made = name in bpy.data.images
+    exec(case["advice"], {"bpy": bpy, "np": np, "obj": obj, "case": case})
+    second = sorted(bpy.ops.shading_models.bake(target="IMAGE", resolution=64, name=name, **case["then"]))
+    image = bpy.data.images[name]
+    alpha = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(alpha)
+    out[name] = {"first": first, "second": second, "covered": int((alpha[3::4] > 0).sum()), "made": made}
+result(out)
+"""
+
+SET_UVS = """
+layer = obj.data.uv_layers["UVMap"]
+uv = np.empty(len(layer.data) * 2, np.float32)
+layer.data.foreach_get("uv", uv)
+uv = uv.reshape(-1, 2)
+"""
+
+
+def test_a_bake_that_covers_no_texel_is_an_error_whose_advice_works(tmp_path, extension):
+    """UVs collapsed to a point (an unwrapped import), UVs all past the UDIM tiles, UVs all
+    outside 0–1 for an ordinary image, and UV islands smaller than a texel: each bake covered
+    no texel and said FINISHED with an empty image; now each is an error, nothing is made,
+    and doing what the message says (unwrap; move the UVs into the tiles; turn on UDIM;
+    scale the islands up) gives a bake that covers texels."""
+    rng = np.random.default_rng(2)
+    shapes = {
+        "Collapsed": lambda uv: np.full_like(uv, 0.3),
+        "Past Tiles": lambda uv: uv * 0.5 - (0.7, 0.0),
+        "Outside": lambda uv: uv * 0.5 + (1.2, 0.1),
+        "Specks": lambda uv: 0.5 + (uv - 0.5) * 1e-3 + rng.uniform(0, 1e-5, uv.shape),
+    }
+    for index, (name, shape) in enumerate(shapes.items()):
+        plane = scenes.uv_plane(name, cuts=2)
+        plane.location.x = 3 * index
+        layer = plane.data.uv_layers["UVMap"]
+        uv = np.empty(len(layer.data) * 2, np.float32)
+        layer.data.foreach_get("uv", uv)
+        layer.data.foreach_set("uv", np.asarray(shape(uv.reshape(-1, 2)), np.float32).ravel())
+    scenes.sun()
+    scenes.camera()
+    path = tmp_path / "uvs.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    unwrap = "bpy.ops.object.mode_set(mode='EDIT')\nbpy.ops.mesh.select_all(action='SELECT')\n" \
+             "bpy.ops.uv.unwrap()\nbpy.ops.object.mode_set(mode='OBJECT')\n"
+    cases = {
+        "Collapsed": {"options": {}, "then": {}, "advice": unwrap},
+        "Past Tiles": {"options": {"udim": True}, "then": {"udim": True},
+                       "advice": SET_UVS + "layer.data.foreach_set('uv', (uv + (1.0, 0.0)).ravel())\n"},
+        "Outside": {"options": {}, "then": {"udim": True}, "advice": ""},
+        "Specks": {"options": {}, "then": {},
+                   "advice": SET_UVS + "layer.data.foreach_set('uv', (0.5 + (uv - 0.5) * 900).ravel())\n"},
+    }
+    got = in_fresh_process(extension, path, FOLLOW_THE_ADVICE, cases=cases)
+    messages = {
+        "Collapsed": "the UV map of 'Collapsed' has no area (every UV triangle is a point or a line): unwrap it",
+        "Past Tiles": "the UVs of 'Past Tiles' lie outside every UDIM tile (the tiles hold 0 ≤ u < 10, v ≥ 0): move them",
+        "Outside": "the UVs of 'Outside' lie outside 0–1, the only UV tile an ordinary image holds: turn on UDIM",
+        "Specks": "the UV triangles of 'Specks' are too small to hold the centre of a texel of the 64×64 image",
+    }
+    for name, expected in messages.items():
+        first = got[name]["first"]
+        assert isinstance(first, str) and f"The bake covers no texel: {expected}" in first, (name, first)
+        assert not got[name]["made"], f"{name}: the failed bake made no image"
+        assert got[name]["second"] == ["FINISHED"] and got[name]["covered"] > 0, (name, got[name])

@@ -154,9 +154,9 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path):
 
 
 def test_degenerate_uv_triangles_are_skipped_and_counted(capfd):
-    plane = quad()
-    for item in plane.data.uv_layers["UVMap"].data:
-        item.uv = (0.5, 0.5)  # every corner at one point: no UV area
+    plane = scenes.uv_plane(cuts=2)  # 4 quads
+    for item in plane.data.uv_layers["UVMap"].data[:4]:
+        item.uv = (0.5, 0.5)  # the first quad's corners at one point: no UV area (a UV map with none is an error)
     scenes.sun()
     scenes.camera()
     select_only(plane)
