@@ -3,6 +3,10 @@
 from . import operators
 from .addon import cli, handlers, live, panels, properties
 
+# Blender's glTF exporter calls the hooks of an enabled add-on's glTF2ExportUserExtension:
+# it clamps the bake's float vertex colours to glTF's 0–1 (addon/blender/gltf.py).
+from .addon.blender.gltf import glTF2ExportUserExtension as glTF2ExportUserExtension
+
 _MODULES = (properties, operators, panels, handlers, live, cli)
 
 

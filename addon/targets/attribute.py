@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blender import gltf, write
 from ..blender import scene as read
-from ..blender import write
 from ..errors import BakeError
 from ..shading.color import byte_cost
 from ..shading.models import MODELS, VertexColors
@@ -61,6 +61,7 @@ class AttributeBake:
     results: list[AttributeResult]
     failures: list[str]
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
+    above_one: tuple[int, int, float] | None = None  # FLOAT_COLOR: (values above 1, values, largest)
 
 
 def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> tuple[VertexColors, Stopwatch, tuple[str, ...]]:
@@ -114,9 +115,11 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         for attribute in staged:
             attribute.discard()
         raise
-    cost = None
+    cost = bright = None
     if options.color_type == "BYTE_COLOR":
         cost = byte_cost(np.concatenate([values.colors for _, values, _, _ in shaded]))
+    else:
+        bright = gltf.values_above_one([values.colors for _, values, _, _ in shaded])
     results = []
     for (obj, values, clock, notes), attribute in zip(shaded, staged, strict=True):
         name = attribute.commit().name
@@ -124,7 +127,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
             write.show_preview(obj, write.preview_material())
         clock.lap("write")
         results.append(AttributeResult(obj.name, name, values.domain, len(values.colors), clock.stages, notes))
-    return AttributeBake(results, [], cost)
+    return AttributeBake(results, [], cost, bright)
 
 
 def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
@@ -149,6 +152,13 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
             "bake to an image for per-pixel shading"
         )
     lines.append(("INFO", text))
+    if bake.above_one is not None and bake.above_one[0]:
+        above, total, top = bake.above_one
+        lines.append(("WARNING", (
+            f"{above:,} of {total:,} values of '{baked[0].attribute}' are above 1 (up to {top:.3g}): the float "
+            "attribute keeps them, but the screen and engines show 1 there, and a glTF export clamps them to 1 "
+            "(glTF holds vertex colours in 0–1); lower the lights or ks, or set Scale below 1, to keep the highlights"
+        )))
     return lines
 
 

@@ -35,6 +35,7 @@ import numpy as np
 import pytest
 
 import scenes
+from fresh import in_fresh_process
 from scenes import colors, select_only
 
 REPO = Path(__file__).resolve().parents[2]
@@ -275,30 +276,40 @@ def test_the_bake_is_color_0_of_an_unlit_material_with_the_exporters_defaults(
     assert_valid(validate(path))
 
 
-def test_a_float_bake_brighter_than_white_is_exported_as_it_is_and_glTF_forbids_that(tmp_path, validate):
-    """glTF requires COLOR_0 within [0, 1], and the exporter writes float colours unclamped:
-    a FLOAT_COLOR bake above 1 (a bright highlight) makes a file the validator rejects
-    (ACCESSOR_NON_CLAMPED). The same bake as BYTE_COLOR is clamped when it is baked (what
-    the screen shows under the Standard view transform), and its file is valid."""
+def test_a_default_bake_brighter_than_white_exports_clamped_and_valid(tmp_path, validate, capfd, extension):
+    """glTF requires COLOR_0 within [0, 1], and the exporter writes float colours as they
+    are: a default bake (FLOAT_COLOR) above 1 in a highlight made a file the validator
+    rejected (ACCESSOR_NON_CLAMPED, one error per value). The add-on's export hook clamps
+    float vertex colours to [0, 1]: a shiny sphere baked with the preview material, saved,
+    then exported in a fresh process with the exporter's defaults gives COLOR_0 equal to
+    the bake clamped to [0, 1], and a file with 0 errors and 0 warnings. The bake said that
+    values pass 1 and what the export does with them."""
     sphere = scenes.uv_sphere(segments=16, rings=8)
     sphere.data.materials.append(scenes.material("Shiny", ka=0.3, kd=0.9, ks=0.9, shininess=8))
     scenes.sun((0.3, -0.5, 1.0), intensity=1.5)
     scenes.camera((0, -6, 2))
     select_only(sphere)
+    capfd.readouterr()
     assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
-    path = tmp_path / "bright.glb"
-    export(path, "GLB")
+    said = capfd.readouterr().out
+    bake = colors(sphere.data, "Gouraud")[:, :3]
+    above = int((bake > 1.0).sum())
+    assert bake.max() > 1.2 and above > 0
+    assert f"{above:,} of {bake.size:,} values of 'Gouraud' are above 1" in said, said
+    assert "a glTF export clamps them to 1" in said
+    blend = tmp_path / "shiny.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    path = tmp_path / "shiny.glb"
+    in_fresh_process(extension, blend, """
+assert bpy.ops.export_scene.gltf(filepath=values["path"]) == {"FINISHED"}
+result(None)
+""", path=str(path))
     back = read_back(path, sphere)
-    print(f"FLOAT_COLOR above 1: bake max {back['expected'].max():.3f}, max |COLOR_0 − bake| = {back['difference']:.3g}")
-    assert back["expected"].max() > 1.2 and back["difference"] == 0.0, "carried as it is, unclamped"
-    errors = issues(validate(path), 0)
-    print(f"glTF-Validator: {len(errors)} errors, {sorted(set(errors))}")
-    assert set(errors) == {"ACCESSOR_NON_CLAMPED /meshes/0/primitives/0/attributes/COLOR_0"}  # one per value above 1
-
-    assert bpy.ops.shading_models.bake(model="GOURAUD", color_type="BYTE_COLOR", preview_material=True) == {"FINISHED"}
-    export(path, "GLB")  # the byte bake replaced the float one of the same name
-    back = read_back(path, sphere)
-    assert back["in_range"] and back["difference"] == 0.0
+    clamped = np.clip(back["expected"], 0.0, 1.0)
+    difference = float(np.abs(back["found"] - clamped).max())
+    print(f"FLOAT_COLOR above 1: bake max {back['expected'].max():.3f}, {above} values above 1, "
+          f"max |COLOR_0 − clamp(bake, 0, 1)| = {difference:.3g}")
+    assert back["step"] == 0.0 and difference == 0.0, "COLOR_0 is the bake clamped to [0, 1], bit for bit"
     assert_valid(validate(path))
 
 
