@@ -113,6 +113,9 @@ class ImagePlan:
     # image packed with STRAIGHT alpha reopens with its colour multiplied by alpha once
     # more (measured, bpy 5.0.1: 0.16 at alpha 0.25 reopened as 0.04); PREMUL round-trips.
     alpha_mode: str = "STRAIGHT"
+    # The image reads a file that cannot be loaded (deleted, truncated, corrupted) and the
+    # bake saves that very file: its pixels are made anew (``_regenerate``) and the file rewritten.
+    damaged: bool = False
 
 
 def plan_image(
@@ -133,12 +136,24 @@ def plan_image(
         raise BakeError(problem)
     if image.source not in ("GENERATED", "FILE"):
         raise BakeError(f"The image '{image.name}' is a {image.source.lower()}, not a still image: choose another name")
-    if image.source == "FILE" and not len(image.pixels):  # asking for the pixels loads the file
-        raise BakeError(
-            f"The image '{image.name}' reads a file that cannot be loaded ({image.filepath or 'no path'}): "
-            "fix its file path, or bake into another name"
-        )
     notes = []
+    damaged = image.source == "FILE" and not len(image.pixels)  # asking for the pixels loads the file
+    if damaged:
+        # Its pixels are gone; a bake that saves a file gives it new ones and the file to
+        # read them from (a damaged output blocked its own re-bake: issue 26). Without a
+        # file the bake would be packed over a link the user may mean to fix.
+        if not file:
+            raise BakeError(
+                f"The image '{image.name}' reads a file that cannot be loaded ({image.filepath or 'no path'}): "
+                "fix its file path, or bake into another name, or save the bake to a file"
+            )
+        if image.filepath and reads_file(image, file):
+            notes.append(f"'{image.name}' read {image.filepath}, which cannot be loaded (deleted or damaged): the "
+                         "bake writes it anew")
+        else:
+            notes.append(f"'{image.name}' read {image.filepath or 'no file'}, which cannot be loaded: it reads the "
+                         f"bake's file {file} from now on (the other file is left as it is)")
+        return ImagePlan(name, width, height, float_buffer, True, not float_buffer, tuple(notes), alpha_mode, True)
     if file:
         pass  # the image will read the file the bake saves, at that file's depth
     elif image.is_float != float_buffer:
@@ -170,6 +185,22 @@ def plan_image(
     return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode)
 
 
+def reads_file(image, path: str) -> bool:
+    """True when ``image``'s file is ``path`` (both may be Blender-relative)."""
+    return paths.absolute(bpy.path.abspath(image.filepath_raw, library=image.library)) == paths.absolute(path)
+
+
+def _regenerate(image, plan: ImagePlan) -> None:
+    """Give an image whose file cannot be loaded a buffer of the plan's size and depth
+    (a generated one), so the bake can fill it; saving points it at the file again."""
+    image.source = "GENERATED"
+    image.generated_width, image.generated_height = plan.width, plan.height
+    image.use_generated_float = plan.float_buffer
+    colour_space = LINEAR if plan.float_buffer else SRGB
+    if image.colorspace_settings.name != colour_space:
+        image.colorspace_settings.name = colour_space
+
+
 class _Backup:
     """An existing image's size, pixels and file link, to put back if the bake fails."""
 
@@ -177,6 +208,7 @@ class _Backup:
         self.size = tuple(image.size)
         self.filepath, self.source = image.filepath_raw, image.source
         self.fake_user, self.alpha_mode = image.use_fake_user, image.alpha_mode
+        self.colour_space = image.colorspace_settings.name
         self.pixels = read_pixels(image)
 
     def restore(self, image) -> None:
@@ -184,6 +216,12 @@ class _Backup:
             image.filepath_raw = self.filepath
         if image.source != self.source:
             image.source = self.source
+        if not len(self.pixels):  # a file that could not be loaded: reading it again is what it was
+            image.use_fake_user = self.fake_user
+            if image.colorspace_settings.name != self.colour_space:  # _regenerate set its own
+                image.colorspace_settings.name = self.colour_space
+            image.reload()
+            return
         _resize(image, *self.size)
         image.use_fake_user = self.fake_user
         if image.alpha_mode != self.alpha_mode:
@@ -255,6 +293,8 @@ def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[
                 done.append((image, None))
             else:
                 done.append((image, _Backup(image)))
+                if plan.damaged:
+                    _regenerate(image, plan)
                 _resize(image, plan.width, plan.height)
                 if not image.users:  # no material uses it: without a fake user saving would drop the bake
                     image.use_fake_user = True
