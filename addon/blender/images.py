@@ -329,10 +329,19 @@ def pack_unsaved() -> list[str]:
     without a file would reopen black. Packing is deferred to saving because it costs
     more than the bake itself for 8-bit images (PNG: 0.26 s at 1024², 4.5 s at 4096²,
     against 0.03 s and 1.0 s for float EXR; measured, bpy 5.0.1).
+
+    Only while no file holds the bake: an image saved to a file since (Image → Save As) and
+    not edited after is the user's file image now, and packing it would embed a copy the
+    .blend then reads instead of that file (measured: it was packed once its pixels had
+    been looked at); its mark is dropped.
     """
     packed = []
     for image in bpy.data.images:
-        if image.get(UNSAVED) and image.library is None and image.has_data:
+        if not image.get(UNSAVED) or image.library is not None:
+            continue
+        if image.source == "FILE" and not image.is_dirty:  # a file holds exactly these pixels
+            del image[UNSAVED]
+        elif image.has_data:
             image.pack()
             del image[UNSAVED]
             packed.append(image.name)

@@ -94,6 +94,18 @@ def _unused_name(mesh) -> str:
 
 
 def set_custom_normals(mesh, normals: np.ndarray) -> None:
-    """Set per-vertex custom normals (object space, unit), which Blender stores compressed."""
+    """Set per-vertex custom normals (object space, unit), which Blender stores compressed.
+
+    Blender's setter also adds a ``sharp_edge`` attribute, all False, to a mesh that had
+    none (measured, bpy 4.5.17 and 5.0.1; an existing one is kept as it was): it is
+    removed again, so the mesh's other attributes stay as they were (no sharp edges either
+    way: the normals are the same, measured to the bit)."""
+    had_sharp_edges = mesh.attributes.get("sharp_edge") is not None
     mesh.normals_split_custom_set_from_vertices(np.ascontiguousarray(normals, np.float32))
+    added = mesh.attributes.get("sharp_edge") if not had_sharp_edges else None
+    if added is not None and added.domain == "EDGE" and added.data_type == "BOOLEAN":
+        sharp = np.empty(len(added.data), bool)
+        added.data.foreach_get("value", sharp)
+        if not sharp.any():
+            mesh.attributes.remove(added)
     mesh.update()

@@ -111,3 +111,46 @@ def select_head():
         obj.select_set(obj == head)
     bpy.context.view_layer.objects.active = head
     return head
+
+
+# Everything an operator could touch, in the open file: each attribute of each mesh (raw
+# values of every type), the active and render colour, each image (source, size, depth,
+# colour space, path, packed bytes, pixels) and each file under ``values["folder"]``, as
+# "kind:owner:name" → a digest. The same code here and in a fresh process.
+EVERYTHING = """
+import hashlib
+from pathlib import Path
+WIDTHS = {"FLOAT_VECTOR": 3, "FLOAT_COLOR": 4, "BYTE_COLOR": 4, "FLOAT2": 2, "INT32_2D": 2, "INT16_2D": 2,
+          "QUATERNION": 4, "FLOAT4X4": 16}
+def digest(data):
+    return hashlib.sha256(data).hexdigest()[:16]
+def attribute_digest(attribute):
+    kind = attribute.data_type
+    if kind == "STRING":
+        return digest("".join(item.value for item in attribute.data).encode())
+    prop = {"FLOAT_COLOR": "color", "BYTE_COLOR": "color_srgb", "FLOAT_VECTOR": "vector", "FLOAT2": "vector"}.get(kind, "value")
+    dtype = bool if kind == "BOOLEAN" else (np.int32 if kind.startswith("INT") else np.float32)
+    buffer = np.empty(len(attribute.data) * WIDTHS.get(kind, 1), dtype)
+    attribute.data.foreach_get(prop, buffer)
+    return f"{attribute.domain} {kind} " + digest(buffer.tobytes())
+def everything():
+    out = {}
+    for mesh in bpy.data.meshes:
+        for attribute in mesh.attributes:
+            out[f"attribute:{mesh.name}:{attribute.name}"] = attribute_digest(attribute)
+        colors = mesh.color_attributes
+        out[f"colour:{mesh.name}:active"] = colors.active_color.name if colors.active_color else None
+        out[f"colour:{mesh.name}:render"] = colors.render_color_index
+    for image in bpy.data.images:
+        pixels = np.empty(len(image.pixels), np.float32) if image.has_data or image.source != "GENERATED" else None
+        if pixels is not None:
+            image.pixels.foreach_get(pixels)
+        packed = digest(image.packed_file.data) if image.packed_file else None
+        out[f"image:{image.name}:"] = (image.source, tuple(image.size), image.is_float, image.colorspace_settings.name,
+                                       image.filepath_raw, packed, digest(pixels.tobytes()) if pixels is not None else None)
+    folder = Path(values["folder"])
+    for path in sorted(folder.rglob("*")):
+        if path.is_file() and path.suffix not in (".blend", ".blend1"):
+            out[f"file:{path.relative_to(folder)}:"] = digest(path.read_bytes())
+    return out
+"""

@@ -548,3 +548,98 @@ def test_a_preview_made_by_the_first_version_is_still_removed_by_slot_index():
     assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
     assert [(s.link, s.material.name) for s in sphere.material_slots] == [("DATA", "OnMesh"), ("OBJECT", "OnObject")]
     assert "shading_models_slots" not in sphere
+
+
+# Each operator in turn on the reopened file (a fresh process): what changed, as the
+# "kind:owner:name" keys of artist.EVERYTHING whose digest differs, appeared or went.
+EVERY_OPERATOR = artist.EVERYTHING + """
+def select(*names):
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj.name in names)
+    bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
+changed = {}
+for label, (names, call) in values["operators"].items():
+    assert bpy.ops.wm.open_mainfile(filepath=values["blend"]) == {"FINISHED"}
+    select(*names)
+    before = everything()
+    for line in call:
+        assert eval(line, {"bpy": bpy, "folder": values["folder"]}) == {"FINISHED"}, (label, line)
+    after = everything()
+    changed[label] = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+result(changed)
+"""
+
+
+def test_no_operator_writes_what_it_was_not_asked_to(tmp_path, extension):
+    """Every operator on an artist's file (a textured hero with an old bake and sharp edges,
+    a packed-texture prop nobody selected, a texture file, an earlier bake's file), reopened
+    in a fresh process: the attributes, images and files it was not asked to write stay
+    byte-identical. Recompute Normals added a ``sharp_edge`` attribute (all False, Blender's
+    setter does it) to every mesh it gave normals; that is removed again now."""
+    paint = scenes.image("Paint", scenes.pattern(16, 16, 2), "FILE", tmp_path)
+    crate_paint = scenes.image("Crate Paint", scenes.pattern(8, 8, 3), "PACKED")
+    hero = scenes.uv_sphere("Hero", segments=16, rings=8)
+    hero.data.materials.append(scenes.textured_material("Skin", paint, ka=0.2, kd=0.7, ks=0.2))
+    hero.data.color_attributes.new("Old Bake", "BYTE_COLOR", "CORNER")
+    edgy = scenes.uv_sphere("Edgy", segments=12, rings=6, location=(0, 3, 0))
+    sharp = edgy.data.attributes.new("sharp_edge", "BOOLEAN", "EDGE")
+    sharp.data.foreach_set("value", np.arange(len(sharp.data)) % 3 == 0)
+    crate = scenes.uv_sphere("Crate", segments=12, rings=6, location=(3, 0, 0))
+    crate.data.materials.append(scenes.textured_material("Wood", crate_paint, ka=0.2, kd=0.7, ks=0.2))
+    crate.data.color_attributes.new("Gouraud", "FLOAT_COLOR", "POINT")
+    (tmp_path / "bakes").mkdir()
+    (tmp_path / "bakes" / "earlier.png").write_bytes((tmp_path / "Paint.png").read_bytes())
+    scenes.sun()
+    scenes.camera()
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bake = "bpy.ops.shading_models.bake("
+    operators = {
+        "bake colours": (["Hero"], [bake + "model='GOURAUD')"]),
+        "bake colours, preview and remove it": (["Hero"], [bake + "model='FLAT', preview_material=True)",
+                                                         "bpy.ops.shading_models.remove_preview()"]),
+        "bake an image to a file": (["Hero"], [bake + "model='PHONG', target='IMAGE', resolution=64, "
+                                                      "filepath=folder + '/bakes/hero.png')"]),
+        "recompute normals": (["Hero", "Edgy"], ["bpy.ops.shading_models.recompute_normals()"]),
+        "diffuse from base, specular from principled": (["Hero"], ["bpy.ops.shading_models.diffuse_from_base()",
+                                                                  "bpy.ops.shading_models.specular_from_principled()"]),
+        "preview the models": (["Hero"], ["bpy.ops.shading_models.preview(resolution=64)"]),
+        "export an image": (["Hero"], ["bpy.ops.shading_models.export_image(image='Paint', "
+                                       "filepath=folder + '/bakes/paint.tif', format='TIFF')"]),
+    }
+    changed = in_fresh_process(extension, blend, EVERY_OPERATOR, folder=str(tmp_path), operators=operators)
+    asked = {
+        "bake colours": ["attribute:Sphere:Gouraud", "colour:Sphere:active", "colour:Sphere:render"],
+        "bake colours, preview and remove it": ["attribute:Sphere:Flat", "colour:Sphere:active", "colour:Sphere:render"],
+        "bake an image to a file": ["file:bakes/hero.png:", "image:Phong_Hero:"],
+        "recompute normals": ["attribute:Sphere.001:custom_normal", "attribute:Sphere:custom_normal"],
+        "diffuse from base, specular from principled": [],
+        "preview the models": ["image:Shading Models Preview:"],
+        "export an image": ["file:bakes/paint.tif:"],
+    }
+    assert changed == asked
+
+
+def test_a_bake_the_artist_saved_to_a_file_is_not_packed_into_the_blend(tmp_path, extension):
+    """A bake without a file is packed when the .blend is saved, so it survives. But once the
+    artist had saved it to a file of their own (Image → Save As) and looked at it again,
+    saving the .blend packed it all the same: the file then read a copy inside the .blend
+    instead of the artist's file. A bake that a file holds is left to that file."""
+    quad()
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    got = in_fresh_process(extension, blend, """
+quad = bpy.data.objects["Quad"]
+quad.select_set(True)
+bpy.context.view_layer.objects.active = quad
+assert bpy.ops.shading_models.bake(target="IMAGE", model="PHONG", resolution=64, name="Bake") == {"FINISHED"}
+image = bpy.data.images["Bake"]
+image.filepath_raw, image.file_format = values["file"], "OPEN_EXR"
+image.save()  # Image → Save As
+len(image.pixels)  # the artist looks at it: its pixels are loaded again
+assert bpy.ops.wm.save_mainfile() == {"FINISHED"}
+bpy.ops.wm.open_mainfile(filepath=values["blend"])
+image = bpy.data.images["Bake"]
+result({"packed": image.packed_file is not None, "path": image.filepath_raw, "source": image.source})
+""", file=str(tmp_path / "artist's bake.exr"))
+    assert got == {"packed": False, "path": str(tmp_path / "artist's bake.exr"), "source": "FILE"}
