@@ -643,3 +643,28 @@ image = bpy.data.images["Bake"]
 result({"packed": image.packed_file is not None, "path": image.filepath_raw, "source": image.source})
 """, file=str(tmp_path / "artist's bake.exr"))
     assert got == {"packed": False, "path": str(tmp_path / "artist's bake.exr"), "source": "FILE"}
+
+
+def test_the_preview_on_a_library_override_comes_off_after_reopening(tmp_path, extension):
+    """Blender keeps no custom property of a library-override object (measured: gone after
+    save and reopen), where the preview used to keep what each slot showed: reopened, the
+    object showed the preview for good (Remove Preview Material greyed out) and its own
+    material was out of its slot. What a slot showed now rides on the slot's material."""
+    library = artist.character_library(tmp_path / "character.blend")
+    shot = artist.override_shot(tmp_path / "shot.blend", library, editable_mesh=False)
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    body = artist.local_object("Body")
+    select_only(body)
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=SIZE, preview_material=True) == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    got = in_fresh_process(extension, shot, """
+body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
+for obj in bpy.context.view_layer.objects:
+    obj.select_set(obj == body)
+bpy.context.view_layer.objects.active = body
+shown = [[s.link, s.material.name] for s in body.material_slots]
+assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+result({"shown": shown, "after": [[s.link, s.material.name] for s in body.material_slots]})
+""")
+    assert got["shown"] == [["OBJECT", "Shading Models Preview: Phong_Body"]]
+    assert got["after"] == [["DATA", "Skin"]]
