@@ -107,9 +107,7 @@ def shown(head):
 
 def select_head():
     head = bpy.data.objects["Head"]
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj == head)
-    bpy.context.view_layer.objects.active = head
+    scenes.select_only(head)
     return head
 
 

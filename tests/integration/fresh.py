@@ -2,8 +2,8 @@
 
 ``in_fresh_process(extension, blend, code, **values)`` starts a new bpy process (the
 built zip installed into a throwaway user folder, tools/blender_env.py), opens ``blend``
-and runs ``code`` with ``bpy``, ``np`` and ``values`` (a dict of the keyword arguments,
-JSON) in scope; whatever ``code`` passes to ``result(...)`` comes back (JSON). Nothing of
+and runs ``code`` with ``bpy``, ``np``, ``values`` (a dict of the keyword arguments,
+JSON) and ``select_only(*objects)`` (the first active) in scope; whatever ``code`` passes to ``result(...)`` comes back (JSON). Nothing of
 this process (the add-on's caches, runtime-only data, IDs that were never saved) can
 hide a loss there. Each call costs the start-up of Blender (one to three seconds), so
 tests use few.
@@ -30,6 +30,10 @@ import numpy as np
 values = json.loads(sys.argv[1])
 def result(value):
     print({MARK!r} + json.dumps(value), flush=True)
+def select_only(*objects):
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other in objects)
+    bpy.context.view_layer.objects.active = objects[0]
 if values.get("blend"):
     assert bpy.ops.wm.open_mainfile(filepath=values["blend"]) == {{"FINISHED"}}
 """

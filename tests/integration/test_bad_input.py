@@ -126,9 +126,7 @@ if values.get("disable_cycles"):
 out = {}
 for name, options in values["bakes"].items():
     obj = bpy.data.objects[name]
-    for other in bpy.context.view_layer.objects:
-        other.select_set(other == obj)
-    bpy.context.view_layer.objects.active = obj
+    select_only(obj)
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         try:
@@ -187,9 +185,7 @@ FOLLOW_THE_ADVICE = """
 out = {}
 for name, case in values["cases"].items():
     obj = bpy.data.objects[name]
-    for other in bpy.context.view_layer.objects:
-        other.select_set(other == obj)
-    bpy.context.view_layer.objects.active = obj
+    select_only(obj)
     try:
         first = sorted(bpy.ops.shading_models.bake(target="IMAGE", resolution=64, name=name, **case["options"]))
     except RuntimeError as error:

@@ -279,9 +279,7 @@ def test_the_cycles_albedo_fallback_reads_any_node_tree_as_cycles_renders_its_co
 OURS = """
 import io, contextlib, math
 plane = bpy.data.objects["Plane"]
-for obj in bpy.context.view_layer.objects:
-    obj.select_set(obj == plane)
-bpy.context.view_layer.objects.active = plane
+select_only(plane)
 size = values["size"]
 log = io.StringIO()
 with contextlib.redirect_stdout(log):

@@ -525,15 +525,9 @@ def colours(mesh, name):
     out = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", out)
     return out.reshape(-1, 4)[:, :3]
-def select(obj):
-    for other in bpy.context.view_layer.objects:
-        other.select_set(other == obj)
-    bpy.context.view_layer.objects.active = obj
 scene = bpy.context.scene
 objects = [bpy.data.objects[name] for name in values["objects"]]
-for obj in objects:
-    obj.select_set(True)
-bpy.context.view_layer.objects.active = objects[0]
+select_only(*objects)
 import io, contextlib
 log = io.StringIO()
 with contextlib.redirect_stdout(log):
@@ -548,7 +542,7 @@ for lamp in lamps:
     for other in lamps:
         other.data.energy = energies[other.name] if other == lamp else 0.0
     for obj in objects:
-        select(obj)
+        select_only(obj)
         attributes = obj.data.color_attributes
         attributes.active_color = attributes.new("Cycles " + lamp.name, "FLOAT_COLOR", "POINT")
         assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="VERTEX_COLORS") == {"FINISHED"}

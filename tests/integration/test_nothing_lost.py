@@ -496,9 +496,7 @@ def test_slot_edits_under_the_preview_cannot_misplace_or_drop_a_slots_material(t
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     got = in_fresh_process(extension, blend, artist.SHOWN + """
 head = bpy.data.objects["Head"]
-for obj in bpy.context.view_layer.objects:
-    obj.select_set(obj == head)
-bpy.context.view_layer.objects.active = head
+select_only(head)
 """ + artist.SLOT_EDITS[edit] + """
 import io, contextlib
 assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
@@ -553,14 +551,10 @@ def test_a_preview_made_by_the_first_version_is_still_removed_by_slot_index():
 # Each operator in turn on the reopened file (a fresh process): what changed, as the
 # "kind:owner:name" keys of artist.EVERYTHING whose digest differs, appeared or went.
 EVERY_OPERATOR = artist.EVERYTHING + """
-def select(*names):
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj.name in names)
-    bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
 changed = {}
 for label, (names, call) in values["operators"].items():
     assert bpy.ops.wm.open_mainfile(filepath=values["blend"]) == {"FINISHED"}
-    select(*names)
+    select_only(*(bpy.data.objects[name] for name in names))
     before = everything()
     for line in call:
         assert eval(line, {"bpy": bpy, "folder": values["folder"]}) == {"FINISHED"}, (label, line)
@@ -629,9 +623,7 @@ def test_a_bake_the_artist_saved_to_a_file_is_not_packed_into_the_blend(tmp_path
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     got = in_fresh_process(extension, blend, """
-quad = bpy.data.objects["Quad"]
-quad.select_set(True)
-bpy.context.view_layer.objects.active = quad
+select_only(bpy.data.objects["Quad"])
 assert bpy.ops.shading_models.bake(target="IMAGE", model="PHONG", resolution=64, name="Bake") == {"FINISHED"}
 image = bpy.data.images["Bake"]
 image.filepath_raw, image.file_format = values["file"], "OPEN_EXR"
@@ -659,9 +651,7 @@ def test_the_preview_on_a_library_override_comes_off_after_reopening(tmp_path, e
     bpy.ops.wm.save_as_mainfile(filepath=str(shot))
     got = in_fresh_process(extension, shot, """
 body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
-for obj in bpy.context.view_layer.objects:
-    obj.select_set(obj == body)
-bpy.context.view_layer.objects.active = body
+select_only(body)
 shown = [[s.link, s.material.name] for s in body.material_slots]
 assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
 result({"shown": shown, "after": [[s.link, s.material.name] for s in body.material_slots]})
