@@ -10,6 +10,7 @@ does).
 
 from __future__ import annotations
 
+import importlib
 import math
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import showcase
 from mathutils import Vector
 
 BACKGROUND = 0.94  # the sheets' light grey, as showcase.contact_sheet uses
+ADDON = "bl_ext.user_default.shading_models"  # the installed extension's package
 
 
 # --- scenes ---------------------------------------------------------------------------
@@ -34,7 +36,12 @@ def empty_scene(size: tuple[int, int]) -> bpy.types.Scene:
 
 
 def material(name: str, **coefficients) -> bpy.types.Material:
+    """A material with the add-on's coefficients; a ``diffuse_color`` given is its Od
+    (diffuse source CUSTOM: the default source, the Principled BSDF's grey Base Color,
+    would ignore it)."""
     mat = bpy.data.materials.new(name)
+    if "diffuse_color" in coefficients:
+        coefficients.setdefault("diffuse_source", "CUSTOM")
     for key, value in coefficients.items():
         setattr(mat.shading_models, key, value)
     return mat
@@ -373,23 +380,98 @@ def mach_profile_picture(oiio, out: Path) -> Path:
     return write_rgb(oiio, np.concatenate([intensity, slope, caption]), out)
 
 
+def sphere_row(oiio, out: Path, materials: list, labels: list[str], width: int = 900, spacing: float = 2.4,
+               light=(-0.55, -1.0, 0.6)) -> Path:
+    """Smooth spheres (64 × 32) side by side, one per material, under one white sun
+    (``light``: toward it) and an orthographic camera, shaded per pixel (the PHONG model's
+    preview tile), each labelled below. The preview's own title ("Phong", centred over the
+    whole row) is cut off: it would name the shading model over whichever sphere is in the
+    middle, whatever the labels say."""
+    count = len(materials)
+    scale = spacing * count
+    render = bpy.context.scene.render  # the caller's scene (materials, ambient light), at this row's aspect
+    render.resolution_x, render.resolution_y = width, int(round(width / count))
+    spheres = [uv_sphere(64, 32, location=((index - (count - 1) / 2) * spacing, 0.0, 0.0), mat=mat)
+               for index, mat in enumerate(materials)]
+    sun(light)
+    camera((0.0, -8.0, 0.0), ortho_scale=scale)
+    tile = over_background(preview_tile(oiio, out, spheres, width))
+    centres = [(0.5 + (index - (count - 1) / 2) * spacing / scale) for index in range(count)]
+    strip = label_strip(oiio, list(zip(labels, centres, strict=True)), tile.shape[1])
+    return write_rgb(oiio, np.concatenate([tile, strip]), out)
+
+
+def preview_tile(oiio, path: Path, objects, width: int, model: str = "PHONG") -> np.ndarray:
+    """The preview's one tile of ``model`` (H, W, 4), without the sheet's title strip and
+    the colour-bar column: straight colour as the file holds it, top row first."""
+    sheet = read_rgba(oiio, preview(path, objects, width, models=(model,)))
+    scene = bpy.context.scene
+    height = max(int(round(width * scene.render.resolution_y / scene.render.resolution_x)), 1)
+    return sheet[SHEET_LABEL:SHEET_LABEL + height, :width]
+
+
+SHEET_LABEL = 36  # pixels: the preview sheet's title strip above each tile (targets/sheet.py LABEL)
+
+
 def phong_blinn_picture(oiio, out: Path) -> Path:
     """Three smooth spheres (64 × 32), one sun, an orthographic camera, shaded per pixel
     (the PHONG model): specular Phong n = 20, Blinn n = 80, Blinn n = 20."""
-    empty_scene((900, 300))
     cases = [("PHONG", 20.0, "Phong (R·V)^20"), ("BLINN", 80.0, "Blinn (N·H)^80"), ("BLINN", 20.0, "Blinn (N·H)^20")]
-    spheres, spacing = [], 2.4
-    for index, (model, shininess, _) in enumerate(cases):
-        mat = material(f"{model} {shininess:g}", ka=0.1, kd=0.55, ks=0.7, shininess=shininess,
-                       diffuse_color=(0.25, 0.5, 0.3), specular_model=model)
-        spheres.append(uv_sphere(64, 32, location=((index - 1) * spacing, 0.0, 0.0), mat=mat))
-    sun((-0.55, -1.0, 0.6))
-    scale = 7.5
-    camera((0.0, -8.0, 0.0), ortho_scale=scale)
-    sheet = over_background(read_rgba(oiio, preview(out, spheres, 900, models=("PHONG",))))
-    labels = [(name, (0.5 + (index - 1) * spacing / scale) * 900 / sheet.shape[1]) for index, (_, _, name) in
-              enumerate(cases)]
-    return write_rgb(oiio, np.concatenate([sheet, label_strip(oiio, labels, sheet.shape[1])]), out)
+    empty_scene((900, 300))
+    materials = [material(f"{model} {shininess:g}", ka=0.1, kd=0.55, ks=0.7, shininess=shininess,
+                          diffuse_color=(0.25, 0.5, 0.3), specular_model=model) for model, shininess, _ in cases]
+    return sphere_row(oiio, out, materials, [c[2] for c in cases])
+
+
+# The lesson's example material (docs/theory.md, "A worked example"), lit here by one white
+# sun of Il = 1 (the example's f_att·Il) under an ambient light Ia = 0.5.
+EXAMPLE = {"ka": 0.2, "kd": 0.6, "ks": 0.4, "shininess": 10.0}
+EXAMPLE_OD = (0.8, 0.4, 0.2)
+AMBIENT = 0.5
+
+
+def example_material(name: str, **changes) -> bpy.types.Material:
+    values = {**EXAMPLE, **changes}
+    return material(name, diffuse_color=EXAMPLE_OD, specular_color=(1.0, 1.0, 1.0), specular_model="PHONG", **values)
+
+
+def _example_ambient() -> None:
+    settings = bpy.context.scene.shading_models
+    settings.ambient_color = (1.0, 1.0, 1.0)
+    settings.ambient_intensity = AMBIENT
+
+
+def terms_picture(oiio, out: Path) -> Path:
+    """The example material's three terms alone (the other coefficients at 0) and their sum."""
+    cases = [
+        ("ambient  ka·Od·Ia", {"kd": 0.0, "ks": 0.0}),
+        ("diffuse  kd·Od·Il·(N·L)", {"ka": 0.0, "ks": 0.0}),
+        ("specular  ks·Os·Il·(R·V)^n", {"ka": 0.0, "kd": 0.0}),
+        ("their sum  I", {}),
+    ]
+    empty_scene((1000, 250))
+    _example_ambient()
+    materials = [example_material(f"Term {index}", **changes) for index, (_, changes) in enumerate(cases)]
+    return sphere_row(oiio, out, materials, [c[0] for c in cases], width=1000)
+
+
+SWEEPS = {  # coefficient → its values; the others stay at the example's
+    "ka": (0.0, 0.1, 0.2, 0.4, 0.8),
+    "kd": (0.0, 0.2, 0.4, 0.6, 0.9),
+    "ks": (0.0, 0.2, 0.4, 0.6, 0.9),
+    "shininess": (1.0, 3.0, 10.0, 30.0, 100.0),
+}
+
+
+def sweep_picture(oiio, out: Path, coefficient: str) -> Path:
+    """Five spheres of the example material, ``coefficient`` at each of SWEEPS' values."""
+    values = SWEEPS[coefficient]
+    symbol = "n" if coefficient == "shininess" else coefficient
+    empty_scene((1000, 200))
+    _example_ambient()
+    materials = [example_material(f"{symbol} {value:g}", **{coefficient: value}) for value in values]
+    labels = [f"{symbol} = {value:g}" + (" (example)" if value == EXAMPLE[coefficient] else "") for value in values]
+    return sphere_row(oiio, out, materials, labels, width=1000)
 
 
 def flat_validity_picture(oiio, work: Path, out: Path) -> Path:
@@ -470,3 +552,105 @@ def _raw_inks(oiio, path: Path) -> np.ndarray:
     finally:
         image.close()
     return data
+
+
+# N, L, R, V and H at one point: a smooth ring (a cylinder of many faces around the z axis)
+# cut by the plane z = 0, where the light and the viewer lie too, so every vector of the
+# notes' diagram lies in the picture's plane. The ring is baked with PHONG into a 1-row
+# image (u = θ/360°), and its cross-section drawn in that colour.
+VECTOR_SEGMENTS = 192
+VECTOR_L, VECTOR_V, VECTOR_P = 125.0, 50.0, 75.0  # degrees in the plane: toward the light, the viewer; the point
+
+
+def _unit(degrees: float) -> np.ndarray:
+    return np.array([math.cos(math.radians(degrees)), math.sin(math.radians(degrees)), 0.0])
+
+
+def smooth_ring(mat, segments: int = VECTOR_SEGMENTS) -> bpy.types.Object:
+    """An open cylinder of radius 1 around the z axis (height 0.4), vertex k at θ = k·360°/segments,
+    u = θ/360°, smooth (face-averaged normals point straight out)."""
+    angles = [2 * math.pi * k / segments for k in range(segments)]
+    points = [(math.cos(a), math.sin(a), z) for a in angles for z in (-0.2, 0.2)]
+    faces = [(2 * k, 2 * ((k + 1) % segments), 2 * ((k + 1) % segments) + 1, 2 * k + 1) for k in range(segments)]
+    mesh = bpy.data.meshes.new("Ring")
+    mesh.from_pydata(points, [], faces)
+    mesh.shade_smooth()
+    uv = mesh.uv_layers.new(name="UVMap")
+    for polygon in mesh.polygons:
+        for corner, u, v in zip(polygon.loop_indices, (0, 1, 1, 0), (0, 0, 1, 1), strict=True):
+            uv.data[corner].uv = ((polygon.index + u) / segments, v)
+    mesh.materials.append(mat)
+    obj = bpy.data.objects.new("Ring", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def vectors_at_point() -> dict[str, np.ndarray]:
+    """N, L, V at the point P (θ = VECTOR_P on the unit circle) and R = 2(N·L)N − L, H = normalize(L + V)."""
+    normal, light, view = _unit(VECTOR_P), _unit(VECTOR_L), _unit(VECTOR_V)
+    mirror = 2.0 * normal.dot(light) * normal - light
+    half = (light + view) / np.linalg.norm(light + view)
+    return {"N": normal, "L": light, "R": mirror, "V": view, "H": half}
+
+
+def draw_arrow(canvas: np.ndarray, start, end, color, radius: float = 1.6) -> None:
+    """A line from ``start`` to ``end`` (pixels, rows from the top) with a head at ``end``."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    draw_curve(canvas, np.array([start[0], end[0]]), np.array([start[1], end[1]]), color, radius)
+    direction = (end - start) / np.linalg.norm(end - start)
+    for turn in (2.6, -2.6):  # two barbs, about 30° off the shaft
+        c, s = math.cos(turn), math.sin(turn)
+        barb = end + 16.0 * np.array([c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]])
+        draw_curve(canvas, np.array([end[0], barb[0]]), np.array([end[1], barb[1]]), color, radius)
+
+
+def vectors_picture(oiio, out: Path) -> Path:
+    """The notes' diagram drawn on the add-on's bake: a cross-section of a smooth ring in the
+    plane of L and V, coloured by its PHONG image bake (the example material, a sun along L,
+    an orthographic camera along V), and at P the unit vectors N, L, R, V and H."""
+    empty_scene((400, 400))
+    _example_ambient()
+    ring = smooth_ring(example_material("Example"))
+    sun(tuple(_unit(VECTOR_L)))
+    camera(tuple(8.0 * _unit(VECTOR_V)), look_at=(0.0, 0.0, 0.0), ortho_scale=3.0)
+    bpy.context.view_layer.update()
+    width = 4 * VECTOR_SEGMENTS
+    row = bake_image(ring, "PHONG", "Ring Phong", width, 2)[0, :, :3]  # texel k: θ = (k + ½)·360°/width
+    encode = importlib.import_module(f"{ADDON}.addon.shading.color").srgb_encode
+    colours = np.clip(encode(np.clip(row, 0.0, None)), 0.0, 1.0)
+    size, scale = 640, 170.0  # pixels; pixels per unit
+    centre = np.array([size / 2, size / 2 + 110])
+
+    def px(point) -> np.ndarray:  # the plane's (x, y) to pixels, y up
+        return centre + scale * np.array([point[0], -point[1]])
+
+    canvas = np.full((size, size, 3), 1.0, np.float32)
+    # The ring's wall, seen edge-on: a band 16 px thick, each pixel the texel at its angle.
+    ys, xs = np.mgrid[0:size, 0:size] + 0.5
+    dx, dy = (xs - centre[0]) / scale, (centre[1] - ys) / scale
+    band = np.abs(np.hypot(dx, dy) - 1.0) < 8.0 / scale
+    texel = (np.arctan2(dy, dx) % (2 * np.pi)) / (2 * np.pi) * width
+    canvas[band] = colours[np.minimum(texel[band].astype(int), width - 1)]
+    vectors = vectors_at_point()
+    point = px(vectors["N"])  # P lies on the unit circle along its own normal
+    colour = {"N": (0.1, 0.1, 0.1), "L": (0.85, 0.55, 0.0), "R": (0.75, 0.2, 0.2), "V": (0.15, 0.35, 0.8),
+              "H": (0.2, 0.6, 0.3)}
+    length = 1.2
+    for name, vector in vectors.items():
+        tip = px(vectors["N"] + length * vector)
+        draw_arrow(canvas, point, tip, colour[name])
+        beyond = tip + 22.0 * (tip - point) / np.linalg.norm(tip - point)
+        ink(canvas, text(oiio, name, 40, 30, 24), int(beyond[0]) - 20, int(beyond[1]) - 15, colour[name])
+    ink(canvas, text(oiio, "P", 40, 30, 22), int(point[0]) + 2, int(point[1]) + 12)
+    angles = _vector_angles(vectors)
+    words = (f"N·L = {angles['NL']:.3f}   R·V = cos α = {angles['RV']:.3f}   N·H = cos β = {angles['NH']:.3f}"
+             f"   α = {angles['alpha']:.0f}°, β = {angles['beta']:.0f}°")
+    ink(canvas, text(oiio, words, size, 30, 17), 0, size - 40)
+    return write_rgb(oiio, canvas, out)
+
+
+def _vector_angles(vectors: dict[str, np.ndarray]) -> dict[str, float]:
+    n, l_, r, v, h = (vectors[k] for k in "NLRVH")
+    rv, nh = float(r.dot(v)), float(n.dot(h))
+    return {"NL": float(n.dot(l_)), "RV": rv, "NH": nh, "alpha": math.degrees(math.acos(rv)),
+            "beta": math.degrees(math.acos(nh))}

@@ -16,7 +16,8 @@ And ``docs/images/preview_sheet.png``: the preview operator's sheet of the demo 
 with every extra (the difference maps and the Mach bands).
 
 Then the lesson's pictures of docs/theory.md, each from its own small scene
-(``docs/lesson_pictures.py``): ``four_models.png``, ``gouraud_highlights.png``,
+(``docs/lesson_pictures.py``): ``terms.png``, ``sweep_ka.png``, ``sweep_kd.png``,
+``sweep_ks.png``, ``sweep_n.png``, ``vectors.png``, ``four_models.png``, ``gouraud_highlights.png``,
 ``mach_bands.png``, ``mach_profile.png``, ``phong_blinn.png``, ``flat_validity.png`` and
 ``rgb_cmyk.png``.
 """
@@ -119,6 +120,9 @@ def lesson_pictures_all(oiio, work: Path) -> list[Path]:
     """The pictures of docs/theory.md (see lesson_pictures.py for each scene)."""
     lesson = lesson_pictures
     return [
+        lesson.terms_picture(oiio, IMAGES / "terms.png"),
+        *(lesson.sweep_picture(oiio, IMAGES / f"sweep_{'n' if c == 'shininess' else c}.png", c) for c in lesson.SWEEPS),
+        lesson.vectors_picture(oiio, IMAGES / "vectors.png"),
         lesson.four_models_picture(oiio, IMAGES / "four_models.png"),
         lesson.gouraud_highlights_picture(oiio, work, IMAGES / "gouraud_highlights.png"),
         lesson.mach_bands_picture(oiio, IMAGES / "mach_bands.png"),

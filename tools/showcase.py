@@ -22,7 +22,12 @@ ATTRIBUTES = {"FLAT": "Flat", "GOURAUD": "Gouraud", "PHONG": "Phong", "FAST_PHON
 
 
 def _material(name, **coefficients):
+    """A material with the add-on's coefficients; a ``diffuse_color`` given is its Od
+    (diffuse source CUSTOM: the default source, the Principled BSDF's grey Base Color,
+    would ignore it)."""
     material = bpy.data.materials.new(name)
+    if "diffuse_color" in coefficients:
+        coefficients.setdefault("diffuse_source", "CUSTOM")
     for key, value in coefficients.items():
         setattr(material.shading_models, key, value)
     return material
