@@ -5,6 +5,7 @@
 #   make test-all             5.0, 4.5 and 5.3 (5.3 skipped when there is no python3.13)
 #   make validator            install Khronos' glTF-Validator (npm, tools/node) for the glTF tests
 #   make lint | build | venv | demo | bench | docs | fuzz | clean | distclean
+#   make lesson               the classroom scene of docs/theory.md: out/lesson.blend
 
 SHELL := /bin/bash
 .SHELLFLAGS := -euo pipefail -c
@@ -91,6 +92,11 @@ fuzz: venv
 
 docs: build
 	@$(call run_script,docs/make_pictures.py)
+
+# The classroom scene (docs/theory.md, "The classroom scene").
+.PHONY: lesson
+lesson: build
+	@$(call run_script,tools/lesson.py)
 
 clean:
 	rm -rf dist out .pytest_cache .ruff_cache .hypothesis
