@@ -15,6 +15,8 @@ import math
 from pathlib import Path
 
 import bpy
+import demo_figures
+import figures
 import numpy as np
 import showcase
 from mathutils import Vector
@@ -258,8 +260,11 @@ def four_models_picture(oiio, out: Path) -> Path:
     sphere.rotation_euler = (0.0, 0.0, 0.2)
     lamp("POINT", (2.5, -3.0, 3.5), intensity=1.1)
     camera((0.0, -5.2, 1.4), lens=80)
-    return preview(out, [sphere], 260, models=("FLAT", "GOURAUD", "PHONG", "FAST_PHONG"),
-                   extras=("DIFFERENCE", "FAST_PHONG_ERROR"), fast_phong_tolerance=1e6)
+    options = {"extras": ("DIFFERENCE", "FAST_PHONG_ERROR"), "fast_phong_tolerance": 1e6}
+    path = preview(out, [sphere], 260, models=("FLAT", "GOURAUD", "PHONG", "FAST_PHONG"), **options)
+    scales = demo_figures.preview_results([sphere], resolution=260, **options).scales
+    figures.write("fast-phong.md", "four-models-fast-phong-top", f"{scales['|Fast Phong − Phong|'][sphere.name]:.3g}")
+    return path
 
 
 # Gouraud's highlights: a sun and an orthographic camera, so the highlight's centre (where
@@ -516,7 +521,7 @@ def rgb_cmyk_picture(oiio, work: Path, out: Path) -> Path:
         light.data.spot_blend = 0.15
     camera((0.0, 0.0, 6.0), ortho_scale=2.0)
     size = 240
-    bake_image(plane, "PHONG", "RGB light", size, size)
+    linear = bake_image(plane, "PHONG", "RGB light", size, size)
     rgb_path, cmyk_path = work / "rgb_light.png", work / "rgb_light_cmyk.tif"
     for path, export_format in ((rgb_path, "PNG"), (cmyk_path, "TIFF_CMYK")):
         result = bpy.ops.shading_models.export_image(image="RGB light", filepath=str(path), format=export_format)
@@ -534,6 +539,11 @@ def rgb_cmyk_picture(oiio, work: Path, out: Path) -> Path:
         "all four inks": (1.0 - inks[..., :3]) * (1.0 - inks[..., 3:4]),
     }
     paths = [write_rgb(oiio, pixels, work / f"ink_{index}.png", alpha=True) for index, pixels in enumerate(tiles.values())]
+    middle = size // 2  # the texel whose corner is the plane's centre, where the three cones overlap
+    centre, shown, inked = linear[middle, middle, :3], rgb[size - 1 - middle, middle], inks[size - 1 - middle, middle]
+    figures.write("theory.md", "rgb-white", (
+        f"linear ({', '.join(f'{c:.3f}' for c in centre)}), shown as ({', '.join(f'{c:.3f}' for c in shown)}): "
+        f"a light grey, printed with {100 * inked[:3].max():.0f} % C, M and Y and {100 * inked[3]:.0f} % K"))
     return showcase.contact_sheet(oiio, paths, out, columns=len(paths), labels=list(tiles), gap=10)
 
 

@@ -13,7 +13,13 @@ stops), decimated to a tenth of its faces, with every model into a 512² image t
 the bake's preview material), both in the order flat, Gouraud, Phong, fast Phong.
 
 And ``docs/images/preview_sheet.png``: the preview operator's sheet of the demo scene
-with every extra (the difference maps and the Mach bands).
+with every extra (the difference maps and the Mach bands), and ``preview_fast_phong.png``:
+the same with fast Phong's method alone (no fallback), whose error map shows the method's
+own error.
+
+Last, the figures the pages quote between ``<!-- figure: … -->`` markers
+(``docs/demo_figures.py``, ``docs/figures.py``): the Mach-band scales and preview timings
+of docs/user-guide.md, the counts of docs/engines.md, and the lesson pictures' own.
 
 Then the lesson's pictures of docs/theory.md, each from its own small scene
 (``docs/lesson_pictures.py``): ``terms.png``, ``sweep_ka.png``, ``sweep_kd.png``,
@@ -35,7 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import blender_env  # noqa: E402
 
 bpy = blender_env.start_or_exit("make_pictures")
-import lesson_pictures  # noqa: E402  (docs/, beside this script)
+import demo_figures  # noqa: E402  (docs/, beside this script)
+import lesson_pictures  # noqa: E402
 import showcase  # noqa: E402
 
 IMAGES = blender_env.REPO / "docs" / "images"
@@ -97,7 +104,14 @@ def preview_pictures() -> list[Path]:
     )
     if result != {"FINISHED"}:
         raise SystemExit(f"preview returned {result}")
-    return [path]
+    alone = IMAGES / "preview_fast_phong.png"
+    result = bpy.ops.shading_models.preview(
+        resolution=400, models={"PHONG", "FAST_PHONG"}, extras={"FAST_PHONG_ERROR"}, fast_phong_tolerance=1e6,
+        filepath=str(alone),
+    )
+    if result != {"FINISHED"}:
+        raise SystemExit(f"preview of fast Phong alone returned {result}")
+    return [path, alone]
 
 
 def image_pictures(oiio, work: Path, mesh: Path) -> list[Path]:
@@ -145,6 +159,8 @@ def main() -> int:
         )
     for path in written:
         print(f"wrote {path.relative_to(blender_env.REPO)}")
+    for figure in demo_figures.write_all():
+        print(f"wrote the figure {figure}")
     print(f"make_pictures: {time.perf_counter() - started:.1f} s")
     return 0
 
