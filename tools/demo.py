@@ -2,7 +2,8 @@
 
 Builds three objects with their own materials, two coloured lights and a camera, then:
 recomputes normals, bakes every model into colour attributes and into image textures
-(saved as PNG), renders the preview sheet with every extra, exports it as CMYK TIFF,
+(saved as PNG), renders the preview sheet with every extra, exports it as CMYK TIFF, previews fast Phong's
+method alone (no fallback to exact Phong, so its error map shows the method's own error),
 renders the colour bakes with Cycles through the preview material, exports a Gouraud bake
 as a .glb (the bake in COLOR_0 of an unlit material, docs/engines.md; checked by Khronos'
 glTF-Validator when ``make validator`` has installed it), and saves the scene.
@@ -104,6 +105,14 @@ def main() -> int:
     step(
         log, "export the sheet as CMYK TIFF", str(cmyk.relative_to(blender_env.REPO)),
         bpy.ops.shading_models.export_image, image="Shading Models Preview", filepath=str(cmyk), format="TIFF_CMYK",
+    )
+    # With the default tolerance fast Phong falls back to exact Phong on most of these coarse
+    # triangles, so its error map is nearly black: this one shows the method's own error.
+    alone = OUT / "preview_fast_phong.png"
+    step(
+        log, "preview of fast Phong's method alone", f"{alone.relative_to(blender_env.REPO)} (tolerance 1e6)",
+        bpy.ops.shading_models.preview, resolution=512, models={"PHONG", "FAST_PHONG"}, extras={"FAST_PHONG_ERROR"},
+        fast_phong_tolerance=1e6, filepath=str(alone),
     )
     oiio = blender_env.open_image_io()
     tiles = []

@@ -202,7 +202,7 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
         if len(names) > 1:  # each object against its own scale: the report lists them
             own = np.asarray(tops)[owner]
             scaled = np.divide(values, own, out=np.zeros_like(values), where=(owner >= 0) & (own > 0))
-            shown.append((f"{EXTRAS[extra].title}, per object", heat_tile(scaled, alpha, 1.0), "≥top"))
+            shown.append((f"{EXTRAS[extra].title}, per object", heat_tile(scaled, alpha, 1.0), tuple(zip(names, tops, strict=True))))
         else:
             top = tops[0] if tops else 0.0
             shown.append((EXTRAS[extra].title, heat_tile(values, alpha, top), top))

@@ -54,10 +54,16 @@ def extra_map(extra: str, tiles: dict[str, np.ndarray]) -> tuple[np.ndarray, np.
     return np.abs(first[..., :3] - second[..., :3]).max(axis=2) * alpha, alpha
 
 
-def contact_sheet(shown: list[tuple[str, np.ndarray, float | str | None]], width: int, height: int) -> np.ndarray:
+# A heat map's scale: one number (the colour bar's top), a text, or, for a map scaled per
+# object, each object's (name, top): the bar then runs from 0 to each object's own top.
+Scale = float | str | tuple[tuple[str, float], ...]
+
+
+def contact_sheet(shown: list[tuple[str, np.ndarray, Scale | None]], width: int, height: int) -> np.ndarray:
     """Tiles in a grid of up to four columns, each with its label above and, for heat
-    maps, a colour bar to its right from 0 to the map's scale (a number, or a text when
-    the scale is not one number). Rows from the bottom."""
+    maps, a colour bar to its right from 0 to the map's scale, labelled with its number
+    (with a number for each object, and the object's name, when the map is scaled per
+    object). Rows from the bottom."""
     columns = min(len(shown), 4)
     rows = -(-len(shown) // columns)
     cell_w, cell_h = width + BAR + GAP, height + LABEL + GAP
@@ -82,11 +88,31 @@ def _draw_text(sheet, text: str, x: int, y: int, width: int, height: int, size: 
     region[..., 3:] = np.maximum(region[..., 3:], ink)
 
 
-def _colour_bar(sheet, x: int, y: int, height: int, top: float | str) -> None:
+LEGEND_LINE, LEGEND_SIZE = 14, 11  # pixels: a line of the per-object legend, its font size
+
+
+def _colour_bar(sheet, x: int, y: int, height: int, top: Scale) -> None:
+    """The colour bar in the column right of a heat map, from ``0`` at the bottom to its
+    top. Per object, the tops are listed above the bar, each object's name over its
+    ``≥top``; when they would take more than half the tile's height, the bar says "≥top"
+    and the report alone lists them."""
     bar_w, text_h = 12, 18
-    span = height - 2 * text_h
+    legend = []
+    if isinstance(top, tuple):
+        lines = [line for name, value in top for line in (name, f"≥{value:.3g}")]
+        if len(lines) * LEGEND_LINE <= height // 2:
+            legend, top = lines, ""
+        else:
+            top = "≥top"
+    start = y + text_h + len(legend) * LEGEND_LINE
+    span = y + height - text_h - start
     gradient = heat(np.linspace(1.0, 0.0, span))[:, None, :]
-    sheet[y + text_h : y + text_h + span, x : x + bar_w, :3] = gradient
-    sheet[y + text_h : y + text_h + span, x : x + bar_w, 3] = 1.0
-    _draw_text(sheet, top if isinstance(top, str) else f"≥{top:.3g}", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
+    sheet[start : start + span, x : x + bar_w, :3] = gradient
+    sheet[start : start + span, x : x + bar_w, 3] = 1.0
+    if legend:
+        _draw_text(sheet, "tops:", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
+    else:
+        _draw_text(sheet, top if isinstance(top, str) else f"≥{top:.3g}", x - 4, y, BAR - 6, text_h, 13, align="LEFT")
+    for index, line in enumerate(legend):
+        _draw_text(sheet, line, x - 4, y + text_h + index * LEGEND_LINE, BAR - 6, LEGEND_LINE, LEGEND_SIZE, align="LEFT")
     _draw_text(sheet, "0", x - 4, y + height - text_h, BAR - 6, text_h, 13, align="LEFT")
