@@ -321,23 +321,31 @@ RING_SEGMENTS = 12
 SHOWN = math.radians(60.0)  # the profile is plotted for angles −60° … 60° (0 faces the camera)
 
 
-def ring_cylinder(mat) -> bpy.types.Object:
-    """An open cylinder (radius 1, height 1.2) of RING_SEGMENTS flat faces; vertex k at the
-    angle φ = −90° + k·30° from the −Y axis (x = sin φ, y = −cos φ); u = (φ + 90°)/360°."""
-    k = RING_SEGMENTS
-    angles = [-math.pi / 2 + 2 * math.pi * i / k for i in range(k)]
-    points = [(math.sin(a), -math.cos(a), z) for a in angles for z in (-0.6, 0.6)]
-    faces = [(2 * i, 2 * ((i + 1) % k), 2 * ((i + 1) % k) + 1, 2 * i + 1) for i in range(k)]
+def ring_mesh(mat, segments: int, start: float, height: float, smooth: bool = False) -> bpy.types.Object:
+    """An open cylinder of radius 1 around the z axis: ``segments`` flat faces, vertex k at
+    the angle a = start + k·360°/segments (x = cos a, y = sin a), ``height`` tall, face k's
+    UVs from u = k/segments to (k + 1)/segments, so a row of texels runs around it."""
+    angles = [math.radians(start) + 2 * math.pi * i / segments for i in range(segments)]
+    points = [(math.cos(a), math.sin(a), z) for a in angles for z in (-height / 2, height / 2)]
+    faces = [(2 * i, 2 * ((i + 1) % segments), 2 * ((i + 1) % segments) + 1, 2 * i + 1) for i in range(segments)]
     mesh = bpy.data.meshes.new("Ring")
     mesh.from_pydata(points, [], faces)
+    if smooth:
+        mesh.shade_smooth()
     uv = mesh.uv_layers.new(name="UVMap")
     for polygon in mesh.polygons:
         for corner, u, v in zip(polygon.loop_indices, (0, 1, 1, 0), (0, 0, 1, 1), strict=True):
-            uv.data[corner].uv = ((polygon.index + u) / k, v)
+            uv.data[corner].uv = ((polygon.index + u) / segments, v)
     mesh.materials.append(mat)
     obj = bpy.data.objects.new("Ring", mesh)
     bpy.context.scene.collection.objects.link(obj)
     return obj
+
+
+def ring_cylinder(mat) -> bpy.types.Object:
+    """The Mach-band cylinder (height 1.2) of RING_SEGMENTS flat faces; vertex k at the angle
+    φ = −90° + k·30° from the −Y axis (x = sin φ, y = −cos φ: a = φ − 90°); u = (φ + 90°)/360°."""
+    return ring_mesh(mat, RING_SEGMENTS, -180.0, 1.2)
 
 
 def _mach_scene():
@@ -542,8 +550,9 @@ def rgb_cmyk_picture(oiio, work: Path, out: Path) -> Path:
     middle = size // 2  # the texel whose corner is the plane's centre, where the three cones overlap
     centre, shown, inked = linear[middle, middle, :3], rgb[size - 1 - middle, middle], inks[size - 1 - middle, middle]
     figures.write("theory.md", "rgb-white", (
-        f"linear ({', '.join(f'{c:.3f}' for c in centre)}), shown as ({', '.join(f'{c:.3f}' for c in shown)}): "
-        f"a light grey, printed with {100 * inked[:3].max():.0f} % C, M and Y and {100 * inked[3]:.0f} % K"))
+        f"linear ({', '.join(f'{c:.3f}' for c in centre)}), shown in 8 bits as "
+        f"({', '.join(str(round(255 * c)) for c in shown)}), printed with {round(100 * inked[:3].max())} % C, M "
+        f"and Y and {round(100 * inked[3])} % K"))
     return showcase.contact_sheet(oiio, paths, out, columns=len(paths), labels=list(tiles), gap=10)
 
 
@@ -576,25 +585,6 @@ def _unit(degrees: float) -> np.ndarray:
     return np.array([math.cos(math.radians(degrees)), math.sin(math.radians(degrees)), 0.0])
 
 
-def smooth_ring(mat, segments: int = VECTOR_SEGMENTS) -> bpy.types.Object:
-    """An open cylinder of radius 1 around the z axis (height 0.4), vertex k at θ = k·360°/segments,
-    u = θ/360°, smooth (face-averaged normals point straight out)."""
-    angles = [2 * math.pi * k / segments for k in range(segments)]
-    points = [(math.cos(a), math.sin(a), z) for a in angles for z in (-0.2, 0.2)]
-    faces = [(2 * k, 2 * ((k + 1) % segments), 2 * ((k + 1) % segments) + 1, 2 * k + 1) for k in range(segments)]
-    mesh = bpy.data.meshes.new("Ring")
-    mesh.from_pydata(points, [], faces)
-    mesh.shade_smooth()
-    uv = mesh.uv_layers.new(name="UVMap")
-    for polygon in mesh.polygons:
-        for corner, u, v in zip(polygon.loop_indices, (0, 1, 1, 0), (0, 0, 1, 1), strict=True):
-            uv.data[corner].uv = ((polygon.index + u) / segments, v)
-    mesh.materials.append(mat)
-    obj = bpy.data.objects.new("Ring", mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
-
-
 def vectors_at_point() -> dict[str, np.ndarray]:
     """N, L, V at the point P (θ = VECTOR_P on the unit circle) and R = 2(N·L)N − L, H = normalize(L + V)."""
     normal, light, view = _unit(VECTOR_P), _unit(VECTOR_L), _unit(VECTOR_V)
@@ -620,7 +610,7 @@ def vectors_picture(oiio, out: Path) -> Path:
     an orthographic camera along V), and at P the unit vectors N, L, R, V and H."""
     empty_scene((400, 400))
     _example_ambient()
-    ring = smooth_ring(example_material("Example"))
+    ring = ring_mesh(example_material("Example"), VECTOR_SEGMENTS, 0.0, 0.4, smooth=True)
     sun(tuple(_unit(VECTOR_L)))
     camera(tuple(8.0 * _unit(VECTOR_V)), look_at=(0.0, 0.0, 0.0), ortho_scale=3.0)
     bpy.context.view_layer.update()

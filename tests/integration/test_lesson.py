@@ -36,15 +36,27 @@ def fold():
     return obj
 
 
+def white_ambient(intensity: float = 0.5) -> None:
+    """The examples' ambient light: white × 0.5, Ia = 0.5."""
+    settings = bpy.context.scene.shading_models
+    settings.ambient_color = (1.0, 1.0, 1.0)
+    settings.ambient_intensity = intensity
+
+
+def example_material(**changes):
+    """The examples' material: ka 0.2, kd 0.6, ks 0.4, n 10, Phong, Od (0.8, 0.4, 0.2), Os white."""
+    values = {"ka": 0.2, "kd": 0.6, "ks": 0.4, "shininess": 10, **changes}
+    return scenes.material("Example", diffuse_color=(0.8, 0.4, 0.2), specular_color=(1.0, 1.0, 1.0),
+                           specular_model="PHONG", **values)
+
+
 @pytest.fixture
 def example():
     scene = bpy.context.scene
-    scene.shading_models.ambient_color = (1.0, 1.0, 1.0)
-    scene.shading_models.ambient_intensity = 0.5  # Ia = 0.5
+    white_ambient()
     scene.shading_models.attenuation = (1.0, 0.0, 0.04)  # f_att(5) = 1/(1 + 0.04·25) = 0.5
     obj = fold()
-    mat = scenes.material("Example", ka=0.2, kd=0.6, ks=0.4, shininess=10, diffuse_color=(0.8, 0.4, 0.2),
-                          specular_color=(1.0, 1.0, 1.0), specular_model="PHONG")
+    mat = example_material()
     obj.data.materials.append(mat)
     scenes.point_light((3, 0, 4), intensity=2.0)  # Il = 2 (white)
     scenes.camera((6, 0, 8))
@@ -113,13 +125,9 @@ def octahedron():
 
 @pytest.fixture
 def triangle():
-    scene = bpy.context.scene
-    scene.shading_models.ambient_color = (1.0, 1.0, 1.0)
-    scene.shading_models.ambient_intensity = 0.5
+    white_ambient()
     obj = octahedron()
-    obj.data.materials.append(scenes.material(
-        "Example", ka=0.2, kd=0.6, ks=0.4, shininess=10, diffuse_color=(0.8, 0.4, 0.2),
-        specular_color=(1.0, 1.0, 1.0), specular_model="PHONG"))
+    obj.data.materials.append(example_material())
     scenes.sun(DIRECTION)
     scenes.camera(tuple(8 * c for c in DIRECTION), ortho=True)
     scenes.update()
@@ -156,11 +164,9 @@ def test_fast_phong_on_the_triangle_is_the_docs_and_falls_back_to_phong_by_defau
 def test_the_three_terms_alone_add_up_to_the_full_bake():
     """terms.png's claim: each term baked alone (the other coefficients 0) adds up to the bake
     with all three, at every vertex of a sphere under a sun and a perspective camera."""
-    scene = bpy.context.scene
-    scene.shading_models.ambient_color = (1.0, 1.0, 1.0)
-    scene.shading_models.ambient_intensity = 0.5
+    white_ambient()
     obj = scenes.uv_sphere(segments=32, rings=16)
-    mat = scenes.material("Example", ka=0.2, kd=0.6, ks=0.4, shininess=10, diffuse_color=(0.8, 0.4, 0.2))
+    mat = example_material()
     obj.data.materials.append(mat)
     scenes.sun((-0.55, -1.0, 0.6))
     scenes.camera((0, -6, 1))
