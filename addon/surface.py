@@ -17,6 +17,7 @@ import numpy as np
 
 from .blender import images, textures
 from .blender import scene as read
+from .blender.library import unwritable
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.models import MODELS, Surface
@@ -147,15 +148,18 @@ class Stopwatch:
 
 
 def require_viewer(obj, lighting: SceneLighting, materials, face_rows) -> None:
-    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0."""
-    if lighting.lighting.viewer is None and lighting.lighting.needs_viewer(materials, face_rows):
+    """A specular term needs ``V``: refuse a bake without a camera when a face has ks > 0 under a light."""
+    own = lighting.for_object(obj)  # the lights that light it (light linking)
+    if own.viewer is None and own.needs_viewer(materials, face_rows):
         no_material = all(slot.material is None for slot in obj.material_slots)
         raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name, no_material))
 
 
 def check_writable(obj) -> None:
-    if read.is_linked(obj):
-        raise BakeError(f"'{obj.name}' is linked from a library and cannot be written to; make it local first")
+    """Refuse a mesh whose edits would not be saved: linked, or a library override."""
+    problem = unwritable(obj)
+    if problem:
+        raise BakeError(problem)
 
 
 def check_single_users(objects: list, what: str) -> None:
@@ -280,7 +284,7 @@ def prepare_surface(
     else:
         materials = arrays.materials
     surface = Surface(
-        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        shaded, materials, inputs.lighting.for_object(obj), normals, triangle_corners, triangle_face, faces, surface_textures,
         options.shading_tolerance,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
