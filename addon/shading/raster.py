@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import FloatArray, IntArray
-from .parallel import map_chunks
+from .parallel import chunk_slices, map_chunks
 
 SUBPIXEL = 256  # fixed-point steps per texel: coverage is exact at this precision
 HALF = SUBPIXEL // 2
@@ -29,6 +29,8 @@ CANDIDATES = 1 << 18
 # Triangles per chunk of the per-triangle set-up (edge functions, barycentric maps, boxes):
 # its few dozen temporaries of this many numbers stay in cache.
 SETUP_TRIANGLES = 1 << 14
+LAYOUT_TEXELS = 1 << 15
+SPAN_ROWS = 1 << 13
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +83,7 @@ class UVRaster:
             clockwise = area2 < 0
             for f in (fx, fy):
                 f[1], f[2] = np.where(clockwise, f[2], f[1]), np.where(clockwise, f[1], f[2])
+            fx, fy = _rising_edge_first(fx, fy)
             for table, values in zip(self._float_edges, _float_edge_terms(*_edge_functions(fx, fy)), strict=True):
                 table[:, part] = values
             with np.errstate(over="ignore", invalid="ignore"):  # zero-area ones overflow; they have no rows
@@ -115,8 +118,11 @@ class UVRaster:
         with long spans split the block further); chunks with no texel are left out."""
         owner, row, column_lo, column_hi = self._rows
         tri, j = owner[block], row[block]
-        lo, hi = self._spans(tri, j, column_lo[block], column_hi[block])
-        counts = np.maximum(hi - lo + 1, 0)
+        counts = np.empty(len(tri), np.int64)
+        lo = np.empty(len(tri), np.int64)
+        for part in chunk_slices(len(tri), SPAN_ROWS):
+            lo[part], hi = self._spans(tri[part], j[part], column_lo[block][part], column_hi[block][part])
+            np.maximum(hi - lo[part] + 1, 0, out=counts[part])
         ends = np.cumsum(counts)
         first, out = 0, []
         while first < len(counts):
@@ -146,17 +152,24 @@ class UVRaster:
         integer lies at least 1/|slope| > 2^-31 from one, far more than t's rounding error
         (< 2^-38 for |t| < 2^14), so ceil and floor land where exact arithmetic would. A
         flat edge (slope 0) gives t = −inf when it holds (no bound) and +inf when it fails
-        (an empty row); edges that bound the other side carry NaN, which fmax/fmin ignore.
+        (an empty row); 0/0 gives NaN, which fmax/fmin ignore, as they ignore the NaN that
+        edge 1 carries where it bounds the other side. Edges 0 and 2 need no such mask: the
+        set-up rotates each triangle's corners so that edge 0 rises and edge 2 falls
+        (:func:`_rising_edge_first`): 11 gathers a row instead of 15, and the same spans.
         """
         py = (j * SUBPIXEL + HALF).astype(np.float64)
         lo, hi = column_lo.astype(np.float64), column_hi.astype(np.float64)
-        slope, offset0, b, lower, upper = self._float_edges
+        negated_slope, offset0, b, lower, upper = self._float_edges
+
+        def t(e: int) -> np.ndarray:  # −(offset0 + b·py)/slope, the same number as (offset0 + b·py)/(−slope)
+            return (np.take(offset0[e], tri) + np.take(b[e], tri) * py) / np.take(negated_slope[e], tri)
+
         with np.errstate(divide="ignore", invalid="ignore"):
-            for e in range(3):
-                take = [np.take(values[e], tri) for values in (slope, offset0, b, lower, upper)]
-                t = -(take[1] + take[2] * py) / take[0]
-                lo = np.fmax(lo, np.ceil(t) + take[3])
-                hi = np.fmin(hi, np.floor(t) + take[4])
+            lo = np.fmax(lo, np.ceil(t(0)))  # edge 0 rises (or is flat): a lower bound
+            hi = np.fmin(hi, np.floor(t(2)))  # edge 2 falls: an upper bound
+            t1 = t(1)
+            lo = np.fmax(lo, np.ceil(t1) + np.take(lower[1], tri))
+            hi = np.fmin(hi, np.floor(t1) + np.take(upper[1], tri))
         lo = np.minimum(lo, column_hi + 1)  # +inf: an empty row
         return lo.astype(np.int64), hi.astype(np.int64)
 
@@ -167,18 +180,33 @@ class UVRaster:
         per-span value is then gathered through it with ``np.take``, ~1.5× faster than
         repeating each value (measured at 1M texels), and the same numbers.
         """
-        total = int(counts.sum())
-        span = np.repeat(np.arange(len(counts)), counts)
-        step = np.arange(total) - np.take(np.cumsum(counts) - counts, span)
+        ends = np.cumsum(counts)
+        total = int(ends[-1]) if len(ends) else 0
+        starts = ends - counts
         m = [np.take(coefficient, tri) for coefficient in self._affine]  # b1, b2 = affine in (x, y)
         x0, y = lo + 0.5, j + 0.5
         start1 = m[0] * x0 + m[1] * y + m[2]
         start2 = m[3] * x0 + m[4] * y + m[5]
-        b1 = np.take(start1, span) + np.take(m[0], span) * step
-        b2 = np.take(start2, span) + np.take(m[3], span) * step
-        texel = np.take(j * self.width + lo, span) + step
-        bary = np.stack([1.0 - b1 - b2, b1, b2]).T  # (S, 3) view of (3, S): columns contiguous
-        return TexelSamples(texel, np.take(tri, span), bary)
+        first_texel = j * self.width + lo
+        texel, triangle = np.empty(total, np.int64), np.empty(total, np.int64)
+        weights = np.empty((3, total))  # written in place: (S, 3) is its transpose, columns contiguous
+        first = 0
+        while first < len(counts):
+            begin = int(starts[first])
+            stop = max(int(np.searchsorted(ends, begin + LAYOUT_TEXELS, side="right")), first + 1)
+            end = int(ends[stop - 1])
+            if end > begin:
+                span = np.repeat(np.arange(first, stop), counts[first:stop])
+                step = np.arange(begin, end) - np.take(starts, span)
+                steps = step.astype(np.float64)  # what m·step converts it to, once for both
+                b1, b2 = weights[1, begin:end], weights[2, begin:end]
+                np.add(np.take(start1, span), np.take(m[0], span) * steps, out=b1)
+                np.add(np.take(start2, span), np.take(m[3], span) * steps, out=b2)
+                np.subtract(1.0 - b1, b2, out=weights[0, begin:end])
+                np.add(np.take(first_texel, span), step, out=texel[begin:end])
+                np.take(tri, span, out=triangle[begin:end], mode="clip")
+            first = stop
+        return TexelSamples(texel, triangle, weights.T)
 
 
 def _centre_range(f: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -200,6 +228,20 @@ def _plan_rows(ranges: np.ndarray, degenerate: np.ndarray):
     return owner, row, np.take(column_lo, owner), np.take(column_hi, owner)
 
 
+def _rising_edge_first(fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (3, t) counter-clockwise corners rotated so that edge 0 (corner 0→1) rises or is
+    flat (dy ≤ 0: it bounds a row's span from below) and edge 2 (2→0) falls (dy > 0: from
+    above). A triangle with area has both kinds (its edges' dy sum to 0, not all 0), and a
+    rotation keeps the winding and the three directed edges, so coverage is unchanged;
+    :meth:`UVRaster._spans` then masks edge 1 only. (The barycentric maps keep the corners'
+    own order: they are computed from the unrotated UVs.)"""
+    falls = fy[[1, 2, 0]] - fy > 0  # per edge
+    turn = np.where(~falls[0] & falls[2], 0, np.where(~falls[1] & falls[0], 1, 2))
+    count = fx.shape[1]
+    corner = (np.arange(3)[:, None] + turn) % 3 * count + np.arange(count)
+    return np.take(fx, corner), np.take(fy, corner)
+
+
 def _edge_functions(fx: np.ndarray, fy: np.ndarray):
     """Per edge (0→1, 1→2, 2→0) and triangle, (3, T) arrays: E(p) = a·px + b·py + c, exact
     in int64, and a bias of 0 on top-left edges, 1 elsewhere. A centre exactly on an edge
@@ -213,14 +255,16 @@ def _edge_functions(fx: np.ndarray, fy: np.ndarray):
 
 
 def _float_edge_terms(a, b, c, bias):
-    """Per edge and triangle, in float64: slope (a·256), the row-independent part of the
-    offset (a·128 + c − bias), b, and the masks that let only rising (or flat) edges bound
-    a row from below and only falling ones from above (0 where they bound, NaN where not)."""
-    slope = (a * SUBPIXEL).astype(np.float64)
+    """Per edge and triangle, in float64: the negated slope (−a·256), the row-independent
+    part of the offset (a·128 + c − bias), b, and the masks that let only rising (or flat)
+    edges bound a row from below and only falling ones from above (0 where they bound, NaN
+    where not)."""
+    # Negated in float64: a flat edge's −0.0 keeps t's sign (+0 in int64 would flip ±inf).
+    negated_slope = -(a * SUBPIXEL).astype(np.float64)
     offset0 = (a * HALF + c - bias).astype(np.float64)
     lower = np.where(a >= 0, 0.0, np.nan)  # rising or flat
     upper = np.where(a < 0, 0.0, np.nan)  # falling
-    return slope, offset0, b.astype(np.float64), lower, upper
+    return negated_slope, offset0, b.astype(np.float64), lower, upper
 
 
 def _barycentric_maps(x: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
