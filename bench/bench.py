@@ -26,6 +26,9 @@ target (``targets.base.run(targets.image.TARGET, ...)``) stage by stage, and the
 resetting it through /proc/self/clear_refs), and each target's memory estimate beside the
 peak it reaches (``estimates.py``, each case in a fresh process).
 
+The UV raster alone (``uv_raster.py``: this checkout's against an earlier commit's, and
+``raster_boxes.py``: texel boxes against it), pure numpy on the sphere's UVs.
+
 Prints the tables and the targets with PASS/MISS; writes everything to ``out/bench.json``.
 Exits 0 when a target is missed (this is a report, not a test); non-zero only on errors.
 """
@@ -41,8 +44,10 @@ import estimates
 import harness  # first: it points Blender at a throwaway user folder before bpy is imported
 import image
 import live
+import raster_boxes
 import report
 import scene
+import uv_raster
 import vertex
 
 
@@ -56,6 +61,8 @@ def main() -> int:
     results = {label: vertex.bench_mesh(label, side, material, addon) for label, side in vertex.GRIDS.items()}
     live.main(addon, material)  # prints its table now, writes out/bench_live.json
     images = image.bench_images(addon)
+    uv_raster.main([])  # the raster alone, against the commit before its last change: prints, writes out/bench_raster.json
+    raster_boxes.main([])  # texel boxes against the raster: prints
     info = harness.machine(harness.others_cpu_seconds(cpu_before), time.perf_counter() - started)
     goals, image_goals = report.targets(results), report.image_targets(images)
     print(report.format_report(info, results, goals))
