@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import FloatArray, IntArray
-from .parallel import chunk_slices, map_chunks
+from .parallel import map_chunks
 
 SUBPIXEL = 256  # fixed-point steps per texel: coverage is exact at this precision
 HALF = SUBPIXEL // 2
@@ -29,8 +29,11 @@ CANDIDATES = 1 << 18
 # Triangles per chunk of the per-triangle set-up (edge functions, barycentric maps, boxes):
 # its few dozen temporaries of this many numbers stay in cache.
 SETUP_TRIANGLES = 1 << 14
+# Texels laid out per pass, straight into the chunk's arrays: the layout's dozen temporaries
+# (256 KB each) stay in the 1 MiB L2, where passes over a whole chunk (2 MB an array at 2^18
+# texels) miss it and fault fresh pages in (bench/README.md, the raster; 2^13–2^16 measured
+# alike). The spans gained nothing from such pieces (0.97–1.02).
 LAYOUT_TEXELS = 1 << 15
-SPAN_ROWS = 1 << 13
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,11 +121,8 @@ class UVRaster:
         with long spans split the block further); chunks with no texel are left out."""
         owner, row, column_lo, column_hi = self._rows
         tri, j = owner[block], row[block]
-        counts = np.empty(len(tri), np.int64)
-        lo = np.empty(len(tri), np.int64)
-        for part in chunk_slices(len(tri), SPAN_ROWS):
-            lo[part], hi = self._spans(tri[part], j[part], column_lo[block][part], column_hi[block][part])
-            np.maximum(hi - lo[part] + 1, 0, out=counts[part])
+        lo, hi = self._spans(tri, j, column_lo[block], column_hi[block])
+        counts = np.maximum(hi - lo + 1, 0)
         ends = np.cumsum(counts)
         first, out = 0, []
         while first < len(counts):
@@ -154,7 +154,7 @@ class UVRaster:
         flat edge (slope 0) gives t = −inf when it holds (no bound) and +inf when it fails
         (an empty row); 0/0 gives NaN, which fmax/fmin ignore, as they ignore the NaN that
         edge 1 carries where it bounds the other side. Edges 0 and 2 need no such mask: the
-        set-up rotates each triangle's corners so that edge 0 rises and edge 2 falls
+        set-up rotates each triangle's corners so that edge 0 is rising and edge 2 falling
         (:func:`_rising_edge_first`): 11 gathers a row instead of 15, and the same spans.
         """
         py = (j * SUBPIXEL + HALF).astype(np.float64)
@@ -165,8 +165,8 @@ class UVRaster:
             return (np.take(offset0[e], tri) + np.take(b[e], tri) * py) / np.take(negated_slope[e], tri)
 
         with np.errstate(divide="ignore", invalid="ignore"):
-            lo = np.fmax(lo, np.ceil(t(0)))  # edge 0 rises (or is flat): a lower bound
-            hi = np.fmin(hi, np.floor(t(2)))  # edge 2 falls: an upper bound
+            lo = np.fmax(lo, np.ceil(t(0)))  # edge 0 is rising (or flat): a lower bound
+            hi = np.fmin(hi, np.floor(t(2)))  # edge 2 is falling: an upper bound
             t1 = t(1)
             lo = np.fmax(lo, np.ceil(t1) + np.take(lower[1], tri))
             hi = np.fmin(hi, np.floor(t1) + np.take(upper[1], tri))
@@ -178,7 +178,9 @@ class UVRaster:
 
         Each texel's span is found once (one ``np.repeat`` of the span numbers); every
         per-span value is then gathered through it with ``np.take``, ~1.5× faster than
-        repeating each value (measured at 1M texels), and the same numbers.
+        repeating each value (measured at 1M texels), and the same numbers. The texels are
+        laid out :data:`LAYOUT_TEXELS` at a time, whole spans each time, into the arrays
+        the chunk returns; the weights go straight into their (3, S) array.
         """
         ends = np.cumsum(counts)
         total = int(ends[-1]) if len(ends) else 0
@@ -229,12 +231,12 @@ def _plan_rows(ranges: np.ndarray, degenerate: np.ndarray):
 
 
 def _rising_edge_first(fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The (3, t) counter-clockwise corners rotated so that edge 0 (corner 0→1) rises or is
-    flat (dy ≤ 0: it bounds a row's span from below) and edge 2 (2→0) falls (dy > 0: from
-    above). A triangle with area has both kinds (its edges' dy sum to 0, not all 0), and a
-    rotation keeps the winding and the three directed edges, so coverage is unchanged;
-    :meth:`UVRaster._spans` then masks edge 1 only. (The barycentric maps keep the corners'
-    own order: they are computed from the unrotated UVs.)"""
+    """The (3, t) counter-clockwise corners rotated so that edge 0 (corner 0→1) is rising or
+    flat (its edge function grows with the column, a = −dy ≥ 0: it bounds a row's span from
+    below) and edge 2 (2→0) falling (a < 0: from above). A triangle with area has both kinds
+    (its edges' dy sum to 0 and are not all 0); a rotation keeps the winding and the three
+    directed edges, so coverage is unchanged, and :meth:`UVRaster._spans` masks edge 1 only.
+    (The barycentric maps keep the corners' own order: they come from the unrotated UVs.)"""
     falls = fy[[1, 2, 0]] - fy > 0  # per edge
     turn = np.where(~falls[0] & falls[2], 0, np.where(~falls[1] & falls[0], 1, 2))
     count = fx.shape[1]
