@@ -190,7 +190,7 @@ class UVRaster:
         start1 = m[0] * x0 + m[1] * y + m[2]
         start2 = m[3] * x0 + m[4] * y + m[5]
         first_texel = j * self.width + lo
-        texel, triangle = np.empty(total, np.int64), np.empty(total, np.int64)
+        texel, triangle = np.empty(total, first_texel.dtype), np.empty(total, tri.dtype)  # the dtypes np.take gave
         weights = np.empty((3, total))  # written in place: (S, 3) is its transpose, columns contiguous
         first = 0
         while first < len(counts):
