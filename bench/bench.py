@@ -61,8 +61,11 @@ def main() -> int:
     results = {label: vertex.bench_mesh(label, side, material, addon) for label, side in vertex.GRIDS.items()}
     live.main(addon, material)  # prints its table now, writes out/bench_live.json
     images = image.bench_images(addon)
-    uv_raster.main([])  # the raster alone, against the commit before its last change: prints, writes out/bench_raster.json
-    raster_boxes.main([])  # texel boxes against the raster: prints
+    try:  # the raster alone: prints its tables, writes out/bench_raster.json
+        uv_raster.main([])
+        raster_boxes.main([])
+    except SystemExit as stop:  # no git history for the earlier raster, say: the rest of the report still stands
+        print(f"bench: raster comparison skipped: {stop}")
     info = harness.machine(harness.others_cpu_seconds(cpu_before), time.perf_counter() - started)
     goals, image_goals = report.targets(results), report.image_targets(images)
     print(report.format_report(info, results, goals))
