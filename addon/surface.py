@@ -17,10 +17,11 @@ import numpy as np
 
 from .blender import images, textures
 from .blender import scene as read
+from .blender.library import unwritable
 from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.color import luminance
-from .shading.equation import TERM_IDS, Outputs
+from .shading.equation import TERM_IDS, Outputs, needs_viewer
 from .shading.equation import term as term_entry
 from .shading.models import MODELS, Surface
 from .shading.normals import (
@@ -197,22 +198,26 @@ class Stopwatch:
 
 def check_viewer(obj, lighting: SceneLighting, outputs: Outputs, arrays: read.ObjectArrays | None = None) -> None:
     """A specular term needs ``V``: refuse a bake without a camera when it holds the specular
-    term and a face has ks > 0 under a light. The faces' materials come from ``arrays`` when
-    the mesh was read already, else from the object's material slots (no mesh arrays read)."""
-    if "SPECULAR" not in outputs or lighting.lighting.viewer is not None:
+    term and a face has ks > 0 under a light that lights the object (light linking). The
+    faces' materials come from ``arrays`` when the mesh was read already, else from the
+    object's material slots (no mesh arrays read)."""
+    own = lighting.for_object(obj)  # the lights that light it (light linking)
+    if own.viewer is not None:
         return
     if arrays is not None:
         materials, rows = arrays.materials, arrays.mesh.face_material
     else:
         materials, rows = read.read_materials(obj, read.face_material_indices(obj.data))
-    if lighting.lighting.needs_viewer(materials, rows):
+    if needs_viewer(outputs, materials, rows, own):
         no_material = all(slot.material is None for slot in obj.material_slots)
         raise BakeError(specular_viewer_error(lighting.viewer_problem or "The scene has no camera", obj.name, no_material))
 
 
 def check_writable(obj) -> None:
-    if read.is_linked(obj):
-        raise BakeError(f"'{obj.name}' is linked from a library and cannot be written to; make it local first")
+    """Refuse a mesh whose edits would not be saved: linked, or a library override."""
+    problem = unwritable(obj)
+    if problem:
+        raise BakeError(problem)
 
 
 def check_single_users(objects: list, what: str) -> None:
@@ -331,7 +336,7 @@ def prepare_surface(
     else:
         materials = arrays.materials
     surface = Surface(
-        shaded, materials, inputs.lighting.lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        shaded, materials, inputs.lighting.for_object(obj), normals, triangle_corners, triangle_face, faces, surface_textures,
         options.shading_tolerance, options.outputs,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))

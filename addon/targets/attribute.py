@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blender import gltf, write
 from ..blender import scene as read
-from ..blender import write
 from ..errors import BakeError
 from ..shading.color import byte_cost
 from ..shading.models import MODELS
@@ -62,6 +62,7 @@ class AttributeBake:
     results: list[AttributeResult]
     failures: list[str]
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
+    above_one: tuple[int, int, float] | None = None  # FLOAT_COLOR: (values above 1, values, largest)
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,7 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> ShadedObject
     evaluated = read.evaluated_mesh(obj, inputs.depsgraph)
     check_not_instances(obj, inputs.depsgraph, evaluated)
     if not read.same_topology(obj, evaluated):
-        raise BakeError(
-            f"A modifier of '{obj.name}' changes its topology, so its vertex colours cannot hold the "
-            "bake: apply it or bake to an image"
-        )
+        raise BakeError(read.topology_error(obj))
     clock.lap("checks")
     model = MODELS[options.model]
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, clock=clock, mesh=evaluated)
@@ -134,9 +132,11 @@ def commit(shaded: list[ShadedObject], options: AttributeOptions) -> AttributeBa
         for attribute in (a for each in staged for a in each):
             attribute.discard()
         raise
-    cost = None
+    cost = bright = None
     if options.color_type == "BYTE_COLOR":
         cost = byte_cost(np.concatenate([c for item in shaded for c in item.colors]))
+    else:
+        bright = gltf.values_above_one([c for item in shaded for c in item.colors])
     results = []
     for item, attributes in zip(shaded, staged, strict=True):
         written = tuple(attribute.commit().name for attribute in attributes)
@@ -145,7 +145,7 @@ def commit(shaded: list[ShadedObject], options: AttributeOptions) -> AttributeBa
         item.clock.lap("write")
         results.append(AttributeResult(item.obj.name, written[0], item.domain, len(item.colors[0]), item.clock.stages,
                                        item.notes, written))
-    return AttributeBake(results, [], cost)
+    return AttributeBake(results, [], cost, bright)
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
@@ -189,6 +189,13 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
             "the vertices); bake to an image for per-pixel shading"
         )
     lines.append(("INFO", text))
+    if bake.above_one is not None and bake.above_one[0]:
+        above, total, top = bake.above_one
+        lines.append(("WARNING", (
+            f"{above:,} of {total:,} values of '{baked[0].attribute}' are above 1 (up to {top:.3g}): the float "
+            "attribute keeps them, but the screen and engines show 1 there, and a glTF export clamps them to 1 "
+            "(glTF holds vertex colours in 0–1); lower the lights or ks, or set Scale below 1, to keep the highlights"
+        )))
     return lines
 
 

@@ -286,8 +286,9 @@ def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> 
             if image.name in inputs.images:  # read as a texture by this bake (keyed by name_full: a local image's name)
                 notes.append(f"'{image.name}' is a texture this bake read Od from: it now holds the lit result, which "
                              "the next bake would read as Od (bake into another image to keep the texture)")
-        if not baked[0]:
-            raise BakeError(f"The UVs of {', '.join(repr(o.name) for o in group.members)} cover no texel of any UDIM tile")
+        if not covered:  # an empty image is no bake: say why, before anything is written
+            raise BakeError(images.no_texel_error(group.members, inputs.depsgraph, options.uv_map, (width, height),
+                                                  any(image.tiled for image in group.images)))
         clock.lap("margin")
         shaded.append(ShadedGroup(group, baked, covered, grown, degenerate, overlapped, clock,
                                   tuple(dict.fromkeys(notes)), fallback))

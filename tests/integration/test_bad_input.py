@@ -6,6 +6,7 @@ import pytest
 
 import scenes
 import state
+from fresh import in_fresh_process
 from scenes import colors, select_only
 
 
@@ -79,7 +80,7 @@ def test_a_modifier_that_changes_topology_is_refused_for_vertex_colours():
     sphere.data.color_attributes.new("Gouraud", "BYTE_COLOR", "CORNER")  # an old bake it must not replace
     select_only(sphere)
     before = state.snapshot()
-    with pytest.raises(RuntimeError, match="apply it or bake to an image"):
+    with pytest.raises(RuntimeError, match="The modifier .Subdivision. .Subdivision Surface. of .Sphere. changes its topology.*: apply it .*or bake to an image"):
         bake()
     assert state.snapshot() == before
 
@@ -112,3 +113,144 @@ def test_linked_library_data_is_refused(tmp_path):
         bake()
     with pytest.raises(RuntimeError, match="linked from a library"):
         bpy.ops.shading_models.recompute_normals()
+
+
+# --- messages that tell the truth, on a saved file in a fresh process --------------------------
+
+# Each named bake in a fresh process: (result or error, the reports, whether a traceback was
+# printed); with ``values["disable_cycles"]`` the Cycles add-on is disabled first.
+MESSAGES = """
+import io, contextlib
+if values.get("disable_cycles"):
+    assert bpy.ops.preferences.addon_disable(module="cycles") == {"FINISHED"}
+out = {}
+for name, options in values["bakes"].items():
+    obj = bpy.data.objects[name]
+    select_only(obj)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            outcome = sorted(bpy.ops.shading_models.bake(**options))
+        except RuntimeError as error:
+            outcome = str(error)
+    out[name] = {"outcome": outcome, "log": stdout.getvalue(), "traceback": "Traceback" in stderr.getvalue()}
+result(out)
+"""
+
+
+def test_messages_name_the_modifier_the_muted_bsdf_and_the_disabled_cycles_add_on(tmp_path, extension):
+    """An artist's file: a rigged body with a Subdivision Surface after its Armature, a
+    statue whose Principled BSDF is muted, a painted prop whose Diffuse Source is Cycles
+    Albedo. The topology error names the Subdivision modifier (not the Armature); the muted
+    BSDF is said to be muted (Cycles renders it black), not "not a Principled BSDF"; with
+    the Cycles add-on disabled the albedo bake says so and how to fix it, with no traceback
+    (before: a TypeError about the render engine enum, and its traceback)."""
+    body = scenes.uv_sphere("Rig Body", segments=8, rings=4)
+    rig = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+    bpy.context.scene.collection.objects.link(rig)
+    body.modifiers.new("Armature", "ARMATURE").object = rig
+    body.modifiers.new("Subdivision", "SUBSURF")
+    statue = scenes.uv_sphere("Statue", segments=8, rings=4, location=(3, 0, 0))
+    stone = scenes.material("Stone")
+    if stone.node_tree is None:  # Blender 4.5 makes new materials without nodes
+        stone.use_nodes = True
+    stone.node_tree.nodes["Principled BSDF"].mute = True
+    statue.data.materials.append(stone)
+    prop = scenes.uv_sphere("Prop", segments=8, rings=4, location=(-3, 0, 0))
+    paint = scenes.material("Paint", diffuse_source="CYCLES_ALBEDO")
+    if paint.node_tree is None:
+        paint.use_nodes = True
+    prop.data.materials.append(paint)
+    scenes.sun()
+    scenes.camera()
+    path = tmp_path / "messages.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    got = in_fresh_process(extension, path, MESSAGES, bakes={"Rig Body": {}, "Statue": {}})
+    topology = got["Rig Body"]["outcome"]
+    assert "The modifier 'Subdivision' (Subdivision Surface) of 'Rig Body' changes its topology" in topology, topology
+    assert "Armature" not in topology and "apply it" in topology
+    statue_log = got["Statue"]["log"]
+    assert got["Statue"]["outcome"] == ["FINISHED"]
+    assert "its Principled BSDF 'Principled BSDF' is muted, which Cycles renders black" in statue_log, statue_log
+    assert "not a Principled BSDF" not in statue_log
+    got = in_fresh_process(extension, path, MESSAGES, bakes={"Prop": {}}, disable_cycles=True)["Prop"]
+    assert "the Cycles Render Engine add-on is disabled: enable it (Edit → Preferences → Add-ons)" in got["outcome"], got
+    assert not got["traceback"]
+
+
+# Each case in a fresh process: select the object, bake (its options), then run the
+# advice's code (as an artist would follow it) and bake again; the outcomes, and the texels
+# the second bake covered (the image's alpha).
+FOLLOW_THE_ADVICE = """
+out = {}
+for name, case in values["cases"].items():
+    obj = bpy.data.objects[name]
+    select_only(obj)
+    try:
+        first = sorted(bpy.ops.shading_models.bake(target="IMAGE", resolution=64, name=name, **case["options"]))
+    except RuntimeError as error:
+        first = str(error)
+    made = name in bpy.data.images
+    exec(case["advice"], {"bpy": bpy, "np": np, "obj": obj, "case": case})
+    second = sorted(bpy.ops.shading_models.bake(target="IMAGE", resolution=64, name=name, **case["then"]))
+    image = bpy.data.images[name]
+    alpha = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(alpha)
+    out[name] = {"first": first, "second": second, "covered": int((alpha[3::4] > 0).sum()), "made": made}
+result(out)
+"""
+
+SET_UVS = """
+layer = obj.data.uv_layers["UVMap"]
+uv = np.empty(len(layer.data) * 2, np.float32)
+layer.data.foreach_get("uv", uv)
+uv = uv.reshape(-1, 2)
+"""
+
+
+def test_a_bake_that_covers_no_texel_is_an_error_whose_advice_works(tmp_path, extension):
+    """UVs collapsed to a point (an unwrapped import), UVs all past the UDIM tiles, UVs all
+    outside 0–1 for an ordinary image, and UV islands smaller than a texel: each bake covered
+    no texel and said FINISHED with an empty image; now each is an error, nothing is made,
+    and doing what the message says (unwrap; move the UVs into the tiles; turn on UDIM;
+    scale the islands up) gives a bake that covers texels."""
+    rng = np.random.default_rng(2)
+    shapes = {
+        "Collapsed": lambda uv: np.full_like(uv, 0.3),
+        "Past Tiles": lambda uv: uv * 0.5 - (0.7, 0.0),
+        "Outside": lambda uv: uv * 0.5 + (1.2, 0.1),
+        "Specks": lambda uv: 0.5 + (uv - 0.5) * 1e-3 + rng.uniform(0, 1e-5, uv.shape),
+    }
+    for index, (name, shape) in enumerate(shapes.items()):
+        plane = scenes.uv_plane(name, cuts=2)
+        plane.location.x = 3 * index
+        layer = plane.data.uv_layers["UVMap"]
+        uv = np.empty(len(layer.data) * 2, np.float32)
+        layer.data.foreach_get("uv", uv)
+        layer.data.foreach_set("uv", np.asarray(shape(uv.reshape(-1, 2)), np.float32).ravel())
+    scenes.sun()
+    scenes.camera()
+    path = tmp_path / "uvs.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    unwrap = "bpy.ops.object.mode_set(mode='EDIT')\nbpy.ops.mesh.select_all(action='SELECT')\n" \
+             "bpy.ops.uv.unwrap()\nbpy.ops.object.mode_set(mode='OBJECT')\n"
+    cases = {
+        "Collapsed": {"options": {}, "then": {}, "advice": unwrap},
+        "Past Tiles": {"options": {"udim": True}, "then": {"udim": True},
+                       "advice": SET_UVS + "layer.data.foreach_set('uv', (uv + (1.0, 0.0)).ravel())\n"},
+        "Outside": {"options": {}, "then": {"udim": True}, "advice": ""},
+        "Specks": {"options": {}, "then": {},
+                   "advice": SET_UVS + "layer.data.foreach_set('uv', (0.5 + (uv - 0.5) * 900).ravel())\n"},
+    }
+    got = in_fresh_process(extension, path, FOLLOW_THE_ADVICE, cases=cases)
+    messages = {
+        "Collapsed": "the UV map of 'Collapsed' has no area (every UV triangle is a point or a line): unwrap it",
+        "Past Tiles": "the UVs of 'Past Tiles' lie outside every UDIM tile (the tiles hold 0 ≤ u < 10, v ≥ 0): move them",
+        "Outside": "the UVs of 'Outside' lie outside 0–1, the only UV tile an ordinary image holds: turn on UDIM",
+        "Specks": "the UV triangles of 'Specks' are too small to hold the centre of a texel of the 64×64 image",
+    }
+    for name, expected in messages.items():
+        first = got[name]["first"]
+        assert isinstance(first, str) and f"The bake covers no texel: {expected}" in first, (name, first)
+        assert not got[name]["made"], f"{name}: the failed bake made no image"
+        assert got[name]["second"] == ["FINISHED"] and got[name]["covered"] > 0, (name, got[name])
