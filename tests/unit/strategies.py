@@ -2,8 +2,11 @@
 
 Profiles, chosen with the environment variable ``HYPOTHESIS_PROFILE`` (default ``ci``):
 
-- ``ci``: the examples ``make test`` runs, sized to keep tests/unit within ~30 s on two cores;
-- ``nightly``: 20× as many (``make fuzz``);
+- ``ci``: the examples ``make test`` runs, sized to keep tests/unit within ~30 s on two cores,
+  derandomised: the same examples every run, so what they catch does not come and go
+  between runs (a new example set needs a change here or in the strategies);
+- ``nightly``: 20× as many, random (``make fuzz``: it explores; a failure prints the blob
+  that reproduces it);
 - ``dev``: a handful, for editing the tests.
 
 Nothing here needs a conftest: importing this module registers and loads the profile.
@@ -25,6 +28,7 @@ from addon.shading.mesh import MeshArrays
 from addon.shading.normals import vertex_normals
 from addon.shading.raster import SUBPIXEL
 from addon.shading.specular import SPECULAR_IDS
+from geometry import mesh_of
 
 # --- profiles -----------------------------------------------------------------------------
 
@@ -32,7 +36,7 @@ CI_EXAMPLES = 100
 NIGHTLY_FACTOR = 20
 
 _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large], print_blob=True)
-settings.register_profile("ci", max_examples=CI_EXAMPLES, **_common)
+settings.register_profile("ci", max_examples=CI_EXAMPLES, derandomize=True, **_common)
 settings.register_profile("nightly", max_examples=CI_EXAMPLES * NIGHTLY_FACTOR, **_common)
 settings.register_profile("dev", max_examples=10, **_common)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
@@ -105,7 +109,7 @@ class Scene:
     scale: float
 
     def mesh(self) -> MeshArrays:
-        mesh = MeshArrays.from_faces(self.positions, list(self.faces), self.face_material, self.mesh_normals)
+        mesh = mesh_of(self.positions, list(self.faces), self.face_material, self.mesh_normals)
         return replace(mesh, mirrored=self.mirrored) if self.mirrored else mesh
 
     def vertex_normals(self, mesh: MeshArrays) -> np.ndarray | None:

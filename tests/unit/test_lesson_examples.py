@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from addon.shading.taylor import evaluate, taylor_coefficients
+from addon.shading.taylor import evaluate
+from geometry import taylor_coefficients
 
 L = np.array([2.0, 1.0, 2.0]) / 3.0
 FIRST = np.eye(3)  # N0, N1, N2 of the face P0 P1 P2

@@ -15,6 +15,7 @@ from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, 
 from addon.shading.materials import Material, Materials, SampleMaterials
 from addon.shading.specular import SPECULAR_IDS, SPECULAR_MODELS, specular_index
 from addon.shading.taylor import FastPhong
+from registry_checks import check_lobe
 
 rng = np.random.default_rng(1975)
 
@@ -231,3 +232,11 @@ def test_a_viewer_is_needed_only_for_a_shiny_row_in_use_under_a_light():
     )
     with pytest.raises(ValueError, match="viewer"):
         illuminate(sample, table.at([0, 1]), lit)
+
+
+# --- each entry's lobe, as its consumers use it ---------------------------------------------
+
+
+@pytest.mark.parametrize("model_id", SPECULAR_IDS)
+def test_each_models_lobe_and_its_bound_as_their_consumers_use_them(model_id):
+    check_lobe(SPECULAR_MODELS[specular_index(model_id)])
