@@ -106,6 +106,18 @@ def draw_live(layout, scene) -> None:
         layout.label(text=live.message(), icon="ERROR")
 
 
+def draw_rays(layout, settings) -> None:
+    """Shadows and ambient occlusion, and AO's samples and distance where they count (A
+    multiplies the ambient term, or the Occlusion term bakes it)."""
+    column = layout.column(heading="Rays")
+    column.prop(settings, "shadows")
+    column.prop(settings, "ambient_occlusion")
+    sub = column.column()
+    sub.active = settings.ambient_occlusion or "OCCLUSION" in settings.terms
+    sub.prop(settings, "ao_samples")
+    sub.prop(settings, "ao_distance")
+
+
 class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
     bl_label = "Shading Models"
     bl_space_type = "VIEW_3D"
@@ -125,6 +137,7 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         layout.prop(settings, "terms")
         layout.prop(settings, "split_terms")
         layout.prop(settings, "scale")
+        draw_rays(layout, settings)
         if settings.model == "FAST_PHONG":
             layout.prop(settings, "fast_phong_tolerance", text="Tolerance")
         layout.prop(settings, "preview_material")

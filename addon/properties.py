@@ -127,8 +127,9 @@ def terms_property():
     return EnumProperty(
         name="Terms",
         description=(
-            "The terms of the illumination equation the bake holds, added up (all three: the full illumination; "
-            "only the diffuse and ambient terms need no camera)"
+            "The terms of the illumination equation the bake holds, added up (Ambient, Diffuse and Specular: the full "
+            "illumination; only the diffuse and ambient terms need no camera). Occlusion is ambient occlusion's A "
+            "itself, baked on its own, split or packed into a channel"
         ),
         items=TERM_ITEMS, options={"ENUM_FLAG"}, default=set(_default("terms")),
     )
@@ -142,6 +143,48 @@ def split_terms_property():
             "shading pass: they add up to the sum within float rounding"
         ),
         default=_default("split_terms"),
+    )
+
+
+def shadows_property():
+    return BoolProperty(
+        name="Shadows",
+        description=(
+            "Each light's share is 0 where the way to it is blocked (FvDFH eq. 16.24's shadow factor): by the meshes "
+            "Cycles renders with their Shadow ray visibility on, its light linking's blockers, unless the light's Cast "
+            "Shadow is off. Hard shadows: a light's radius, a sun's angle are ignored"
+        ),
+        default=_default("shadows"),
+    )
+
+
+def ambient_occlusion_property():
+    return BoolProperty(
+        name="Ambient Occlusion",
+        description=(
+            "Multiply the ambient term by A, the unoccluded share of the hemisphere about the normal (cosine-weighted, "
+            "within AO Distance): corners and creases get less ambient light. The Occlusion term bakes A itself"
+        ),
+        default=_default("ambient_occlusion"),
+    )
+
+
+def ao_samples_property():
+    return IntProperty(
+        name="AO Samples",
+        description=(
+            "Rays of ambient occlusion about each normal: a fixed set of twice as many directions over the sphere, "
+            "the same for every point (the same bake twice is the same); more is smoother and slower"
+        ),
+        default=_default("ao_samples"), min=1, max=1024, soft_max=256,
+    )
+
+
+def ao_distance_property():
+    return FloatProperty(
+        name="AO Distance",
+        description="How far an occluder can be along a ray of ambient occlusion and still occlude (scene units)",
+        default=_default("ao_distance"), min=1e-6, soft_min=0.01, soft_max=10.0, subtype="DISTANCE", unit="LENGTH",
     )
 
 
@@ -294,6 +337,10 @@ class ShadingModelsScene(bpy.types.PropertyGroup):
     color_type: live_input(color_type_property())
     terms: live_input(terms_property())
     split_terms: live_input(split_terms_property())
+    shadows: live_input(shadows_property())
+    ambient_occlusion: live_input(ambient_occlusion_property())
+    ao_samples: live_input(ao_samples_property())
+    ao_distance: live_input(ao_distance_property())
     preview_material: BoolProperty(
         name="Preview Material", description="Show the bake in Material Preview and renders through an emission material",
         default=option_default(AttributeOptions, "preview_material"),

@@ -17,12 +17,14 @@ import numpy as np
 
 from .blender import images, textures
 from .blender import scene as read
+from .blender.casters import SceneCasters, radius_note, read_casters
 from .blender.library import unwritable
-from .blender.lights import SceneLighting, read_lighting, specular_viewer_error
+from .blender.lights import LightLinks, LightShadow, SceneLighting, read_lighting, specular_viewer_error
 from .errors import BakeError
 from .shading.color import luminance
-from .shading.equation import TERM_IDS, Outputs, needs_viewer
+from .shading.equation import EQUATION_TERMS, TERM_IDS, Outputs, needs_viewer
 from .shading.equation import term as term_entry
+from .shading.lighting import Lighting
 from .shading.models import MODELS, Surface
 from .shading.normals import (
     WEIGHTINGS,
@@ -33,8 +35,10 @@ from .shading.normals import (
     vertex_normals,
 )
 from .shading.taylor_error import FAST_PHONG_TOLERANCE
+from .shading.visibility import CastFactors, Occlusion
 
 NORMAL_SOURCES = ("FACE_AVERAGE", "MESH")
+MAX_AO_SAMPLES = 1024
 
 
 def _check_choice(value: str, allowed, what: str) -> None:
@@ -84,8 +88,13 @@ class NormalOptions:
     # could exceed it is shaded by exact Phong (spec, "Fast Phong is error-bounded").
     fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
     # The terms of the equation a bake holds (spec, "Beyond the notes"): added up, or one output each.
-    terms: tuple[str, ...] = TERM_IDS
+    terms: tuple[str, ...] = EQUATION_TERMS
     split_terms: bool = False
+    # Shadows (V_l) and ambient occlusion (A) by ray casting (spec, "Beyond the notes"): off, as in the notes.
+    shadows: bool = False
+    ambient_occlusion: bool = False
+    ao_samples: int = 16  # rays about N (2·ao_samples fixed directions over the sphere)
+    ao_distance: float = 1.0  # scene units: an occluder farther than this along a ray does not occlude
 
     def __post_init__(self) -> None:
         _check_choice(self.normal_source, NORMAL_SOURCES, "normal source")
@@ -99,6 +108,18 @@ class NormalOptions:
             raise BakeError(f"threads {self.threads} must be 0 (every core) or a number of threads")
         if not self.fast_phong_tolerance >= 0.0:  # NaN too
             raise BakeError(f"fast Phong tolerance {self.fast_phong_tolerance} must be a number of 0 or more")
+        object.__setattr__(self, "ao_samples", int(self.ao_samples))
+        if not 1 <= self.ao_samples <= MAX_AO_SAMPLES:
+            raise BakeError(f"AO Samples {self.ao_samples} must be between 1 and {MAX_AO_SAMPLES}")
+        if not (np.isfinite(self.ao_distance) and self.ao_distance > 0.0):
+            raise BakeError(f"AO Distance {self.ao_distance} must be a distance above 0")
+        try:
+            self.outputs  # noqa: B018  (the groups of terms are checked where they are made)
+        except ValueError:
+            raise BakeError(
+                "Occlusion is ambient occlusion's A itself, not a part of the illumination: bake it on its own, "
+                "with Split Terms on, or packed into an image channel"
+            ) from None
 
     @property
     def shading_tolerance(self) -> float:
@@ -109,6 +130,12 @@ class NormalOptions:
     def outputs(self) -> Outputs:
         """The groups of terms the shading pass returns."""
         return Outputs.choose(self.terms, self.split_terms)
+
+    @property
+    def casts_rays(self) -> bool:
+        """The bake needs the scene's occluders: shadows, or ``A`` (multiplying the ambient
+        term, or as the Occlusion term)."""
+        return self.shadows or self.ambient_occlusion or "OCCLUSION" in self.outputs
 
     @property
     def written(self) -> tuple[Output, ...]:
@@ -153,12 +180,21 @@ class Inputs:
     scene: object
     lighting: SceneLighting
     images: dict = field(default_factory=dict)  # image name → its pixels, read once per bake
+    view_layer: object = None
+    casters: SceneCasters | None = None  # the shadow-casting triangles, read when a bake first needs them
+
+    def scene_casters(self) -> SceneCasters:
+        """The scene's shadow-casting triangles (read once per bake; call on the main thread)."""
+        if self.casters is None:
+            self.casters = read_casters(self.scene, self.view_layer, self.depsgraph)
+        return self.casters
 
 
 def gather(context, objects: list) -> Inputs:
     """The inputs of a bake of ``objects`` in ``context`` (call in object mode)."""
     depsgraph = context.evaluated_depsgraph_get()
-    return Inputs(objects, depsgraph, context.scene, read_lighting(context.scene, context.view_layer, depsgraph))
+    lighting = read_lighting(context.scene, context.view_layer, depsgraph)
+    return Inputs(objects, depsgraph, context.scene, lighting, view_layer=context.view_layer)
 
 
 def mesh_objects(objects) -> tuple[list, list]:
@@ -335,11 +371,44 @@ def prepare_surface(
         materials, surface_textures = arrays.materials.light_only(), None
     else:
         materials = arrays.materials
+    lighting = inputs.lighting.for_object(obj)
+    given = None
+    if options.casts_rays:
+        given, ray_notes = cast_factors(inputs, options, lighting)
+        notes = [*notes, *ray_notes]
+        clock.lap("shadow set-up")
     surface = Surface(
-        shaded, materials, inputs.lighting.for_object(obj), normals, triangle_corners, triangle_face, faces, surface_textures,
-        options.shading_tolerance, options.outputs,
+        shaded, materials, lighting, normals, triangle_corners, triangle_face, faces, surface_textures,
+        options.shading_tolerance, options.outputs, given,
     )
     return ObjectSurface(obj, mesh, arrays, surface, tuple(notes))
+
+
+def cast_factors(inputs: Inputs, options: NormalOptions, lighting: Lighting) -> tuple[CastFactors, list[str]]:
+    """Shadows' and ambient occlusion's factors for a surface lit by ``lighting`` (the
+    object's own lights), and the notes for the report: the scene's occluders, each light's
+    ray family (its blockers, its own Cast Shadow), the light sizes hard shadows ignore."""
+    casters = inputs.scene_casters()
+    scene = inputs.lighting
+    index = {id(light): i for i, light in enumerate(scene.lighting.lights)}
+    own = [index[id(light)] for light in lighting.lights]
+
+    def setting(values: list, i: int, default):
+        return values[i] if i < len(values) else default
+
+    shadows = [setting(scene.shadows, i, LightShadow()) for i in own]
+    casting = [options.shadows and shadow.casts for shadow in shadows]
+    families = tuple(casters.family(i, light, setting(scene.links, i, LightLinks()), on)
+                     for i, light, on in zip(own, lighting.lights, casting, strict=True))
+    occlusion = None
+    if options.ambient_occlusion or "OCCLUSION" in options.outputs:
+        occlusion = Occlusion(casters.occluders, options.ao_samples, options.ao_distance, options.ambient_occlusion,
+                              "OCCLUSION" in options.outputs)
+    notes = list(casters.notes)
+    note = radius_note([setting(scene.light_names, i, "light") for i in own], shadows, casting)
+    if note:
+        notes.append(note)
+    return CastFactors(lighting, families, occlusion, casters.occluders), notes
 
 
 def bake_notes(prepared: list[ObjectSurface]) -> tuple[str, ...]:

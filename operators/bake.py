@@ -52,6 +52,10 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     color_type: properties.color_type_property()
     terms: properties.terms_property()
     split_terms: properties.split_terms_property()
+    shadows: properties.shadows_property()
+    ambient_occlusion: properties.ambient_occlusion_property()
+    ao_samples: properties.ao_samples_property()
+    ao_distance: properties.ao_distance_property()
     preview_material: BoolProperty(
         name="Preview Material",
         description=(

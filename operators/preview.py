@@ -46,6 +46,10 @@ class SHADING_MODELS_OT_preview(bpy.types.Operator):
     fast_phong_tolerance: properties.fast_phong_tolerance_property()
     terms: properties.terms_property()
     split_terms: properties.split_terms_property()
+    shadows: properties.shadows_property()
+    ambient_occlusion: properties.ambient_occlusion_property()
+    ao_samples: properties.ao_samples_property()
+    ao_distance: properties.ao_distance_property()
     filepath: properties.file_property("Also save the sheet here (.exr, .png, .tif; '//' is relative to the .blend)")
 
     @classmethod

@@ -77,6 +77,28 @@ class LightLinks:
         return self.blockers is None or obj in self.blockers
 
 
+@dataclass(frozen=True)
+class LightShadow:
+    """What of one light's own settings shadows read: ``casts`` (the light's Cast Shadow,
+    ``use_shadow``) and ``radius``, the size that softens its shadow in Cycles (a point or
+    spot light's radius, a sun's angle in radians, an area light's larger side), which the
+    add-on's hard shadows ignore."""
+
+    casts: bool = True
+    radius: float = 0.0
+    what: str = "radius"  # "radius", "angle", "size": how the bake's note names it
+
+
+def light_shadow(data) -> LightShadow:
+    """:class:`LightShadow` of a light's (evaluated) data."""
+    if data.type == "SUN":
+        return LightShadow(bool(data.use_shadow), float(data.angle), "angle")
+    if data.type == "AREA":
+        size = max(data.size, data.size_y) if data.shape in ("RECTANGLE", "ELLIPSE") else data.size
+        return LightShadow(bool(data.use_shadow), float(size), "size")
+    return LightShadow(bool(data.use_shadow), float(data.shadow_soft_size))
+
+
 @dataclass
 class SceneLighting:
     """The scene's lights and camera, before a mesh's materials are added.
@@ -86,7 +108,8 @@ class SceneLighting:
     light of a background set with its scene, ``"Set › Light"``.
     ``viewer_problem``: why there is no viewer (``lighting.viewer`` is None), as the
     start of a sentence (see :func:`missing_viewer_reason`), or None when there is one.
-    ``links``: each light's light linking, in the same order.
+    ``links``: each light's light linking, and ``shadows`` its own shadow settings, in
+    the same order.
     """
 
     lighting: Lighting
@@ -94,6 +117,7 @@ class SceneLighting:
     light_names: list[str] = field(default_factory=list)
     viewer_problem: str | None = None
     links: list[LightLinks] = field(default_factory=list)
+    shadows: list[LightShadow] = field(default_factory=list)  # each light's own shadow settings, in the same order
 
     def for_object(self, obj) -> Lighting:
         """The lighting of ``obj``: only the lights light linking lets light it (as Cycles)."""
@@ -130,6 +154,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     evaluated = Evaluated(depsgraph)
     one_ray: list[str] = []
     links: list[LightLinks] = []
+    shadows: list[LightShadow] = []
     for found in render_lights(scene, view_layer, evaluated):
         obj = found.obj
         if not (obj.visible_diffuse and obj.visible_glossy):
@@ -154,6 +179,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
         )
         names.append(found.name)
         links.append(light_links(obj))
+        shadows.append(light_shadow(data))
     if area_lights:
         warnings.append(_area_warning(area_lights))
     if unevaluated:
@@ -168,7 +194,7 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     viewer, problem = read_viewer(scene, evaluated)
     ambient = tuple(float(c) * settings.ambient_intensity for c in settings.ambient_color)
     lighting = Lighting(lights=tuple(lights), ambient=ambient, attenuation=tuple(settings.attenuation), viewer=viewer)
-    return SceneLighting(lighting, warnings, names, problem, links)
+    return SceneLighting(lighting, warnings, names, problem, links, shadows)
 
 
 def _stretch(matrix: np.ndarray) -> tuple | None:
@@ -196,7 +222,7 @@ def render_lights(scene, view_layer, evaluated: Evaluated) -> Iterator[_Found]:
     """
     seen: set[int] = set()
     for owner, layer in [(None, view_layer), *((s, render_layer(s)) for s in background_sets(scene))]:
-        for obj in _enabled_objects(layer.layer_collection):
+        for obj in enabled_objects(layer.layer_collection):
             if obj.as_pointer() in seen:
                 continue
             seen.add(obj.as_pointer())
@@ -245,7 +271,7 @@ def _link_set(collection) -> LinkSet | None:
     return LinkSet(states, any(states.values()))
 
 
-def _enabled_objects(layer_collection) -> list:
+def enabled_objects(layer_collection) -> list:
     """Objects of the view layer enabled for render, each once, in outliner order."""
     seen: set[int] = set()
     objects: list = []

@@ -105,6 +105,7 @@ class Term:
     the bound of fast Phong's difference from exact Phong (taylor_error.py). A term that is not
     has ``light(lighting)``, the light it receives ((3, 1): ``Ia``), times each point's given
     factor ``given(factors)`` (ambient occlusion's ``A``). ``needs_viewer``: its value reads ``V``.
+    ``alone``: not a part of ``I`` (see the field).
     """
 
     id: str
@@ -118,6 +119,9 @@ class Term:
     light: Callable[[object], FloatArray] | None = None
     given: Callable[[object], FloatArray | None] = lambda factors: None
     needs_viewer: bool = False
+    # A term of its own, not a part of the illumination I (ambient occlusion's A): the full
+    # bake leaves it out, and it is baked alone, split or packed, never added to others.
+    alone: bool = False
 
     @property
     def per_light(self) -> bool:
@@ -185,8 +189,13 @@ TERMS: tuple[Term, ...] = (
     Term("SPECULAR", "Specular", "Each light's highlight: f_att·S·Il·ks·Os·spec", "Σ f_att·S·Il·ks·Os·spec",
          weight=lambda c: c.ks * c.os, value=_specular, uses=_specular_uses, bound=_specular_bound,
          needs_viewer=True),
+    Term("OCCLUSION", "Occlusion", "The unoccluded share A of the hemisphere about N (ambient occlusion), alone",
+         "A", weight=lambda c: np.ones((3, 1)), light=lambda lighting: np.ones((3, 1)),
+         given=lambda factors: factors.occlusion, alone=True),
 )
 TERM_IDS: tuple[str, ...] = tuple(t.id for t in TERMS)
+# The terms of the illumination I, whose sum the full bake holds.
+EQUATION_TERMS: tuple[str, ...] = tuple(t.id for t in TERMS if not t.alone)
 _BY_ID = {t.id: t for t in TERMS}
 
 
@@ -209,7 +218,7 @@ class Outputs:
     sum), side by side: a pass returns (N, 3·len(groups)) values, group ``g`` in columns
     ``3g … 3g+2``. Each group's terms are kept in the registry's order."""
 
-    groups: tuple[tuple[str, ...], ...] = (TERM_IDS,)
+    groups: tuple[tuple[str, ...], ...] = (EQUATION_TERMS,)
 
     def __post_init__(self) -> None:
         if not self.groups:
@@ -221,6 +230,10 @@ class Outputs:
                 term(term_id)
             if not ids:
                 raise ValueError("a group of terms is empty")
+            alone = [t for t in ids if term(t).alone]
+            if alone and len(ids) > 1:
+                raise ValueError(f"the {term(alone[0]).label} term is not a part of the illumination: it goes in a "
+                                 "group of its own")
             groups.append(tuple(t for t in TERM_IDS if t in ids))
         object.__setattr__(self, "groups", tuple(groups))
 

@@ -96,16 +96,20 @@ class Lighting:
 @dataclass(frozen=True, eq=False)
 class SampleFactors:
     """Factors given per sample, from outside the equation (a ray cast): each light's
-    visibility ``V_l`` (``visibility``, (L, N): shadows) and the ambient occlusion ``A``
-    (``ambient``, (N,)). None: 1."""
+    visibility ``V_l`` (``visibility``, (L, N): shadows), the ambient occlusion ``A`` that
+    multiplies the ambient term (``ambient``, (N,)) and ``A`` as a term of its own
+    (``occlusion``, (N,): the Occlusion term, baked whether or not it multiplies the
+    ambient term). None: 1."""
 
     visibility: FloatArray | None = None
     ambient: FloatArray | None = None
+    occlusion: FloatArray | None = None
 
     def __getitem__(self, part) -> SampleFactors:
         return SampleFactors(
             None if self.visibility is None else self.visibility[:, part],
             None if self.ambient is None else self.ambient[part],
+            None if self.occlusion is None else self.occlusion[part],
         )
 
 

@@ -110,7 +110,8 @@ def test_live_bakes_with_every_attribute_option_the_sidebar_holds(installed):
             assert got is False, "Live never links the preview material"
         elif f.name in expected:
             want = expected[f.name]
-            want = tuple(t for t in ("AMBIENT", "DIFFUSE", "SPECULAR") if t in want) if isinstance(want, set) else want
+            order = [item.identifier for item in held[names.get(f.name, f.name)].enum_items] if isinstance(want, set) else []
+            want = tuple(t for t in order if t in want) if isinstance(want, set) else want
             assert got == pytest.approx(want) if isinstance(want, float) else got == want, f"Live's {f.name}"
         else:
             assert got == f.default, f"Live's {f.name} is not the option's default"

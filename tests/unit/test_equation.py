@@ -6,7 +6,7 @@ occlusion's A), which every model asks for where it lights (spec, "Beyond the no
 import numpy as np
 import pytest
 
-from addon.shading.equation import FULL, TERM_IDS, TERMS, Accumulator, Outputs
+from addon.shading.equation import EQUATION_TERMS, FULL, TERM_IDS, TERMS, Accumulator, Outputs
 from addon.shading.illumination import Light, Lighting, SampleFactors, SurfaceSamples, Viewer, illuminate
 from addon.shading.lighting import LIGHT_FACTORS
 from addon.shading.materials import Material, Materials
@@ -50,12 +50,15 @@ def every_model(s: Surface):
 
 
 def test_the_terms_are_the_registry_and_outputs_keep_their_order():
-    assert TERM_IDS == ("AMBIENT", "DIFFUSE", "SPECULAR") and [t.per_light for t in TERMS] == [False, True, True]
-    assert FULL.groups == (TERM_IDS,) and FULL.width == 3
+    assert TERM_IDS == ("AMBIENT", "DIFFUSE", "SPECULAR", "OCCLUSION")
+    assert [t.per_light for t in TERMS] == [False, True, True, False]
+    # The illumination I is the sum of the first three; ambient occlusion's A is a term of its own.
+    assert EQUATION_TERMS == ("AMBIENT", "DIFFUSE", "SPECULAR") and [t.alone for t in TERMS] == [False] * 3 + [True]
+    assert FULL.groups == (EQUATION_TERMS,) and FULL.width == 3
     assert Outputs.choose(["SPECULAR", "AMBIENT"]).groups == (("AMBIENT", "SPECULAR"),)
-    assert Outputs.choose(TERM_IDS, split=True).groups == (("AMBIENT",), ("DIFFUSE",), ("SPECULAR",))
+    assert Outputs.choose(TERM_IDS, split=True).groups == (("AMBIENT",), ("DIFFUSE",), ("SPECULAR",), ("OCCLUSION",))
     assert Outputs((("SPECULAR",), ("DIFFUSE",))).columns(1) == slice(3, 6)
-    for bad in ((), ((),), (("GLOSS",),)):
+    for bad in ((), ((),), (("GLOSS",),), (("AMBIENT", "OCCLUSION"),)):
         with pytest.raises(ValueError):
             Outputs(bad)
 
@@ -74,13 +77,13 @@ def test_the_accumulator_adds_each_term_into_every_group_that_holds_it():
 @pytest.mark.parametrize("tolerance", [1.0 / 255.0, np.inf])
 def test_split_terms_add_up_to_the_full_bake_for_every_model(tolerance):
     full = every_model(surface(tolerance=tolerance))
-    split = every_model(surface(Outputs.choose(TERM_IDS, split=True), tolerance=tolerance))
+    split = every_model(surface(Outputs.choose(EQUATION_TERMS, split=True), tolerance=tolerance))
     for model in MODELS:
         for whole, parts in zip(full[model], split[model], strict=True):
             assert parts.shape == (len(whole), 9)
             added = parts[:, 0:3].astype(np.float64) + parts[:, 3:6] + parts[:, 6:9]
             np.testing.assert_allclose(added, whole, rtol=3e-7, atol=1e-7, err_msg=model)
-            for k, term in enumerate(TERM_IDS):  # each term is that term alone
+            for k, term in enumerate(EQUATION_TERMS):  # each term is that term alone
                 alone = every_model(surface(Outputs.choose([term]), tolerance=tolerance))[model]
                 index = 0 if whole is full[model][0] else 1
                 np.testing.assert_array_equal(parts[:, 3 * k:3 * k + 3], alone[index], err_msg=f"{model} {term}")
@@ -132,7 +135,7 @@ def test_every_model_multiplies_in_the_factors_given_where_it_lights():
     # The seam shadows and ambient occlusion plug into: per light V_l, per sample A, asked
     # for at the points the model evaluates the equation at.
     assert [f.id for f in LIGHT_FACTORS if not f.held] == ["VISIBILITY"]
-    split = Outputs.choose(TERM_IDS, split=True)
+    split = Outputs.choose(EQUATION_TERMS, split=True)
     plain = surface(split, tolerance=np.inf)
     tri, bary = samples(plain)
     for model, spec in MODELS.items():

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from addon.shading import equation, models, specular
-from addon.shading.equation import Outputs, Term
+from addon.shading.equation import Outputs
 from addon.shading.illumination import Light, Lighting, SampleFactors, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
 from addon.shading.models import MODELS, PhongShader, ShadingModel, Surface, gouraud_at_vertices
@@ -51,7 +51,7 @@ def strip_surface(outputs=equation.FULL):
 
 def test_a_shading_model_is_one_class_and_one_entry(monkeypatch):
     monkeypatch.setitem(models.MODELS, "CEL", CEL)
-    surface = strip_surface(Outputs.choose(equation.TERM_IDS, split=True))
+    surface = strip_surface(Outputs.choose(equation.EQUATION_TERMS, split=True))
     tri = np.repeat(np.arange(24), 10)
     bary = np.random.default_rng(4).dirichlet((1.0, 1.0, 1.0), len(tri))
     cel = MODELS["CEL"].shader(surface)(tri, bary)
@@ -98,21 +98,23 @@ def test_a_specular_model_is_one_entry_with_its_lobe_and_bound(monkeypatch):
 
 
 # --- a term: the ambient occlusion on its own ----------------------------------------------------
-
-OCCLUSION = Term("OCCLUSION", "Occlusion", "The unoccluded share A of the ambient light, alone", "A",
-                 weight=lambda c: np.ones((3, 1)), light=lambda lighting: np.ones((3, 1)),
-                 given=lambda factors: factors.ambient)
+# The walkthrough's example went in as written (issue 23): one entry of TERMS, alone=True
+# because A is not a part of the illumination. Here it is checked as the registry holds it.
 
 
-def test_a_term_is_one_entry(monkeypatch):
-    monkeypatch.setattr(equation, "TERMS", (*equation.TERMS, OCCLUSION))
-    monkeypatch.setattr(equation, "TERM_IDS", (*equation.TERM_IDS, "OCCLUSION"))
-    monkeypatch.setitem(equation._BY_ID, "OCCLUSION", OCCLUSION)
+def test_a_term_is_one_entry():
+    occlusion = equation.term("OCCLUSION")
+    assert occlusion.alone and not occlusion.per_light and "OCCLUSION" not in equation.EQUATION_TERMS
     outputs = Outputs.choose(["AMBIENT", "OCCLUSION"], split=True)
     points = np.zeros((5, 3))
     a = np.linspace(0.0, 1.0, 5)
-    samples = SurfaceSamples(points, np.tile([0.0, 0.0, 1.0], (5, 1)), SampleFactors(None, a))
+    samples = SurfaceSamples(points, np.tile([0.0, 0.0, 1.0], (5, 1)), SampleFactors(None, a, a))
     table = Materials.from_list([Material(ka=0.5, diffuse_color=(0.2, 0.4, 0.8))])
     got = illuminate(samples, table.at(np.zeros(5, int)), Lighting(ambient=(1.0, 1.0, 1.0)), outputs)
     np.testing.assert_allclose(got[:, 3:6], np.repeat(a[:, None], 3, axis=1))  # the term: A itself
     np.testing.assert_allclose(got[:, 0:3], np.outer(a, [0.1, 0.2, 0.4]))  # the ambient term, times A
+    # A multiplies the ambient term only when it is given for it (the Ambient Occlusion option):
+    apart = SurfaceSamples(points, samples.normals, SampleFactors(None, None, a))
+    got = illuminate(apart, table.at(np.zeros(5, int)), Lighting(ambient=(1.0, 1.0, 1.0)), outputs)
+    np.testing.assert_allclose(got[:, 0:3], np.tile([0.1, 0.2, 0.4], (5, 1)))
+    np.testing.assert_allclose(got[:, 3:6], np.repeat(a[:, None], 3, axis=1))

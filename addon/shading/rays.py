@@ -1,0 +1,422 @@
+"""Shadow and occlusion rays, cast a family at a time: pure numpy, float64.
+
+docs/theory.md, "Shadows and ambient occlusion". A sample ``o`` is *blocked* toward a light
+when the segment from it toward the light — ``o + t·L`` for ``t`` in ``(ε, ∞)`` for a sun,
+``(ε, t_max)`` for one direction of ambient occlusion, ``(ε, d − ε)`` to a point, spot or
+area light at distance ``d`` — meets a triangle of the occluders. ``ε`` (:func:`offset`)
+keeps a sample from being blocked by the triangles it lies on (shadow acne) while no wall
+thicker than it lets light through (docs/theory.md has the figures).
+
+Every ray of a *family* shares its direction (:class:`Parallel`: a sun, one direction of
+ambient occlusion) or its end (:class:`Converging`: a point, spot or area light), so the
+rays and the triangles can be projected together onto one plane (for a point light, the
+six faces of a cube about it): a ray can only meet a triangle whose projected bounding box
+holds the ray's projected point. The samples are sorted into a grid of cells on that plane
+and each triangle's box is expanded into the runs of samples in the cells it covers, one
+run per row of cells; the candidate pairs are then tested, all at once, against the
+triangle's plane (where along the ray the plane is met), and the few that meet the plane
+within the window against the triangle itself (barycentric coordinates of the meeting
+point). Nothing loops over rays or triangles in Python; a family's projected triangles are
+set up once and serve every chunk of samples, from any thread (nothing is written after
+set-up). Measured against Blender's own ray caster (Geometry Nodes' Raycast node; bench/
+shadows.py): the same hits, in a fraction of the time for rays that start on surfaces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .mesh import FloatArray, IntArray
+
+# ε = OFFSET × the scene's size (the occluders' and samples' largest coordinate or extent):
+# the float64 rounding of a meeting point on the sample's own triangles is ~1e-16 of it,
+# 1e-13 for a triangle at a grazing angle of 0.06°; walls thinner than ε let light through.
+OFFSET = 1e-7
+# A point inside a triangle when its barycentric coordinates are ≥ −TOUCH: rays through a
+# shared edge meet both triangles, so no ray slips between two.
+TOUCH = 1e-9
+# Cells of the sample grid are a typical projected box's side / CELL wide.
+CELL = 3.0
+
+
+def offset(occluders: Occluders, origins: FloatArray) -> float:
+    """``ε`` for rays from ``origins`` among ``occluders``: OFFSET × the scene's size."""
+    size = occluders.scale
+    if len(origins):
+        size = max(size, float(np.abs(origins).max()))
+    return OFFSET * max(size, 1.0e-30)
+
+
+@dataclass(frozen=True, eq=False)
+class Occluders:
+    """Triangles that block rays, in world space: ``points`` (V, 3) and ``corners`` (T, 3)
+    vertex indices of each triangle."""
+
+    points: FloatArray
+    corners: IntArray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points", np.ascontiguousarray(self.points, np.float64).reshape(-1, 3))
+        object.__setattr__(self, "corners", np.ascontiguousarray(self.corners, np.int64).reshape(-1, 3))
+
+    def __len__(self) -> int:
+        return len(self.corners)
+
+    @cached_property
+    def columns(self) -> FloatArray:
+        """(3, V) the points channel-major."""
+        return np.ascontiguousarray(self.points.T)
+
+    @cached_property
+    def corner_columns(self) -> IntArray:
+        """(3, T) the corners, one row per corner of the triangles."""
+        return np.ascontiguousarray(self.corners.T)
+
+    def corner(self, k: int, triangle: IntArray | None = None) -> FloatArray:
+        """(3, K) corner ``k`` of ``triangle`` (all of them by default), channel-major."""
+        index = self.corner_columns[k] if triangle is None else np.take(self.corner_columns[k], triangle)
+        return np.take(self.columns, index, axis=1)
+
+    @cached_property
+    def planes(self) -> FloatArray:
+        """(4, T): each triangle's plane ``n·x = c`` with ``n = (b − a)×(c − a)`` (not unit)."""
+        a = self.corner(0)
+        e1, e2 = self.corner(1) - a, self.corner(2) - a
+        out = np.empty((4, len(self)))
+        out[0] = e1[1] * e2[2] - e1[2] * e2[1]
+        out[1] = e1[2] * e2[0] - e1[0] * e2[2]
+        out[2] = e1[0] * e2[1] - e1[1] * e2[0]
+        out[3] = out[0] * a[0] + out[1] * a[1] + out[2] * a[2]
+        return out
+
+    @cached_property
+    def scale(self) -> float:
+        """The largest coordinate of any corner: the size rounding is relative to."""
+        return float(np.abs(self.points).max()) if len(self.points) else 0.0
+
+    def select(self, triangles: np.ndarray) -> Occluders:
+        """The occluders made of the chosen triangles (a bool mask or indices)."""
+        return Occluders(self.points, self.corners[triangles])
+
+    def inside(self, triangle: IntArray, point: FloatArray) -> np.ndarray:
+        """Whether each (3, K) ``point`` (on its triangle's plane) lies in ``triangle`` (K,)."""
+        a = self.corner(0, triangle)
+        e1 = self.corner(1, triangle) - a
+        e2 = self.corner(2, triangle) - a
+        w = point - a
+        d11, d12, d22 = (e1 * e1).sum(0), (e1 * e2).sum(0), (e2 * e2).sum(0)
+        w1, w2 = (w * e1).sum(0), (w * e2).sum(0)
+        area = d11 * d22 - d12 * d12
+        u = d22 * w1 - d12 * w2
+        v = d11 * w2 - d12 * w1
+        slack = TOUCH * area
+        return (area > 0.0) & (u >= -slack) & (v >= -slack) & (u + v <= area + slack)
+
+
+def frame(direction: FloatArray) -> FloatArray:
+    """(3, 3) rows ``u, v, d``: an orthonormal frame whose third axis is the unit ``direction``."""
+    d = np.asarray(direction, np.float64)
+    d = d / np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(d, u), d])
+
+
+@dataclass(frozen=True, eq=False)
+class Boxes:
+    """Triangles projected onto a plane: ``triangle`` (K,) their indices, ``low``/``high``
+    (2, K) their projected bounding boxes, ``median`` a typical box's larger side."""
+
+    triangle: IntArray
+    low: FloatArray
+    high: FloatArray
+
+    @cached_property
+    def median(self) -> float:
+        if not len(self.triangle):
+            return 0.0
+        side = np.maximum(self.high[0] - self.low[0], self.high[1] - self.low[1])
+        step = max(len(side) // 4096, 1)  # a typical size: a few thousand boxes tell it
+        return float(np.median(side[::step]))
+
+
+def lowest(values: FloatArray) -> FloatArray:
+    """The least of the three rows of (3, K) ``values`` (a chain of minimums: 9× faster
+    than ``min(axis=0)`` over a short axis)."""
+    return np.minimum(np.minimum(values[0], values[1]), values[2])
+
+
+def highest(values: FloatArray) -> FloatArray:
+    return np.maximum(np.maximum(values[0], values[1]), values[2])
+
+
+def projected_boxes(x: FloatArray, y: FloatArray, keep: np.ndarray | None = None) -> Boxes:
+    """:class:`Boxes` of triangles whose corners project to ``x``, ``y`` ((3, T) each, a row
+    per corner); ``keep``: a mask of the triangles to keep (all by default)."""
+    low, high = np.stack([lowest(x), lowest(y)]), np.stack([highest(x), highest(y)])
+    if keep is None or keep.all():
+        return Boxes(np.arange(x.shape[1]), low, high)
+    triangle = np.flatnonzero(keep)
+    return Boxes(triangle, np.ascontiguousarray(low[:, triangle]), np.ascontiguousarray(high[:, triangle]))
+
+
+def runs(start: IntArray, count: IntArray) -> IntArray:
+    """``concatenate([arange(s, s + n) for s, n in zip(start, count)])`` (counts may be 0)."""
+    before = np.cumsum(count) - count  # where each run begins in the output
+    out = np.arange(int(before[-1] + count[-1]) if len(count) else 0, dtype=np.int64)
+    out -= np.repeat(before - start, count)
+    return out
+
+
+def sort_order(key: IntArray) -> IntArray:
+    """A stable argsort of non-negative int64 ``key`` below 2³²: two 16-bit radix passes
+    (numpy sorts 16-bit integers by radix: 7 ms for 100k keys against 24 for one argsort)."""
+    low = np.argsort((key & 0xFFFF).astype(np.uint16), kind="stable")
+    if int(key.max(initial=0)) < 1 << 16:
+        return low
+    return low[np.argsort((key[low] >> 16).astype(np.uint16), kind="stable")]
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """The (triangle, sample) pairs a family tests: ``triangle`` (P,) indices into the
+    boxes' triangles, ``slot`` (P,) the sample's place in ``order`` (the samples sorted by
+    cell, so that runs of pairs read consecutive samples)."""
+
+    triangle: IntArray
+    slot: IntArray
+    order: IntArray
+
+
+def candidates(sx: FloatArray, sy: FloatArray, boxes: Boxes) -> Candidates:
+    """The (triangle, sample) pairs whose projected box holds the sample's projected point
+    (``sx``, ``sy``). The samples are sorted into a grid of cells about a third of a typical
+    box wide (at most four a sample), and each box becomes one run of samples per row of
+    cells it covers: a superset of the pairs, a cell's width wider at most."""
+    n = len(sx)
+    empty = np.zeros(0, np.int64)
+    if not n or not len(boxes.triangle):
+        return Candidates(empty, empty, empty)
+    x0, x1, y0, y1 = sx.min(), sx.max(), sy.min(), sy.max()
+    low, high = boxes.low, boxes.high
+    picked = np.flatnonzero((high[0] >= x0) & (low[0] <= x1) & (high[1] >= y0) & (low[1] <= y1))
+    if not len(picked):
+        return Candidates(empty, empty, empty)
+    width, height = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
+    cell = max(boxes.median / CELL, np.sqrt(width * height / (4.0 * n)), max(width, height) / 8192.0)
+    columns, rows = int(width / cell) + 1, int(height / cell) + 1
+    inverse = 1.0 / cell
+    key = np.minimum(((sy - y0) * inverse).astype(np.int64), rows - 1) * columns
+    key += np.minimum(((sx - x0) * inverse).astype(np.int64), columns - 1)
+    order = sort_order(key)
+    starts = np.zeros(columns * rows + 1, np.int64)
+    np.cumsum(np.bincount(key, minlength=columns * rows), out=starts[1:])
+    if len(picked) < len(boxes.triangle):
+        low, high = low[:, picked], high[:, picked]
+    c0 = np.clip(((low[0] - x0) * inverse).astype(np.int64), 0, columns - 1)
+    c1 = np.clip(((high[0] - x0) * inverse).astype(np.int64), 0, columns - 1)
+    r0 = np.clip(((low[1] - y0) * inverse).astype(np.int64), 0, rows - 1)
+    r1 = np.clip(((high[1] - y0) * inverse).astype(np.int64), 0, rows - 1)
+    spans = r1 - r0 + 1
+    # One entry per row of cells of each box: its row is its rank among the box's entries + r0.
+    entry = np.repeat(np.arange(len(picked)), spans)
+    cells = np.arange(len(entry), dtype=np.int64)
+    cells -= np.repeat(np.cumsum(spans) - spans - r0, spans)
+    cells *= columns
+    first = starts[cells + c0[entry]]
+    count = starts[cells + c1[entry] + 1] - first
+    return Candidates(np.repeat(picked[entry], count), runs(first, count), order)
+
+
+@dataclass(frozen=True, eq=False)
+class Parallel:
+    """Rays ``o + t·d`` for ``t`` in ``(ε, t_max)``: a sun (``t_max`` ∞) or one direction of
+    ambient occlusion (``t_max`` its distance). The triangles are projected along ``d``
+    once, at construction: in the frame ``u, v, d`` a sample is ``(x, y, z)`` and a triangle's
+    plane is met at ``t = r − p·x − q·y − z``."""
+
+    occluders: Occluders
+    direction: FloatArray
+    t_max: float = np.inf
+
+    def __post_init__(self) -> None:
+        rows = frame(self.direction)
+        object.__setattr__(self, "direction", rows[2])
+        occ = self.occluders
+        projected = rows @ occ.columns  # (3, V) in the frame
+        corners = occ.corner_columns
+        x, y, z = (np.take(projected[k], corners) for k in range(3))  # (3, T): a row per corner
+        normal = rows @ occ.planes[:3]  # (3, T) in the frame; n·d is its third row
+        facing = normal[2]
+        boxes = projected_boxes(x, y, facing != 0.0)  # a triangle edge-on to the rays is never met
+        depth = (lowest(z), highest(z))
+        plane = np.stack([normal[0], normal[1], occ.planes[3]])
+        if len(boxes.triangle) < len(occ):
+            depth = (depth[0][boxes.triangle], depth[1][boxes.triangle])
+            plane, facing = plane[:, boxes.triangle], facing[boxes.triangle]
+        plane /= facing
+        object.__setattr__(self, "_rows", rows)
+        object.__setattr__(self, "_boxes", boxes)
+        object.__setattr__(self, "_depth", depth)
+        object.__setattr__(self, "_plane", plane)
+
+    def blocked(self, origins: FloatArray, epsilon: float) -> np.ndarray:
+        """(N,) True where the ray from each of the (N, 3) ``origins`` meets a triangle."""
+        origins = np.asarray(origins, np.float64).reshape(-1, 3)
+        out = np.zeros(len(origins), bool)
+        if not len(origins) or not len(self._boxes.triangle):
+            return out
+        local = self._rows @ origins.T  # (3, N) in the frame
+        low, high = self._depth
+        window = (high > local[2].min() + epsilon) & (low < local[2].max() + self.t_max)
+        boxes, plane = self._boxes, self._plane
+        if not window.all():
+            boxes = Boxes(boxes.triangle[window], boxes.low[:, window], boxes.high[:, window])
+            plane = plane[:, window]
+        pairs = candidates(local[0], local[1], boxes)
+        if not len(pairs.triangle):
+            return out
+        x, y, z = np.take(local, pairs.order, axis=1)  # sorted by cell: runs of pairs read in order
+        triangle, slot = pairs.triangle, pairs.slot
+        t = np.take(plane[2], triangle)
+        t -= np.take(plane[0], triangle) * np.take(x, slot)
+        t -= np.take(plane[1], triangle) * np.take(y, slot)
+        t -= np.take(z, slot)
+        meets = np.flatnonzero((t > epsilon) & (t < self.t_max))
+        sample = pairs.order[slot[meets]]
+        point = origins[sample].T + t[meets] * self.direction[:, None]
+        hit = self.occluders.inside(boxes.triangle[triangle[meets]], point)
+        out[sample[hit]] = True
+        return out
+
+
+# The six faces of a cube about a point light: rows u, v, a (a the face's axis).
+_FACES = []
+for _axis in range(3):
+    for _sign in (1.0, -1.0):
+        _a = np.zeros(3)
+        _a[_axis] = _sign
+        _u = np.zeros(3)
+        _u[(_axis + 1) % 3] = 1.0
+        _FACES.append(np.stack([_u, np.cross(_a, _u), _a]))
+CUBE_FACES = tuple(_FACES)
+
+
+def face_boxes(corners: list[FloatArray], face: FloatArray) -> Boxes:
+    """:class:`Boxes` on one cube face (coordinates ``(q·u/q·a, q·v/q·a)`` in [−1, 1]²) of
+    triangles whose three corners are ``corners`` ((3, T) each, from the light). A triangle
+    with corners behind the face's plane (``q·a ≤ 0``) is clipped there: where an edge
+    crosses the plane its projection runs off to infinity, toward the signs of the crossing
+    point's ``u`` and ``v``, so the box is opened that way (a conservative box); one wholly
+    behind is left out."""
+    along = np.stack([face[2] @ q for q in corners])  # (3, T)
+    front = along > 0.0
+    near = np.flatnonzero(front[0] | front[1] | front[2])
+    along, front = along[:, near], front[:, near]
+    corners = [q[:, near] for q in corners]
+    safe = np.where(front, along, 1.0)
+    low, high = np.empty((2, len(near))), np.empty((2, len(near)))
+    for k in range(2):
+        coordinate = np.stack([face[k] @ q for q in corners]) / safe
+        low[k] = lowest(np.where(front, coordinate, np.inf))
+        high[k] = highest(np.where(front, coordinate, -np.inf))
+    mixed = np.flatnonzero(~(front[0] & front[1] & front[2]))
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        crossing = mixed[front[i, mixed] != front[j, mixed]]
+        if not len(crossing):
+            continue
+        ai, aj = along[i, crossing], along[j, crossing]
+        qi, qj = corners[i][:, crossing], corners[j][:, crossing]
+        point = qi + (qj - qi) * (ai / (ai - aj))
+        for k in range(2):
+            side = face[k] @ point
+            low[k, crossing] = np.where(side <= 0.0, -np.inf, low[k, crossing])
+            high[k, crossing] = np.where(side >= 0.0, np.inf, high[k, crossing])
+    np.maximum(low, -1.0, out=low)
+    np.minimum(high, 1.0, out=high)
+    keep = (low[0] <= high[0]) & (low[1] <= high[1])
+    return Boxes(near[keep], np.ascontiguousarray(low[:, keep]), np.ascontiguousarray(high[:, keep]))
+
+
+def cube_face(q: FloatArray) -> IntArray:
+    """The cube face (index into :data:`CUBE_FACES`) of each (3, N) direction ``q``: its
+    largest coordinate's axis and sign."""
+    size = np.abs(q)
+    axis = np.where(size[0] >= size[1], np.where(size[0] >= size[2], 0, 2), np.where(size[1] >= size[2], 1, 2))
+    return 2 * axis + (np.take_along_axis(q, axis[None, :], axis=0)[0] < 0.0)
+
+
+def cube_boxes(corners: list[FloatArray]) -> tuple[Boxes, ...]:
+    """:func:`face_boxes` on every cube face. A triangle whose three corners lie in one
+    face's pyramid lies in it wholly (the pyramid is convex), so only that face sees it;
+    the others (crossing from face to face) are boxed on each face."""
+    faces = [cube_face(q) for q in corners]
+    alone = (faces[0] == faces[1]) & (faces[1] == faces[2])
+    crossing = np.flatnonzero(~alone)
+    shared = [face_boxes([q[:, crossing] for q in corners], face) for face in CUBE_FACES]
+    out = []
+    for index, face in enumerate(CUBE_FACES):
+        mine = np.flatnonzero(alone & (faces[0] == index))
+        own = face_boxes([q[:, mine] for q in corners], face)
+        other = shared[index]
+        out.append(Boxes(np.concatenate([mine[own.triangle], crossing[other.triangle]]),
+                         np.concatenate([own.low, other.low], axis=1), np.concatenate([own.high, other.high], axis=1)))
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class Converging:
+    """Rays from samples toward the point ``position`` (a point, spot or area light): the
+    segment from the light ``X + s·(o − X)``, ``s`` in ``(0, 1 − ε/|o − X|)``, which meets a
+    triangle's plane ``n·(x − X) = c'`` at ``s = c'/(n·(o − X))``. The triangles are
+    projected from ``X`` onto the six faces of a cube about it, once, at construction."""
+
+    occluders: Occluders
+    position: FloatArray
+
+    def __post_init__(self) -> None:
+        x = np.asarray(self.position, np.float64).reshape(3)
+        object.__setattr__(self, "position", x)
+        occ = self.occluders
+        corners = [occ.corner(k) - x[:, None] for k in range(3)]  # (3, T) each, from the light
+        object.__setattr__(self, "_faces", cube_boxes(corners))
+        planes = occ.planes
+        object.__setattr__(self, "_offset", planes[3] - planes[:3].T @ x)  # c' = c − n·X
+
+    def blocked(self, origins: FloatArray, epsilon: float) -> np.ndarray:
+        origins = np.asarray(origins, np.float64).reshape(-1, 3)
+        out = np.zeros(len(origins), bool)
+        if not len(origins) or not len(self.occluders):
+            return out
+        q = origins.T - self.position[:, None]  # (3, N) from the light
+        distance = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+        face = cube_face(q)
+        normals = self.occluders.planes[:3]
+        for index, rows in enumerate(CUBE_FACES):
+            mine = np.flatnonzero((face == index) & (distance > 2.0 * epsilon))
+            boxes = self._faces[index]
+            if not len(mine) or not len(boxes.triangle):
+                continue
+            local = rows @ q[:, mine]
+            pairs = candidates(local[0] / local[2], local[1] / local[2], boxes)
+            if not len(pairs.triangle):
+                continue
+            order = mine[pairs.order]
+            sorted_q = np.take(q, order, axis=1)  # runs of pairs read these in order
+            triangle, slot = boxes.triangle[pairs.triangle], pairs.slot
+            toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
+            for k in (1, 2):
+                toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = np.take(self._offset, triangle) / toward
+            reach = 1.0 - epsilon / distance[order]
+            meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
+            sample = order[slot[meets]]
+            point = self.position[:, None] + s[meets] * q[:, sample]
+            hit = self.occluders.inside(triangle[meets], point)
+            out[sample[hit]] = True
+        return out
