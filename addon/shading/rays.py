@@ -81,6 +81,13 @@ class Occluders:
         return np.take(self.columns, index, axis=1)
 
     @cached_property
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """(3, T) each: the least and the greatest coordinate of each triangle's corners."""
+        corners = [self.corner(k) for k in range(3)]
+        return (np.minimum(np.minimum(corners[0], corners[1]), corners[2]),
+                np.maximum(np.maximum(corners[0], corners[1]), corners[2]))
+
+    @cached_property
     def planes(self) -> FloatArray:
         """(4, T): each triangle's plane ``n·x = c`` with ``n = (b − a)×(c − a)`` (not unit)."""
         a = self.corner(0)

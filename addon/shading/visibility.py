@@ -15,13 +15,19 @@ called from any thread (the image target's workers), it writes nothing it shares
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import hemisphere, rays
 from .lighting import Lighting, SampleFactors, light_vectors, spot_cone
 from .mesh import FloatArray
+
+# Ambient occlusion's families of rays over all the occluders are kept for the bake while
+# they fit in this (each ~80 bytes a triangle); the others are built for each call.
+KEPT_BYTES = 256 << 20
+FAMILY_BYTES = 80  # a rays.Parallel's boxes, depths and planes, per triangle
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +41,8 @@ class Occlusion:
     distance: float
     ambient: bool = True
     term: bool = False
+    _kept: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def share(self, positions: FloatArray, normals: FloatArray, epsilon: float) -> FloatArray:
         """(N,) ``A`` at the points: each direction's family of rays from the points that
@@ -47,9 +55,19 @@ class Occlusion:
             for k, direction in enumerate(toward):
                 facing = np.flatnonzero(cosines[k] > 0.0)
                 if len(facing):
-                    family = rays.Parallel(near, direction, self.distance)
-                    blocked[k, facing] = family.blocked(positions[facing], epsilon)
+                    blocked[k, facing] = self.family(k, direction, near).blocked(positions[facing], epsilon)
         return hemisphere.unoccluded_share(cosines, blocked)
+
+    def family(self, k: int, direction: FloatArray, near: rays.Occluders) -> rays.Parallel:
+        """Direction ``k``'s family among ``near``: kept for the bake when ``near`` is all the
+        occluders and they fit in :data:`KEPT_BYTES` (the image target's chunks and the
+        preview's passes then share it)."""
+        if near is not self.occluders or FAMILY_BYTES * len(near) * 2 * self.samples > KEPT_BYTES:
+            return rays.Parallel(near, direction, self.distance)
+        with self._lock:  # the image target's workers: one builds it, the others wait for it
+            if k not in self._kept:
+                self._kept[k] = rays.Parallel(near, direction, self.distance)
+            return self._kept[k]
 
     def nearby(self, positions: FloatArray) -> rays.Occluders:
         """The occluders whose bounding boxes come within ``distance`` of the points' box."""
@@ -58,11 +76,10 @@ class Occlusion:
             return occ.select(np.zeros(0, np.int64))
         low = positions.min(axis=0) - self.distance
         high = positions.max(axis=0) + self.distance
-        corners = [occ.corner(k) for k in range(3)]
+        least, greatest = occ.bounds
         keep = np.ones(len(occ), bool)
         for axis in range(3):
-            keep &= rays.highest(np.stack([c[axis] for c in corners])) >= low[axis]
-            keep &= rays.lowest(np.stack([c[axis] for c in corners])) <= high[axis]
+            keep &= (greatest[axis] >= low[axis]) & (least[axis] <= high[axis])
         return occ if keep.all() else occ.select(keep)
 
 

@@ -30,7 +30,7 @@ from ..surface import (
     prepare_surface,
 )
 from . import memory
-from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_terms, plural
+from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_rays, describe_terms, plural
 
 
 @dataclass(frozen=True)
@@ -178,7 +178,7 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     domains = "/".join(sorted({r.domain.lower() for r in baked}))
     into = ", ".join(f"'{name}'" for name in baked[0].attributes or (baked[0].attribute,))
     text = (
-        f"Baked {model.label}{describe_terms(options)} into {into} on {plural(len(baked), 'object')} "
+        f"Baked {model.label}{describe_terms(options)}{describe_rays(options)} into {into} on {plural(len(baked), 'object')} "
         f"({plural(values, domains + ' value')}, {seconds:.2f} s)"
     )
     if bake.byte_cost is not None:

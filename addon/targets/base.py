@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..shading import parallel
-from ..shading.equation import TERM_IDS
+from ..shading.equation import EQUATION_TERMS
 from ..surface import Inputs
 
 Steps = Generator[float, None, Any]
@@ -105,7 +105,17 @@ def describe_terms(options) -> str:
     names = [t.lower() for t in options.terms]
     if options.split_terms:
         return f" (split: {', '.join(names)})"
-    return "" if len(names) == len(TERM_IDS) else f" ({' + '.join(names)})"
+    return "" if tuple(options.terms) == EQUATION_TERMS else f" ({' + '.join(names)})"
+
+
+def describe_rays(options) -> str:
+    """What a bake casts rays for, for its report: '' without shadows or ambient occlusion,
+    else ' with shadows and ambient occlusion (16 rays within 1 m)' and the like."""
+    parts = ["shadows"] if getattr(options, "shadows", False) else []
+    occlusion = getattr(options, "ambient_occlusion", False) or "OCCLUSION" in getattr(options, "terms", ())
+    if occlusion:
+        parts.append(f"ambient occlusion ({plural(options.ao_samples, 'ray')} within {options.ao_distance:.3g})")
+    return f" with {' and '.join(parts)}" if parts else ""
 
 
 def plural(count: int, word: str, words: str | None = None) -> str:

@@ -28,7 +28,7 @@ from ..shading.margin import extend_margin
 from ..shading.models import MODELS, add_fallback, describe_fallback
 from ..surface import BakeOptions, Inputs, Output, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
-from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_terms, plural, scaled
+from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_rays, describe_terms, plural, scaled
 
 MIN_SIZE, MAX_SIZE = 1, 16384
 
@@ -519,7 +519,7 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
     first = results[0]
     lines.append((
         "INFO",
-        f"Baked {MODELS[options.model].label}{describe_terms(options)} into {plural(len(results), 'image')} "
+        f"Baked {MODELS[options.model].label}{describe_terms(options)}{describe_rays(options)} into {plural(len(results), 'image')} "
         f"('{first.image}'"
         f"{', …' if len(results) > 1 else ''}) at {first.width}×{first.height}{' a tile' if first.tiles else ''}: "
         f"{plural(covered, 'texel')} covered, margin {options.margin} px, {seconds:.2f} s"

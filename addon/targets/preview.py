@@ -33,7 +33,7 @@ from ..shading.screen import (
 )
 from ..surface import Inputs, NormalOptions, ObjectSurface, bake_notes, prepare_surface
 from . import memory
-from .base import Report, Steps, Target
+from .base import Report, Steps, Target, describe_rays
 from .sheet import EXTRAS, contact_sheet, extra_map
 
 PREVIEW_IMAGE = "Shading Models Preview"
@@ -279,7 +279,7 @@ def reports(preview: Preview, options: PreviewOptions) -> list[Report]:
     warnings = [("WARNING", note) for note in preview.notes]
     lines = warnings + [("INFO", preview.created)] * bool(preview.created) + [(
         "INFO",
-        f"Preview of {len(options.models)} model(s) at {preview.size[0]}×{preview.size[1]}, "
+        f"Preview of {len(options.models)} model(s){describe_rays(options)} at {preview.size[0]}×{preview.size[1]}, "
         f"{options.samples} sample(s) per pixel{framing}, in {total:.2f} s "
         f"→ image '{preview.image}'" + (f", saved {preview.filepath}" if preview.filepath else ""),
     )]

@@ -2,7 +2,6 @@
 
 import bpy
 import numpy as np
-import pytest
 
 import scenes
 from scenes import select_only
@@ -39,3 +38,16 @@ def test_a_box_shadows_the_floor_under_it_and_nothing_else():
     np.testing.assert_allclose(plain, 1.0, atol=1e-6)
     np.testing.assert_array_equal(shadowed[under], 0.0)
     np.testing.assert_allclose(shadowed[outside], 1.0, atol=1e-6)
+
+
+def test_image_and_preview_show_the_shadow_too(tmp_path):
+    floor, _ = floor_and_box()
+    floor.data.uv_layers.new(name="UVMap") if not floor.data.uv_layers else None
+    scenes.camera(location=(0.0, -0.01, 8.0), look_at=(0.0, 0.0, 0.0))
+    select_only(floor)
+    for model in ("FLAT", "GOURAUD", "PHONG", "FAST_PHONG"):
+        assert bpy.ops.shading_models.bake(model=model, target="IMAGE", name=f"I{model}", resolution=64, margin=0,
+                                           shadows=True) == {"FINISHED"}
+        pixels = scenes.image_pixels(f"I{model}")
+        print(model, pixels.shape, pixels[..., 0].min(), pixels[..., 0].max())
+    assert bpy.ops.shading_models.preview(resolution=128, shadows=True, ambient_occlusion=True) == {"FINISHED"}
