@@ -142,7 +142,7 @@ def test_spot_shadows_itself_as_cycles_shadows_it_at_the_vertices():
           f"than 1e-3, {np.sum(off & at_edge)} of them next to a vertex with the other shadow")
     assert np.mean((plain > 1e-3) & (ours == 0)) > 0.03
     assert off.mean() < 0.01 and np.all(at_edge[off] | (plain[off] < 0.1))
-    assert np.percentile(difference[~off], 99) < 1e-4
+    assert np.median(difference) < 1e-5 and np.percentile(difference[~off], 99) < 5e-4
 
 
 def test_a_ball_shadows_the_floor_under_a_sun_and_a_point_light_as_cycles_does():

@@ -150,7 +150,7 @@ def icosphere(subdivisions=3):
     for _ in range(subdivisions):
         cache, new = {}, []
 
-        def middle(i, j):
+        def middle(i, j, cache=cache):
             key = (min(i, j), max(i, j))
             if key not in cache:
                 m = points[i] + points[j]
