@@ -22,17 +22,17 @@ import numpy as np
 
 from ..shading import rays, visibility
 from ..shading.lighting import Light
+from . import images
 from . import scene as read
 from .lights import Evaluated, LightLinks, background_sets, enabled_objects, render_layer
 
 
 def loop_triangle_vertices(mesh) -> np.ndarray:
-    """(T, 3) vertex indices of Blender's loop triangles (uint32 buffer: bpy fills it raw)."""
-    mesh.calc_loop_triangles()
-    count = len(mesh.loop_triangles)
-    buffer = np.empty(count * 3, np.uint32)
-    mesh.loop_triangles.foreach_get("vertices", buffer)
-    return buffer.reshape(count, 3)
+    """(T, 3) vertex indices of Blender's loop triangles: their corners (``loops``, into a
+    uint32 buffer, which bpy fills raw) through the corners' vertices. Reading ``vertices``
+    instead takes 60× as long (28 against 0.5 ms for 200k triangles, bpy 5.0.1)."""
+    corners, _ = images.triangles(mesh)
+    return read.corner_vert_array(mesh)[corners]
 
 
 @dataclass

@@ -29,6 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
+from . import parallel
 from .mesh import FloatArray, IntArray
 
 # ε = OFFSET × the scene's size (the occluders' and samples' largest coordinate or extent):
@@ -123,6 +124,28 @@ class Occluders:
         return (area > 0.0) & (u >= -slack) & (v >= -slack) & (u + v <= area + slack)
 
 
+# Samples per part of a family's rays when they are cast on several threads: each part is a
+# band of the projected plane, so each finds its own triangles there (no triangle is
+# expanded twice but those a band's edge cuts).
+PART = 1 << 15
+
+
+def in_bands(work, coordinate: FloatArray, count: int) -> np.ndarray:
+    """``work(indices)`` (→ bool per index) over ``count`` samples cut into bands of their
+    projected ``coordinate``, one band per thread (shading.parallel), joined; all at once on
+    one thread or for few samples."""
+    bands = min(parallel.worker_count(), count // PART) if not parallel.serial() else 1
+    if bands <= 1:
+        return work(np.arange(count))
+    low, high = coordinate.min(), coordinate.max()
+    key = ((coordinate - low) * (65535.0 / max(high - low, 1e-300))).astype(np.uint16)
+    parts = np.array_split(np.argsort(key, kind="stable"), bands)
+    out = np.zeros(count, bool)
+    for part, result in zip(parts, parallel.ordered(work, parts), strict=True):
+        out[part] = result
+    return out
+
+
 def frame(direction: FloatArray) -> FloatArray:
     """(3, 3) rows ``u, v, d``: an orthonormal frame whose third axis is the unit ``direction``."""
     d = np.asarray(direction, np.float64)
@@ -141,6 +164,14 @@ class Boxes:
     triangle: IntArray
     low: FloatArray
     high: FloatArray
+    # (6, K) each triangle's barycentric coordinates as affine functions of the projected
+    # point (affine_coordinates), NaN for one clipped by a cube face's plane (not a triangle there)
+    affine: FloatArray | None = None
+
+    def pick(self, keep: np.ndarray) -> Boxes:
+        """The boxes of the triangles ``keep`` (a mask) selects."""
+        return Boxes(self.triangle[keep], self.low[:, keep], self.high[:, keep],
+                     None if self.affine is None else self.affine[:, keep])
 
     @cached_property
     def median(self) -> float:
@@ -161,22 +192,78 @@ def highest(values: FloatArray) -> FloatArray:
     return np.maximum(np.maximum(values[0], values[1]), values[2])
 
 
-def projected_boxes(x: FloatArray, y: FloatArray, keep: np.ndarray | None = None) -> Boxes:
-    """:class:`Boxes` of triangles whose corners project to ``x``, ``y`` ((3, T) each, a row
-    per corner); ``keep``: a mask of the triangles to keep (all by default)."""
+# A triangle seen within this cosine of edge-on has its projection's coordinates computed
+# with too little precision (they grow as 1/cos): its pairs take the 3D test instead.
+EDGE_ON = 1e-6
+
+
+def affine_coordinates(x: FloatArray, y: FloatArray, area: FloatArray) -> FloatArray:
+    """(6, T) ``a1, b1, c1, a2, b2, c2``: a projected point ``(X, Y)`` has the barycentric
+    coordinates ``λ1 = a1·X + b1·Y + c1``, ``λ2 = a2·X + b2·Y + c2`` (of corners 1 and 2) in
+    the triangle whose corners project to ``x``, ``y`` ((3, T), a row per corner); NaN for a
+    triangle whose projected area is under EDGE_ON of ``area`` (twice its area in 3D)."""
+    dx1, dy1, dx2, dy2 = x[1] - x[0], y[1] - y[0], x[2] - x[0], y[2] - y[0]
+    projected = dx1 * dy2 - dx2 * dy1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.where(np.abs(projected) > EDGE_ON * area, 1.0 / projected, np.nan)
+    out = np.empty((6, x.shape[1]))
+    out[0], out[1] = dy2 * inverse, -dx2 * inverse
+    out[3], out[4] = -dy1 * inverse, dx1 * inverse
+    out[2] = -(out[0] * x[0] + out[1] * y[0])
+    out[5] = -(out[3] * x[0] + out[4] * y[0])
+    return out
+
+
+def inside_projected(affine: FloatArray, triangle: IntArray, px: FloatArray, py: FloatArray) -> np.ndarray:
+    """Whether each projected point (``px``, ``py``) lies in its ``triangle``'s projection
+    (``affine``: :func:`affine_coordinates`), on its edges included (``TOUCH``)."""
+    one = np.take(affine[0], triangle) * px
+    one += np.take(affine[1], triangle) * py
+    one += np.take(affine[2], triangle)
+    two = np.take(affine[3], triangle) * px
+    two += np.take(affine[4], triangle) * py
+    two += np.take(affine[5], triangle)
+    return (one >= -TOUCH) & (two >= -TOUCH) & (one + two <= 1.0 + TOUCH)
+
+
+def projected_boxes(x: FloatArray, y: FloatArray, area: FloatArray, keep: np.ndarray | None = None) -> Boxes:
+    """:class:`Boxes` (with the affine coordinates) of triangles whose corners project to
+    ``x``, ``y`` ((3, T) each, a row per corner), of twice the 3D ``area``; ``keep``: a mask
+    of the triangles to keep."""
     low, high = np.stack([lowest(x), lowest(y)]), np.stack([highest(x), highest(y)])
-    if keep is None or keep.all():
-        return Boxes(np.arange(x.shape[1]), low, high)
-    triangle = np.flatnonzero(keep)
-    return Boxes(triangle, np.ascontiguousarray(low[:, triangle]), np.ascontiguousarray(high[:, triangle]))
+    boxes = Boxes(np.arange(x.shape[1]), low, high, affine_coordinates(x, y, area))
+    return boxes if keep is None or keep.all() else boxes.pick(keep)
+
+
+def hits(occluders: Occluders, boxes: Boxes, triangle: IntArray, px: FloatArray, py: FloatArray,
+         point: callable) -> np.ndarray:
+    """Which pairs (``triangle``: indices into ``boxes``; the rays' projected points ``px``,
+    ``py``) meet their triangle: by its projection where that is well conditioned, else in
+    3D at the plane's meeting ``point(pairs)`` ((3, K) of the pairs' indices)."""
+    exact = np.isnan(np.take(boxes.affine[0], triangle))
+    if not exact.any():
+        return inside_projected(boxes.affine, triangle, px, py)
+    out = np.zeros(len(triangle), bool)
+    flat = np.flatnonzero(~exact)
+    out[flat] = inside_projected(boxes.affine, triangle[flat], px[flat], py[flat])
+    steep = np.flatnonzero(exact)
+    out[steep] = occluders.inside(boxes.triangle[triangle[steep]], point(steep))
+    return out
 
 
 def runs(start: IntArray, count: IntArray) -> IntArray:
-    """``concatenate([arange(s, s + n) for s, n in zip(start, count)])`` (counts may be 0)."""
-    before = np.cumsum(count) - count  # where each run begins in the output
-    out = np.arange(int(before[-1] + count[-1]) if len(count) else 0, dtype=np.int64)
-    out -= np.repeat(before - start, count)
-    return out
+    """``concatenate([arange(s, s + n) for s, n in zip(start, count)])`` for counts > 0: steps
+    of 1, and at each run's start the jump from the last run's end, added up (a cumulative
+    sum is half the cost of repeating each run's offset)."""
+    total = int(count.sum())
+    if not total:
+        return np.zeros(0, np.int64)
+    step = np.ones(total, np.int64)
+    first = np.cumsum(count)
+    first -= count
+    step[first[1:]] = start[1:] - start[:-1] - count[:-1] + 1
+    step[0] = start[0]
+    return np.cumsum(step, out=step)
 
 
 def sort_order(key: IntArray) -> IntArray:
@@ -236,6 +323,8 @@ def candidates(sx: FloatArray, sy: FloatArray, boxes: Boxes) -> Candidates:
     cells *= columns
     first = starts[cells + c0[entry]]
     count = starts[cells + c1[entry] + 1] - first
+    full = np.flatnonzero(count)
+    entry, first, count = entry[full], first[full], count[full]
     return Candidates(np.repeat(picked[entry], count), runs(first, count), order)
 
 
@@ -259,7 +348,8 @@ class Parallel:
         x, y, z = (np.take(projected[k], corners) for k in range(3))  # (3, T): a row per corner
         normal = rows @ occ.planes[:3]  # (3, T) in the frame; n·d is its third row
         facing = normal[2]
-        boxes = projected_boxes(x, y, facing != 0.0)  # a triangle edge-on to the rays is never met
+        area = np.sqrt((normal * normal).sum(axis=0))
+        boxes = projected_boxes(x, y, area, facing != 0.0)  # a triangle edge-on to the rays is never met
         depth = (lowest(z), highest(z))
         plane = np.stack([normal[0], normal[1], occ.planes[3]])
         if len(boxes.triangle) < len(occ):
@@ -278,25 +368,34 @@ class Parallel:
         if not len(origins) or not len(self._boxes.triangle):
             return out
         local = self._rows @ origins.T  # (3, N) in the frame
+        return in_bands(lambda part: self._blocked(origins[part], local[:, part], epsilon), local[0], len(origins))
+
+    def _blocked(self, origins: FloatArray, local: FloatArray, epsilon: float) -> np.ndarray:
+        out = np.zeros(len(origins), bool)
         low, high = self._depth
         window = (high > local[2].min() + epsilon) & (low < local[2].max() + self.t_max)
         boxes, plane = self._boxes, self._plane
         if not window.all():
-            boxes = Boxes(boxes.triangle[window], boxes.low[:, window], boxes.high[:, window])
-            plane = plane[:, window]
+            boxes, plane = boxes.pick(window), plane[:, window]
         pairs = candidates(local[0], local[1], boxes)
         if not len(pairs.triangle):
             return out
         x, y, z = np.take(local, pairs.order, axis=1)  # sorted by cell: runs of pairs read in order
         triangle, slot = pairs.triangle, pairs.slot
+        px, py = np.take(x, slot), np.take(y, slot)
         t = np.take(plane[2], triangle)
-        t -= np.take(plane[0], triangle) * np.take(x, slot)
-        t -= np.take(plane[1], triangle) * np.take(y, slot)
+        t -= np.take(plane[0], triangle) * px
+        t -= np.take(plane[1], triangle) * py
         t -= np.take(z, slot)
         meets = np.flatnonzero((t > epsilon) & (t < self.t_max))
+        # The projection along d is exact: the ray meets the triangle where its point lies in
+        # the triangle's projection.
         sample = pairs.order[slot[meets]]
-        point = origins[sample].T + t[meets] * self.direction[:, None]
-        hit = self.occluders.inside(boxes.triangle[triangle[meets]], point)
+
+        def point(pick):
+            return origins[sample[pick]].T + t[meets[pick]] * self.direction[:, None]
+
+        hit = hits(self.occluders, boxes, triangle[meets], px[meets], py[meets], point)
         out[sample[hit]] = True
         return out
 
@@ -313,13 +412,14 @@ for _axis in range(3):
 CUBE_FACES = tuple(_FACES)
 
 
-def face_boxes(corners: list[FloatArray], face: FloatArray) -> Boxes:
+def face_boxes(corners: list[FloatArray], normals: FloatArray, face: FloatArray) -> Boxes:
     """:class:`Boxes` on one cube face (coordinates ``(q·u/q·a, q·v/q·a)`` in [−1, 1]²) of
-    triangles whose three corners are ``corners`` ((3, T) each, from the light). A triangle
-    with corners behind the face's plane (``q·a ≤ 0``) is clipped there: where an edge
-    crosses the plane its projection runs off to infinity, toward the signs of the crossing
-    point's ``u`` and ``v``, so the box is opened that way (a conservative box); one wholly
-    behind is left out."""
+    triangles whose three corners are ``corners`` ((3, T) each, from the light), of
+    (unnormalised) ``normals`` (3, T). A triangle with corners behind the face's plane
+    (``q·a ≤ 0``) is clipped there: where an edge crosses the plane its projection runs off
+    to infinity, toward the signs of the crossing point's ``u`` and ``v``, so the box is
+    opened that way (a conservative box), and its pairs take the 3D test (its affine
+    coordinates are NaN); one wholly behind is left out."""
     along = np.stack([face[2] @ q for q in corners])  # (3, T)
     front = along > 0.0
     near = np.flatnonzero(front[0] | front[1] | front[2])
@@ -327,10 +427,17 @@ def face_boxes(corners: list[FloatArray], face: FloatArray) -> Boxes:
     corners = [q[:, near] for q in corners]
     safe = np.where(front, along, 1.0)
     low, high = np.empty((2, len(near))), np.empty((2, len(near)))
+    projected = []
     for k in range(2):
         coordinate = np.stack([face[k] @ q for q in corners]) / safe
+        projected.append(coordinate)
         low[k] = lowest(np.where(front, coordinate, np.inf))
         high[k] = highest(np.where(front, coordinate, -np.inf))
+    affine = affine_coordinates(projected[0], projected[1], np.zeros(len(near)))
+    normal = normals[:, near]
+    seen = np.abs((normal * corners[0]).sum(axis=0))  # |n·q|: the cosine seen from the light, times |n||q|
+    sizes = np.sqrt((normal * normal).sum(axis=0) * (corners[0] * corners[0]).sum(axis=0))
+    affine[:, ~(front[0] & front[1] & front[2]) | (seen <= EDGE_ON * sizes)] = np.nan
     mixed = np.flatnonzero(~(front[0] & front[1] & front[2]))
     for i, j in ((0, 1), (1, 2), (2, 0)):
         crossing = mixed[front[i, mixed] != front[j, mixed]]
@@ -346,7 +453,7 @@ def face_boxes(corners: list[FloatArray], face: FloatArray) -> Boxes:
     np.maximum(low, -1.0, out=low)
     np.minimum(high, 1.0, out=high)
     keep = (low[0] <= high[0]) & (low[1] <= high[1])
-    return Boxes(near[keep], np.ascontiguousarray(low[:, keep]), np.ascontiguousarray(high[:, keep]))
+    return Boxes(near, low, high, affine).pick(keep)
 
 
 def cube_face(q: FloatArray) -> IntArray:
@@ -357,21 +464,22 @@ def cube_face(q: FloatArray) -> IntArray:
     return 2 * axis + (np.take_along_axis(q, axis[None, :], axis=0)[0] < 0.0)
 
 
-def cube_boxes(corners: list[FloatArray]) -> tuple[Boxes, ...]:
+def cube_boxes(corners: list[FloatArray], normals: FloatArray) -> tuple[Boxes, ...]:
     """:func:`face_boxes` on every cube face. A triangle whose three corners lie in one
     face's pyramid lies in it wholly (the pyramid is convex), so only that face sees it;
     the others (crossing from face to face) are boxed on each face."""
     faces = [cube_face(q) for q in corners]
     alone = (faces[0] == faces[1]) & (faces[1] == faces[2])
     crossing = np.flatnonzero(~alone)
-    shared = [face_boxes([q[:, crossing] for q in corners], face) for face in CUBE_FACES]
+    shared = [face_boxes([q[:, crossing] for q in corners], normals[:, crossing], face) for face in CUBE_FACES]
     out = []
     for index, face in enumerate(CUBE_FACES):
         mine = np.flatnonzero(alone & (faces[0] == index))
-        own = face_boxes([q[:, mine] for q in corners], face)
+        own = face_boxes([q[:, mine] for q in corners], normals[:, mine], face)
         other = shared[index]
         out.append(Boxes(np.concatenate([mine[own.triangle], crossing[other.triangle]]),
-                         np.concatenate([own.low, other.low], axis=1), np.concatenate([own.high, other.high], axis=1)))
+                         np.concatenate([own.low, other.low], axis=1), np.concatenate([own.high, other.high], axis=1),
+                         np.concatenate([own.affine, other.affine], axis=1)))
     return tuple(out)
 
 
@@ -390,16 +498,21 @@ class Converging:
         object.__setattr__(self, "position", x)
         occ = self.occluders
         corners = [occ.corner(k) - x[:, None] for k in range(3)]  # (3, T) each, from the light
-        object.__setattr__(self, "_faces", cube_boxes(corners))
+        object.__setattr__(self, "_faces", cube_boxes(corners, occ.planes[:3]))
         planes = occ.planes
         object.__setattr__(self, "_offset", planes[3] - planes[:3].T @ x)  # c' = c − n·X
 
     def blocked(self, origins: FloatArray, epsilon: float) -> np.ndarray:
         origins = np.asarray(origins, np.float64).reshape(-1, 3)
-        out = np.zeros(len(origins), bool)
         if not len(origins) or not len(self.occluders):
-            return out
+            return np.zeros(len(origins), bool)
         q = origins.T - self.position[:, None]  # (3, N) from the light
+        # Bands of the direction's angle about the light's z axis: each band sees its share of
+        # the cube's faces.
+        return in_bands(lambda part: self._blocked(q[:, part], epsilon), np.arctan2(q[1], q[0]), len(origins))
+
+    def _blocked(self, q: FloatArray, epsilon: float) -> np.ndarray:
+        out = np.zeros(q.shape[1], bool)
         distance = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
         face = cube_face(q)
         normals = self.occluders.planes[:3]
@@ -409,12 +522,14 @@ class Converging:
             if not len(mine) or not len(boxes.triangle):
                 continue
             local = rows @ q[:, mine]
-            pairs = candidates(local[0] / local[2], local[1] / local[2], boxes)
+            px, py = local[0] / local[2], local[1] / local[2]
+            pairs = candidates(px, py, boxes)
             if not len(pairs.triangle):
                 continue
             order = mine[pairs.order]
             sorted_q = np.take(q, order, axis=1)  # runs of pairs read these in order
-            triangle, slot = boxes.triangle[pairs.triangle], pairs.slot
+            box, slot = pairs.triangle, pairs.slot
+            triangle = boxes.triangle[box]
             toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
             for k in (1, 2):
                 toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
@@ -423,7 +538,11 @@ class Converging:
             reach = 1.0 - epsilon / distance[order]
             meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
             sample = order[slot[meets]]
-            point = self.position[:, None] + s[meets] * q[:, sample]
-            hit = self.occluders.inside(triangle[meets], point)
+            at = pairs.order[slot[meets]]
+
+            def point(pick, s=s, meets=meets, sample=sample):
+                return self.position[:, None] + s[meets[pick]] * q[:, sample[pick]]
+
+            hit = hits(self.occluders, boxes, box[meets], px[at], py[at], point)
             out[sample[hit]] = True
         return out

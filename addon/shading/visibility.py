@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import hemisphere, rays
+from . import hemisphere, parallel, rays
 from .lighting import Lighting, SampleFactors, light_vectors, spot_cone
 from .mesh import FloatArray
 
@@ -51,11 +51,14 @@ class Occlusion:
         cosines = hemisphere.weights(normals, toward)
         blocked = np.zeros(cosines.shape, bool)
         near = self.nearby(positions)
-        if len(near):
-            for k, direction in enumerate(toward):
-                facing = np.flatnonzero(cosines[k] > 0.0)
-                if len(facing):
-                    blocked[k, facing] = self.family(k, direction, near).blocked(positions[facing], epsilon)
+        facing = [np.flatnonzero(c > 0.0) for c in cosines]
+        used = [k for k in range(len(toward)) if len(facing[k])] if len(near) else []
+
+        def cast(k: int) -> np.ndarray:  # one direction's family, on a thread of its own
+            return self.family(k, toward[k], near).blocked(positions[facing[k]], epsilon)
+
+        for k, result in zip(used, parallel.ordered(cast, used), strict=True):
+            blocked[k, facing[k]] = result
         return hemisphere.unoccluded_share(cosines, blocked)
 
     def family(self, k: int, direction: FloatArray, near: rays.Occluders) -> rays.Parallel:
