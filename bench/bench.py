@@ -47,6 +47,7 @@ import live
 import raster_boxes
 import report
 import scene
+import shadows
 import uv_raster
 import vertex
 
@@ -61,6 +62,7 @@ def main() -> int:
     results = {label: vertex.bench_mesh(label, side, material, addon) for label, side in vertex.GRIDS.items()}
     live.main(addon, material)  # prints its table now, writes out/bench_live.json
     images = image.bench_images(addon)
+    shadows.run(addon, scene.setup_scene())  # prints its table now, writes out/bench_shadows.json
     try:  # the raster alone: prints its tables, writes out/bench_raster.json
         uv_raster.main([])
         raster_boxes.main([])

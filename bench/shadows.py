@@ -28,9 +28,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import harness  # first: it points Blender at a throwaway user folder before bpy is imported
+
+# isort: split
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 from harness import REPO_ROOT, Case, interleaved_runs, median_of, progress, run_operator  # noqa: E402
+from memory import peak_memory_mib  # noqa: E402
 from scene import add_grid_object, add_sphere_object, remove_object, select_only  # noqa: E402
 
 SIDE = 317  # 100,489 vertices, as the vertex bench's 100k grid
@@ -185,6 +188,26 @@ def nodes_raycast_runs(objects, obj, direction: np.ndarray, runs: int) -> dict[s
     return times
 
 
+def memory_rows(obj) -> dict[str, list[float]]:
+    """The peak above the baseline of a shadows bake and of an AO bake of the grid (MiB),
+    beside the add-on's estimate of its ray caster (targets/memory.ray_cast_bytes) and of the
+    colour bake itself (attribute_bake_bytes)."""
+    memory = harness.addon_module(ADDON, "addon.targets.memory")
+    surface = harness.addon_module(ADDON, "addon.surface")
+    select_only(obj)
+    occluders = surface.gather(bpy.context, [obj]).scene_casters().occluders
+    mesh = [(len(obj.data.vertices), len(obj.data.loops))]
+    rows = {}
+    for label, options, lights, directions in (("shadows", {"shadows": True}, 1, 0),
+                                               ("ambient occlusion", {"ambient_occlusion": True}, 0, 32)):
+        peak, _ = peak_memory_mib(bake(model="GOURAUD", name="Memory", **options))
+        estimate = memory.ray_cast_bytes(len(occluders), len(occluders.points), lights, directions)
+        estimate += memory.attribute_bake_bytes(mesh)
+        rows[f"peak MiB, {label}"] = [peak]
+        rows[f"estimate MiB, {label}"] = [estimate / 2**20]
+    return rows
+
+
 def grid_cases() -> dict[str, Case]:
     common = {"model": "GOURAUD", "name": "Rays"}
     return {
@@ -216,6 +239,7 @@ def bench_grid(material) -> dict:
     sun.hide_render = False
     bpy.data.objects.remove(lamp)
     runs.update(nodes_raycast_runs([obj, box], obj, direction, 3))
+    runs.update(memory_rows(obj))
     remove_object(box)
     remove_object(obj)
     return runs
@@ -250,8 +274,8 @@ def format_report(medians: dict[str, float], info: dict) -> str:
     lines = ["Shadows and ambient occlusion (issue 23), medians, seconds:", ""]
     width = max(len(name) for name in medians)
     for name, seconds in medians.items():
-        if name in ("rays", "disagreeing rays"):
-            lines.append(f"  {name:<{width}}  {int(seconds):,}")
+        if name in ("rays", "disagreeing rays") or name.startswith(("peak MiB", "estimate MiB")):
+            lines.append(f"  {name:<{width}}  {seconds:8,.0f}")
         else:
             lines.append(f"  {name:<{width}}  {seconds:8.3f}")
     lines += ["", "Ratios in this run:"]

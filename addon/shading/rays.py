@@ -124,17 +124,21 @@ class Occluders:
         return (area > 0.0) & (u >= -slack) & (v >= -slack) & (u + v <= area + slack)
 
 
-# Samples per part of a family's rays when they are cast on several threads: each part is a
-# band of the projected plane, so each finds its own triangles there (no triangle is
-# expanded twice but those a band's edge cuts).
+# Samples of a family's rays cast together: at least PART a band when they are cast on
+# several threads, at most BAND (the candidate pairs, ~10 a sample at ~50 bytes each, stay
+# ~32 MiB a band). Each band is a strip of the projected plane, so each finds its own
+# triangles there (no triangle is expanded twice but those a band's edge cuts).
 PART = 1 << 15
+BAND = 1 << 16
+PAIR_BYTES = 500  # candidate pairs' arrays per sample of a band (bytes), for memory estimates
 
 
 def in_bands(work, coordinate: FloatArray, count: int) -> np.ndarray:
     """``work(indices)`` (→ bool per index) over ``count`` samples cut into bands of their
-    projected ``coordinate``, one band per thread (shading.parallel), joined; all at once on
-    one thread or for few samples."""
-    bands = min(parallel.worker_count(), count // PART) if not parallel.serial() else 1
+    projected ``coordinate``, one band per thread (shading.parallel) and at most BAND
+    samples a band, joined; all at once for few samples on one thread."""
+    threads = 1 if parallel.serial() else min(parallel.worker_count(), count // PART)
+    bands = max(threads, -(-count // BAND))
     if bands <= 1:
         return work(np.arange(count))
     low, high = coordinate.min(), coordinate.max()

@@ -25,9 +25,9 @@ from .lighting import Lighting, SampleFactors, light_vectors, spot_cone
 from .mesh import FloatArray
 
 # Ambient occlusion's families of rays over all the occluders are kept for the bake while
-# they fit in this (each ~80 bytes a triangle); the others are built for each call.
+# they fit in this (each ~128 bytes a triangle); the others are built for each call.
 KEPT_BYTES = 256 << 20
-FAMILY_BYTES = 80  # a rays.Parallel's boxes, depths and planes, per triangle
+FAMILY_BYTES = 128  # a rays.Parallel's boxes, affine coordinates, depths and planes, per triangle
 
 
 @dataclass(frozen=True, eq=False)

@@ -158,6 +158,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         memory.attribute_bake_bytes(meshes, len(options.written)),
         f"A colour bake of {plural(sum(v for v, _ in meshes), 'vertex', 'vertices')}", "bake fewer objects at once",
     )
+    memory.check_rays(inputs, options)
     shaded, failures = yield from shade(inputs, options)
     if failures:
         if shaded:

@@ -355,6 +355,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         f"{plural(len(entries), 'image' if not any(i.tiled for g in groups for i in g.images) else 'image tile')}",
         "lower the resolution",
     )
+    memory.check_rays(inputs, options)
     shaded = yield from shade(inputs, options, groups)
     return commit(shaded, options)
 

@@ -39,7 +39,8 @@ from __future__ import annotations
 import os
 
 from ..errors import BakeError
-from ..shading import parallel, raster_cache
+from ..shading import parallel, raster_cache, rays
+from ..shading.visibility import KEPT_BYTES
 
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
@@ -103,6 +104,35 @@ def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> in
     chunks = (parallel.worker_count() - 1) * FIXED  # each further thread's chunk of samples
     per_pixel = PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras
     return int(HEADROOM * (PREVIEW_FIXED + chunks + pixels * per_pixel))
+
+
+# The ray caster's arrays (shading/rays.py), bytes: the occluders' points, corners, planes,
+# bounds and channel-major copies; each light's ray family, kept for the bake (a point
+# light's boxes on the cube faces a triangle touches); the candidate pairs of the bands in
+# flight (two a thread).
+OCCLUDER_TRIANGLE, OCCLUDER_POINT = 136, 48
+FAMILY_TRIANGLE = 128
+
+
+def ray_cast_bytes(triangles: int, points: int, lights: int, ao_families: int = 0) -> int:
+    """Peak of the ray caster for a bake among ``triangles`` occluders (``points`` corners in
+    all), with ``lights`` shadow families and ``ao_families`` ambient-occlusion ones kept
+    (visibility.KEPT_BYTES bounds them)."""
+    occluders = OCCLUDER_TRIANGLE * triangles + OCCLUDER_POINT * points
+    families = FAMILY_TRIANGLE * triangles * lights + min(FAMILY_TRIANGLE * triangles * ao_families, KEPT_BYTES)
+    bands = 2 * parallel.worker_count() * rays.BAND * rays.PAIR_BYTES
+    return int(HEADROOM * (occluders + families + bands))
+
+
+def check_rays(inputs, options) -> None:
+    """Refuse a bake whose ray cast would not fit (after the scene's occluders are read)."""
+    if not options.casts_rays:
+        return
+    occluders = inputs.scene_casters().occluders
+    lights = len(inputs.lighting.lighting.lights) if options.shadows else 0
+    directions = 2 * options.ao_samples if options.ambient_occlusion or "OCCLUSION" in options.outputs else 0
+    check(ray_cast_bytes(len(occluders), len(occluders.points), lights, directions),
+          f"Shadows and ambient occlusion among {len(occluders):,} triangles", "hide objects from rendering, or bake without rays")
 
 
 def available() -> int:

@@ -157,6 +157,7 @@ def render(inputs: Inputs, options: PreviewOptions) -> Steps:
     samples with the share covered as alpha, so silhouettes are antialiased."""
     started = time.perf_counter()
     require_camera(inputs.scene)  # before the surfaces, whose check would blame a specular term
+    memory.check_rays(inputs, options)
     prepared = [prepare_surface(obj, inputs, options, triangles=True) for obj in inputs.objects]
     triangles = [world_triangles(p) for p in prepared]
     cam = framed_camera(inputs, options, triangles)
