@@ -414,10 +414,11 @@ def sphere_row(oiio, out: Path, materials: list, labels: list[str], width: int =
     return write_rgb(oiio, np.concatenate([tile, strip]), out)
 
 
-def preview_tile(oiio, path: Path, objects, width: int, model: str = "PHONG") -> np.ndarray:
+def preview_tile(oiio, path: Path, objects, width: int, model: str = "PHONG", **options) -> np.ndarray:
     """The preview's one tile of ``model`` (H, W, 4), without the sheet's title strip and
-    the colour-bar column: straight colour as the file holds it, top row first."""
-    sheet = read_rgba(oiio, preview(path, objects, width, models=(model,)))
+    the colour-bar column: straight colour as the file holds it, top row first; ``options``:
+    the preview operator's others (``shadows=True``, …)."""
+    sheet = read_rgba(oiio, preview(path, objects, width, models=(model,), **options))
     scene = bpy.context.scene
     height = max(int(round(width * scene.render.resolution_y / scene.render.resolution_x)), 1)
     return sheet[SHEET_LABEL:SHEET_LABEL + height, :width]
@@ -654,3 +655,58 @@ def _vector_angles(vectors: dict[str, np.ndarray]) -> dict[str, float]:
     rv, nh = float(r.dot(v)), float(n.dot(h))
     return {"NL": float(n.dot(l_)), "RV": rv, "NH": nh, "alpha": math.degrees(math.acos(rv)),
             "beta": math.degrees(math.acos(nh))}
+
+
+# --- shadows and ambient occlusion ---------------------------------------------------------------
+
+
+def option_tiles(oiio, out: Path, objects, width: int, cases: list[tuple[str, str, dict]]) -> Path:
+    """One preview tile per case ``(label, model, options)`` of the same scene, side by side
+    over the sheet's grey, each labelled below."""
+    tiles = [over_background(preview_tile(oiio, out, objects, width, model, **options)) for _, model, options in cases]
+    row = np.concatenate(tiles, axis=1)
+    labels = [(label, (index + 0.5) / len(cases)) for index, (label, _, _) in enumerate(cases)]
+    return write_rgb(oiio, np.concatenate([row, label_strip(oiio, labels, row.shape[1])]), out)
+
+
+def _shadow_scene():
+    """A floor of 24 × 24 quads, a sphere (32 × 16) resting on it and a box beside it, white
+    (ka 0.3, kd 0.7, ks 0), under a sun low from the left (Il = 1) and an ambient light
+    Ia = 1, through an orthographic camera from above and in front."""
+    empty_scene((400, 300))
+    clay = material("Clay", ka=0.3, kd=0.7, ks=0.0, diffuse_color=(0.9, 0.9, 0.9))
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=24, y_subdivisions=24, size=6.0)
+    floor = bpy.context.object
+    floor.data.materials.append(clay)
+    ball = uv_sphere(32, 16, location=(-0.6, 0.2, 1.0), mat=clay)
+    bpy.ops.mesh.primitive_cube_add(size=1.2, location=(1.3, -0.4, 0.6))
+    box = bpy.context.object
+    box.rotation_euler = (0.0, 0.0, 0.5)
+    box.data.materials.append(clay)
+    sun((-1.0, -0.45, 0.7))
+    camera((0.0, -7.0, 6.0), ortho_scale=6.5)
+    return [floor, ball, box]
+
+
+def shadows_picture(oiio, out: Path) -> Path:
+    """The scene of :func:`_shadow_scene` without shadows, with them (``V_l``) shaded per
+    pixel (PHONG), and with them at the vertices only (GOURAUD: the floor's vertices are
+    a quarter of a unit apart, and each face interpolates its corners' V_l)."""
+    objects = _shadow_scene()
+    return option_tiles(oiio, out, objects, 400, [
+        ("no shadows", "PHONG", {}), ("shadows, per pixel", "PHONG", {"shadows": True}),
+        ("shadows at the vertices", "GOURAUD", {"shadows": True}),
+    ])
+
+
+def occlusion_picture(oiio, out: Path) -> Path:
+    """The scene of :func:`_shadow_scene`, ambient light only: the ambient term alone, the
+    ambient term times A (Ambient Occlusion, 64 rays within 1.5), and A itself (the
+    Occlusion term), per pixel (PHONG)."""
+    objects = _shadow_scene()
+    occlusion = {"ao_samples": 64, "ao_distance": 1.5}
+    return option_tiles(oiio, out, objects, 400, [
+        ("ambient  ka·Od·Ia", "PHONG", {"terms": {"AMBIENT"}}),
+        ("ka·Od·Ia·A", "PHONG", {"terms": {"AMBIENT"}, "ambient_occlusion": True, **occlusion}),
+        ("A  (the Occlusion term)", "PHONG", {"terms": {"OCCLUSION"}, **occlusion}),
+    ])

@@ -22,7 +22,7 @@ Last, the figures the pages quote between ``<!-- figure: … -->`` markers
 of docs/user-guide.md, the counts of docs/engines.md, and the lesson pictures' own.
 
 Then the lesson's pictures of docs/theory.md, each from its own small scene
-(``docs/lesson_pictures.py``): ``terms.png``, ``sweep_ka.png``, ``sweep_kd.png``,
+(``docs/lesson_pictures.py``): ``terms.png``, ``shadows.png``, ``occlusion.png``, ``sweep_ka.png``, ``sweep_kd.png``,
 ``sweep_ks.png``, ``sweep_n.png``, ``vectors.png``, ``four_models.png``, ``gouraud_highlights.png``,
 ``mach_bands.png``, ``mach_profile.png``, ``phong_blinn.png``, ``flat_validity.png`` and
 ``rgb_cmyk.png``.
@@ -135,6 +135,8 @@ def lesson_pictures_all(oiio, work: Path) -> list[Path]:
     lesson = lesson_pictures
     return [
         lesson.terms_picture(oiio, IMAGES / "terms.png"),
+        lesson.shadows_picture(oiio, IMAGES / "shadows.png"),
+        lesson.occlusion_picture(oiio, IMAGES / "occlusion.png"),
         *(lesson.sweep_picture(oiio, IMAGES / f"sweep_{'n' if c == 'shininess' else c}.png", c) for c in lesson.SWEEPS),
         lesson.vectors_picture(oiio, IMAGES / "vectors.png"),
         lesson.four_models_picture(oiio, IMAGES / "four_models.png"),
