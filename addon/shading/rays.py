@@ -365,19 +365,32 @@ class Parallel:
         object.__setattr__(self, "_depth", depth)
         object.__setattr__(self, "_plane", plane)
 
-    def blocked(self, origins: FloatArray, epsilon: float) -> np.ndarray:
-        """(N,) True where the ray from each of the (N, 3) ``origins`` meets a triangle."""
+    def blocked(self, origins: FloatArray, epsilon: float, backward: np.ndarray | None = None) -> np.ndarray:
+        """(N,) True where the ray from each of the (N, 3) ``origins`` meets a triangle;
+        ``backward`` (N,) bool: those samples' rays go along −d instead (t in (−t_max, −ε)).
+        The rays along d and −d project to the same point, so one family casts both (the
+        antipodal directions of ambient occlusion)."""
         origins = np.asarray(origins, np.float64).reshape(-1, 3)
         out = np.zeros(len(origins), bool)
         if not len(origins) or not len(self._boxes.triangle):
             return out
         local = self._rows @ origins.T  # (3, N) in the frame
-        return in_bands(lambda part: self._blocked(origins[part], local[:, part], epsilon), local[0], len(origins))
 
-    def _blocked(self, origins: FloatArray, local: FloatArray, epsilon: float) -> np.ndarray:
+        def part(indices):
+            return self._blocked(origins[indices], local[:, indices], epsilon,
+                                 None if backward is None else backward[indices])
+
+        return in_bands(part, local[0], len(origins))
+
+    def _blocked(self, origins: FloatArray, local: FloatArray, epsilon: float, backward: np.ndarray | None) -> np.ndarray:
         out = np.zeros(len(origins), bool)
         low, high = self._depth
-        window = (high > local[2].min() + epsilon) & (low < local[2].max() + self.t_max)
+        if backward is not None and not backward.any():
+            backward = None
+        if backward is None:  # a triangle blocks only the samples below it along d, within t_max
+            window = (high > local[2].min() + epsilon) & (low < local[2].max() + self.t_max)
+        else:
+            window = (high > local[2].min() - self.t_max) & (low < local[2].max() + self.t_max)
         boxes, plane = self._boxes, self._plane
         if not window.all():
             boxes, plane = boxes.pick(window), plane[:, window]
@@ -391,7 +404,11 @@ class Parallel:
         t -= np.take(plane[0], triangle) * px
         t -= np.take(plane[1], triangle) * py
         t -= np.take(z, slot)
-        meets = np.flatnonzero((t > epsilon) & (t < self.t_max))
+        if backward is None:
+            meets = np.flatnonzero((t > epsilon) & (t < self.t_max))
+        else:
+            behind = np.take(backward[pairs.order], slot)
+            meets = np.flatnonzero(np.where(behind, (t < -epsilon) & (t > -self.t_max), (t > epsilon) & (t < self.t_max)))
         # The projection along d is exact: the ray meets the triangle where its point lies in
         # the triangle's projection.
         sample = pairs.order[slot[meets]]

@@ -51,21 +51,25 @@ class Occlusion:
         cosines = hemisphere.weights(normals, toward)
         blocked = np.zeros(cosines.shape, bool)
         near = self.nearby(positions)
-        facing = [np.flatnonzero(c > 0.0) for c in cosines]
-        used = [k for k in range(len(toward)) if len(facing[k])] if len(near) else []
+        axes = self.samples  # direction k and its opposite, k + samples, are one family
+        facing = [np.flatnonzero((cosines[k] > 0.0) | (cosines[k + axes] > 0.0)) for k in range(axes)]
+        used = [k for k in range(axes) if len(facing[k])] if len(near) else []
 
-        def cast(k: int) -> np.ndarray:  # one direction's family, on a thread of its own
-            return self.family(k, toward[k], near).blocked(positions[facing[k]], epsilon)
+        def cast(k: int) -> np.ndarray:  # one pair of opposite directions, on a thread of its own
+            backward = cosines[k + axes, facing[k]] > 0.0
+            return self.family(k, toward[k], near).blocked(positions[facing[k]], epsilon, backward)
 
         for k, result in zip(used, parallel.ordered(cast, used), strict=True):
-            blocked[k, facing[k]] = result
+            backward = cosines[k + axes, facing[k]] > 0.0
+            blocked[k, facing[k][~backward]] = result[~backward]
+            blocked[k + axes, facing[k][backward]] = result[backward]
         return hemisphere.unoccluded_share(cosines, blocked)
 
     def family(self, k: int, direction: FloatArray, near: rays.Occluders) -> rays.Parallel:
-        """Direction ``k``'s family among ``near``: kept for the bake when ``near`` is all the
+        """The family of direction ``k`` and its opposite among ``near``: kept for the bake when ``near`` is all the
         occluders and they fit in :data:`KEPT_BYTES` (the image target's chunks and the
         preview's passes then share it)."""
-        if near is not self.occluders or FAMILY_BYTES * len(near) * 2 * self.samples > KEPT_BYTES:
+        if near is not self.occluders or FAMILY_BYTES * len(near) * self.samples > KEPT_BYTES:
             return rays.Parallel(near, direction, self.distance)
         with self._lock:  # the image target's workers: one builds it, the others wait for it
             if k not in self._kept:

@@ -130,7 +130,7 @@ def check_rays(inputs, options) -> None:
         return
     occluders = inputs.scene_casters().occluders
     lights = len(inputs.lighting.lighting.lights) if options.shadows else 0
-    directions = 2 * options.ao_samples if options.ambient_occlusion or "OCCLUSION" in options.outputs else 0
+    directions = options.ao_samples if options.ambient_occlusion or "OCCLUSION" in options.outputs else 0
     check(ray_cast_bytes(len(occluders), len(occluders.points), lights, directions),
           f"Shadows and ambient occlusion among {len(occluders):,} triangles", "hide objects from rendering, or bake without rays")
 

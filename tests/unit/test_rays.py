@@ -217,3 +217,15 @@ def test_no_samples_and_no_occluders_block_nothing():
     assert rays.Parallel(occluders, np.array([0.0, 0.0, 1.0])).blocked(np.zeros((0, 3)), 1e-9).shape == (0,)
     assert not rays.Parallel(none, np.array([0.0, 0.0, 1.0])).blocked(floor_points(5), 1e-9).any()
     assert not rays.Converging(none, np.array([0.0, 0.0, 1.0])).blocked(floor_points(5), 1e-9).any()
+
+
+def test_one_family_casts_a_direction_and_its_opposite():
+    points, corners, origins = random_scene(4)
+    occluders = rays.Occluders(points, corners)
+    direction = np.array([0.2, -0.5, 0.7])
+    backward = np.random.default_rng(7).random(len(origins)) < 0.5
+    got = rays.Parallel(occluders, direction, 0.8).blocked(origins, 1e-9, backward)
+    forward_only = rays.Parallel(occluders, direction, 0.8).blocked(origins, 1e-9)
+    opposite = rays.Parallel(occluders, -direction, 0.8).blocked(origins, 1e-9)
+    np.testing.assert_array_equal(got, np.where(backward, opposite, forward_only))
+    assert got[backward].any() and got[~backward].any()
