@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import scenes
-from cycles_bake import cycles_scene, report
+from cycles_bake import cycles_image_bake, cycles_scene, report
 from fresh import in_fresh_process
 from scenes import select_only
 
@@ -71,22 +71,6 @@ def test_a_flat_shaded_mesh_bakes_its_face_normals_as_cycles_does(model):
 
 # --- textured Base Color (facts.md: Cycles' DIFFUSE/COLOR pass is the Base Color when the
 # Principled BSDF's Specular IOR Level is 0) ---------------------------------------------------
-
-
-def cycles_image_bake(obj, size, pass_filter, uv_layer="UVMap"):
-    """Cycles' DIFFUSE bake of ``obj`` into a float image through ``uv_layer``; (size², 4)."""
-    target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
-    for material in obj.data.materials:
-        node = material.node_tree.nodes.new("ShaderNodeTexImage")
-        node.image = target
-        material.node_tree.nodes.active = node
-    assert bpy.ops.object.bake(type="DIFFUSE", pass_filter=pass_filter, target="IMAGE_TEXTURES", uv_layer=uv_layer) == {"FINISHED"}
-    pixels = np.empty(size * size * 4, np.float32)
-    target.pixels.foreach_get(pixels)
-    for material in obj.data.materials:
-        material.node_tree.nodes.remove(material.node_tree.nodes.active)
-    bpy.data.images.remove(target)
-    return pixels.reshape(-1, 4)
 
 
 def baked(model_label: str):

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 
 import scenes
-from cycles_bake import report
+from cycles_bake import cycles_image_bake, report
 from scenes import select_only
 
 SPOT = "/work/shared/meshes/spot.obj"
@@ -48,20 +48,8 @@ def cycles(samples=1):
 
 def cycles_image(obj, size, bake_type="DIFFUSE"):
     """Cycles' bake of ``obj`` into a float image (DIFFUSE: its DIRECT pass); (size², 4)."""
-    target = bpy.data.images.new("Cycles", size, size, float_buffer=True)
-    for material in obj.data.materials:
-        node = material.node_tree.nodes.new("ShaderNodeTexImage")
-        node.image = target
-        material.node_tree.nodes.active = node
     select_only(obj)
-    extra = {"pass_filter": {"DIRECT"}} if bake_type == "DIFFUSE" else {}
-    assert bpy.ops.object.bake(type=bake_type, target="IMAGE_TEXTURES", **extra) == {"FINISHED"}
-    pixels = np.empty(size * size * 4, np.float32)
-    target.pixels.foreach_get(pixels)
-    for material in obj.data.materials:
-        material.node_tree.nodes.remove(material.node_tree.nodes.active)
-    bpy.data.images.remove(target)
-    return pixels.reshape(-1, 4)
+    return cycles_image_bake(obj, size, bake_type=bake_type)
 
 
 def cycles_vertices(obj):
