@@ -14,12 +14,14 @@ six faces of a cube about it): a ray can only meet a triangle whose projected bo
 holds the ray's projected point. The samples are sorted into a grid of cells on that plane
 and each triangle's box is expanded into the runs of samples in the cells it covers, one
 run per row of cells; the candidate pairs are then tested, all at once, against the
-triangle's plane (where along the ray the plane is met), and the few that meet the plane
-within the window against the triangle itself (barycentric coordinates of the meeting
-point). Nothing loops over rays or triangles in Python; a family's projected triangles are
-set up once and serve every chunk of samples, from any thread (nothing is written after
-set-up). Measured against Blender's own ray caster (Geometry Nodes' Raycast node; bench/
-shadows.py): the same hits, in a fraction of the time for rays that start on surfaces.
+triangle's plane (where along the ray the plane is met), and those that meet the plane
+within the window against the triangle itself: the barycentric coordinates of the ray's
+projected point in the triangle's projection (exact, as the projection follows the rays),
+or in 3D for a triangle seen edge-on or cut by a cube face's plane. Nothing loops over rays
+or triangles in Python; a family's projected triangles are set up once and serve every
+chunk of samples, from any thread (nothing is written after set-up). Against Blender's own
+ray caster (Geometry Nodes' Raycast node; bench/shadows.py): the same hits, and no BVH to
+build for every bake.
 """
 
 from __future__ import annotations
