@@ -132,7 +132,7 @@ class Occluders:
 # triangles there (no triangle is expanded twice but those a band's edge cuts).
 PART = 1 << 15
 BAND = 1 << 16
-PAIR_BYTES = 500  # candidate pairs' arrays per sample of a band (bytes), for memory estimates
+PAIR_BYTES = 300  # candidate pairs' arrays per sample of a band at their peak (bytes), for memory estimates
 
 
 def in_bands(work, coordinate: FloatArray, count: int) -> np.ndarray:
@@ -446,8 +446,9 @@ def face_boxes(corners: list[FloatArray], normals: FloatArray, face: FloatArray)
     along = np.stack([face[2] @ q for q in corners])  # (3, T)
     front = along > 0.0
     near = np.flatnonzero(front[0] | front[1] | front[2])
-    along, front = along[:, near], front[:, near]
-    corners = [q[:, near] for q in corners]
+    if len(near) < along.shape[1]:
+        along, front = along[:, near], front[:, near]
+        corners = [q[:, near] for q in corners]
     safe = np.where(front, along, 1.0)
     low, high = np.empty((2, len(near))), np.empty((2, len(near)))
     projected = []
@@ -457,12 +458,12 @@ def face_boxes(corners: list[FloatArray], normals: FloatArray, face: FloatArray)
         low[k] = lowest(np.where(front, coordinate, np.inf))
         high[k] = highest(np.where(front, coordinate, -np.inf))
     affine = affine_coordinates(projected[0], projected[1], np.zeros(len(near)))
-    normal = normals[:, near]
+    normal = normals[:, near] if len(near) < normals.shape[1] else normals
     seen = np.abs((normal * corners[0]).sum(axis=0))  # |n·q|: the cosine seen from the light, times |n||q|
     sizes = np.sqrt((normal * normal).sum(axis=0) * (corners[0] * corners[0]).sum(axis=0))
     affine[:, ~(front[0] & front[1] & front[2]) | (seen <= EDGE_ON * sizes)] = np.nan
     mixed = np.flatnonzero(~(front[0] & front[1] & front[2]))
-    for i, j in ((0, 1), (1, 2), (2, 0)):
+    for i, j in ((0, 1), (1, 2), (2, 0)) if len(mixed) else ():
         crossing = mixed[front[i, mixed] != front[j, mixed]]
         if not len(crossing):
             continue
@@ -476,15 +477,19 @@ def face_boxes(corners: list[FloatArray], normals: FloatArray, face: FloatArray)
     np.maximum(low, -1.0, out=low)
     np.minimum(high, 1.0, out=high)
     keep = (low[0] <= high[0]) & (low[1] <= high[1])
-    return Boxes(near, low, high, affine).pick(keep)
+    boxes = Boxes(near, low, high, affine)
+    return boxes if keep.all() else boxes.pick(keep)
 
 
 def cube_face(q: FloatArray) -> IntArray:
     """The cube face (index into :data:`CUBE_FACES`) of each (3, N) direction ``q``: its
     largest coordinate's axis and sign."""
     size = np.abs(q)
-    axis = np.where(size[0] >= size[1], np.where(size[0] >= size[2], 0, 2), np.where(size[1] >= size[2], 1, 2))
-    return 2 * axis + (np.take_along_axis(q, axis[None, :], axis=0)[0] < 0.0)
+    x_first = (size[0] >= size[1]) & (size[0] >= size[2])
+    y_first = ~x_first & (size[1] >= size[2])
+    z_first = ~(x_first | y_first)
+    return (2 * y_first + 4 * z_first + (((x_first & (q[0] < 0.0)) | (y_first & (q[1] < 0.0)))
+                                         | (z_first & (q[2] < 0.0)))).astype(np.int64)
 
 
 def cube_boxes(corners: list[FloatArray], normals: FloatArray) -> tuple[Boxes, ...]:
@@ -538,34 +543,36 @@ class Converging:
         out = np.zeros(q.shape[1], bool)
         distance = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
         face = cube_face(q)
-        normals = self.occluders.planes[:3]
-        for index, rows in enumerate(CUBE_FACES):
+        for index in range(len(CUBE_FACES)):
             mine = np.flatnonzero((face == index) & (distance > 2.0 * epsilon))
-            boxes = self._faces[index]
-            if not len(mine) or not len(boxes.triangle):
-                continue
-            local = rows @ q[:, mine]
-            px, py = local[0] / local[2], local[1] / local[2]
-            pairs = candidates(px, py, boxes)
-            if not len(pairs.triangle):
-                continue
-            order = mine[pairs.order]
-            sorted_q = np.take(q, order, axis=1)  # runs of pairs read these in order
-            box, slot = pairs.triangle, pairs.slot
-            triangle = boxes.triangle[box]
-            toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
-            for k in (1, 2):
-                toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s = np.take(self._offset, triangle) / toward
-            reach = 1.0 - epsilon / distance[order]
-            meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
-            sample = order[slot[meets]]
-            at = pairs.order[slot[meets]]
+            if len(mine) and len(self._faces[index].triangle):
+                out[mine] = self._face(index, q[:, mine], distance[mine], epsilon)
+        return out
 
-            def point(pick, s=s, meets=meets, sample=sample):
-                return self.position[:, None] + s[meets[pick]] * q[:, sample[pick]]
+    def _face(self, index: int, q: FloatArray, distance: FloatArray, epsilon: float) -> np.ndarray:
+        """The rays of the samples ``q`` (3, K) from the light whose directions lie in cube face
+        ``index``, against the triangles boxed on that face."""
+        out = np.zeros(q.shape[1], bool)
+        boxes, normals = self._faces[index], self.occluders.planes[:3]
+        local = CUBE_FACES[index] @ q
+        px, py = local[0] / local[2], local[1] / local[2]
+        pairs = candidates(px, py, boxes)
+        if not len(pairs.triangle):
+            return out
+        sorted_q = np.take(q, pairs.order, axis=1)  # runs of pairs read these in order
+        box, slot = pairs.triangle, pairs.slot
+        triangle = boxes.triangle[box]
+        toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
+        for k in (1, 2):
+            toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.take(self._offset, triangle) / toward
+        reach = 1.0 - epsilon / distance[pairs.order]
+        meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
+        sample = pairs.order[slot[meets]]
 
-            hit = hits(self.occluders, boxes, box[meets], px[at], py[at], point)
-            out[sample[hit]] = True
+        def point(pick):
+            return self.position[:, None] + s[meets[pick]] * q[:, sample[pick]]
+
+        out[sample[hits(self.occluders, boxes, box[meets], px[sample], py[sample], point)]] = True
         return out

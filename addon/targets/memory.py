@@ -108,8 +108,10 @@ def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> in
 
 # The ray caster's arrays (shading/rays.py), bytes: the occluders' points, corners, planes,
 # bounds and channel-major copies; each light's ray family, kept for the bake (a point
-# light's boxes on the cube faces a triangle touches); the candidate pairs of the bands in
-# flight (two a thread).
+# light's boxes on the cube faces a triangle touches); the candidate pairs of the band each
+# thread casts. Measured (make bench, bench/shadows.py, 100k-vertex grid and a box, 200k
+# triangles): a Gouraud bake with shadows peaked 71 MiB above the baseline, with ambient
+# occlusion (16 rays) 138 MiB.
 OCCLUDER_TRIANGLE, OCCLUDER_POINT = 136, 48
 FAMILY_TRIANGLE = 128
 
@@ -120,7 +122,7 @@ def ray_cast_bytes(triangles: int, points: int, lights: int, ao_families: int = 
     (visibility.KEPT_BYTES bounds them)."""
     occluders = OCCLUDER_TRIANGLE * triangles + OCCLUDER_POINT * points
     families = FAMILY_TRIANGLE * triangles * lights + min(FAMILY_TRIANGLE * triangles * ao_families, KEPT_BYTES)
-    bands = 2 * parallel.worker_count() * rays.BAND * rays.PAIR_BYTES
+    bands = parallel.worker_count() * rays.BAND * rays.PAIR_BYTES
     return int(HEADROOM * (occluders + families + bands))
 
 
