@@ -307,3 +307,23 @@ def test_a_bake_of_an_empty_selection_of_casters_and_no_lights_is_plain_ambient(
     floor.visible_shadow = False  # nothing casts
     bake(floor, model="GOURAUD", name="Rays", shadows=True, ambient_occlusion=True)
     np.testing.assert_allclose(scenes.colors(floor.data, "Rays")[:, 0], 0.5, atol=1e-6)
+
+
+def test_an_object_of_a_background_set_casts_shadows():
+    floor, box = floor_and_box()
+    props = bpy.data.scenes.new("Props")
+    for other in box.users_collection:
+        other.objects.unlink(box)
+    props.collection.objects.link(box)  # the box only in the set: Cycles renders it there
+    bpy.context.scene.background_set = props
+    assert (shadow_under_box(floor) == 0.0).all()
+    bpy.context.scene.background_set = None
+    np.testing.assert_allclose(shadow_under_box(floor), 1.0, atol=1e-6)
+
+
+def test_a_caster_hidden_with_the_monitor_icon_and_with_modifiers_is_said_to_cast_without_them(capfd):
+    floor, box = floor_and_box()
+    box.modifiers.new("Bevel", "BEVEL")
+    box.hide_viewport = True
+    assert (shadow_under_box(floor) == 0.0).all()
+    assert "'Box': hidden in the viewport (monitor icon)" in capfd.readouterr().out
