@@ -39,7 +39,12 @@ def override_shot(path: Path, library: Path, *, editable_mesh: bool = True, edit
     with bpy.data.libraries.load(str(library), link=True) as (_source, target):
         target.collections = ["Character"]
     scene = bpy.context.scene
-    target.collections[0].override_hierarchy_create(scene, bpy.context.view_layer, do_fully_editable=True)
+    # As File → Link leaves it, the linked collection in the scene: Blender 5.3 makes no
+    # override of a linked collection that is not instantiated (override_hierarchy_create
+    # returns None), 4.5 and 5.0 make one either way.
+    scene.collection.children.link(target.collections[0])
+    made = target.collections[0].override_hierarchy_create(scene, bpy.context.view_layer, do_fully_editable=True)
+    assert made is not None, "Blender made no library override of 'Character'"
     body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
     if editable_mesh:
         body.data = body.data.override_create(remap_local_usages=True)

@@ -568,10 +568,15 @@ def test_every_setting_of_a_light_is_noted_and_rebaked(lit_ball, live):
     for prop in light.data.bl_rna.properties:
         if prop.identifier in of_every_id or not settable(prop) or prop.identifier == "type":
             continue
+        before = getattr(light.data, prop.identifier)
+        before = tuple(before) if getattr(prop, "array_length", 0) else before
         try:
-            setattr(light.data, prop.identifier, other_value(prop, getattr(light.data, prop.identifier)))
+            setattr(light.data, prop.identifier, other_value(prop, before))
         except (TypeError, ValueError, AttributeError):
             continue  # not settable in this state
+        after = getattr(light.data, prop.identifier)
+        if (tuple(after) if getattr(prop, "array_length", 0) else after) == before:
+            continue  # a setter that keeps its value (Light.use_nodes is always True in Blender 5.3)
         scenes.update()
         assert session.dirty, f"Light.{prop.identifier} changed and Live did not note it"
         live.tick()

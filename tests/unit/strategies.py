@@ -37,8 +37,12 @@ NIGHTLY_FACTOR = 20
 
 _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large], print_blob=True)
 settings.register_profile("ci", max_examples=CI_EXAMPLES, derandomize=True, **_common)
-settings.register_profile("nightly", max_examples=CI_EXAMPLES * NIGHTLY_FACTOR, **_common)
-settings.register_profile("dev", max_examples=10, **_common)
+# Hypothesis makes derandomize=True the default when it sees a CI environment, and profiles
+# inherit the default: the exploring profiles say derandomize=False themselves.
+settings.register_profile(
+    "nightly", max_examples=CI_EXAMPLES * NIGHTLY_FACTOR, derandomize=False, **_common
+)
+settings.register_profile("dev", max_examples=10, derandomize=False, **_common)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
 settings.load_profile(PROFILE)
 
