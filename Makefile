@@ -45,7 +45,7 @@ validator: $(VALIDATOR)
 
 $(VALIDATOR): tools/node/package.json tools/node/package-lock.json
 	@echo "== npm ci in tools/node (glTF-Validator)"
-	@command -v npm >/dev/null || { echo "make validator: npm is not installed (Debian: apt-get install nodejs npm)" >&2; exit 1; }
+	@tools/setup_venv.sh --npm
 	@cd tools/node && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
@@ -53,10 +53,12 @@ build: venv
 	@echo "== build $(ZIP) with Blender $(BLENDER)"
 	@$(PY) tools/build_extension.py
 
-# pytest exits with 5 when it collected no tests: that is a failure here.
+# pytest exits with 5 when it collected no tests: that is a failure here. --confcutdir=tests:
+# collected from the checkout's root, the add-on's own __init__.py is imported as a package,
+# which fails every test in a checkout whose folder is no Python name (shading-models).
 test: build validator
 	@echo "== test with Blender $(BLENDER) ($(VENV))"
-	@rc=0; $(PY) -m pytest tests -q || rc=$$?; \
+	@rc=0; $(PY) -m pytest tests -q --confcutdir=tests || rc=$$?; \
 	if [[ $$rc -eq 5 ]]; then echo "make test: pytest collected no tests: failing" >&2; exit 1; fi; \
 	exit $$rc
 
@@ -87,7 +89,7 @@ bench: build
 # The property tests with hypothesis's larger profile (20x the examples of make test; see tests/unit/strategies.py).
 fuzz: venv
 	@echo "== property tests, HYPOTHESIS_PROFILE=nightly"
-	@HYPOTHESIS_PROFILE=nightly $(PY) -m pytest tests/unit/test_properties.py -q
+	@HYPOTHESIS_PROFILE=nightly $(PY) -m pytest tests/unit/test_properties.py -q --confcutdir=tests
 
 docs: build
 	@$(call run_script,docs/make_pictures.py)

@@ -9,6 +9,12 @@ Run it with the interpreter of the venv whose Blender should build the package
 standard library, so bpy itself is never imported here. Blender's list of valid tags
 is passed to it, as Blender's own ``extension build`` command does.
 
+The zip is built beside its final name and renamed over it, so a batch or a test that
+installs dist/*.zip meanwhile gets the old build or the new one, never half a file. The
+built zip is then installed into a throwaway Blender once, which writes the command
+line's options (the operators' RNA properties) into ``addon/cli/options.json`` in the zip:
+``bin/shading-models --help`` reads them without starting Blender (addon/cli/snapshot.py).
+
 Prints the absolute path of the zip on the last line of stdout. Exits non-zero on
 any failure.
 """
@@ -17,8 +23,11 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 import zipfile
 from pathlib import Path
@@ -88,6 +97,32 @@ def check_zip(zip_path: Path) -> None:
              " (fix [build] paths_exclude_pattern in blender_manifest.toml)")
 
 
+SNAPSHOT = "addon/cli/options.json"  # addon/cli/snapshot.py reads it
+_SNAPSHOT_SCRIPT = """
+import importlib, sys
+sys.path.insert(0, sys.argv[1])
+import blender_env
+blender_env.start("shading-models-build-")
+snapshot = importlib.import_module(blender_env.MODULE + ".addon.cli.snapshot")
+with open(sys.argv[2], "w", encoding="utf-8") as stream:
+    stream.write(snapshot.dump())
+blender_env.leave(0)
+"""
+
+
+def add_snapshot(zip_path: Path, folder: Path) -> None:
+    """Install ``zip_path`` into a throwaway Blender, have it write the options' snapshot, add it to the zip."""
+    out = folder / "options.json"
+    env = {**os.environ, "SHADING_MODELS_ZIP": str(zip_path)}
+    env.pop("SHADING_MODELS_PYTHON", None)
+    result = subprocess.run([sys.executable, "-c", _SNAPSHOT_SCRIPT, str(REPO_ROOT / "tools"), str(out)], env=env,
+                            stdout=subprocess.DEVNULL)
+    if result.returncode != 0 or not out.is_file():
+        fail(f"Blender could not write the command line's options from {zip_path} (exit {result.returncode})")
+    with zipfile.ZipFile(zip_path, "a", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.write(out, SNAPSHOT)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--source-dir", type=Path, default=REPO_ROOT)
@@ -116,13 +151,19 @@ def main(argv: list[str] | None = None) -> int:
 
     run_builder(builder, ["validate", *tag_args, str(source_dir)])
 
-    output_dir.mkdir(parents=True, exist_ok=True)  # the builder needs it to exist
-    zip_path.unlink(missing_ok=True)  # never report a stale zip as this build's
-    run_builder(builder, ["build", "--source-dir", str(source_dir),
-                          "--output-dir", str(output_dir), *tag_args])
-    if not zip_path.is_file():
-        fail(f"the builder succeeded but {zip_path} does not exist")
-    check_zip(zip_path)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    # Built in a folder beside the zip's (the same file system), then renamed over it.
+    staging = Path(tempfile.mkdtemp(prefix=".build-", dir=output_dir))
+    try:
+        built = staging / zip_path.name
+        run_builder(builder, ["build", "--source-dir", str(source_dir), "--output-dir", str(staging), *tag_args])
+        if not built.is_file():
+            fail(f"the builder succeeded but {built} does not exist")
+        check_zip(built)
+        add_snapshot(built, staging)
+        os.replace(built, zip_path)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
     print(zip_path)
     return 0

@@ -15,6 +15,11 @@
 # covers pip pins only) and is skipped when SHADING_MODELS_SKIP_MESA=1; if it fails,
 # the venv is still made and the Mesa tests fail saying why.
 #
+#   tools/setup_venv.sh --npm
+#
+# installs only npm (Node.js), through apt when it is missing: make validator needs it for
+# Khronos' glTF-Validator (tools/node), so that `make test` sets itself up on a fresh machine.
+#
 # Exit codes: 0 ok, 1 failure, 2 usage error,
 #             3 the Python this series needs is not on this machine (callers may skip).
 set -euo pipefail
@@ -34,6 +39,28 @@ MESA_APT_PACKAGES=(libosmesa6)
 
 log() { printf 'setup_venv[%s]: %s\n' "${SERIES:-?}" "$*" >&2; }
 die() { log "ERROR: $*"; exit 1; }
+
+# apt_install PACKAGE…: as root, or through sudo; says why not when it cannot.
+apt_install() {
+    command -v apt-get >/dev/null 2>&1 || { log "no apt-get: install the equivalents of: $*"; return 1; }
+    local sudo=()
+    if [[ "$(id -u)" -ne 0 ]]; then
+        command -v sudo >/dev/null 2>&1 || { log "need root (or sudo) to install: $*"; return 1; }
+        sudo=(sudo)
+    fi
+    log "installing via apt: $*"
+    "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -q >&2 &&
+        "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "$@" >&2
+}
+
+if [[ "${1:-}" == --npm && $# -eq 1 ]]; then
+    SERIES=npm
+    command -v npm >/dev/null 2>&1 && exit 0
+    log "npm is not installed (the glTF validator of make test needs it)"
+    apt_install nodejs npm || die "could not install nodejs npm"
+    command -v npm >/dev/null 2>&1 || die "npm is still missing after installing nodejs npm"
+    exit 0
+fi
 
 if [[ $# -ne 2 ]]; then
     echo "usage: $0 BLENDER_SERIES VENV_DIR   (series: 5.0, 4.5, 5.3)" >&2
@@ -111,15 +138,7 @@ ensure_system_libraries() {
 
     log "the bpy module misses system libraries:"
     printf '    %s\n' "$missing" >&2
-    command -v apt-get >/dev/null 2>&1 || die "no apt-get; install the equivalents of: ${APT_PACKAGES[*]}"
-    local sudo=()
-    if [[ "$(id -u)" -ne 0 ]]; then
-        command -v sudo >/dev/null 2>&1 || die "need root (or sudo) to install: ${APT_PACKAGES[*]}"
-        sudo=(sudo)
-    fi
-    log "installing via apt: ${APT_PACKAGES[*]}"
-    "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -q
-    "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${APT_PACKAGES[@]}"
+    apt_install "${APT_PACKAGES[@]}" || die "could not install: ${APT_PACKAGES[*]}"
     missing="$(ldd "$so" 2>/dev/null | grep 'not found' || true)"
     [[ -z "$missing" ]] || die "still missing after apt-get install:"$'\n'"$missing"
 }
@@ -146,21 +165,12 @@ ensure_mesa() {
         return 0
     fi
     osmesa_loadable && return 0
-    local why="" sudo=()
-    if ! command -v apt-get >/dev/null 2>&1; then
-        why="no apt-get; install your system's OSMesa (Debian: ${MESA_APT_PACKAGES[*]})"
-    elif [[ "$(id -u)" -ne 0 ]] && ! command -v sudo >/dev/null 2>&1; then
-        why="need root (or sudo) to install: ${MESA_APT_PACKAGES[*]}"
-    else
-        if [[ "$(id -u)" -ne 0 ]]; then sudo=(sudo); fi
-        log "libOSMesa cannot be loaded: installing via apt: ${MESA_APT_PACKAGES[*]}"
-        if ! { "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -q &&
-               "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
-                   "${MESA_APT_PACKAGES[@]}"; } >&2; then
-            why="apt-get install ${MESA_APT_PACKAGES[*]} failed"
-        elif ! osmesa_loadable; then
-            why="${MESA_APT_PACKAGES[*]} is installed, but Python still cannot load libOSMesa"
-        fi
+    local why=""
+    log "libOSMesa cannot be loaded"
+    if ! apt_install "${MESA_APT_PACKAGES[@]}"; then
+        why="${MESA_APT_PACKAGES[*]} could not be installed (Debian's OSMesa)"
+    elif ! osmesa_loadable; then
+        why="${MESA_APT_PACKAGES[*]} is installed, but Python still cannot load libOSMesa"
     fi
     if [[ -n "$why" ]]; then
         log "WARNING: Mesa is not set up: $why."
