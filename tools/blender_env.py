@@ -111,6 +111,9 @@ def import_bpy() -> ModuleType:
     try:
         import bpy
     except ImportError as missing:
+        if os.environ.get("SHADING_MODELS_PYTHON"):  # the launcher's choice of Python, not the venv
+            raise SetupError(f"SHADING_MODELS_PYTHON={sys.executable} cannot import bpy ({missing}): point it at a "
+                             "venv's Python (.venv/bin/python, .venv-4.5/bin/python) or unset it") from None
         raise SetupError(f"{sys.executable} cannot import bpy ({missing}): run 'make venv'") from None
     # atexit runs last-registered first: this runs before the handler bpy registered on import.
     atexit.register(clean_up)
@@ -193,6 +196,28 @@ def find_zip() -> Path:
     if not zips:
         raise SetupError(f"no built extension ({DIST}/{EXTENSION_ID}-*.zip): run 'make build' first")
     return zips[-1].resolve()
+
+
+def batch_copy(zip_path: Path) -> Path:
+    """The zip a batch's workers install: a copy named by its content beside it
+    (``dist/.batch/shading_models-0.1.0-<sha256[:16]>.zip``, written beside and renamed),
+    so a ``make build`` during the batch changes nothing for it, and the copy is on the
+    storage a farm's workers see too. Copies of one build are shared by later batches."""
+    import hashlib
+
+    data = zip_path.read_bytes()
+    folder = zip_path.parent / ".batch"
+    copy = folder / f"{zip_path.stem}-{hashlib.sha256(data).hexdigest()[:16]}.zip"
+    if copy.is_file() and copy.stat().st_size == len(data):
+        return copy
+    try:
+        folder.mkdir(exist_ok=True)
+        beside = folder / f".{copy.name}.{os.getpid()}"
+        beside.write_bytes(data)
+        os.replace(beside, copy)
+    except OSError as failure:
+        raise SetupError(f"cannot copy {zip_path} for the batch's workers into {folder}: {failure}") from None
+    return copy
 
 
 def install(bpy: ModuleType, zip_path: Path) -> ModuleType:

@@ -12,13 +12,16 @@ The same :func:`run` serves two front ends:
 Each subcommand wraps one operator (``commands``: the table). Its options are derived from
 the operator's RNA properties (``options``), so an option added to an operator appears here
 without code: enums become choices (case-insensitive), booleans ``--flag``/``--no-flag``,
-numbers and strings typed arguments. ``parser`` builds the command line, ``one_file`` runs
-a command on one open .blend, ``batch`` runs one subcommand over many files in worker
-processes; ``invocation`` says what differs between the two front ends. ``stop`` stops a
-run in order on Ctrl-C, SIGTERM and SIGHUP; ``stdio`` keeps a closed pipe from failing one.
+numbers and strings typed arguments (``snapshot`` keeps them as data in the zip, for help
+without Blender). ``parser`` builds the command line, ``one_file`` runs a command on one
+.blend (``saving``, ``lock``, ``written``), ``batch`` runs one subcommand over many files in
+worker processes (``batch_input``, ``outcomes``, ``farm``); ``invocation`` says what differs
+between the two front ends. ``stop`` stops a run in order on Ctrl-C, SIGTERM and SIGHUP;
+``stdio`` keeps a closed pipe from failing one.
 
-Only ``one_file`` (and what calls operators) imports bpy, when a command runs: the batch
-parent of ``bin/shading-models`` (:func:`launch_batch`) runs without Blender.
+Only ``one_file`` (and what it calls) imports bpy, when a command runs: the batch parent,
+help and usage errors of ``bin/shading-models`` (:func:`launch_without_blender`,
+:func:`usage_without_blender`) run without Blender.
 
 Exit codes (docs/batch.md): see ``exit_codes``.
 """
@@ -26,13 +29,15 @@ Exit codes (docs/batch.md): see ``exit_codes``.
 from __future__ import annotations
 
 import argparse
+import os
 import traceback
 from collections.abc import Callable, Mapping
 
 from . import stop
-from .batch import run_batch, split_files
+from .batch import run_batch
+from .batch_input import split_files
 from .commands import COMMANDS
-from .exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_NO_FILE, EXIT_OK, EXIT_USAGE, stop_reason
+from .exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, stop_reason
 from .invocation import COMMAND_ID, Invocation, blender_invocation, error, launcher_invocation
 from .parser import parse, parse_batch
 from .stdio import closed_pipes_tolerated, tolerate_closed_pipes
@@ -41,8 +46,8 @@ from .stdio import closed_pipes_tolerated, tolerate_closed_pipes
 # in the submodules. Importing this package does not import bpy (the batch parent of
 # bin/shading-models runs without Blender); what runs a command imports it when it runs.
 __all__ = [
-    "COMMANDS", "COMMAND_ID", "launch", "launch_batch", "main", "register", "run", "split_files", "stopped_by",
-    "unregister",
+    "COMMANDS", "COMMAND_ID", "launch", "launch_without_blender", "main", "register", "run", "split_files",
+    "starts_with_a_file", "stopped_by", "unregister", "usage_without_blender",
 ]
 
 
@@ -52,7 +57,7 @@ def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int
     ``path``: the .blend to open first (bin/shading-models); None when Blender has
     already loaded it (``--command``).
     """
-    from .one_file import check_open_file, open_file, run_command, stopped
+    from .one_file import long_paths, operator_props, run_on_file, stopped
 
     args = parse(argv, invocation)
     if not isinstance(args, argparse.Namespace):
@@ -61,20 +66,16 @@ def run(argv: list[str], invocation: Invocation, path: str | None = None) -> int
         return run_batch(invocation, args)
     args.argv = list(argv)  # COMMAND [options]: what the batch's manifest records (manifest.py)
     command = COMMANDS[args.command]
-    if command.check is not None:  # options that do not go together: before anything is opened
-        from .one_file import operator_props
-
-        problem = command.check(operator_props(args, command.properties() or []), command)
-        if problem:
-            error(invocation, problem, args.command)
-            return EXIT_USAGE
+    props = command.properties() or []
+    kwargs = operator_props(args, props)
+    # Options that do not go together, paths Blender would cut short: before anything is opened.
+    problem = (command.check(kwargs, command) if command.check else None) or long_paths(kwargs, props, path or "")
+    if problem:
+        error(invocation, problem, args.command)
+        return EXIT_USAGE
     if stop.requested():  # a signal while Blender started: nothing is opened
         return stopped(invocation, args.command, f"before {path or 'the file'} was opened: nothing was done")
-    if path is not None and not open_file(invocation, path):
-        return EXIT_NO_FILE
-    if path is None and not check_open_file(invocation):
-        return EXIT_NO_FILE
-    return run_command(invocation, command, args)
+    return run_on_file(invocation, command, args, path)
 
 
 def _guarded(function: Callable[[], int]) -> int:
@@ -96,6 +97,29 @@ def main(argv: list[str]) -> int:
         return _guarded(lambda: run(list(argv), blender_invocation()))
 
 
+def starts_with_a_file(argv: list[str]) -> bool:
+    """``FILE.blend COMMAND …`` (a name like ``-old.blend`` too, when it is a file), not
+    ``batch …``, ``--help`` or ``COMMAND …``: only a file's command needs Blender."""
+    if not argv or argv[0] == "batch" or argv[0] in COMMANDS:
+        return False
+    return not argv[0].startswith("-") or (argv[0].lower().endswith(".blend") and os.path.isfile(argv[0]))
+
+
+def _without_a_file(argv: list[str], invocation: Invocation, snapshot=None) -> int:
+    """Help, batch, or a command given without its file (said)."""
+    given = [a for a in argv[1:] if a.lower().endswith(".blend")]
+    if argv and argv[0] in COMMANDS and given and not set(argv) & {"-h", "--help"}:  # bake scene.blend
+        error(invocation, f"give the .blend file first: {invocation.prog.split()[0]} {given[0]} {argv[0]} …")
+        return EXIT_USAGE
+    args = parse(argv, invocation, snapshot)  # help, batch, or a command without its file
+    if not isinstance(args, argparse.Namespace):
+        return args
+    if args.command == "batch":
+        return run_batch(invocation, args)
+    error(invocation, f"give the .blend file first: {invocation.prog} {args.command} …")
+    return EXIT_USAGE
+
+
 def launch(argv: list[str], python: str, script: str) -> int:
     """``bin/shading-models FILE.blend COMMAND [options]``, or ``--help``; Blender has started
     with the stop signals held back (``stop.block``): they are let through now."""
@@ -104,18 +128,8 @@ def launch(argv: list[str], python: str, script: str) -> int:
     invocation = launcher_invocation(python, script)
 
     def start() -> int:
-        given = [a for a in argv[1:] if a.lower().endswith(".blend")]
-        if argv and argv[0] in COMMANDS and given and not set(argv) & {"-h", "--help"}:  # bake scene.blend
-            error(invocation, f"give the .blend file first: {invocation.prog.split()[0]} {given[0]} {argv[0]} …")
-            return EXIT_USAGE
-        if not argv or argv[0].startswith("-") or argv[0] in COMMANDS or argv[0] == "batch":
-            args = parse(argv, invocation)  # help, batch, or a command without its file
-            if not isinstance(args, argparse.Namespace):
-                return args
-            if args.command == "batch":
-                return run_batch(invocation, args)
-            error(invocation, f"give the .blend file first: {invocation.prog} {args.command} …")
-            return EXIT_USAGE
+        if not starts_with_a_file(argv):
+            return _without_a_file(argv, invocation)
         return run(argv[1:], invocation, path=argv[0])
 
     code = _guarded(start)
@@ -124,20 +138,44 @@ def launch(argv: list[str], python: str, script: str) -> int:
     return code
 
 
-def launch_batch(argv: list[str], python: str, script: str, environment: Mapping[str, str]) -> int:
-    """``bin/shading-models batch …`` without Blender in this process: it only starts workers
-    (``environment``: the variables they get, the zip this process found)."""
+def launch_without_blender(argv: list[str], python: str, script: str, environment: Mapping[str, str]) -> int | None:
+    """``bin/shading-models batch …``, ``--help``, ``COMMAND --help`` without Blender in this
+    process: a batch only starts workers (``environment``: the variables they get, the copy
+    of the zip they install); help is built from the zip's snapshot of the options
+    (``snapshot``). None when there is no snapshot and Blender must start for the options."""
+    from . import snapshot
+
+    options = None
+    if argv[:1] != ["batch"]:
+        options = snapshot.load()
+        if options is None:
+            return None
     stop.install()
     tolerate_closed_pipes()
     invocation = launcher_invocation(python, script, environment)
+    if argv[:1] == ["batch"]:
+        return _guarded(lambda: _batch(argv, invocation))
+    return _guarded(lambda: _without_a_file(argv, invocation, options))
 
-    def start() -> int:
-        args = parse_batch(["batch", *argv], invocation)
-        if not isinstance(args, argparse.Namespace):
-            return args
-        return run_batch(invocation, args)
 
-    return _guarded(start)
+def usage_without_blender(argv: list[str], python: str, script: str) -> int | None:
+    """``bin/shading-models FILE.blend COMMAND [options]`` parsed before Blender starts (from the
+    zip's snapshot): a usage error or ``--help`` is answered at once (its exit code), else
+    None and the command runs (its options are parsed again, from the operators' RNA)."""
+    from . import snapshot
+
+    options = snapshot.load()
+    if options is None:
+        return None
+    args = parse(argv[1:], launcher_invocation(python, script), options)
+    return args if isinstance(args, int) else None
+
+
+def _batch(argv: list[str], invocation: Invocation) -> int:
+    args = parse_batch(argv, invocation)
+    if not isinstance(args, argparse.Namespace):
+        return args
+    return run_batch(invocation, args)
 
 
 def stopped_by() -> int | None:

@@ -3,134 +3,71 @@
 No bpy here: ``bin/shading-models batch`` runs this without Blender (only the workers start
 it), and inside Blender it is the same code.
 
+- Before any file runs: the command's options are parsed (from the operators' RNA, or
+  the zip's snapshot of it: ``snapshot``), the files are checked (a second ``--``, a
+  backup ``x.blend1`` taken for an option), and outputs that two files would share
+  (``--output //bakes/{object}.png`` for ``a/x.blend`` and ``a/y.blend``) are refused:
+  one bake would overwrite the other's. Anything wrong ends the batch with 2, nothing run.
 - The files are resolved first: the same file given twice (by another path, ``./``, a
-  symbolic or hard link: the same inode) runs once, and a line says so. Two workers
-  saving one file would rotate each other's save into the backup.
+  symbolic or hard link: the same inode) runs once, and a line says so.
 - The workers are started from this thread, each in its own process group (a Ctrl-C in
-  the terminal reaches this process only) with its stdin closed.
+  the terminal reaches this process only) with its stdin closed. Each holds its file
+  while it reads, bakes and saves it (``lock``), so two batches on one file take turns.
 - A stop signal (Ctrl-C, SIGTERM, SIGHUP) is passed on to every worker under way, once;
-  no new one starts. Each stops as ``stop.py`` says (a save that has begun finishes); this
-  process waits for them all, prints the summary (what was saved, what stopped unsaved,
-  what never started) and ends by the same signal. ``bin/shading-models`` workers are
-  also sent SIGTERM by the kernel when this process dies, even by SIGKILL (Linux).
-- The command's options are checked by the workers: the first that exits with 2 (a
-  usage error) ends the batch with 2 and its message, and no new worker starts.
+  no new one starts. Each stops as ``stop.py`` says (a save that has begun finishes); one
+  that has not ended :data:`~stop.GRACE_SECONDS` later, or at a second signal, is killed.
+  This process prints the summary (what was saved, what stopped unsaved, what never
+  started) and ends by the same signal. ``bin/shading-models`` workers are also sent
+  SIGTERM by the kernel when this process dies, even by SIGKILL (Linux).
+- ``--timeout``: a worker that runs longer is stopped the same way, and its file fails.
+- The command's options are also checked by the workers: one that exits with 2 (a usage
+  error) ends the batch with 2 and its message after the summary of what ran, and no new
+  worker starts.
 - Each worker is given the batch's run id (``manifest.RUN_VARIABLE``): a file it finishes
   gets its manifest, which ``--skip-done`` reads on the next run.
 - ``--scheduler`` hands the same per-file commands to a Dask cluster instead (``farm``,
-  imported only then); the progress lines, summary and exit codes are these.
+  imported only then); the progress lines, summary and exit codes are these (``outcomes``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import queue
-import re
+import signal
 import subprocess
 import sys
 import threading
 import time
 import uuid
 from collections import deque
-from dataclasses import dataclass, field
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
-from . import manifest, stop
-from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SCHEDULER, EXIT_USAGE, STOP_SIGNALS, describe, stop_reason
-from .invocation import NOTHING_SAVED, Invocation, error
+from . import manifest, outcomes, stop
+from .batch_input import files_problem, shared_outputs, split_files, unique_files
+from .exit_codes import EXIT_FAILED, EXIT_OK, EXIT_SCHEDULER, EXIT_USAGE, stop_reason
+from .invocation import Invocation, error
+from .outcomes import Outcome, files_text, never_started, print_progress
 
 # Read by bin/shading-models in a worker (its copy of the name is there): the parent's pid,
 # to be stopped when the parent dies.
 PARENT_VARIABLE = "SHADING_MODELS_BATCH_PARENT"
-_SAVED = re.compile(r'^Info: Saved (copy as )?"', re.MULTILINE)  # Blender's report of a save
-_MESSAGE_WIDTH = 100  # of the summary's message column; --verbose shows whole reports
 _HELP = ("-h", "--help")
 
 
-@dataclass
-class Outcome:
-    """What one worker did; ``code`` None: it never started."""
+def check_options(invocation: Invocation, argv: list[str]) -> int | None:
+    """The command's options parsed before any worker starts: the exit code of a usage error
+    (said), else None. From the operators' RNA inside Blender, else from the zip's snapshot;
+    when neither is there the workers check them."""
+    from . import parser, snapshot
 
-    path: str
-    code: int | None
-    seconds: float
-    message: str
-    output: str = ""
-    saved: bool = False
-    objects: list[str] = field(default_factory=list)  # from the file's manifest, when it finished
-    outputs: list[str] = field(default_factory=list)
-    skipped: bool = False  # --skip-done: finished by an earlier batch
-
-    @property
-    def ok(self) -> bool:
-        return self.code == EXIT_OK
-
-    @property
-    def stopped(self) -> bool:
-        return self.code is not None and (-self.code in STOP_SIGNALS or self.code - 128 in STOP_SIGNALS)
-
-    @property
-    def status(self) -> str:
-        if self.code is None:
-            return "not run"
-        if self.skipped:
-            return "skipped"
-        return "ok" if self.ok else "stopped" if self.stopped else "FAILED"
-
-
-def split_files(args: list[str]) -> tuple[list[str], list[str]]:
-    """(options, files): everything after ``--``, else the trailing arguments ending in .blend.
-
-    ``--objects`` takes any number of names, so files cannot simply follow it: a name that
-    ends in .blend is taken for a file.
-    """
-    if "--" in args:
-        cut = args.index("--")
-        return args[:cut], args[cut + 1:]
-    cut = len(args)
-    while cut > 0 and args[cut - 1].lower().endswith(".blend"):
-        cut -= 1
-    return args[:cut], args[cut:]
-
-
-def _identity(path: str) -> tuple:
-    """The same for two paths of one file: its device and inode, else (missing) its resolved path."""
-    try:
-        status = os.stat(path)  # follows symbolic links
-    except OSError:
-        return ("path", os.path.normcase(os.path.realpath(path)))
-    return ("inode", status.st_dev, status.st_ino)
-
-
-def unique_files(files: list[str]) -> tuple[list[str], list[tuple[str, str]]]:
-    """(each file once, in the order given; (duplicate, the path it repeats) pairs)."""
-    first: dict[tuple, str] = {}
-    duplicates = []
-    for path in files:
-        seen = first.setdefault(_identity(path), path)
-        if seen is not path:
-            duplicates.append((path, seen))
-    return list(first.values()), duplicates
-
-
-def _message(code: int, stdout: str, stderr: str, prefix: str) -> str:
-    """The line that says what happened: our error line, else the last report."""
-    errors = [line for line in stderr.splitlines() if line.startswith(prefix)]
-    if errors:
-        return errors[-1].split(": error: ", 1)[-1]
-    saved = [line for line in stdout.splitlines() if _SAVED.match(line)]
-    reports = [line for line in stdout.splitlines() if line.startswith(("Info: ", "Error: ")) and line not in saved]
-    if code < 0:  # ended by a signal without saying why: the signal says it
-        return describe(code)
-    if code != EXIT_OK:
-        lines = [line for line in stderr.splitlines() if line.strip()] or reports
-        return lines[-1] if lines else describe(code)
-    message = reports[-1].removeprefix("Info: ") if reports else ""
-    hint = next((line.removeprefix("Warning: ") for line in stdout.splitlines() if NOTHING_SAVED in line), "")
-    if hint:  # the worker's hint, which the summary would otherwise drop
-        message += f"; {hint}"
-    return message + ("; saved the .blend" if saved else "")
+    props = None if "bpy" in sys.modules else snapshot.load()
+    if props is None and "bpy" not in sys.modules:
+        return None
+    worker = Invocation(invocation.name, invocation.prog, invocation.batch_prog, None)
+    args = parser.parse(argv, worker, props)
+    return args if isinstance(args, int) else None
 
 
 class _Worker:
@@ -139,8 +76,10 @@ class _Worker:
     def __init__(self, invocation: Invocation, path: str, argv: list[str], done: queue.Queue, run: str):
         self.path = path
         self.invocation = invocation
-        self.started = time.perf_counter()
-        self.signalled = False
+        self.started = time.monotonic()
+        self.signalled_at: float | None = None
+        self.killed = False
+        self.timed_out: float | None = None
         self.outcome: Outcome | None = None
         self.run = run
         environment = {**os.environ, **invocation.worker_environment, PARENT_VARIABLE: str(os.getpid()),
@@ -159,81 +98,41 @@ class _Worker:
 
     def _collect(self, done: queue.Queue) -> None:
         out, err = self.process.communicate()
-        code = self.process.returncode
-        message = _message(code, out, err, self.invocation.name)
-        seconds = time.perf_counter() - self.started
-        outcome = Outcome(self.path, code, seconds, message, out + err, bool(_SAVED.search(out)))
-        self.outcome = with_record(outcome, run=self.run)
+        seconds = time.monotonic() - self.started
+        outcome = outcomes.from_output(self.path, self.process.returncode, seconds, out, err, self.invocation.name,
+                                       self.run)
+        if self.timed_out is not None:
+            outcome.timed_out = True
+            how = "killed: it had not stopped " if self.killed else ""
+            outcome.message = (f"timed out after {self.timed_out:g} s (--timeout): "
+                               + (f"{how}{stop.GRACE_SECONDS} s after SIGTERM" if self.killed else outcome.message))
+        elif self.killed:
+            outcome.killed_on_stop = True
+            outcome.message = (f"killed after the stop signal (a second signal, or it had not stopped "
+                               f"{stop.GRACE_SECONDS} s later); {outcome.message}")
+        self.outcome = outcome
         done.put(self)
 
     def stop(self, signum: int) -> None:
         """Pass the stop signal on, once (a second would only be noted by the worker)."""
-        if self.process is not None and not self.signalled:
-            self.signalled = True
+        if self.process is not None and self.signalled_at is None:
+            self.signalled_at = time.monotonic()
             self.process.send_signal(signum)  # does nothing once the worker has been waited for
 
+    def kill(self) -> None:
+        if self.process is not None and not self.killed:
+            self.killed = True
+            self.process.send_signal(signal.SIGKILL)
 
-def with_record(outcome: Outcome, record: dict | None = None, run: str | None = None) -> Outcome:
-    """A finished file's objects and outputs, from its manifest: ``record``, else the one
-    batch ``run`` wrote (not an older run's, should this one's not have been written), else
-    whichever is there (a skipped file's)."""
-    if outcome.ok:
-        if record is None:
-            record = manifest.done_in_run(outcome.path, run) if run else manifest.read(outcome.path)
-        record = record or {}
-        outcome.objects = list(record.get("objects", []))
-        outcome.outputs = list(record.get("outputs", {}))
-        if outcome.saved:
-            outcome.outputs.insert(0, os.path.abspath(outcome.path))
-    return outcome
-
-
-def as_json(outcome: Outcome) -> str:
-    """The ``--json`` line of one finished file."""
-    return json.dumps({
-        "file": outcome.path, "status": outcome.status.lower(), "exit": outcome.code,
-        "objects": outcome.objects, "seconds": round(outcome.seconds, 3), "outputs": outcome.outputs,
-        "error": None if outcome.ok else outcome.message,
-    })
-
-
-def _files(count: int) -> str:
-    return f"{count} file{'' if count == 1 else 's'}"
-
-
-def print_progress(index: int, total: int, outcome: Outcome, verbose: bool, as_lines: bool = False) -> None:
-    """One line per finished file: ``[2/5] a.blend: ok, 2.0 s``, or its JSON object (``--json``)."""
-    if as_lines:
-        print(as_json(outcome), flush=True)
-        return
-    if outcome.skipped:
-        print(f"[{index}/{total}] {outcome.path}: skipped: {outcome.message}", flush=True)
-        return
-    status = "ok" if outcome.ok else outcome.status if outcome.stopped else f"FAILED ({describe(outcome.code)})"
-    text = f"[{index}/{total}] {outcome.path}: {status}, {outcome.seconds:.1f} s"
-    print(text + (f": {outcome.message}" if outcome.message and not outcome.ok else ""), flush=True)
-    if verbose:
-        for line in outcome.output.splitlines():
-            print(f"    {line}")
-
-
-def print_summary(command: str, outcomes: list[Outcome], saving: bool) -> None:
-    width = max([len("file")] + [len(o.path) for o in outcomes])
-    print(f"\nSummary: {command} on {_files(len(outcomes))}")
-    print(f"  {'file':<{width}}  {'status':<7}  exit  {'saved  ' if saving else ''}{'time':>7}  message")
-    for o in outcomes:
-        message = o.message if len(o.message) <= _MESSAGE_WIDTH else o.message[: _MESSAGE_WIDTH - 1] + "…"
-        code = "-" if o.code is None else str(o.code)
-        saved = f"{'yes' if o.saved else 'no':<5}  " if saving else ""
-        time_text = "-" if o.code is None else f"{o.seconds:.1f} s"
-        print(f"  {o.path:<{width}}  {o.status:<7}  {code:>4}  {saved}{time_text:>7}  {message}")
-    statuses = ("ok", "skipped", "FAILED", "stopped", "not run")
-    counts = {status: sum(o.status == status for o in outcomes) for status in statuses}
-    tally = ", ".join(f"{n} {'failed' if status == 'FAILED' else status}" for status, n in counts.items()
-                      if n or status in ("ok", "FAILED"))
-    if saving:
-        tally += f"; {sum(o.saved for o in outcomes)} saved"
-    print(tally, flush=True)
+    def watch(self, timeout: float | None) -> None:
+        """The batch's clock: SIGTERM past ``timeout``; SIGKILL when a signalled worker has not
+        ended within the grace."""
+        now = time.monotonic()
+        if timeout is not None and self.timed_out is None and now - self.started > timeout:
+            self.timed_out = timeout
+            self.stop(signal.SIGTERM)
+        if self.signalled_at is not None and now - self.signalled_at > stop.GRACE_SECONDS:
+            self.kill()
 
 
 def _run_workers(invocation: Invocation, files: list[str], argv: list[str], args: argparse.Namespace, run: str,
@@ -245,12 +144,17 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], args
     pending = deque(files)
     running: dict[str, _Worker] = {}
     done: queue.Queue[_Worker] = queue.Queue()
-    outcomes: dict[str, Outcome] = {}
+    ended: dict[str, Outcome] = {}
     announced = usage_failed = False
+    signals = [0]
 
     def pass_on(signum: int) -> None:  # in the signal handler: no printing here
+        signals[0] += 1
         for worker in list(running.values()):
-            worker.stop(signum)
+            if signals[0] == 1:
+                worker.stop(signum)
+            else:
+                worker.kill()
 
     with stop.listening(pass_on):
         while pending or running:
@@ -264,31 +168,39 @@ def _run_workers(invocation: Invocation, files: list[str], argv: list[str], args
                 break
             if signum is not None and not announced:
                 announced = True
-                error(invocation, f"stopping ({stop_reason(signum)}): waiting for {_files(len(running))} under way "
-                      f"(a save that has begun finishes); {_files(len(pending))} not started", "batch")
+                error(invocation, f"stopping ({stop_reason(signum)}): waiting for {files_text(len(running))} under way "
+                      f"(a save that has begun finishes; a second signal kills them); {files_text(len(pending))} "
+                      "not started", "batch")
+            for worker in list(running.values()):
+                worker.watch(args.timeout)
             try:
                 worker = done.get(timeout=0.25)  # the wait is cut short by a signal's handler
             except queue.Empty:
                 continue
             del running[worker.path]
-            outcomes[worker.path] = outcome = worker.outcome
+            ended[worker.path] = outcome = worker.outcome
             if outcome.code == EXIT_USAGE:  # said once, at the end
                 usage_failed = True
             else:
-                print_progress(first + len(outcomes), total, outcome, args.verbose, args.json)
+                print_progress(first + len(ended), total, outcome, args.verbose, args.json)
     for path in pending:
-        outcomes[path] = Outcome(path, None, 0.0, "never started")
-    return [outcomes[path] for path in files]
+        ended[path] = never_started(path)
+    return [ended[path] for path in files]
 
 
-def _skip_done(files: list[str], argv: list[str]) -> list[Outcome]:
-    """``--skip-done``: the files a batch already finished with ``argv``, unchanged since."""
+def _skip_done(files: list[str], argv: list[str], verbose: bool) -> list[Outcome]:
+    """``--skip-done``: the files a batch already finished with ``argv``, unchanged since
+    (compared by content: hashed a few at a time, as hashlib lets go of the GIL)."""
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        reasons = list(pool.map(lambda path: manifest.why_not_done(path, argv), files))
     skipped = []
-    for path in files:
-        if manifest.is_done(path, argv):
+    for path, reason in zip(files, reasons, strict=True):
+        if reason is None:
             outcome = Outcome(path, EXIT_OK, 0.0, f"done already (same options; {manifest.path_for(path)})",
                               skipped=True)
-            skipped.append(with_record(outcome))
+            skipped.append(outcomes.with_record(outcome, manifest.find(path, argv)))
+        elif verbose:
+            print(f"{path}: runs: {reason}", file=sys.stderr, flush=True)
     return skipped
 
 
@@ -301,60 +213,86 @@ def run_batch(invocation: Invocation, args: argparse.Namespace) -> int:
         return EXIT_USAGE
     options, given = split_files(args.args)
     argv = [args.batch_command, *options]
-    if any(option in _HELP for option in options):  # the command's own help, from a worker
+    if any(option in _HELP for option in options):  # the command's own help
+        code = check_options(invocation, [args.batch_command, "--help"])
+        if code is not None:
+            return code
         return subprocess.run(invocation.worker(None, [args.batch_command, "--help"]), check=False).returncode
-    if not given:
-        error(invocation, "no .blend files given (they come last, or after '--')", "batch")
+    problem = files_problem(options, given) or ("" if given else "no .blend files given (they come last, or "
+                                                 "after '--')")
+    if problem:
+        error(invocation, problem, "batch")
         return EXIT_USAGE
+    code = check_options(invocation, argv)
+    if code is not None:
+        return code
     files, duplicates = unique_files(given)
+    heading = sys.stderr if args.json else sys.stdout  # --json: stdout holds JSON lines only
+    problem = shared_outputs(options, files)
+    if problem:
+        error(invocation, problem, "batch")
+        return EXIT_USAGE
     for duplicate, first in duplicates:
-        print(f"{invocation.name} batch: {duplicate} is the same file as {first}: it runs once", flush=True)
-    skipped = _skip_done(files, argv) if args.skip_done else []
+        print(f"{invocation.name} batch: {duplicate} is the same file as {first}: it runs once", file=heading,
+              flush=True)
+    skipped = _skip_done(files, argv, args.verbose) if args.skip_done else []
     to_run = [path for path in files if path not in {o.path for o in skipped}]
     for index, outcome in enumerate(skipped, 1):
         print_progress(index, len(files), outcome, args.verbose, args.json)
     run = uuid.uuid4().hex  # the manifests this batch writes say so (a retried farm task reads it)
-    heading = sys.stderr if args.json else sys.stdout  # --json: stdout holds JSON lines only
+    if args.skip_done:  # a worker that waited for its file looks again: another batch may have done it
+        invocation = replace(invocation, worker_environment={**invocation.worker_environment,
+                                                             manifest.SKIP_VARIABLE: "1"})
     if args.scheduler:
         from .farm import run_on_cluster  # imports distributed: only for --scheduler
 
         where = f"on the Dask cluster at {args.scheduler}"
-        print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))} {where}"
+        print(f"{invocation.name} batch: {args.batch_command} on {files_text(len(to_run))} {where}"
               + (f" ({len(skipped)} done already)" if skipped else ""), file=heading, flush=True)
-        ran = run_on_cluster(invocation, args, to_run, argv, run, len(skipped)) if to_run else []
-        if ran is None:  # the scheduler could not be reached: said already
+        reached = run_on_cluster(invocation, args, to_run, argv, run, len(skipped)) if to_run else ([], None)
+        if reached is None:  # the scheduler could not be reached: said already
             return EXIT_SCHEDULER
+        ran, lost = reached
     else:
         jobs = min(args.jobs, max(len(to_run), 1))
-        print(f"{invocation.name} batch: {args.batch_command} on {_files(len(to_run))}, {jobs} at a time"
+        print(f"{invocation.name} batch: {args.batch_command} on {files_text(len(to_run))}, {jobs} at a time"
               + (f" ({len(skipped)} done already)" if skipped else ""), file=heading, flush=True)
-        ran = _run_workers(invocation, to_run, argv, args, run, len(skipped)) if to_run else []
+        ran, lost = _run_workers(invocation, to_run, argv, args, run, len(skipped)) if to_run else [], None
     by_path = {o.path: o for o in [*skipped, *ran]}
-    outcomes = [by_path[path] for path in files]
-    return finish(invocation, args, outcomes, options)
+    return finish(invocation, args, [by_path[path] for path in files], options, lost)
 
 
-def finish(invocation: Invocation, args: argparse.Namespace, outcomes: list[Outcome], options: list[str]) -> int:
-    """The summary (not with ``--json``) and the batch's exit code."""
-    usage = next((o for o in outcomes if o.code == EXIT_USAGE), None)
-    if usage is not None:  # the command's options are wrong: the same for every file
+def finish(invocation: Invocation, args: argparse.Namespace, ended: list[Outcome], options: list[str],
+           lost: str | None = None) -> int:
+    """The summary (with ``--json``: a line for each file that never started) and the batch's
+    exit code. ``lost``: the cluster was lost (EXIT_SCHEDULER), said last."""
+    usage = next((o for o in ended if o.code == EXIT_USAGE), None)
+    ran = [o for o in ended if o.code is not None and o is not usage]
+    if args.json:
+        for outcome in ended:
+            if outcome.code is None:
+                print(outcomes.as_json(outcome), flush=True)
+    elif usage is None or ran:
+        outcomes.print_summary(args.batch_command, ended, saving="--save" in options)
+    if usage is not None:  # a usage error (the command's options, or one file's): said once
         print(usage.output.rstrip(), file=sys.stderr, flush=True)
         return EXIT_USAGE
-    if not args.json:
-        print_summary(args.batch_command, outcomes, saving="--save" in options)
+    if lost is not None:
+        error(invocation, lost, "batch")
+        return EXIT_SCHEDULER
     signum = stop.requested()
     if signum is not None:
-        never = sum(o.code is None for o in outcomes)
+        never = sum(o.code is None for o in ended)
         if "--save" in options:
-            saved = sum(o.saved for o in outcomes)
-            done = f"{saved} saved, {len(outcomes) - saved - never} not saved"
+            saved = sum(o.saved for o in ended)
+            done = f"{saved} saved, {len(ended) - saved - never} not saved"
         else:
-            done = f"{sum(o.ok for o in outcomes)} finished, {sum(o.stopped for o in outcomes)} stopped"
-        error(invocation, f"stopped by {stop_reason(signum)}: of {_files(len(outcomes))}, {done}, "
+            done = f"{sum(o.ok for o in ended)} finished, {sum(o.stopped for o in ended)} stopped"
+        error(invocation, f"stopped by {stop_reason(signum)}: of {files_text(len(ended))}, {done}, "
               f"{never} never started", "batch")
         return stop.code(signum)
-    failed = sum(not o.ok for o in outcomes)
+    failed = sum(not o.ok for o in ended)
     if failed:
-        error(invocation, f"{failed} of {_files(len(outcomes))} failed", "batch")
+        error(invocation, f"{failed} of {files_text(len(ended))} failed", "batch")
         return EXIT_FAILED
     return EXIT_OK

@@ -30,6 +30,12 @@ class Command:
     # Called with the operator's keyword arguments before the file is opened: a message
     # when they do not go together (exit 2), else None.
     check: Callable[[dict, Command], str | None] | None = None
+    # Whether --output is a pattern the operator fills per object ({object}, {model}): the
+    # files a run wrote are then found by its objects' names (written.py).
+    outputs_by_object: bool = False
+    # Whether the command reads image files (textures): their content is then part of what
+    # --skip-done compares (manifest.py); normals reads geometry only.
+    reads_images: bool = True
 
     def operator_function(self):
         import bpy
@@ -73,6 +79,28 @@ def target_options(kwargs: dict, command: Command) -> str | None:
             f"(this bake's target is {target}{'' if 'target' in kwargs else ', the default'})")
 
 
+def export_format(kwargs: dict, command: Command) -> str | None:
+    """``export``: an ``--output`` whose extension does not fit ``--format`` is refused before
+    any file is opened (the operator would say so only after opening each one)."""
+    from pathlib import Path
+
+    from ...operators.export import FILE_FORMATS
+    from ..blender.files import extensions
+
+    path = kwargs.get("filepath", "")
+    if not path:
+        return None
+    chosen = kwargs.get("format") or command.operator_function().get_rna_type().properties["format"].default
+    suffix = Path(path).suffix.lower()
+    if suffix in extensions(FILE_FORMATS[chosen]):
+        return None
+    fitting = [name for name, file_format in FILE_FORMATS.items() if suffix in extensions(file_format)]
+    default = "" if "format" in kwargs else " (the default)"
+    advice = f"give --format {' or '.join(fitting)}, or " if fitting else ""
+    return (f"--output {path} does not fit --format {chosen}{default}: {advice}end the name in "
+            f"{' or '.join(extensions(FILE_FORMATS[chosen]))}")
+
+
 # The operator's filepath as --output. Missing folders are created by the operators
 # themselves, under the same rule as in the UI (docs/batch.md, addon/blender/paths.py).
 _OUTPUT = {"renames": {"filepath": "output"}}
@@ -85,11 +113,11 @@ COMMANDS: dict[str, Command] = {
     for command in (
         Command(
             "bake", "shading_models.bake", "bake a shading model into colour attributes or image textures",
-            check=target_options, **_OUTPUT,
+            check=target_options, outputs_by_object=True, **_OUTPUT,
         ),
         Command(
             "normals", "shading_models.recompute_normals",
-            "recompute face-averaged vertex normals and store them as custom normals",
+            "recompute face-averaged vertex normals and store them as custom normals", reads_images=False,
         ),
         Command(
             "preview", "shading_models.preview",
@@ -99,7 +127,7 @@ COMMANDS: dict[str, Command] = {
         Command(
             "export", "shading_models.export_image",
             "write an image (a bake, the preview sheet) as EXR, PNG, TIFF or CMYK TIFF",
-            uses_objects=False, **_OUTPUT,
+            uses_objects=False, check=export_format, **_OUTPUT,
         ),
     )
 }

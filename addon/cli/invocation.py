@@ -5,13 +5,12 @@ No bpy at import: the batch parent of ``bin/shading-models`` runs without Blende
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 COMMAND_ID = "shading_models"  # must be a Python identifier (register_cli_command checks)
-# A worker's warning when its command changed the open file only; a batch's summary repeats it.
-NOTHING_SAVED = "nothing saved: add"
 
 
 @dataclass(frozen=True)
@@ -28,6 +27,11 @@ class Invocation:
     worker_environment: Mapping[str, str] = field(default_factory=dict)
 
 
+def as_argument(path: str) -> str:
+    """A file name as an argument that cannot pass for an option: ``-old.blend`` → ``./-old.blend``."""
+    return os.path.join(".", path) if path.startswith("-") else path
+
+
 def blender_invocation() -> Invocation:
     """Inside Blender (``--command``): workers are the same Blender binary."""
     import bpy
@@ -35,7 +39,7 @@ def blender_invocation() -> Invocation:
     binary = bpy.app.binary_path
 
     def worker(path: str | None, argv: list[str]) -> list[str]:
-        return [binary, "-b", *([path] if path is not None else []), "--command", COMMAND_ID, *argv]
+        return [binary, "-b", *([as_argument(path)] if path is not None else []), "--command", COMMAND_ID, *argv]
 
     return Invocation(
         name=COMMAND_ID,
@@ -51,7 +55,7 @@ def launcher_invocation(python: str, script: str, environment: Mapping[str, str]
         name="shading-models",
         prog="shading-models FILE.blend",
         batch_prog="shading-models batch",
-        worker=lambda path, argv: [python, script, *([path] if path is not None else []), *argv],
+        worker=lambda path, argv: [python, script, *([as_argument(path)] if path is not None else []), *argv],
         worker_environment=dict(environment or {}),
     )
 

@@ -138,7 +138,7 @@ def _argument_kwargs(prop, metavar: str) -> dict:
 
 def add_operator_options(parser: argparse.ArgumentParser, command: Command, props: list) -> None:
     """One option per operator property: ``--normal-source``, ``--float-image``/``--no-float-image`` …"""
-    taken = {"objects", "scene", "save", "quiet", "help"}
+    taken = {"objects", "scene", "save", "quiet", "help", "verbose", "allow_downgrade"}
     group = parser.add_argument_group(f"options of bpy.ops.{command.operator}")
     for prop in props:
         option = command.renames.get(prop.identifier, prop.identifier)

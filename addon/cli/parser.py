@@ -8,11 +8,13 @@ check the command's options.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 
 from .commands import COMMANDS, Command
 from .exit_codes import EXIT_CODES, EXIT_USAGE
 from .invocation import Invocation
 from .options import add_operator_options, ranged
+from .stop import GRACE_SECONDS
 
 
 def _epilog() -> str:
@@ -36,8 +38,9 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
     )
     if command.uses_objects:
         parser.add_argument(
-            "--objects", nargs="+", metavar="NAME",
-            help="objects to work on (default: every visible mesh object of the view layer)",
+            "--objects", nargs="+", action="extend", metavar="NAME",
+            help="objects to work on (default: every visible mesh object of the view layer); "
+            "--objects A --objects B is --objects A B",
         )
     parser.add_argument(
         "--scene", metavar="NAME",
@@ -46,22 +49,32 @@ def _command_parser(subparsers, invocation: Invocation, command: Command, props:
     )
     parser.add_argument(
         "--quiet", "-q", action="store_true",
-        help="no progress lines (Shading Models: baking … %%); reports and errors are still printed",
+        help="no progress lines (Shading Models: colour attribute, 50 %%); reports and errors are still printed",
     )
     parser.add_argument(
         "--save", action="store_true",
         help="write the .blend back afterwards (Blender keeps the previous file as FILE.blend1); "
         "without it the .blend on disk is left untouched",
     )
+    parser.add_argument(
+        "--allow-downgrade", action="store_true",
+        help="with --save: save a file that a newer Blender wrote, which Blender refuses otherwise "
+        "(it drops what it does not know: 'expect loss of data')",
+    )
+    parser.add_argument("--verbose", "-v", action="store_true", help="also Blender's own log lines (Read blend: …)")
     add_operator_options(parser, command, props)
     return parser
+
+
+def batch_usage(invocation: Invocation) -> str:
+    return (f"{invocation.batch_prog} [--jobs N | --scheduler tcp://HOST:PORT] [--timeout SECONDS] [--skip-done] "
+            "[--json] [--verbose] COMMAND [options] FILE.blend [FILE.blend ...]")
 
 
 def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser = subparsers.add_parser(
         "batch", prog=invocation.batch_prog, help="run one command over many .blend files in worker processes",
-        usage=f"{invocation.batch_prog} [--jobs N | --scheduler tcp://HOST:PORT] [--skip-done] [--json] [--verbose] "
-        "COMMAND [options] FILE.blend [FILE.blend ...]",
+        usage=batch_usage(invocation),
         description="Run COMMAND with the same options on every file, each in its own process, and end "
         "with a summary. The files are the trailing arguments ending in .blend, or everything after '--'. "
         "A file given twice (by any path or link) runs once. A failing file does not stop the others; "
@@ -72,6 +85,9 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
     parser.add_argument("--jobs", "-j", type=ranged(int, 1, 256), default=1, metavar="N",
                         help="worker processes run at once (default: 1)")
     parser.add_argument("--verbose", "-v", action="store_true", help="print each worker's output when it ends")
+    parser.add_argument("--timeout", type=ranged(float, 1, 1e9), metavar="SECONDS",
+                        help="stop a file that runs longer (SIGTERM: it stops in order, a save under way finishes; "
+                        f"SIGKILL if it has not ended {GRACE_SECONDS} s later); it counts as failed")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="run the files on a Dask cluster, one task per file, instead of local workers "
                         "(docs/farm.md); --jobs is then the cluster's: its workers' threads")
@@ -90,30 +106,33 @@ def _batch_parser(subparsers, invocation: Invocation, commands: list[str]):
 def _top_parser(invocation: Invocation) -> argparse.ArgumentParser:
     return _Parser(
         prog=invocation.prog,
-        usage=f"{invocation.prog} COMMAND [options]\n       {invocation.batch_prog} [--jobs N] COMMAND [options] "
-        f"FILE.blend [FILE.blend ...]\n       {invocation.prog} COMMAND --help",
+        usage=f"{invocation.prog} COMMAND [options]\n       {batch_usage(invocation)}\n"
+        f"       {invocation.prog} COMMAND --help",
         description="Shading Models from the command line, without the user interface: "
         f"{', '.join(COMMANDS)} in a .blend file, and batch over many. COMMAND --help lists a command's options.",
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
 
 
-def build_parser(invocation: Invocation) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    """The whole command line (every registered command, and ``batch``), and each subcommand's parser."""
+def build_parser(invocation: Invocation, snapshot: Mapping[str, list] | None = None,
+                 ) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The whole command line (every registered command, and ``batch``), and each subcommand's
+    parser; the options from the operators' RNA, or from ``snapshot`` without Blender."""
     parser = _top_parser(invocation)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parsers = {}
     for command in COMMANDS.values():
-        props = command.properties()
+        props = command.properties() if snapshot is None else snapshot.get(command.name)
         if props is not None:
             parsers[command.name] = _command_parser(subparsers, invocation, command, props)
     parsers["batch"] = _batch_parser(subparsers, invocation, list(parsers))
     return parser, parsers
 
 
-def parse(argv: list[str], invocation: Invocation) -> argparse.Namespace | int:
+def parse(argv: list[str], invocation: Invocation, snapshot: Mapping[str, list] | None = None,
+          ) -> argparse.Namespace | int:
     """The parsed arguments, or the exit code when argparse stopped (0 after --help, 2 on an error)."""
-    parser, parsers = build_parser(invocation)
+    parser, parsers = build_parser(invocation, snapshot)
     return _parse(parser, parsers, argv)
 
 
@@ -127,7 +146,7 @@ def parse_batch(argv: list[str], invocation: Invocation) -> argparse.Namespace |
 
 
 # The batch's own options before COMMAND, and whether each takes a value.
-_BATCH_OPTIONS = {"--jobs": True, "-j": True, "--scheduler": True, "--verbose": False, "-v": False,
+_BATCH_OPTIONS = {"--jobs": True, "-j": True, "--scheduler": True, "--timeout": True, "--verbose": False, "-v": False,
                   "--skip-done": False, "--json": False, "-h": False, "--help": False}
 
 
@@ -146,8 +165,23 @@ def _misplaced_option(argv: list[str]) -> str | None:
     return None
 
 
+def _option_first(argv: list[str], parsers) -> str | None:
+    """An option before the command (``x.blend --model flat bake``): argparse would take its
+    value for the command ("invalid choice: 'flat'")."""
+    if not argv or not argv[0].startswith("-") or argv[0] in ("-h", "--help"):
+        return None
+    command = next((word for word in argv if word in parsers and word != "batch"), None)
+    return None if command is None else f"{argv[0]} comes before the command: give the command first, then its " \
+        f"options ({command} {argv[0]} …)"
+
+
 def _parse(parser, parsers, argv: list[str]) -> argparse.Namespace | int:
     try:
+        first = _option_first(argv, parsers)
+        if first is not None:
+            parser.error(first)
+        if "batch" in argv and argv[argv.index("batch"):].count("--") > 1:  # argparse eats the first
+            parsers["batch"].error("a second '--': everything after the first '--' is a file")
         misplaced = _misplaced_option(argv)
         if misplaced is not None and "batch" in parsers:
             parsers["batch"].error(f"{misplaced} is not an option of batch: give the command's options after "

@@ -26,6 +26,11 @@ from collections.abc import Callable, Iterator
 
 from .exit_codes import STOP_SIGNALS
 
+# How long a batch gives a worker it stopped (a timeout, a second signal aside) to end in
+# order before it kills it: a save under way finishes, and a kill can lose no saved file
+# (saving.py writes beside the file and renames).
+GRACE_SECONDS = 10
+
 
 class Stopped(KeyboardInterrupt):
     """Raised in :func:`raising` by the first stop signal."""

@@ -16,12 +16,13 @@ import time
 from pathlib import Path
 
 import bpy
+import pytest
 
+import cli_helpers
 import scenes
-import test_cli
-from test_cli import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
+from cli_helpers import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
 
-blend, cli, run = test_cli.blend, test_cli.cli, test_cli.run  # fixtures
+blend, cli, run = cli_helpers.blend, cli_helpers.cli, cli_helpers.run  # fixtures
 
 EXIT_FAILED, EXIT_NO_FILE = 1, 3
 
@@ -208,3 +209,97 @@ def test_every_exit_code_is_in_help_and_in_the_docs(cli, capsys):
     assert codes.describe(-9) == "killed by SIGKILL" and codes.describe(-11) == "crashed (SIGSEGV)"
     assert codes.describe(-15) == "stopped by SIGTERM" and codes.describe(3) == "exit 3"
 
+
+
+def _images(path: Path) -> list[str]:
+    with bpy.data.libraries.load(str(path)) as (source, _target):
+        return list(source.images)
+
+
+def test_two_runs_on_one_file_take_turns_and_both_bakes_are_kept(extension, blend, tmp_path):
+    """Issue 26, item 2: two runs that save one file (here a one-file run and a batch, started
+    together) both said "ok, saved"; the file held one bake, FILE.blend1 the other's. Now the
+    one that comes second waits for the first, says so, and reads the file the first saved."""
+    first, env = launcher_command(extension, [str(blend), "bake", "--target", "image", "--resolution", "4096",
+                                              "--margin", "0", "--name", "First", "--save"])
+    second, _ = launcher_command(extension, ["batch", "--verbose", "bake", "--model", "flat", "--name", "Second",
+                                             "--save", str(blend)])
+    runs = [subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for command in (first, second)]
+    said = [run.communicate(timeout=300) for run in runs]
+    for run, (out, err) in zip(runs, said, strict=True):
+        assert run.returncode == 0, out + err
+    waited = ["Info: waiting for scene.blend: another run holds it" in out for out, _ in said]
+    assert waited.count(True) == 1, said
+    assert "First" in _images(blend) and has_attribute(blend, "Sphere", "Second")  # both bakes
+    backup = blend.with_name("scene.blend1")  # the save of the run that went first, which the other read
+    assert ("First" in _images(backup)) != has_attribute(backup, "Sphere", "Second")
+    assert leftovers(tmp_path) == []
+
+
+def test_files_and_outputs_that_cannot_go_together_are_refused_before_any_runs(run, extension, tmp_path, installed):
+    """Issue 26, item 3: two files with one --output (no {blend}) overwrote each other's bake,
+    and a.blend's manifest claimed a_x.blend's image (its {blend}_{object} matched, by
+    modification time); item 11: a second '--' or an x.blend1 ended the batch with a usage
+    error after other files had run. Now these are refused before any file runs, and a run
+    records only the files it wrote (named after its own objects, new since it started)."""
+    manifest = installed("addon.cli.manifest")
+    make_scene(tmp_path / "a.blend")
+    (tmp_path / "b.blend").write_bytes((tmp_path / "a.blend").read_bytes())
+    (tmp_path / "a_x.blend").write_bytes((tmp_path / "a.blend").read_bytes())
+    shared = run("batch", "bake", "--target", "image", "--resolution", "64", "--output", "//bakes/{object}.png",
+                 "a.blend", "b.blend")
+    assert shared.returncode == 2, shared.stdout + shared.stderr
+    assert shared.stderr.strip() == (
+        "shading-models batch: error: --output //bakes/{object}.png names the same files for a.blend and b.blend: "
+        "one bake would overwrite the other's; put {blend} in it (--output //bakes/{object}_{blend}.png)")
+    for args in (["bake", "--", "a.blend", "--", "b.blend"], ["bake", "a.blend", "b.blend1"]):
+        refused = run("batch", *args)
+        assert refused.returncode == 2 and "error: " in refused.stderr, refused.stdout + refused.stderr
+    assert "a second '--'" in run("batch", "bake", "--", "a.blend", "--", "b.blend").stderr
+    assert not (tmp_path / "bakes").exists() and not list(tmp_path.glob("*.json")) and not list(tmp_path.glob("*.blend1"))
+    bake = ["bake", "--target", "image", "--resolution", "64", "--output", "//out/{blend}_{object}.png"]
+    assert run("batch", *bake, "a_x.blend").returncode == 0
+    theirs = tmp_path / "out" / "a_x_Sphere.png"
+    ahead = time.time_ns() + 3600 * 10**9  # as a file server whose clock is ahead leaves it
+    os.utime(theirs, ns=(ahead, ahead))
+    done = run("batch", *bake, "a.blend")
+    assert done.returncode == 0, done.stdout + done.stderr
+    record = manifest.find(str(tmp_path / "a.blend"))
+    assert sorted(record["outputs"]) == [str(tmp_path / "out" / "a_Sphere.png")]
+
+
+def test_a_file_named_like_an_option_is_a_file(run, blend, tmp_path):
+    """Issue 26, item 11: a file named -old.blend was taken for an option by its worker, whose
+    usage error ended the batch with 2 and no summary after the others had been saved."""
+    odd = tmp_path / "-old.blend"
+    odd.write_bytes(blend.read_bytes())
+    done = run("batch", "--jobs", "2", "bake", "--model", "flat", "--name", "Odd", "--save", "--", "scene.blend",
+               "-old.blend")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines()[-1] == "2 ok, 0 failed; 2 saved"
+    assert has_attribute(odd, "Sphere", "Odd") and has_attribute(blend, "Sphere", "Odd")
+
+
+@pytest.mark.slow
+def test_two_restarts_with_skip_done_bake_a_file_once(extension, blend, tmp_path):
+    """Two batches restarted with --skip-done at once (a farm job submitted twice) both found
+    the file not done; the second then baked and saved it again, rotating the original out of
+    FILE.blend1. The second now waits for the file, looks again, and finds it done."""
+    before = blend.read_bytes()
+    bake = ["batch", "--verbose", "--skip-done", "bake", "--target", "image", "--resolution", "4096", "--margin", "0",
+            "--save", str(blend)]
+    command, env = launcher_command(extension, bake)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    first = subprocess.Popen(command, cwd=tmp_path, env={**env, "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    installed = "shading-models-cli-*/extensions/user_default/shading_models/addon/cli"
+    deadline = time.monotonic() + 120  # its worker's Blender has started: it takes the file next, and bakes 4096²
+    while not any(tmp.glob(installed)) and time.monotonic() < deadline and first.poll() is None:
+        time.sleep(0.05)
+    second = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0 and second.returncode == 0, out + err + second.stdout + second.stderr
+    assert "Info: done already: another batch finished it while this one waited for it" in second.stdout, second.stdout
+    assert blend_state(blend, before) == "new"  # saved once: FILE.blend1 is the file from before both

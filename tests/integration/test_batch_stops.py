@@ -14,15 +14,17 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
 
-import test_cli
-from test_cli import blend_state, leftovers, wait_for
+import cli_helpers
+from cli_helpers import blend_state, leftovers, wait_for
 
-blend, start = test_cli.blend, test_cli.start  # fixtures
+blend, start = cli_helpers.blend, cli_helpers.start  # fixtures
 
 INSTALLED = "shading-models-cli-*/extensions/user_default/shading_models/addon/cli"
 
@@ -81,7 +83,7 @@ def test_ctrl_c_while_blender_starts_stops_before_the_file_is_opened(start, blen
     before = blend.read_bytes()
     process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save", slow_start=True)
     # The user folder is made just before `import bpy`, which takes half a second (here
-    # seconds more: test_cli.slow_import_of_bpy).
+    # seconds more: cli_helpers.slow_import_of_bpy).
     if not wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process):
         pytest.fail("the launcher ended before it made its user folder: " + "".join(process.communicate()))
     process.send_signal(signal.SIGINT)
@@ -162,8 +164,7 @@ def test_sigterm_while_the_blend_is_saved_lets_the_save_finish(start, blend, tmp
     before = blend.read_bytes()
     process, tmpdir = start(str(blend), "bake", "--target", "image", "--resolution", "4096", "--margin", "0",
                             "--save")
-    saving = blend.with_name("scene.blend@")
-    if not wait_for(saving.exists, process):
+    if not wait_for(lambda: any(tmp_path.glob("scene.blend@*")), process):  # Blender writes it as @@, then @
         pytest.fail("no scene.blend@ seen: " + "".join(process.communicate()))
     process.send_signal(signal.SIGTERM)
     out, err = process.communicate(timeout=120)
@@ -188,7 +189,7 @@ def test_sigterm_to_a_batch_stops_its_workers_and_says_what_was_saved(start, ble
     before = blend.read_bytes()
     process, tmpdir = start("batch", "--jobs", "2", "bake", "--target", "image", "--resolution", "4096",
                             "--margin", "0", "--save", *map(str, paths))
-    if not wait_for(lambda: any(tmp_path.glob("*.blend@")), process):
+    if not wait_for(lambda: any(tmp_path.glob("*.blend@*")), process):  # Blender writes FILE.blend@@, then @
         pytest.fail("no save seen: " + "".join(process.communicate()))
     process.send_signal(signal.SIGTERM)
     out, err = process.communicate(timeout=180)
@@ -248,3 +249,78 @@ def test_the_workers_stop_when_their_batch_is_killed(start, blend, tmp_path):
         assert blend_state(path, before) in ("old", "new")
     assert leftovers(tmp_path) == [] and sorted(tmpdir.iterdir()) == []
     assert os.environ.get("SHADING_MODELS_BATCH_PARENT") is None  # only ever set for workers
+
+
+@pytest.mark.slow
+def test_a_timeout_stops_a_file_in_order_and_kills_a_hung_one(start, blend, tmp_path):
+    """Issue 26, item 7: there was no timeout, and a hung worker could not be stopped.
+    ``--timeout 3``: a worker past it gets SIGTERM and stops in order (its file unchanged);
+    one that does not stop (here SIGSTOPped, as if hung in Blender's C code) is killed 10 s
+    later. Both fail with the reason; the batch ends with its summary."""
+    paths = copies(blend, "b.blend")
+    before = blend.read_bytes()
+    process, tmpdir = start("batch", "--jobs", "2", "--timeout", "3", "bake", "--target", "image", "--resolution",
+                            "4096", "--margin", "0", "--save", *map(str, paths))
+    if not wait_for(lambda: len(list(tmpdir.glob(INSTALLED))) == 2, process):
+        pytest.fail("the workers did not start: " + "".join(process.communicate()))
+    hung = next(pid for pid in children(process.pid) if "b.blend" in Path(f"/proc/{pid}/cmdline").read_text())
+    os.kill(hung, signal.SIGSTOP)
+    try:
+        out, err = process.communicate(timeout=120)
+    finally:
+        if running(hung):
+            os.kill(hung, signal.SIGKILL)
+    assert process.returncode == 1, out + err
+    rows = summary_rows(out)
+    assert [rows[name][:3] for name in ("scene.blend", "b.blend")] == [["FAILED", "-15", "no"], ["FAILED", "-9", "no"]], out
+    assert "timed out after 3 s (--timeout): stopped by SIGTERM" in out
+    assert "timed out after 3 s (--timeout): killed: it had not stopped 10 s after SIGTERM" in out
+    for path in paths:
+        assert blend_state(path, before) == "old"
+    assert leftovers(tmp_path) == []
+    assert err.strip().splitlines()[-1] == "shading-models batch: error: 2 of 2 files failed"
+
+
+def test_a_second_signal_kills_the_workers_a_batch_waits_for(start, blend, tmp_path):
+    """Issue 26, item 7: a worker that did not stop kept its batch waiting for ever, Ctrl-C
+    or not. The first signal is passed on; a second kills the workers still running, and
+    the batch ends with its summary."""
+    before = blend.read_bytes()
+    process, tmpdir = start("batch", "bake", "--model", "flat", "--save", str(blend))
+    if not wait_for(lambda: len(list(tmpdir.glob(INSTALLED))) == 1, process):
+        pytest.fail("the worker did not start: " + "".join(process.communicate()))
+    (worker,) = children(process.pid)
+    os.kill(worker, signal.SIGSTOP)  # hung: the batch's SIGTERM cannot reach its handler
+    process.send_signal(signal.SIGTERM)
+    time.sleep(1.0)
+    assert process.poll() is None  # waiting for the worker, as it should
+    process.send_signal(signal.SIGTERM)
+    try:
+        out, err = process.communicate(timeout=60)
+    finally:
+        if running(worker):
+            os.kill(worker, signal.SIGKILL)
+    assert process.returncode == -signal.SIGTERM, out + err
+    assert summary_rows(out)["scene.blend"][:3] == ["stopped", "-9", "no"], out
+    assert "killed after the stop signal" in out
+    assert blend_state(blend, before) == "old"
+    assert err.strip().splitlines()[-1] == ("shading-models batch: error: stopped by SIGTERM: of 1 file, 0 saved, "
+                                            "1 not saved, 0 never started")
+
+
+def test_the_launchers_tests_start_get_the_stop_signals_even_when_the_runner_ignores_sigint(tmp_path):
+    """Issue 22, item 8: run as a script's background job (which starts with SIGINT
+    ignored), the Ctrl-C tests failed: the launcher they start inherited the ignored SIGINT
+    and, by design, kept it ignored. The ``start`` fixture gives it the stop signals at their
+    defaults (unless a test asks for one ignored)."""
+    show = [sys.executable, "-c", "print(int([l for l in open('/proc/self/status') if l.startswith('SigIgn')][0]"
+            ".split()[1], 16))"]
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        given = [int(subprocess.run(show, capture_output=True, text=True, check=True, preexec_fn=setup).stdout)
+                 for setup in (cli_helpers.stop_signals(), cli_helpers.stop_signals((signal.SIGHUP,)))]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    bit = {signum: 1 << (signum - 1) for signum in cli_helpers.STOP_SIGNALS}
+    assert given[0] & bit[signal.SIGINT] == 0 and given[1] & bit[signal.SIGINT] == 0
+    assert given[1] & bit[signal.SIGHUP] and not given[0] & bit[signal.SIGHUP]

@@ -13,163 +13,28 @@ file this process has open, which is what Blender hands it.
 from __future__ import annotations
 
 import importlib
-import os
 import signal
-import subprocess
-import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 
+import cli_helpers
 import scenes
+from cli_helpers import (  # noqa: F401  (launcher_command: test_udim.py imports it from here)
+    EXIT_FAILED,
+    EXIT_NO_FILE,
+    EXIT_USAGE,
+    LAUNCHER,
+    REPO_ROOT,
+    appended_object,
+    launcher_command,
+    make_scene,
+    wait_for,
+)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-LAUNCHER = REPO_ROOT / "bin" / "shading-models"
-EXIT_FAILED, EXIT_USAGE, EXIT_NO_FILE = 1, 2, 3
-
-
-@pytest.fixture(scope="module")
-def cli(addon_module):
-    return importlib.import_module(addon_module.__name__ + ".addon.cli")
-
-
-def launcher_command(extension, args, through_sh: bool = False, tmpdir: Path | None = None) -> tuple[list[str], dict]:
-    """argv and environment of ``bin/shading-models ARGS`` with this Python and this session's zip."""
-    # The sh part of the launcher picks the Python: make it this one (.venv or .venv-4.5 …).
-    env = {**os.environ, "SHADING_MODELS_ZIP": str(extension.zip_path), "SHADING_MODELS_PYTHON": sys.executable}
-    if tmpdir is not None:  # where its user folder (and Blender's session folder) go
-        env["TMPDIR"] = str(tmpdir)
-    command = [str(LAUNCHER)] if through_sh else [sys.executable, str(LAUNCHER)]
-    return [*command, *args], env
-
-
-@pytest.fixture
-def run(extension, tmp_path):
-    """Run ``bin/shading-models ARGS`` in ``tmp_path``."""
-
-    def run(*args: str, through_sh: bool = False, tmpdir: Path | None = None) -> subprocess.CompletedProcess:
-        command, env = launcher_command(extension, args, through_sh, tmpdir)
-        return subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
-
-    return run
-
-
-@pytest.fixture
-def start(extension, tmp_path):
-    """Start ``bin/shading-models ARGS`` in ``tmp_path`` with $TMPDIR an empty ``tmp_path/"tmp"``;
-    returns the process and that folder. A process still running at the end is killed."""
-    processes = []
-
-    def start(*args: str, slow_start: bool = False, ignored: tuple[int, ...] = ()) -> tuple[subprocess.Popen, Path]:
-        """``ignored``: signals the launcher inherits ignored (nohup's SIGHUP, say)."""
-        tmpdir = tmp_path / "tmp"
-        tmpdir.mkdir(exist_ok=True)
-        command, env = launcher_command(extension, args, tmpdir=tmpdir)
-        if slow_start:
-            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
-
-        def ignore() -> None:  # in the child, before it runs the launcher
-            for signum in ignored:
-                signal.signal(signum, signal.SIG_IGN)
-
-        processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                          stderr=subprocess.PIPE, text=True, preexec_fn=ignore if ignored else None))
-        return processes[-1], tmpdir
-
-    yield start
-    for process in processes:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-
-
-SLOW_START_SECONDS = 3.0
-
-
-def slow_import_of_bpy(tmp_path: Path) -> Path:
-    """A folder with a ``sitecustomize`` that delays the launcher's ``import bpy`` by
-    :data:`SLOW_START_SECONDS`: a test that signals the launcher during its start-up then
-    has seconds to do so, not the half second the import takes, on however loaded a
-    machine (a starved test once signalled a launcher that had already baked and saved)."""
-    folder = tmp_path / "slow_start"
-    folder.mkdir(exist_ok=True)
-    (folder / "sitecustomize.py").write_text(
-        "import sys, time\n"
-        "class _Slow:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'bpy':\n"
-        "            sys.meta_path.remove(self)\n"
-        f"            time.sleep({SLOW_START_SECONDS})\n"
-        "        return None\n"
-        "sys.meta_path.insert(0, _Slow())\n"
-    )
-    return folder
-
-
-def wait_for(condition: Callable[[], bool], process: subprocess.Popen, seconds: float = 120) -> bool:
-    """Poll ``condition`` while ``process`` runs; False when it ended (or time ran out) first."""
-    deadline = time.monotonic() + seconds
-    while not condition():
-        if process.poll() is not None or time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
-
-
-def make_scene(path: Path, keep_open: bool = False) -> Path:
-    """A smooth UV sphere with a material, a sun and a camera, saved to ``path``.
-
-    ``keep_open``: this process goes on with ``path`` as its open file (as Blender has it
-    when it calls ``main()``); else it saves a copy, so the file can be appended from later.
-    """
-    sphere = scenes.uv_sphere("Sphere", segments=16, rings=8)
-    sphere.data.materials.append(scenes.material("Clay", ka=0.1, kd=0.7, ks=0.3, shininess=16))
-    scenes.sun((0.3, -0.4, 1.0))
-    scenes.camera()
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=not keep_open)
-    return path
-
-
-@pytest.fixture
-def blend(tmp_path) -> Path:
-    return make_scene(tmp_path / "scene.blend")
-
-
-def blend_state(path: Path, before: bytes) -> str:
-    """``"old"`` or ``"new"``: ``path`` opens (Blender reads its objects), holds either the bytes
-    it had (and no backup is made) or a save, with ``FILE.blend1`` holding the old bytes, as
-    docs/batch.md promises."""
-    with bpy.data.libraries.load(str(path)) as (source, _target):
-        assert source.objects, f"{path} opens but has no objects"
-    backup = path.with_name(path.name + "1")
-    if path.read_bytes() == before:
-        assert not backup.exists(), f"{backup} made, but {path} was not saved"
-        return "old"
-    assert backup.read_bytes() == before, f"{backup} is not the file as it was before the run"
-    return "new"
-
-
-def leftovers(*folders: Path) -> list[str]:
-    """What a stopped run must not leave: ``FILE.blend@`` (Blender's save under way), hidden
-    ``.NAME.tmp-PID-….ext`` images (the atomic writer's), anything in a $TMPDIR given."""
-    found = []
-    for folder in folders:
-        for path in folder.rglob("*"):
-            if path.name.endswith(".blend@") or (path.name.startswith(".") and ".tmp-" in path.name):
-                found.append(str(path))
-    return found
-
-
-def appended_object(path: Path, name: str):
-    """The object as saved in ``path`` (appended into this process's clean scene)."""
-    with bpy.data.libraries.load(str(path)) as (source, target):
-        assert name in source.objects, f"{path} has no object {name!r}"
-        target.objects = [name]
-    return target.objects[0]
+blend, cli, run, start = cli_helpers.blend, cli_helpers.cli, cli_helpers.run, cli_helpers.start  # fixtures
 
 
 # --- bin/shading-models ----------------------------------------------------------------------
@@ -200,7 +65,8 @@ def test_a_bad_option_exits_2_and_leaves_the_file_alone(run, blend):
 def test_a_missing_file_exits_3(run):
     done = run("missing.blend", "bake")
     assert done.returncode == EXIT_NO_FILE
-    assert done.stderr.strip().splitlines()[-1] == "shading-models: error: no such file: missing.blend"
+    assert done.stderr.strip().splitlines()[-1] == "shading-models bake: error: no such file: missing.blend"
+    assert "`shading-models bake: error: no such file: missing.blend`" in (REPO_ROOT / "docs" / "batch.md").read_text()
 
 
 def test_a_vertex_colour_bake_with_save_is_in_the_saved_file_and_a_backup_is_kept(run, blend):

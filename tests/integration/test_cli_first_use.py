@@ -13,11 +13,11 @@ import re
 import bpy
 import pytest
 
+import cli_helpers
 import scenes
-import test_cli
-from test_cli import EXIT_FAILED, EXIT_USAGE, make_scene
+from cli_helpers import EXIT_FAILED, EXIT_USAGE, make_scene
 
-cli, run = test_cli.cli, test_cli.run  # fixtures
+cli, run = cli_helpers.cli, cli_helpers.run  # fixtures
 
 
 @pytest.fixture
@@ -146,3 +146,25 @@ def test_progress_lines_only_when_asked_for(cli, open_scene, capsys, monkeypatch
     monkeypatch.setenv("SHADING_MODELS_PROGRESS", "1")
     assert bpy.ops.shading_models.bake(model="PHONG", name="Api asked") == {"FINISHED"}
     assert "Shading Models: colour attribute, 100 %" in capsys.readouterr().out
+
+
+def test_the_docs_quote_the_progress_lines_and_errors_as_the_program_prints_them(cli, open_scene, capsys):
+    """Issue 25: docs/batch.md described the progress line three ways ("baking 1/2 'Suzanne'"
+    among them, which nothing prints), --quiet's help a fourth, and quoted errors unlike the
+    program ("outside 64–16384"). Every quote is checked against what this run prints."""
+    printed = []
+    for argv in (["bake", "--model", "flat"], ["bake", "--target", "image", "--resolution", "64"], ["normals"]):
+        assert cli.main(argv) == 0
+        printed += [line for line in capsys.readouterr().out.splitlines() if line.startswith("Shading Models: ")]
+    shapes = {re.sub(r"'[^']+'", "'[^']+'", re.sub(r"\d+", r"\\d+", re.escape(line))) for line in printed}
+    docs = " ".join((cli_helpers.REPO_ROOT / "docs" / "batch.md").read_text().split())  # lines unwrapped
+    assert cli.main(["bake", "--help"]) == 0
+    help_text = " ".join(capsys.readouterr().out.split())
+    quiet = re.search(r"--quiet, -q no progress lines \((Shading Models: [^)]*)\)", help_text)
+    quoted = [*re.findall(r"`(Shading Models: [^`]*)`", docs), quiet.group(1)]
+    assert len(quoted) >= 4 and printed
+    for quote in quoted:
+        assert any(re.fullmatch(shape, quote) for shape in shapes), f"{quote!r} is not what the program prints"
+    assert cli.main(["bake", "--resolution", "10"]) == EXIT_USAGE
+    said = capsys.readouterr().err.splitlines()[1].split(": error: ", 1)[1]
+    assert said == "argument --resolution: 10 is outside the range: 64–16384" and f"`{said}`" in docs

@@ -9,15 +9,14 @@ the file from before the batch, which a second save would have rotated away).
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
-import importlib
 import json
 import os
 import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -25,10 +24,10 @@ import psutil
 import pytest
 from distributed import Client
 
-import test_cli
-from test_cli import appended_object, blend_state, launcher_command, leftovers, make_scene
+import cli_helpers
+from cli_helpers import Lines, appended_object, blend_state, launcher_command, leftovers, make_scene
 
-run = test_cli.run  # fixture
+run = cli_helpers.run  # fixture
 
 EXIT_FAILED, EXIT_NO_FILE, EXIT_SCHEDULER = 1, 3, 6
 DASK = Path(sys.executable).parent / "dask"
@@ -41,10 +40,11 @@ def _free_port() -> int:
 
 
 class Cluster:
-    """``dask scheduler`` and two ``dask worker`` processes (one thread each, under a nanny
-    that restarts a killed worker), and a client to watch them."""
+    """``dask scheduler`` and ``dask worker`` processes (one thread each, under a nanny that
+    restarts a killed worker), and a client to watch them. ``workers``: a command prefix
+    for each worker (``[]``: none; ``["unshare", …]``: one that sees other mounts)."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, workers: tuple[tuple[str, ...], ...] = ((), ())):
         self.address = f"tcp://127.0.0.1:{_free_port()}"
         port = self.address.rsplit(":", 1)[1]
         self.logs = folder
@@ -52,12 +52,14 @@ class Cluster:
                                       "--no-dashboard")]
         self.client = Client(self.address, timeout=30)
         self.processes += [self._start(f"worker{i}", "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
-                                       "--no-dashboard", "--name", f"w{i}") for i in range(2)]
-        self.client.wait_for_workers(2, timeout=60)
+                                       "--no-dashboard", "--name", f"w{i}", prefix=prefix)
+                           for i, prefix in enumerate(workers)]
+        if workers:
+            self.client.wait_for_workers(len(workers), timeout=60)
 
-    def _start(self, log: str, *args: str) -> subprocess.Popen:
+    def _start(self, log: str, *args: str, prefix: tuple[str, ...] = ()) -> subprocess.Popen:
         stream = open(self.logs / f"{log}.log", "w")  # noqa: SIM115 (closed with the process)
-        return subprocess.Popen([str(DASK), *args], stdout=stream, stderr=subprocess.STDOUT,
+        return subprocess.Popen([*prefix, str(DASK), *args], stdout=stream, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, process_group=0)
 
     def worker_pids(self) -> dict[str, int]:
@@ -65,7 +67,8 @@ class Cluster:
         return self.client.run(os.getpid)
 
     def close(self) -> None:
-        self.client.close()
+        with contextlib.suppress(Exception):  # a test may have killed the scheduler
+            self.client.close(timeout=5)
         for process in reversed(self.processes):
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGTERM)
@@ -178,35 +181,47 @@ def test_a_library_on_the_cluster_survives_a_broken_file_and_a_killed_worker(clu
     assert "Summary:" not in again.stdout
 
 
-def test_a_retried_task_waits_for_the_earlier_attempt_and_does_not_redo_its_file(cluster, addon_module, tmp_path):
-    """The task itself (as a worker runs it, here in this process): while the Blender of an
-    earlier attempt holds the file's lock it waits; when that attempt's manifest is of the
-    same run, it does not run the command again."""
-    farm = importlib.import_module(addon_module.__name__ + ".addon.cli.farm")
-    manifest = importlib.import_module(addon_module.__name__ + ".addon.cli.manifest")
-    run_file = farm.task()
-    blend = tmp_path / "a.blend"
-    blend.write_bytes(b"stand-in")
-    marker = tmp_path / "ran"
-    command = [sys.executable, "-c", f"open({str(marker)!r}, 'a').write('ran')"]
-    earlier = open(str(blend) + ".shading-models.lock", "a")  # noqa: SIM115 (released below)
+def test_a_retried_task_waits_for_the_earlier_attempt_and_does_not_redo_its_file(extension, tmp_path, installed):
+    """A retried farm task's command (as a worker runs it: the launcher with the batch's run
+    id): while the Blender of an earlier attempt holds the .blend (here this process) it waits
+    and says so; when that attempt's record is of the same run and the file is as it left
+    it, it does not bake again; in another run it bakes."""
+    manifest = installed("addon.cli.manifest")
+    blend = make_scene(tmp_path / "a.blend")
+    argv = ["bake", "--model", "flat", "--name", "Retried", "--save"]
+    command, env = launcher_command(extension, [str(blend), *argv])
+    earlier = open(blend, "rb")  # noqa: SIM115 (released below)
     fcntl.flock(earlier.fileno(), fcntl.LOCK_EX)
-    result: dict = {}
-    retry = threading.Thread(target=lambda: result.update(run_file(command, "a.blend", str(tmp_path), {}, "run-1",
-                                                                   "stop-test")))
-    retry.start()
-    retry.join(1.5)
-    assert retry.is_alive() and not result  # waiting for the earlier attempt
-    manifest.write(str(blend), "run-1", ["bake"], ["Sphere"], [])  # which finished the file
+
+    def attempt() -> subprocess.Popen:
+        process = subprocess.Popen(command, cwd=tmp_path, env={**env, manifest.RUN_VARIABLE: "run-1"},
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        waiting = process.stdout.readline()
+        assert waiting.startswith("Info: waiting for a.blend: another run holds it"), waiting
+        return process
+
+    stopped = attempt()  # a stop signal while it waits ends it at once
+    stopped.send_signal(signal.SIGTERM)
+    out, err = stopped.communicate(timeout=120)
+    assert stopped.returncode == -signal.SIGTERM, out + err
+    assert err.strip().splitlines()[-1] == (f"shading-models bake: error: stopped by SIGTERM while waiting for {blend}: "
+                                            "nothing was done")
+    retry = attempt()
+    time.sleep(1.0)
+    assert retry.poll() is None  # still waiting
+    digest = manifest.digest(str(blend))
+    manifest.write(str(blend), "run-1", argv, ["Sphere"], digest, digest, {}, [])  # the earlier attempt's record
+    before = blend.read_bytes()
     fcntl.flock(earlier.fileno(), fcntl.LOCK_UN)
     earlier.close()
-    retry.join(30)
-    assert result["done_before"]["objects"] == ["Sphere"] and not marker.exists()
-    again = run_file(command, "a.blend", str(tmp_path), {}, "run-2", "stop-test")  # another run: it runs
-    assert again["code"] == 0 and marker.read_text() == "ran"
-    missing = run_file(command, "missing.blend", str(tmp_path), {}, "run-2", "stop-test")  # the command says why
-    assert missing["code"] == 0 and marker.read_text() == "ranran"
-    assert not (tmp_path / "missing.blend.shading-models.lock").exists()  # nothing is left beside a missing file
+    out, err = retry.communicate(timeout=300)
+    assert retry.returncode == 0, out + err
+    assert "Info: finished by an earlier attempt of this batch (its worker died): not redone" in out
+    assert blend.read_bytes() == before and not (tmp_path / "a.blend1").exists()
+    again = subprocess.run(command, cwd=tmp_path, env={**env, manifest.RUN_VARIABLE: "run-2"}, capture_output=True,
+                           text=True, timeout=300, check=False)  # another run: it bakes
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "waiting" not in again.stdout and "Retried" in appended_object(blend, "Sphere").data.color_attributes
 
 
 def test_sigterm_to_a_cluster_batch_stops_its_running_files_in_order(cluster, extension, tmp_path):
@@ -287,3 +302,122 @@ def test_a_batch_that_writes_nothing_leaves_no_manifest(run, tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert "; nothing saved: add --save" in done.stdout  # in the summary's line of the file
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def _batch(extension, cwd: Path, *args: str) -> subprocess.Popen:
+    command, env = launcher_command(extension, ["batch", *args])
+    return subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.slow
+def test_a_cluster_without_workers_is_said_and_a_signal_ends_the_batch_with_json_lines(extension, tmp_path):
+    """Issue 26, item 7: a scheduler with no workers waited forever and ignored SIGTERM; item
+    8: with --json the duplicate-file notice went to stdout, and files that never started
+    got no line. Now the batch says the cluster has no workers, a signal cancels the tasks
+    no worker took, and every file has its JSON line (status "not run")."""
+    cluster = Cluster(tmp_path, workers=())
+    try:
+        make_scene(tmp_path / "a.blend")
+        (tmp_path / "b.blend").write_bytes((tmp_path / "a.blend").read_bytes())
+        batch = _batch(extension, tmp_path, "--scheduler", cluster.address, "--json", "bake", "--model", "flat",
+                       "--save", "a.blend", "./a.blend", "b.blend")
+        errors = Lines(batch.stderr)
+        if not errors.until(lambda line: "the cluster has no workers yet" in line, 60):
+            batch.kill()
+            pytest.fail("no word of the missing workers: " + errors.rest())
+        batch.send_signal(signal.SIGTERM)
+        try:
+            batch.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            batch.kill()
+            pytest.fail("the batch did not end on SIGTERM: " + errors.rest())
+        out, err = batch.stdout.read(), errors.rest()
+    finally:
+        cluster.close()
+    assert batch.returncode == -signal.SIGTERM, out + err
+    lines = [json.loads(line) for line in out.splitlines()]  # stdout holds JSON lines only
+    assert [(line["file"], line["status"], line["exit"]) for line in lines] == [
+        ("a.blend", "not run", None), ("b.blend", "not run", None)]
+    assert "./a.blend is the same file as a.blend: it runs once" in err
+    assert err.strip().splitlines()[-1] == ("shading-models batch: error: stopped by SIGTERM: of 2 files, 0 saved, "
+                                            "0 not saved, 2 never started")
+    assert not (tmp_path / "a.blend1").exists() and not (tmp_path / "b.blend1").exists()
+
+
+@pytest.mark.slow
+def test_a_scheduler_killed_mid_batch_ends_it_with_a_summary_of_what_was_saved(extension, tmp_path):
+    """Issue 26, item 7: a killed scheduler ended the batch with a traceback and no summary,
+    hiding a file that was saved. Now the summary says what the files' manifests say was
+    finished (and saved), and the batch exits with 6."""
+    cluster = Cluster(tmp_path, workers=((),))
+    try:
+        _library(tmp_path, 3)
+        (tmp_path / "broken.blend").unlink()
+        batch = _batch(extension, tmp_path, "--scheduler", cluster.address, "bake", "--model", "flat", "--save",
+                       "a.blend", "b.blend", "c.blend")
+        record = tmp_path / "a.blend.shading-models.json"
+        deadline = time.monotonic() + 120
+        while not record.exists() and batch.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert record.exists(), "".join(batch.communicate())
+        os.killpg(cluster.processes[0].pid, signal.SIGKILL)  # the scheduler, as the first file ends
+        out, err = batch.communicate(timeout=120)
+    finally:
+        cluster.close()
+    assert batch.returncode == EXIT_SCHEDULER, out + err
+    assert "Traceback" not in out + err
+    rows = _summary(out)
+    assert rows["a.blend"][1:4] == ["ok", "0", "yes"], out
+    for name in ("b.blend", "c.blend"):  # unknown, or finished before the scheduler died
+        assert rows[name][1] in ("ok", "FAILED") and (rows[name][1] == "ok") == (tmp_path / f"{name}1").exists(), out
+    assert err.strip().splitlines()[-1].startswith(
+        f"shading-models batch: error: the Dask scheduler at {cluster.address} was lost while the batch ran")
+    assert leftovers(tmp_path) == []
+
+
+def _can_hide_folders() -> bool:
+    done = subprocess.run(["unshare", "-m", "sh", "-c", "mount -t tmpfs tmpfs /mnt"], capture_output=True, check=False)
+    return done.returncode == 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _can_hide_folders(), reason="needs unshare -m and mount (root) to give a worker other mounts")
+def test_a_worker_that_cannot_see_the_storage_hands_its_files_on_and_a_timeout_stops_a_task(extension, tmp_path):
+    """Issue 26, item 9: a worker that cannot see the files took most tasks and failed them
+    at once without naming itself, and a worker without the batch's folder failed even
+    files given by absolute paths. Here one worker has a tmpfs over the batch's folder:
+    files there are handed to the other worker, naming the blind one; files elsewhere, by
+    absolute path, run on either. Item 7: --timeout stops a task's Blender."""
+    shot, assets = tmp_path / "shot", tmp_path / "assets"
+    work = shot / "work"  # the batch's folder: the blind worker has no such folder
+    work.mkdir(parents=True)
+    assets.mkdir()
+    hidden = ("unshare", "-m", "sh", "-c", f"mount -t tmpfs tmpfs {shot} && exec \"$0\" \"$@\"")
+    cluster = Cluster(tmp_path, workers=((), hidden))
+    blind = next(address for address, info in cluster.client.scheduler_info()["workers"].items() if info["name"] == "w1")
+    try:
+        first = make_scene(shot / "a.blend")
+        for name in ("b", "c", "d"):
+            (shot / f"{name}.blend").write_bytes(first.read_bytes())
+        for name in ("x", "y"):
+            (assets / f"{name}.blend").write_bytes(first.read_bytes())
+        here = _batch(extension, work, "--scheduler", cluster.address, "bake", "--model", "flat", "--save",
+                      "../a.blend", "../b.blend", "../c.blend", "../d.blend")
+        out, err = here.communicate(timeout=300)
+        assert here.returncode == 0, out + err
+        assert f"the worker {blind} on " in err and "the folder the batch was started in" in err, err
+        assert out.rstrip().endswith("4 ok, 0 failed; 4 saved"), out
+        elsewhere = _batch(extension, work, "--scheduler", cluster.address, "bake", "--model", "flat", "--save",
+                           str(assets / "x.blend"), str(assets / "y.blend"))
+        out, err = elsewhere.communicate(timeout=300)
+        assert elsewhere.returncode == 0, out + err
+        assert "cannot see" not in err and out.rstrip().endswith("2 ok, 0 failed; 2 saved"), out + err
+        slow = _batch(extension, work, "--scheduler", cluster.address, "--timeout", "2", "bake", "--target", "image",
+                      "--resolution", "4096", "--margin", "0", str(assets / "x.blend"))
+        out, err = slow.communicate(timeout=300)
+    finally:
+        cluster.close()
+    assert slow.returncode == EXIT_FAILED, out + err
+    row = _summary(out)[str(assets / "x.blend")]
+    assert row[1] == "FAILED" and "timed out after 2 s (--timeout)" in out, out
+    assert leftovers(tmp_path) == []

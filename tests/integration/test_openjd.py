@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from test_cli import LAUNCHER, REPO_ROOT, appended_object, blend_state, launcher_command, make_scene
+from cli_helpers import LAUNCHER, REPO_ROOT, appended_object, blend_state, launcher_command, make_scene
 
 OPENJD = Path(sys.executable).parent / "openjd"
 TEMPLATE = REPO_ROOT / "farm" / "openjd" / "bake.yaml"
