@@ -181,9 +181,10 @@ def _needs(command: list[str], path: str, environment: dict[str, str]) -> list[t
 def _memory_note(invocation: Invocation, workers: dict) -> None:
     limits = sorted({w.get("memory_limit") for w in workers.values() if w.get("memory_limit")})
     if limits:
-        print(f"{invocation.name} batch: note: the workers' memory limit ({limits[0] / 2**20:,.0f} MiB) covers the Dask "
-              "worker process, not the Blender each task starts (measured: 275 MiB resident for a small file, "
-              "467 MiB for a 2048² image bake, more for bigger ones): give the machines that memory besides", file=sys.stderr, flush=True)
+        print(f"{invocation.name} batch: note: the workers' memory limit ({limits[0] / 2**20:,.0f} MiB) covers the "
+              "Dask worker process, not the Blender each task starts (measured: 275 MiB resident for a small file, "
+              "467 MiB for a 2048² image bake, more for bigger ones): give the machines that memory besides",
+              file=sys.stderr, flush=True)
 
 
 def run_on_cluster(invocation: Invocation, args: argparse.Namespace, files: list[str], argv: list[str], run: str,

@@ -406,6 +406,7 @@ def test_a_worker_that_cannot_see_the_storage_hands_its_files_on_and_a_timeout_s
         out, err = here.communicate(timeout=300)
         assert here.returncode == 0, out + err
         assert f"the worker {blind} on " in err and "the folder the batch was started in" in err, err
+        assert "memory limit" in err and "covers the Dask worker process, not the Blender each task starts" in err
         assert out.rstrip().endswith("4 ok, 0 failed; 4 saved"), out
         elsewhere = _batch(extension, work, "--scheduler", cluster.address, "bake", "--model", "flat", "--save",
                            str(assets / "x.blend"), str(assets / "y.blend"))
