@@ -22,6 +22,7 @@ from pathlib import Path
 
 import bpy
 
+from ..blender.paths import safe_part
 from . import lock, manifest, stop
 from .blender_lines import LOG_LINE, sifted
 from .commands import Command
@@ -127,7 +128,8 @@ def one_line(failure: Exception) -> str:
 
 def operator_props(args: argparse.Namespace, props: list) -> dict:
     """The operator's keyword arguments: the options given, ``{blend}`` filled into paths."""
-    blend = Path(bpy.data.filepath).stem
+    # Made safe as the operators make {object} (a name with a newline, a ':' … is no file name).
+    blend = safe_part(Path(bpy.data.filepath).stem)
     by_name = {p.identifier: p for p in props}
     kwargs = {}
     for dest, value in vars(args).items():

@@ -269,16 +269,17 @@ def test_files_and_outputs_that_cannot_go_together_are_refused_before_any_runs(r
     assert sorted(record["outputs"]) == [str(tmp_path / "out" / "a_Sphere.png")]
 
 
-def test_a_file_named_like_an_option_is_a_file(run, blend, tmp_path):
+def test_a_file_named_like_an_option_is_a_file_and_odd_names_fill_outputs_safely(run, blend, tmp_path):
     """Issue 26, item 11: a file named -old.blend was taken for an option by its worker, whose
-    usage error ended the batch with 2 and no summary after the others had been saved."""
-    odd = tmp_path / "-old.blend"
-    odd.write_bytes(blend.read_bytes())
-    done = run("batch", "--jobs", "2", "bake", "--model", "flat", "--name", "Odd", "--save", "--", "scene.blend",
-               "-old.blend")
+    usage error ended the batch with 2 and no summary after the others had been saved. And
+    the command line filled {blend} with the name as it is: a newline went into a file name."""
+    for name in ("-old.blend", "new\nline.blend"):
+        (tmp_path / name).write_bytes(blend.read_bytes())
+    done = run("batch", "--jobs", "2", "bake", "--target", "image", "--resolution", "64", "--output",
+               "//out/{blend}.png", "--save", "--", "scene.blend", "-old.blend", "new\nline.blend")
     assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.splitlines()[-1] == "2 ok, 0 failed; 2 saved"
-    assert has_attribute(odd, "Sphere", "Odd") and has_attribute(blend, "Sphere", "Odd")
+    assert done.stdout.splitlines()[-1] == "3 ok, 0 failed; 3 saved"
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["-old.png", "new_line.png", "scene.png"]
 
 
 @pytest.mark.slow
