@@ -155,3 +155,10 @@ def test_a_zip_rebuilt_during_a_batch_changes_nothing_for_it_and_a_build_is_neve
     with zipfile.ZipFile(zip_path) as built:
         assert "addon/cli/options.json" in built.namelist()
     assert sorted(p.name for p in dist.iterdir() if not p.name.startswith(".")) == [zip_path.name]
+    # Where no copy can be kept (a read-only checkout; here .batch is a file), the batch runs all the same.
+    shutil.rmtree(dist / ".batch")
+    (dist / ".batch").write_text("in the way")
+    done = subprocess.run(command, cwd=tmp_path, env={**env, "SHADING_MODELS_ZIP": str(zip_path)}, capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"the workers install {zip_path} as it is when each starts" in done.stderr
