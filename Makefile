@@ -5,6 +5,7 @@
 #   make test-all             5.0, 4.5 and 5.3 (5.3 skipped when there is no python3.13)
 #   make validator            install Khronos' glTF-Validator (npm, tools/node) for the glTF tests
 #   make lint | build | venv | demo | bench | docs | fuzz | clean | distclean
+#   make lesson               the classroom scene of docs/theory.md: out/lesson.blend
 
 SHELL := /bin/bash
 .SHELLFLAGS := -euo pipefail -c
@@ -53,12 +54,10 @@ build: venv
 	@echo "== build $(ZIP) with Blender $(BLENDER)"
 	@$(PY) tools/build_extension.py
 
-# pytest exits with 5 when it collected no tests: that is a failure here. --confcutdir=tests:
-# collected from the checkout's root, the add-on's own __init__.py is imported as a package,
-# which fails every test in a checkout whose folder is no Python name (shading-models).
+# pytest exits with 5 when it collected no tests: that is a failure here.
 test: build validator
 	@echo "== test with Blender $(BLENDER) ($(VENV))"
-	@rc=0; $(PY) -m pytest tests -q --confcutdir=tests || rc=$$?; \
+	@rc=0; $(PY) -m pytest tests -q || rc=$$?; \
 	if [[ $$rc -eq 5 ]]; then echo "make test: pytest collected no tests: failing" >&2; exit 1; fi; \
 	exit $$rc
 
@@ -89,10 +88,15 @@ bench: build
 # The property tests with hypothesis's larger profile (20x the examples of make test; see tests/unit/strategies.py).
 fuzz: venv
 	@echo "== property tests, HYPOTHESIS_PROFILE=nightly"
-	@HYPOTHESIS_PROFILE=nightly $(PY) -m pytest tests/unit/test_properties.py -q --confcutdir=tests
+	@HYPOTHESIS_PROFILE=nightly $(PY) -m pytest tests/unit/test_properties.py -q
 
 docs: build
 	@$(call run_script,docs/make_pictures.py)
+
+# The classroom scene (docs/theory.md, "The classroom scene").
+.PHONY: lesson
+lesson: build
+	@$(call run_script,tools/lesson.py)
 
 clean:
 	rm -rf dist out .pytest_cache .ruff_cache .hypothesis

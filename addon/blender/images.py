@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.color import srgb_encode
 from . import files, paths
+from .library import library_problem
 
 LINEAR = "Linear Rec.709"  # Blender's name for linear sRGB primaries (4.5 and 5.x)
 SRGB = "sRGB"
@@ -46,6 +47,33 @@ def uv_map_name(mesh, requested: str, owner: str = "") -> str:
         if layer.active_render:
             return layer.name
     raise BakeError(f"'{who}' has no UV map: unwrap it (UV → Unwrap) or bake to a colour attribute")
+
+
+def no_texel_error(objects: list, depsgraph, uv_map: str, size: tuple[int, int], tiled: bool) -> str:
+    """Why the UV triangles of ``objects`` cover no texel centre of a ``size`` image (or of
+    any UDIM tile when ``tiled``), with what to do; read from their UVs, only when it happens."""
+    names = ", ".join(repr(obj.name) for obj in objects)
+    corners = []
+    for obj in objects:
+        mesh = obj.evaluated_get(depsgraph).data
+        triangle_corners, _ = triangles(mesh)
+        corners.append(corner_uvs(mesh, uv_map_name(mesh, uv_map, obj.name))[triangle_corners])
+    uv = np.concatenate(corners) if corners else np.zeros((0, 3, 2))
+    edges = uv[:, 1:] - uv[:, :1]
+    area = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0])
+    width, height = size
+    if not len(uv) or not np.any(area * width * height > 1e-9):
+        return (f"The bake covers no texel: the UV map of {names} has no area (every UV triangle is a point or a "
+                "line): unwrap it (UV → Unwrap) and bake again")
+    u, v = uv[..., 0], uv[..., 1]
+    if tiled and not np.any((u >= 0.0) & (u < 10.0) & (v >= 0.0)):
+        return (f"The bake covers no texel: the UVs of {names} lie outside every UDIM tile (the tiles hold "
+                "0 ≤ u < 10, v ≥ 0): move them into the tiles (UV Editor) and bake again")
+    if not tiled and not np.any((u > 0.0) & (u < 1.0) & (v > 0.0) & (v < 1.0)):
+        return (f"The bake covers no texel: the UVs of {names} lie outside 0–1, the only UV tile an ordinary image "
+                "holds: turn on UDIM to bake the tiles they reach, or move them into 0–1 (UV Editor)")
+    return (f"The bake covers no texel: the UV triangles of {names} are too small to hold the centre of a texel of "
+            f"the {width}×{height} image: raise the resolution, or scale the UV islands up (UV Editor)")
 
 
 def corner_uvs(mesh, name: str) -> np.ndarray:
@@ -85,6 +113,9 @@ class ImagePlan:
     # image packed with STRAIGHT alpha reopens with its colour multiplied by alpha once
     # more (measured, bpy 5.0.1: 0.16 at alpha 0.25 reopened as 0.04); PREMUL round-trips.
     alpha_mode: str = "STRAIGHT"
+    # The image reads a file that cannot be loaded (deleted, truncated, corrupted) and the
+    # bake saves that very file: its pixels are made anew (``_regenerate``) and the file rewritten.
+    damaged: bool = False
 
 
 def plan_image(
@@ -100,16 +131,29 @@ def plan_image(
     image = bpy.data.images.get(name)
     if image is None:
         return ImagePlan(name, width, height, float_buffer, False, not float_buffer, (), alpha_mode)
-    if image.library is not None:
-        raise BakeError(f"The image '{image.name}' is linked from a library and cannot be written to")
+    problem = library_problem(image, f"The image '{image.name}'", "bake into another name")
+    if problem:
+        raise BakeError(problem)
     if image.source not in ("GENERATED", "FILE"):
         raise BakeError(f"The image '{image.name}' is a {image.source.lower()}, not a still image: choose another name")
-    if image.source == "FILE" and not len(image.pixels):  # asking for the pixels loads the file
-        raise BakeError(
-            f"The image '{image.name}' reads a file that cannot be loaded ({image.filepath or 'no path'}): "
-            "fix its file path, or bake into another name"
-        )
     notes = []
+    damaged = image.source == "FILE" and not len(image.pixels)  # asking for the pixels loads the file
+    if damaged:
+        # Its pixels are gone; a bake that saves a file gives it new ones and the file to
+        # read them from (a damaged output blocked its own re-bake: issue 26). Without a
+        # file the bake would be packed over a link the user may mean to fix.
+        if not file:
+            raise BakeError(
+                f"The image '{image.name}' reads a file that cannot be loaded ({image.filepath or 'no path'}): "
+                "fix its file path, or bake into another name, or save the bake to a file"
+            )
+        if image.filepath and reads_file(image, file):
+            notes.append(f"'{image.name}' read {image.filepath}, which cannot be loaded (deleted or damaged): the "
+                         "bake writes it anew")
+        else:
+            notes.append(f"'{image.name}' read {image.filepath or 'no file'}, which cannot be loaded: it reads the "
+                         f"bake's file {file} from now on (the other file is left as it is)")
+        return ImagePlan(name, width, height, float_buffer, True, not float_buffer, tuple(notes), alpha_mode, True)
     if file:
         pass  # the image will read the file the bake saves, at that file's depth
     elif image.is_float != float_buffer:
@@ -141,6 +185,22 @@ def plan_image(
     return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode)
 
 
+def reads_file(image, path: str) -> bool:
+    """True when ``image``'s file is ``path`` (both may be Blender-relative)."""
+    return paths.absolute(bpy.path.abspath(image.filepath_raw, library=image.library)) == paths.absolute(path)
+
+
+def _regenerate(image, plan: ImagePlan) -> None:
+    """Give an image whose file cannot be loaded a buffer of the plan's size and depth
+    (a generated one), so the bake can fill it; saving points it at the file again."""
+    image.source = "GENERATED"
+    image.generated_width, image.generated_height = plan.width, plan.height
+    image.use_generated_float = plan.float_buffer
+    colour_space = LINEAR if plan.float_buffer else SRGB
+    if image.colorspace_settings.name != colour_space:
+        image.colorspace_settings.name = colour_space
+
+
 class _Backup:
     """An existing image's size, pixels and file link, to put back if the bake fails."""
 
@@ -148,6 +208,7 @@ class _Backup:
         self.size = tuple(image.size)
         self.filepath, self.source = image.filepath_raw, image.source
         self.fake_user, self.alpha_mode = image.use_fake_user, image.alpha_mode
+        self.colour_space = image.colorspace_settings.name
         self.pixels = read_pixels(image)
 
     def restore(self, image) -> None:
@@ -155,6 +216,12 @@ class _Backup:
             image.filepath_raw = self.filepath
         if image.source != self.source:
             image.source = self.source
+        if not len(self.pixels):  # a file that could not be loaded: reading it again is what it was
+            image.use_fake_user = self.fake_user
+            if image.colorspace_settings.name != self.colour_space:  # _regenerate set its own
+                image.colorspace_settings.name = self.colour_space
+            image.reload()
+            return
         _resize(image, *self.size)
         image.use_fake_user = self.fake_user
         if image.alpha_mode != self.alpha_mode:
@@ -226,6 +293,8 @@ def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[
                 done.append((image, None))
             else:
                 done.append((image, _Backup(image)))
+                if plan.damaged:
+                    _regenerate(image, plan)
                 _resize(image, plan.width, plan.height)
                 if not image.users:  # no material uses it: without a fake user saving would drop the bake
                     image.use_fake_user = True
@@ -260,10 +329,19 @@ def pack_unsaved() -> list[str]:
     without a file would reopen black. Packing is deferred to saving because it costs
     more than the bake itself for 8-bit images (PNG: 0.26 s at 1024², 4.5 s at 4096²,
     against 0.03 s and 1.0 s for float EXR; measured, bpy 5.0.1).
+
+    Only while no file holds the bake: an image saved to a file since (Image → Save As) and
+    not edited after is the user's file image now, and packing it would embed a copy the
+    .blend then reads instead of that file (measured: it was packed once its pixels had
+    been looked at); its mark is dropped.
     """
     packed = []
     for image in bpy.data.images:
-        if image.get(UNSAVED) and image.library is None and image.has_data:
+        if not image.get(UNSAVED) or image.library is not None:
+            continue
+        if image.source == "FILE" and not image.is_dirty:  # a file holds exactly these pixels
+            del image[UNSAVED]
+        elif image.has_data:
             image.pack()
             del image[UNSAVED]
             packed.append(image.name)

@@ -231,33 +231,79 @@ def row_materials(obj) -> tuple[list, np.ndarray]:
 
 
 PREVIEW_TAG = "shading_models_preview"  # custom property marking the bake preview material
+# A preview material stands in for what a slot showed before: the slot's link ("DATA" or
+# "OBJECT"; DATA when absent) and its object-level material (an ID reference, absent for
+# none). The base preview material stands for (DATA, none), the common slot; any other
+# slot gets a copy of it carrying its own (``preview_slots.slot_preview``). So what a slot
+# showed moves with the slot's material: deleting, moving or adding slots under the
+# preview cannot misplace it (issue "Nothing lost III").
+PREVIEW_LINK = "shading_models_link"
+PREVIEW_OWN = "shading_models_own"
 
 
 def is_preview_material(material) -> bool:
     return material is not None and bool(material.get(PREVIEW_TAG, False))
 
 
-# Custom property of an object showing the bake preview: what its slots held before
-# ("links": each slot's link, comma-separated; "added": 1 when the preview added the slot;
-# str(index): the slot's own object-linked material, an ID reference that keeps it alive).
+# Custom property of an object showing the bake preview: "added" (1 when the preview added
+# the object's only slot) and "own" (the object-level materials the preview put aside, by
+# number: kept by a fake user and said if their slot is deleted meanwhile). Files baked
+# by add-on 0.1.0 hold instead "links" (each slot's link, comma-separated) and str(index)
+# (the slot's object material), by slot index: :func:`preview_origin` still reads them.
 PREVIEW_STASH = "shading_models_slots"
+
+
+def preview_origin(obj, index: int, material) -> tuple[str, object]:
+    """(link, object-level material) that slot ``index`` of ``obj`` showed before the preview
+    material ``material`` replaced it."""
+    if PREVIEW_LINK in material:
+        return str(material[PREVIEW_LINK]), material.get(PREVIEW_OWN)
+    stash = obj.get(PREVIEW_STASH)
+    if stash is not None and "links" in stash:  # a preview made by add-on 0.1.0, by slot index
+        links = [link for link in stash["links"].split(",") if link]
+        return (links[index] if index < len(links) else "DATA"), stash.get(str(index))
+    return "DATA", None
 
 
 def _slot_material(obj, index: int, slot):
     """The slot's material, looking through the bake preview to what the slot showed before."""
     material = slot.material
     if slot.link == "OBJECT" and is_preview_material(material):
-        stash = obj.get(PREVIEW_STASH)
-        if stash is not None and str(index) in stash:
-            return stash[str(index)]
-        own = obj.data.materials
-        return own[index] if index < len(own) else None
+        link, own = preview_origin(obj, index, material)
+        if link == "OBJECT":
+            return own
+        mesh = obj.data.materials
+        return mesh[index] if index < len(mesh) else None
     return material
 
 
 def evaluated_mesh(obj, depsgraph):
     """The mesh as the viewport shows it (modifiers applied)."""
     return obj.evaluated_get(depsgraph).data
+
+
+# Modifier types that move vertices (or edit normals, UVs, weights) and keep the mesh's
+# vertices, faces and corners: a topology change comes from one of the others.
+KEEP_TOPOLOGY = frozenset({
+    "ARMATURE", "CAST", "CLOTH", "COLLISION", "CORRECTIVE_SMOOTH", "CURVE", "DATA_TRANSFER", "DISPLACE", "HOOK",
+    "LAPLACIANDEFORM", "LAPLACIANSMOOTH", "LATTICE", "MESH_CACHE", "MESH_DEFORM", "NORMAL_EDIT", "SHRINKWRAP",
+    "SIMPLE_DEFORM", "SMOOTH", "SOFT_BODY", "SURFACE", "SURFACE_DEFORM", "UV_PROJECT", "UV_WARP", "VERTEX_WEIGHT_EDIT",
+    "VERTEX_WEIGHT_MIX", "VERTEX_WEIGHT_PROXIMITY", "WARP", "WAVE", "WEIGHTED_NORMAL", "PARTICLE_SYSTEM",
+})
+
+
+def topology_error(obj) -> str:
+    """The message for a mesh whose modifiers change its topology, naming the modifiers
+    (of those enabled in the viewport, whose evaluation the bake reads) that can."""
+    enabled = [m for m in obj.modifiers if m.show_viewport]
+    suspects = [m for m in enabled if m.type not in KEEP_TOPOLOGY] or enabled
+    named = ", ".join(f"'{m.name}' ({m.bl_rna.name.removesuffix(' Modifier')})" for m in suspects)
+    one = len(suspects) == 1
+    which, it = (f"The modifier {named}", "it") if one else (f"One of the modifiers {named}", "them")
+    return (
+        f"{which} of '{obj.name}' changes its topology (its vertices or faces), so its vertex colours cannot hold "
+        f"the bake: apply {it} (Modifier Properties → ⌄ → Apply), turn {it} off in the viewport, or bake to an image"
+    )
 
 
 def same_topology(obj, evaluated) -> bool:
@@ -272,9 +318,3 @@ def same_topology(obj, evaluated) -> bool:
     ):
         return False
     return bool(np.array_equal(corner_vert_array(original), corner_vert_array(evaluated)))
-
-
-def is_linked(obj) -> bool:
-    """Library data cannot be written to."""
-    return obj.library is not None or (obj.data is not None and obj.data.library is not None)
-

@@ -18,11 +18,8 @@ from pathlib import Path
 import bpy
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
-
-blend, cli, run = cli_helpers.blend, cli_helpers.cli, cli_helpers.run  # fixtures
+from launcher import REPO_ROOT, appended_object, blend_state, launcher_command, leftovers, make_scene
 
 EXIT_FAILED, EXIT_NO_FILE = 1, 3
 

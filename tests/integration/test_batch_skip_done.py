@@ -16,11 +16,8 @@ import bpy
 import numpy as np
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import make_scene, sitecustomize
-
-run = cli_helpers.run  # fixture
+from launcher import make_scene, sitecustomize
 
 
 def clock_ahead(tmp_path: Path) -> Path:

@@ -21,10 +21,8 @@ from pathlib import Path
 
 import pytest
 
-import cli_helpers
-from cli_helpers import blend_state, leftovers, wait_for
-
-blend, start = cli_helpers.blend, cli_helpers.start  # fixtures
+import launcher
+from launcher import blend_state, leftovers, wait_for
 
 INSTALLED = "shading-models-cli-*/extensions/user_default/shading_models/addon/cli"
 
@@ -83,7 +81,7 @@ def test_ctrl_c_while_blender_starts_stops_before_the_file_is_opened(start, blen
     before = blend.read_bytes()
     process, tmpdir = start(str(blend), "bake", "--model", "flat", "--save", slow_start=True)
     # The user folder is made just before `import bpy`, which takes half a second (here
-    # seconds more: cli_helpers.slow_import_of_bpy).
+    # seconds more: launcher.slow_import_of_bpy).
     if not wait_for(lambda: any(tmpdir.glob("shading-models-cli-*")), process):
         pytest.fail("the launcher ended before it made its user folder: " + "".join(process.communicate()))
     process.send_signal(signal.SIGINT)
@@ -318,9 +316,9 @@ def test_the_launchers_tests_start_get_the_stop_signals_even_when_the_runner_ign
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         given = [int(subprocess.run(show, capture_output=True, text=True, check=True, preexec_fn=setup).stdout)
-                 for setup in (cli_helpers.stop_signals(), cli_helpers.stop_signals((signal.SIGHUP,)))]
+                 for setup in (launcher.stop_signals(), launcher.stop_signals((signal.SIGHUP,)))]
     finally:
         signal.signal(signal.SIGINT, previous)
-    bit = {signum: 1 << (signum - 1) for signum in cli_helpers.STOP_SIGNALS}
+    bit = {signum: 1 << (signum - 1) for signum in launcher.STOP_SIGNALS}
     assert given[0] & bit[signal.SIGINT] == 0 and given[1] & bit[signal.SIGINT] == 0
     assert given[1] & bit[signal.SIGHUP] and not given[0] & bit[signal.SIGHUP]

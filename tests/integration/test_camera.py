@@ -16,6 +16,7 @@ from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
+from sheets import object_view, sheet_tile, tile_size
 
 KINDS = ("PERSP", "ORTHO")
 FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
@@ -53,30 +54,6 @@ def camera_axes(obj):
     """World-space unit right, up and backward axes of the camera."""
     m = obj.matrix_world.normalized().to_3x3()
     return m.col[0], m.col[1], m.col[2]
-
-
-def sheet_tile(addon_module, index, count, width, height):
-    """Tile ``index`` of the preview image (of ``count`` tiles), (height, width, 4), rows from the bottom."""
-    sheet = importlib.import_module(addon_module.__name__ + ".addon.targets.sheet")
-    image = bpy.data.images["Shading Models Preview"]
-    pixels = np.empty(image.size[0] * image.size[1] * 4, np.float32)
-    image.pixels.foreach_get(pixels)
-    pixels = pixels.reshape(image.size[1], image.size[0], 4)
-    assert image.alpha_mode == "PREMUL", "the sheet is stored premultiplied (it survives packing so)"
-    alpha = pixels[..., 3:]
-    pixels[..., :3] = np.divide(pixels[..., :3], alpha, out=np.zeros_like(pixels[..., :3]), where=alpha > 0)
-    columns = min(count, 4)
-    row, column = divmod(index, columns)
-    top = row * (height + sheet.LABEL + sheet.GAP) + sheet.LABEL  # counted from the sheet's top
-    x = column * (width + sheet.BAR + sheet.GAP)
-    total = pixels.shape[0]
-    return pixels[total - top - height : total - top, x : x + width]
-
-
-def tile_size(width):
-    render = bpy.context.scene.render
-    aspect = render.resolution_y * render.pixel_aspect_y / (render.resolution_x * render.pixel_aspect_x)
-    return width, max(round(width * aspect), 1)
 
 
 # --- the projection ---------------------------------------------------------------------------------
@@ -240,12 +217,12 @@ def test_each_pixel_is_the_mean_of_its_samples(addon_module):
     four = base.finish(preview.render(inputs, preview.PreviewOptions(models=("PHONG",), resolution=48, samples=4)))
     tile = four.tiles["PHONG"]
     cam = preview.camera(inputs.scene, inputs.depsgraph, 48)
-    view = preview.object_view(sphere, inputs, cam, surface.NormalOptions())
+    view = object_view(addon_module, sphere, inputs, cam, surface.NormalOptions())
     models = importlib.import_module(addon_module.__name__ + ".addon.shading.models")
     shader = models.MODELS["PHONG"].shader(view.prepared.surface)
     total, count = np.zeros((48 * 48, 3)), np.zeros(48 * 48)
     for dx, dy in [(-3 / 8, -1 / 8), (-1 / 8, 3 / 8), (1 / 8, -3 / 8), (3 / 8, 1 / 8)]:
-        moved = preview.object_view(sphere, inputs, cam.offset(dx, dy), surface.NormalOptions()).samples
+        moved = object_view(addon_module, sphere, inputs, cam.offset(dx, dy), surface.NormalOptions()).samples
         (front,), _ = screen.nearest([moved])  # the sphere's far side is hidden
         total[moved.pixel[front]] += shader(moved.triangle[front], moved.bary[front])
         count[moved.pixel[front]] += 1

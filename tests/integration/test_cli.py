@@ -20,22 +20,8 @@ import bpy
 import numpy as np
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import (  # noqa: F401  (launcher_command: test_udim.py imports it from here)
-    EXIT_FAILED,
-    EXIT_NO_FILE,
-    EXIT_USAGE,
-    LAUNCHER,
-    REPO_ROOT,
-    appended_object,
-    launcher_command,
-    make_scene,
-    wait_for,
-)
-
-blend, cli, run, start = cli_helpers.blend, cli_helpers.cli, cli_helpers.run, cli_helpers.start  # fixtures
-
+from launcher import EXIT_FAILED, EXIT_NO_FILE, EXIT_USAGE, REPO_ROOT, appended_object, make_scene, wait_for
 
 # --- bin/shading-models ----------------------------------------------------------------------
 

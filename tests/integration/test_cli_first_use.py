@@ -13,11 +13,8 @@ import re
 import bpy
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import EXIT_FAILED, EXIT_USAGE, make_scene
-
-cli, run = cli_helpers.cli, cli_helpers.run  # fixtures
+from launcher import EXIT_FAILED, EXIT_USAGE, REPO_ROOT, make_scene
 
 
 @pytest.fixture
@@ -157,7 +154,7 @@ def test_the_docs_quote_the_progress_lines_and_errors_as_the_program_prints_them
         assert cli.main(argv) == 0
         printed += [line for line in capsys.readouterr().out.splitlines() if line.startswith("Shading Models: ")]
     shapes = {re.sub(r"'[^']+'", "'[^']+'", re.sub(r"\d+", r"\\d+", re.escape(line))) for line in printed}
-    docs = " ".join((cli_helpers.REPO_ROOT / "docs" / "batch.md").read_text().split())  # lines unwrapped
+    docs = " ".join((REPO_ROOT / "docs" / "batch.md").read_text().split())  # lines unwrapped
     assert cli.main(["bake", "--help"]) == 0
     help_text = " ".join(capsys.readouterr().out.split())
     quiet = re.search(r"--quiet, -q no progress lines \((Shading Models: [^)]*)\)", help_text)

@@ -16,11 +16,8 @@ from pathlib import Path
 import bpy
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import LAUNCHER, REPO_ROOT, appended_object, launcher_command, make_scene
-
-run = cli_helpers.run  # fixture
+from launcher import LAUNCHER, REPO_ROOT, appended_object, launcher_command, make_scene
 
 EXIT_USAGE, EXIT_NO_FILE = 2, 3
 

@@ -18,11 +18,8 @@ import bpy
 import numpy as np
 import pytest
 
-import cli_helpers
 import scenes
-from cli_helpers import appended_object, blend_state, launcher_command, leftovers, make_scene
-
-run = cli_helpers.run  # fixture
+from launcher import appended_object, blend_state, launcher_command, leftovers, make_scene
 
 EXIT_SAVE = 4
 

@@ -16,10 +16,7 @@ from pathlib import Path
 
 import pytest
 
-import cli_helpers
-from cli_helpers import LAUNCHER, REPO_ROOT, appended_object, launcher_command, make_scene, on_import_of_bpy
-
-run = cli_helpers.run  # fixture
+from launcher import LAUNCHER, REPO_ROOT, appended_object, launcher_command, make_scene, on_import_of_bpy
 
 
 def no_bpy(tmp_path: Path) -> Path:

@@ -24,10 +24,7 @@ import psutil
 import pytest
 from distributed import Client
 
-import cli_helpers
-from cli_helpers import Lines, appended_object, blend_state, launcher_command, leftovers, make_scene
-
-run = cli_helpers.run  # fixture
+from launcher import Lines, appended_object, blend_state, launcher_command, leftovers, make_scene
 
 EXIT_FAILED, EXIT_NO_FILE, EXIT_SCHEDULER = 1, 3, 6
 DASK = Path(sys.executable).parent / "dask"

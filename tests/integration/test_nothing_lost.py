@@ -11,8 +11,10 @@ import bpy
 import numpy as np
 import pytest
 
+import artist
 import scenes
 import state
+from fresh import in_fresh_process
 from scenes import select_only
 
 MODULE = "bl_ext.user_default.shading_models"
@@ -428,3 +430,231 @@ def test_messages_about_images_say_what_is_true_of_them(tmp_path, capfd):
         bpy.ops.shading_models.bake(
             target="IMAGE", model="FLAT", name="Bytes", resolution=64, filepath="/proc/shading-models-none/x.png"
         )
+
+
+# --- Nothing lost III: artists' files, saved and reopened in a fresh process --------------
+
+
+def test_a_library_override_mesh_is_refused_naming_the_fix_and_the_fix_keeps_the_bake(tmp_path, extension):
+    """Blender saves no geometry edits on a library-override mesh (a colour attribute and
+    custom normals written there were gone after save and reopen, while the bake said
+    FINISHED): bake and Recompute Normals refuse it, naming the object, the mesh and Make
+    Local, and write nothing; an override material refuses the material operators, whose
+    settings would be lost too. Following the advice, the bake and the normals survive a
+    save and a fresh process."""
+    library = artist.character_library(tmp_path / "character.blend")
+    shot = artist.override_shot(tmp_path / "shot.blend", library, editable_material=True)
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    body = artist.local_object("Body")
+    assert body.data.override_library is not None and body.data.library is None, "an editable override mesh"
+    select_only(body)
+    before = state.snapshot(tmp_path)
+    advice = r"The mesh 'Sphere' of 'Body' is a library override.*Make Local → Selected Objects and Data"
+    with pytest.raises(RuntimeError, match=advice):
+        bpy.ops.shading_models.bake(model="GOURAUD")
+    with pytest.raises(RuntimeError, match=advice):
+        bpy.ops.shading_models.recompute_normals()
+    assert state.snapshot(tmp_path) == before
+    bpy.context.view_layer.objects.active = body
+    assert not bpy.ops.shading_models.diffuse_from_base.poll(), "an override material keeps none of the add-on's settings"
+
+    assert bpy.ops.object.make_local(type="SELECT_OBDATA") == {"FINISHED"}  # the advice
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
+    baked = scenes.colors(body.data, "Gouraud").tolist()
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    reopened = in_fresh_process(extension, shot, """
+        body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
+        attribute = body.data.color_attributes.get("Gouraud")
+        colors = np.empty(len(attribute.data) * 4, np.float32) if attribute else None
+        if attribute:
+            attribute.data.foreach_get("color", colors)
+        result({"colors": colors.reshape(-1, 4).tolist() if attribute else None, "normals": body.data.has_custom_normals})
+    """)
+    assert reopened["normals"], "the custom normals were saved"
+    assert reopened["colors"] == baked, "the bake was saved"
+
+
+@pytest.mark.parametrize("edit", artist.SLOT_EDITS)
+def test_slot_edits_under_the_preview_cannot_misplace_or_drop_a_slots_material(tmp_path, extension, edit):
+    """The slots of a head with object-only materials are edited while the preview shows
+    (a fresh process, as the next day): Remove Preview Material gives every face the
+    material it would show had the same edit been made without the preview, and after
+    saving and reopening every material is still there: the one whose slot was deleted
+    is kept with a fake user and said. Before, the stash by slot index gave the body's
+    faces the eyes' material and dropped 'Body' on save."""
+    blend = artist.head_with_object_linked_slots(tmp_path / "head.blend")
+    namespace = {"bpy": bpy, "np": np}
+    exec(artist.SHOWN, namespace)
+    head = artist.select_head()
+    exec(artist.SLOT_EDITS[edit], {"bpy": bpy, "head": head})
+    expected = namespace["shown"](head)
+
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    artist.select_head()
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    got = in_fresh_process(extension, blend, artist.SHOWN + """
+head = bpy.data.objects["Head"]
+select_only(head)
+""" + artist.SLOT_EDITS[edit] + """
+import io, contextlib
+assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+after = shown(head)
+bpy.ops.wm.save_as_mainfile(filepath=values["blend"])
+bpy.ops.wm.open_mainfile(filepath=values["blend"])
+after["kept"] = sorted(m.name for m in bpy.data.materials)
+after["fake"] = sorted(m.name for m in bpy.data.materials if m.use_fake_user)
+result(after)
+""")
+    assert got["faces"] == expected["faces"], "each face shows the material it would without the preview"
+    assert [name for _, name in got["slots"]] == [name for _, name in expected["slots"]]
+    # A slot added under the preview copies the object link of the slot it was added after,
+    # so 'Spare' assigned to it lands on the object: the artist's doing, left as made.
+    links = [[link for link, name in slots if name != "Spare"] for slots in (got["slots"], expected["slots"])]
+    assert links[0] == links[1], "every slot that was there gets its link back"
+    assert {"Skin", "Body", "Eyes", "Teeth", "Spare"} <= set(got["kept"]), "no material of the artist's is lost on save"
+    assert not any(name.startswith("Shading Models Preview (") for name in got["kept"]), "the slots' preview copies are gone"
+    if edit == "delete the Body slot":
+        assert "Body" in got["fake"]
+
+
+def test_a_preview_made_by_the_first_version_is_still_removed_by_slot_index():
+    """Add-on 0.1.0 kept what each slot showed on the object, by slot index (the stash
+    this replaces): such a file's preview still reads and is still given back."""
+    sphere = scenes.uv_sphere()
+    flat = {"ka": 1.0, "kd": 0.0, "ks": 0.0}  # under ambient 1 the bake is Od itself
+    mesh_material = scenes.material("OnMesh", diffuse_color=(0.2, 0.2, 0.2), **flat)
+    own = scenes.material("OnObject", diffuse_color=(0.9, 0.9, 0.9), **flat)
+    for _ in range(2):
+        sphere.data.materials.append(mesh_material)
+    select_only(sphere)
+    scenes.sun()
+    scenes.camera()
+    preview = bpy.data.materials.new("Shading Models Preview")
+    preview["shading_models_preview"] = True
+    for slot in sphere.material_slots:
+        slot.link, slot.material = "OBJECT", preview
+    sphere["shading_models_slots"] = {"links": "DATA,OBJECT", "added": 0, "1": own}  # as 0.1.0 wrote it
+    sphere.data.polygons[0].material_index = 1
+    bpy.context.scene.shading_models.ambient_color, bpy.context.scene.shading_models.ambient_intensity = (1, 1, 1), 1.0
+    assert bpy.ops.shading_models.bake(model="FLAT") == {"FINISHED"}
+    corners = scenes.colors(sphere.data, "Flat")[:, 0]
+    first = sphere.data.polygons[0]
+    np.testing.assert_allclose(corners[first.loop_start: first.loop_start + first.loop_total], 0.9, rtol=1e-6)
+    np.testing.assert_allclose(corners[first.loop_start + first.loop_total:], 0.2, rtol=1e-6)  # read through the old stash
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    assert [(s.link, s.material.name) for s in sphere.material_slots] == [("DATA", "OnMesh"), ("OBJECT", "OnObject")]
+    assert "shading_models_slots" not in sphere
+
+
+# Each operator in turn on the reopened file (a fresh process): what changed, as the
+# "kind:owner:name" keys of artist.EVERYTHING whose digest differs, appeared or went.
+EVERY_OPERATOR = artist.EVERYTHING + """
+changed = {}
+for label, (names, call) in values["operators"].items():
+    assert bpy.ops.wm.open_mainfile(filepath=values["blend"]) == {"FINISHED"}
+    select_only(*(bpy.data.objects[name] for name in names))
+    before = everything()
+    for line in call:
+        assert eval(line, {"bpy": bpy, "folder": values["folder"]}) == {"FINISHED"}, (label, line)
+    after = everything()
+    changed[label] = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+result(changed)
+"""
+
+
+def test_no_operator_writes_what_it_was_not_asked_to(tmp_path, extension):
+    """Every operator on an artist's file (a textured hero with an old bake and sharp edges,
+    a packed-texture prop nobody selected, a texture file, an earlier bake's file), reopened
+    in a fresh process: the attributes, images and files it was not asked to write stay
+    byte-identical. Recompute Normals added a ``sharp_edge`` attribute (all False, Blender's
+    setter does it) to every mesh it gave normals; that is removed again now."""
+    paint = scenes.image("Paint", scenes.pattern(16, 16, 2), "FILE", tmp_path)
+    crate_paint = scenes.image("Crate Paint", scenes.pattern(8, 8, 3), "PACKED")
+    hero = scenes.uv_sphere("Hero", segments=16, rings=8)
+    hero.data.materials.append(scenes.textured_material("Skin", paint, ka=0.2, kd=0.7, ks=0.2))
+    hero.data.color_attributes.new("Old Bake", "BYTE_COLOR", "CORNER")
+    edgy = scenes.uv_sphere("Edgy", segments=12, rings=6, location=(0, 3, 0))
+    sharp = edgy.data.attributes.new("sharp_edge", "BOOLEAN", "EDGE")
+    sharp.data.foreach_set("value", np.arange(len(sharp.data)) % 3 == 0)
+    crate = scenes.uv_sphere("Crate", segments=12, rings=6, location=(3, 0, 0))
+    crate.data.materials.append(scenes.textured_material("Wood", crate_paint, ka=0.2, kd=0.7, ks=0.2))
+    crate.data.color_attributes.new("Gouraud", "FLOAT_COLOR", "POINT")
+    (tmp_path / "bakes").mkdir()
+    (tmp_path / "bakes" / "earlier.png").write_bytes((tmp_path / "Paint.png").read_bytes())
+    scenes.sun()
+    scenes.camera()
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bake = "bpy.ops.shading_models.bake("
+    operators = {
+        "bake colours": (["Hero"], [bake + "model='GOURAUD')"]),
+        "bake colours, preview and remove it": (["Hero"], [bake + "model='FLAT', preview_material=True)",
+                                                         "bpy.ops.shading_models.remove_preview()"]),
+        "bake an image to a file": (["Hero"], [bake + "model='PHONG', target='IMAGE', resolution=64, "
+                                                      "filepath=folder + '/bakes/hero.png')"]),
+        "recompute normals": (["Hero", "Edgy"], ["bpy.ops.shading_models.recompute_normals()"]),
+        "diffuse from base, specular from principled": (["Hero"], ["bpy.ops.shading_models.diffuse_from_base()",
+                                                                  "bpy.ops.shading_models.specular_from_principled()"]),
+        "preview the models": (["Hero"], ["bpy.ops.shading_models.preview(resolution=64)"]),
+        "export an image": (["Hero"], ["bpy.ops.shading_models.export_image(image='Paint', "
+                                       "filepath=folder + '/bakes/paint.tif', format='TIFF')"]),
+    }
+    changed = in_fresh_process(extension, blend, EVERY_OPERATOR, folder=str(tmp_path), operators=operators)
+    asked = {
+        "bake colours": ["attribute:Sphere:Gouraud", "colour:Sphere:active", "colour:Sphere:render"],
+        "bake colours, preview and remove it": ["attribute:Sphere:Flat", "colour:Sphere:active", "colour:Sphere:render"],
+        "bake an image to a file": ["file:bakes/hero.png:", "image:Phong_Hero:"],
+        "recompute normals": ["attribute:Sphere.001:custom_normal", "attribute:Sphere:custom_normal"],
+        "diffuse from base, specular from principled": [],
+        "preview the models": ["image:Shading Models Preview:"],
+        "export an image": ["file:bakes/paint.tif:"],
+    }
+    assert changed == asked
+
+
+def test_a_bake_the_artist_saved_to_a_file_is_not_packed_into_the_blend(tmp_path, extension):
+    """A bake without a file is packed when the .blend is saved, so it survives. But once the
+    artist had saved it to a file of their own (Image → Save As) and looked at it again,
+    saving the .blend packed it all the same: the file then read a copy inside the .blend
+    instead of the artist's file. A bake that a file holds is left to that file."""
+    quad()
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    got = in_fresh_process(extension, blend, """
+select_only(bpy.data.objects["Quad"])
+assert bpy.ops.shading_models.bake(target="IMAGE", model="PHONG", resolution=64, name="Bake") == {"FINISHED"}
+image = bpy.data.images["Bake"]
+image.filepath_raw, image.file_format = values["file"], "OPEN_EXR"
+image.save()  # Image → Save As
+len(image.pixels)  # the artist looks at it: its pixels are loaded again
+assert bpy.ops.wm.save_mainfile() == {"FINISHED"}
+bpy.ops.wm.open_mainfile(filepath=values["blend"])
+image = bpy.data.images["Bake"]
+result({"packed": image.packed_file is not None, "path": image.filepath_raw, "source": image.source})
+""", file=str(tmp_path / "artist's bake.exr"))
+    assert got == {"packed": False, "path": str(tmp_path / "artist's bake.exr"), "source": "FILE"}
+
+
+def test_the_preview_on_a_library_override_comes_off_after_reopening(tmp_path, extension):
+    """Blender keeps no custom property of a library-override object (measured: gone after
+    save and reopen), where the preview used to keep what each slot showed: reopened, the
+    object showed the preview for good (Remove Preview Material greyed out) and its own
+    material was out of its slot. What a slot showed now rides on the slot's material."""
+    library = artist.character_library(tmp_path / "character.blend")
+    shot = artist.override_shot(tmp_path / "shot.blend", library, editable_mesh=False)
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    body = artist.local_object("Body")
+    select_only(body)
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=SIZE, preview_material=True) == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    got = in_fresh_process(extension, shot, """
+body = next(o for o in bpy.data.objects if o.name == "Body" and o.library is None)
+select_only(body)
+shown = [[s.link, s.material.name] for s in body.material_slots]
+assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+result({"shown": shown, "after": [[s.link, s.material.name] for s in body.material_slots]})
+""")
+    assert got["shown"] == [["OBJECT", "Shading Models Preview: Phong_Body"]]
+    assert got["after"] == [["DATA", "Skin"]]

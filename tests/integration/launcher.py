@@ -1,15 +1,9 @@
-"""What the command-line tests share: the launcher in subprocesses (``run``, ``start``), the
-scene they bake, and what they check on disk afterwards (``blend_state``, ``leftovers``).
-
-``run`` and ``start`` are fixtures: a test file imports them by name. A launcher started
-here gets the stop signals at their defaults even when the runner ignores one (a test
-suite started as a script's background job ignores SIGINT, and the launcher keeps an
-ignored signal ignored), unless the test asks for them ignored.
-"""
+"""The launcher, ``bin/shading-models``, run in subprocesses, and the .blend files it is run on:
+helpers the command-line tests share (a helper module: test files import it, never each
+other). The fixtures that run it (``run``, ``start``) and ``cli``, ``blend`` are conftest's."""
 
 from __future__ import annotations
 
-import importlib
 import os
 import signal
 import subprocess
@@ -19,19 +13,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 import bpy
-import pytest
 
 import scenes
 
-EXIT_FAILED, EXIT_USAGE, EXIT_NO_FILE = 1, 2, 3
-
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LAUNCHER = REPO_ROOT / "bin" / "shading-models"
-
-
-@pytest.fixture(scope="module")
-def cli(addon_module):
-    return importlib.import_module(addon_module.__name__ + ".addon.cli")
+EXIT_FAILED, EXIT_USAGE, EXIT_NO_FILE = 1, 2, 3
 
 
 def launcher_command(extension, args, through_sh: bool = False, tmpdir: Path | None = None) -> tuple[list[str], dict]:
@@ -42,42 +29,6 @@ def launcher_command(extension, args, through_sh: bool = False, tmpdir: Path | N
         env["TMPDIR"] = str(tmpdir)
     command = [str(LAUNCHER)] if through_sh else [sys.executable, str(LAUNCHER)]
     return [*command, *args], env
-
-
-@pytest.fixture
-def run(extension, tmp_path):
-    """Run ``bin/shading-models ARGS`` in ``tmp_path``."""
-
-    def run(*args: str, through_sh: bool = False, tmpdir: Path | None = None) -> subprocess.CompletedProcess:
-        command, env = launcher_command(extension, args, through_sh, tmpdir)
-        return subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
-
-    return run
-
-
-@pytest.fixture
-def start(extension, tmp_path):
-    """Start ``bin/shading-models ARGS`` in ``tmp_path`` with $TMPDIR an empty ``tmp_path/"tmp"``;
-    returns the process and that folder. A process still running at the end is killed."""
-    processes = []
-
-    def start(*args: str, slow_start: bool = False, ignored: tuple[int, ...] = ()) -> tuple[subprocess.Popen, Path]:
-        """``ignored``: signals the launcher inherits ignored (nohup's SIGHUP, say)."""
-        tmpdir = tmp_path / "tmp"
-        tmpdir.mkdir(exist_ok=True)
-        command, env = launcher_command(extension, args, tmpdir=tmpdir)
-        if slow_start:
-            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
-
-        processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                          stderr=subprocess.PIPE, text=True, preexec_fn=stop_signals(ignored)))
-        return processes[-1], tmpdir
-
-    yield start
-    for process in processes:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -197,11 +148,6 @@ def make_scene(path: Path, keep_open: bool = False) -> Path:
     scenes.camera()
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=not keep_open)
     return path
-
-
-@pytest.fixture
-def blend(tmp_path) -> Path:
-    return make_scene(tmp_path / "scene.blend")
 
 
 def blend_state(path: Path, before: bytes) -> str:
