@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -46,7 +45,7 @@ except blender_env.SetupError as failure:
         f"tests/integration/conftest.py: {failure}; do not import bpy in tests/unit or in a root conftest."
     ) from None
 
-from launcher import launcher_command, make_scene, slow_import_of_bpy  # noqa: E402  (imports bpy: after its set-up)
+from launcher import launcher_command, make_scene, slow_import_of_bpy, stop_signals  # noqa: E402  (imports bpy: after its set-up)
 
 
 # --- the zip ---------------------------------------------------------------------------
@@ -316,12 +315,11 @@ def start(extension, tmp_path):
         if slow_start:
             env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(slow_import_of_bpy(tmp_path)), env.get("PYTHONPATH")]))
 
-        def ignore() -> None:  # in the child, before it runs the launcher
-            for signum in ignored:
-                signal.signal(signum, signal.SIG_IGN)
-
+        # The stop signals at their defaults, ``ignored`` aside, whatever this process inherited:
+        # a runner started with SIGINT ignored (a script's background job) passed it on, and
+        # the launcher keeps an ignored signal ignored, so the Ctrl-C tests failed.
         processes.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                          stderr=subprocess.PIPE, text=True, preexec_fn=ignore if ignored else None))
+                                          stderr=subprocess.PIPE, text=True, preexec_fn=stop_signals(ignored)))
         return processes[-1], tmpdir
 
     yield start

@@ -5,6 +5,7 @@ other). The fixtures that run it (``run``, ``start``) and ``cli``, ``blend`` are
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -30,7 +31,45 @@ def launcher_command(extension, args, through_sh: bool = False, tmpdir: Path | N
     return [*command, *args], env
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def stop_signals(ignored: tuple[int, ...] = ()) -> Callable[[], None]:
+    """A ``preexec_fn``: in the child, the stop signals ``ignored`` ignored and the others at
+    their defaults, whatever this process inherited (a runner started with SIGINT ignored
+    would otherwise pass that on, and the launcher keeps an ignored signal ignored)."""
+
+    def set_up() -> None:
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, signal.SIG_IGN if signum in ignored else signal.SIG_DFL)
+
+    return set_up
+
+
 SLOW_START_SECONDS = 3.0
+
+
+def sitecustomize(tmp_path: Path, name: str, source: str) -> Path:
+    """A folder ``name`` holding a ``sitecustomize.py`` of ``source``: put it on a launcher's
+    PYTHONPATH and Python runs it first (a slow import of bpy, none, a clock ahead)."""
+    folder = tmp_path / name
+    folder.mkdir(exist_ok=True)
+    (folder / "sitecustomize.py").write_text(source)
+    return folder
+
+
+def on_import_of_bpy(tmp_path: Path, name: str, action: str) -> Path:
+    """A ``sitecustomize`` folder whose finder runs ``action`` (Python lines, indented by 12)
+    when ``import bpy`` starts."""
+    return sitecustomize(tmp_path, name, (
+        "import sys, time\n"
+        "class _OnBpy:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'bpy':\n"
+        f"{action}"
+        "        return None\n"
+        "sys.meta_path.insert(0, _OnBpy())\n"
+    ))
 
 
 def slow_import_of_bpy(tmp_path: Path) -> Path:
@@ -38,19 +77,8 @@ def slow_import_of_bpy(tmp_path: Path) -> Path:
     :data:`SLOW_START_SECONDS`: a test that signals the launcher during its start-up then
     has seconds to do so, not the half second the import takes, on however loaded a
     machine (a starved test once signalled a launcher that had already baked and saved)."""
-    folder = tmp_path / "slow_start"
-    folder.mkdir(exist_ok=True)
-    (folder / "sitecustomize.py").write_text(
-        "import sys, time\n"
-        "class _Slow:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'bpy':\n"
-        "            sys.meta_path.remove(self)\n"
-        f"            time.sleep({SLOW_START_SECONDS})\n"
-        "        return None\n"
-        "sys.meta_path.insert(0, _Slow())\n"
-    )
-    return folder
+    return on_import_of_bpy(tmp_path, "slow_start", "            sys.meta_path.remove(self)\n"
+                            f"            time.sleep({SLOW_START_SECONDS})\n")
 
 
 def wait_for(condition: Callable[[], bool], process: subprocess.Popen, seconds: float = 120) -> bool:
@@ -61,6 +89,51 @@ def wait_for(condition: Callable[[], bool], process: subprocess.Popen, seconds: 
             return False
         time.sleep(0.02)
     return True
+
+
+class Lines:
+    """The lines of a process's stream, read by a thread, so that a test can wait for one
+    line with a deadline (a program that never prints it must not hang the test)."""
+
+    def __init__(self, stream):
+        import queue
+        import threading
+
+        self._queue: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+        self.read: list[str] = []
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            self._queue.put(line)
+        self._queue.put(None)
+
+    def until(self, wanted: Callable[[str], bool], seconds: float = 120) -> bool:
+        """Whether a ``wanted`` line came within ``seconds`` (the lines go to ``read``)."""
+        import queue
+
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                return False
+            if line is None:
+                return False
+            self.read.append(line)
+            if wanted(line):
+                return True
+        return False
+
+    def rest(self, seconds: float = 60) -> str:
+        """Everything read, once the stream has ended (the process's end closes it)."""
+        self._thread.join(seconds)
+        while not self._queue.empty():
+            line = self._queue.get()
+            if line is not None:
+                self.read.append(line)
+        return "".join(self.read)
 
 
 def make_scene(path: Path, keep_open: bool = False) -> Path:
@@ -92,12 +165,12 @@ def blend_state(path: Path, before: bytes) -> str:
 
 
 def leftovers(*folders: Path) -> list[str]:
-    """What a stopped run must not leave: ``FILE.blend@`` (Blender's save under way), hidden
+    """What a stopped run must not leave: ``FILE.blend@`` and ``FILE.blend@@`` (a save under way), hidden
     ``.NAME.tmp-PID-….ext`` images (the atomic writer's), anything in a $TMPDIR given."""
     found = []
     for folder in folders:
         for path in folder.rglob("*"):
-            if path.name.endswith(".blend@") or (path.name.startswith(".") and ".tmp-" in path.name):
+            if ".blend@" in path.name or (path.name.startswith(".") and ".tmp-" in path.name):
                 found.append(str(path))
     return found
 

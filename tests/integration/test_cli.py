@@ -51,7 +51,8 @@ def test_a_bad_option_exits_2_and_leaves_the_file_alone(run, blend):
 def test_a_missing_file_exits_3(run):
     done = run("missing.blend", "bake")
     assert done.returncode == EXIT_NO_FILE
-    assert done.stderr.strip().splitlines()[-1] == "shading-models: error: no such file: missing.blend"
+    assert done.stderr.strip().splitlines()[-1] == "shading-models bake: error: no such file: missing.blend"
+    assert "`shading-models bake: error: no such file: missing.blend`" in (REPO_ROOT / "docs" / "batch.md").read_text()
 
 
 def test_a_vertex_colour_bake_with_save_is_in_the_saved_file_and_a_backup_is_kept(run, blend):
