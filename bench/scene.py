@@ -6,19 +6,7 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from sphere import sphere_arrays
-
-
-def grid_arrays(side: int) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (V·3 float32) and quad corners (4F int32) of a displaced side×side grid."""
-    axis = np.linspace(-1.0, 1.0, side, dtype=np.float32)
-    x, y = np.meshgrid(axis, axis, indexing="xy")
-    z = 0.1 * np.sin(5.0 * x) * np.cos(5.0 * y)
-    positions = np.stack([x, y, z], axis=-1).astype(np.float32).ravel()
-    i = np.arange(side - 1)
-    first = (i[None, :] + side * i[:, None]).ravel()  # lower-left vertex of every quad
-    corners = np.stack([first, first + 1, first + 1 + side, first + side], axis=-1)
-    return positions, corners.astype(np.int32).ravel()
+from sphere import grid_arrays, sphere_arrays
 
 
 def grid_mesh(name: str, side: int):

@@ -1,5 +1,6 @@
-"""The bench's UV sphere as numpy arrays (no bpy): ``scene.py`` makes its mesh of them, and
-``uv_raster.py`` rasterises its UV triangles without Blender."""
+"""The bench's meshes as numpy arrays (no bpy): the UV sphere and the displaced grids.
+``scene.py`` makes Blender meshes of them; ``uv_raster.py`` rasterises the sphere's UV
+triangles and ``shading_ab.py`` shades both without Blender."""
 
 from __future__ import annotations
 
@@ -60,3 +61,15 @@ def sphere_uv_triangles(segments: int, rings: int) -> np.ndarray:
     # Each face's triangles together, in face order: a quad's second right after its first.
     key = np.concatenate([2 * np.arange(len(face_starts)), 2 * np.flatnonzero(quad) + 1])
     return uvs[np.concatenate([first, second])[np.argsort(key)]]
+
+
+def grid_arrays(side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (V·3 float32) and quad corners (4F int32) of a displaced side×side grid."""
+    axis = np.linspace(-1.0, 1.0, side, dtype=np.float32)
+    x, y = np.meshgrid(axis, axis, indexing="xy")
+    z = 0.1 * np.sin(5.0 * x) * np.cos(5.0 * y)
+    positions = np.stack([x, y, z], axis=-1).astype(np.float32).ravel()
+    i = np.arange(side - 1)
+    first = (i[None, :] + side * i[:, None]).ravel()  # lower-left vertex of every quad
+    corners = np.stack([first, first + 1, first + 1 + side, first + side], axis=-1)
+    return positions, corners.astype(np.int32).ravel()

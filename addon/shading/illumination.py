@@ -83,23 +83,37 @@ def illuminate(samples: SurfaceSamples, materials: SampleMaterials, lighting: Li
 
     ``samples.normals`` must be unit (or zero: a zero normal receives ambient light only);
     ``materials`` gives each sample's coefficients (and, where a texture gives it, its own ``Od``).
+    Positions and normals given as (N, 3) views of channel-major (3, N) arrays (``p.T``, as
+    the shaders interpolate them) are read in place; others are made channel-major a chunk
+    at a time.
     """
-    points = np.asarray(samples.positions, np.float64).reshape(-1, 3)
-    normals = np.asarray(samples.normals, np.float64).reshape(-1, 3)
-    if not (len(points) == len(normals) == len(materials)):
+    points = _channels(samples.positions)
+    normals = _channels(samples.normals)
+    if not (points.shape[1] == normals.shape[1] == len(materials)):
         raise ValueError("points, normals and materials must have one row per sample")
     if lighting.viewer is None and needs_viewer(outputs, materials.table, materials.rows, lighting):
         raise ValueError("a material has a specular term (ks > 0) but there is no viewer")
-    out = np.empty((len(points), outputs.width), np.float32)
+    out = np.empty((points.shape[1], outputs.width), np.float32)
     given = samples.factors
 
     def chunk(part: slice) -> None:  # each chunk writes its own rows: the same result on any number of threads
-        p = np.ascontiguousarray(points[part].T)
-        n = np.ascontiguousarray(normals[part].T)
-        out[part] = _illuminate_chunk(p, n, materials[part], lighting, outputs, None if given is None else given[part]).T
+        colors = _illuminate_chunk(points[:, part], normals[:, part], materials[part], lighting, outputs,
+                                   None if given is None else given[part])
+        for channel, row in enumerate(colors):  # one strided row at a time: 8x faster than out[part] = colors.T
+            out[part, channel] = row
 
-    map_chunks(chunk, len(points), CHUNK)
+    map_chunks(chunk, points.shape[1], CHUNK)
     return out
+
+
+def _channels(rows: FloatArray) -> FloatArray:
+    """(3, N) float64 of (N, 3) rows: their own memory when they are a transposed channel-major
+    array (each of the three rows then contiguous), else a channel-major copy."""
+    rows = np.asarray(rows, np.float64).reshape(-1, 3)
+    channels = rows.T
+    if channels.strides[1] == channels.itemsize:  # each channel a contiguous run
+        return channels
+    return np.ascontiguousarray(channels)
 
 
 def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, lighting: Lighting,
@@ -107,8 +121,9 @@ def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, 
     """:func:`illuminate` on one chunk of channel-major (3, N) points and normals.
 
     Each term of ``outputs`` (``equation.TERMS``) gives its weight; a term summed over the
-    lights gives, per light, ``x`` as one number per sample (``F_l`` folded in), which the
-    accumulator only then spreads over the three channels.
+    lights gives, per light, ``x`` as one number per sample (``F_l`` folded in), one row of
+    a (terms × lights, N) table, which the accumulator then spreads over the three channels
+    with one small matrix product per group (``Accumulator.lights``).
     """
     mats, rows = materials.table, materials.rows
     if rows.min() == rows.max():
@@ -118,24 +133,28 @@ def _illuminate_chunk(p: FloatArray, n: FloatArray, materials: SampleMaterials, 
     terms = [t for t in equation.TERMS if t.id in outputs]
     weights = {t.id: t.weight(coefficients) for t in terms}
     total = Accumulator(outputs, p.shape[1], weights)
+    # The terms summed over the lights: those with a weight anywhere (none adds 0·x), and a viewer when they read V.
+    lit = [t for t in terms if t.per_light and lighting.lights and np.any(weights[t.id])]
+    if lit:
+        inputs = TermInputs(mats.shininess[rows], mats.specular_model[rows], np.unique(mats.specular_model[rows]))
+        v = lighting.viewer.vectors(p) if any(t.needs_viewer for t in lit) else None
+        lights = len(lighting.lights)
+        table = np.empty((len(lit) * lights, p.shape[1]))
+        shared: dict = {}
+        for j, light in enumerate(lighting.lights):
+            l, distance = light_vectors(p, light)
+            dots = ExactDots(n, l, v, cm_dot(n, l), shared)
+            factor = light_factor(At(light, j, lighting, l, distance, given))
+            for k, t in enumerate(lit):
+                row = table[k * lights + j]
+                x = t.value(dots, inputs, row)
+                if x is not row:
+                    row[...] = x
+                if factor is not None:
+                    row *= factor
+        colors = np.stack([np.asarray(light.color, np.float64) for light in lighting.lights], axis=1)
+        total.lights(table, {t.id: slice(k * lights, (k + 1) * lights) for k, t in enumerate(lit)}, colors)
     for t in terms:
         if not t.per_light:
             total.unlit(t.id, t.light(lighting), None if given is None else t.given(given))
-    # The terms summed over the lights: those with a weight anywhere (none adds 0·x), and a viewer when they read V.
-    lit = [t for t in terms if t.per_light and lighting.lights and np.any(weights[t.id])]
-    if not lit:
-        return total.result()
-    inputs = TermInputs(mats.shininess[rows], mats.specular_model[rows], np.unique(mats.specular_model[rows]))
-    v = lighting.viewer.vectors(p) if any(t.needs_viewer for t in lit) else None
-    shared: dict = {}
-    for j, light in enumerate(lighting.lights):
-        l, distance = light_vectors(p, light)
-        dots = ExactDots(n, l, v, cm_dot(n, l), shared)
-        factor = light_factor(At(light, j, lighting, l, distance, given))
-        il = np.asarray(light.color, np.float64)[:, None]
-        for t in lit:
-            x = t.value(dots, inputs, np.empty(p.shape[1]))
-            if factor is not None:
-                x *= factor
-            total.light(t.id, x, il)
     return total.result()

@@ -40,7 +40,7 @@ from .normals import FaceNormals, face_normals
 from .taylor import FastPhong
 from .taylor_error import FAST_PHONG_TOLERANCE, fast_phong_error_bounds
 from .texture import SurfaceTextures
-from .vectors import normalize, rows
+from .vectors import gather_columns, normalize, rows
 
 Domain = Literal["POINT", "CORNER"]
 
@@ -314,6 +314,9 @@ class GouraudShader(Shader):
         return self.interpolate(self._colors, triangle, bary).astype(np.float32)
 
 
+PHONG_CHUNK = 1 << 15
+
+
 class PhongShader(Shader):
     """PHONG: position and normal interpolated, the normal renormalised, lit per sample.
 
@@ -324,13 +327,39 @@ class PhongShader(Shader):
         super().__init__(surface)
         self._points = self.corner_points() if points is None else points
         self._normals = self.corners(surface.corner_normals) if normals is None else normals
+        # Per triangle, corner 0 and the edges to corners 1 and 2, of the positions and of the
+        # normals, one (18, T) table: a chunk gathers all of it with one take, and
+        # ``X = X0 + b1·(X1 − X0) + b2·(X2 − X0)`` is four passes per component, channel-major.
+        p0, p1, p2 = self._points
+        n0, n1, n2 = self._normals
+        self._table = np.concatenate([p0, p1 - p0, p2 - p0, n0, n1 - n0, n2 - n0])
 
     def __call__(self, triangle, bary):
-        points = self.interpolate(self._points, triangle, bary)
-        normals = normalize(self.interpolate(self._normals, triangle, bary))
+        triangle = np.asarray(triangle, np.int64)
+        if len(triangle) <= PHONG_CHUNK:
+            return self._shade(triangle, bary)
+        out = np.empty((len(triangle), self.surface.outputs.width), np.float32)
+        for start in range(0, len(triangle), PHONG_CHUNK):
+            part = slice(start, start + PHONG_CHUNK)
+            out[part] = self._shade(triangle[part], bary[part])
+        return out
+
+    def _shade(self, triangle, bary):
+        gathered = gather_columns(self._table, triangle)
+        b1, b2 = np.ascontiguousarray(bary[:, 1]), np.ascontiguousarray(bary[:, 2])
+        for start in (0, 9):  # positions, then normals: (3, S) rows of the gathered table, in place
+            base, edge1, edge2 = (gathered[start + 3 * k:start + 3 * k + 3] for k in range(3))
+            edge1 *= b1
+            edge2 *= b2
+            base += edge1
+            base += edge2
+        points, normals = gathered[0:3], gathered[9:12]
+        length = np.sqrt(np.einsum("ij,ij->j", normals, normals))
+        normals /= np.where(length > 0.0, length, 1.0)  # a zero normal stays zero
         surface = self.surface
         return surface.shade(
-            SurfaceSamples(points, normals), surface.triangle_material[triangle], surface.sample_diffuse(triangle, bary)
+            SurfaceSamples(points.T, normals.T), surface.triangle_material[triangle],
+            surface.sample_diffuse(triangle, bary),
         )
 
 

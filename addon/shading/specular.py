@@ -63,25 +63,85 @@ class Lobe:
     bound: Callable[[FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
 
 
+# Integer exponents up to this are raised by repeated squaring: ⌊log₂ n⌋ squarings and a
+# multiply per further set bit, each one pass (n = 32: five). np.power costs 34 ns an
+# element here whatever the exponent (float64, numpy 1.26, AVX2: no SIMD pow), five
+# squarings 3.6 ns; exp2(n·log₂ c) 57 ns (log2 and exp2 have no SIMD loop for float64 here
+# either), so a fractional exponent keeps np.power: its fractional part alone would cost a
+# full pow again (measured on 2^17 cosines). Each product rounds once: after k squarings
+# the relative error is below 2^k·2^-53 (n = 10000: 1.5e-12), and rounding is monotone, so
+# a larger cosine never gives a smaller power (the lobe's bound relies on it).
+SQUARING_LIMIT = 1 << 14  # above the material property's largest shininess (10000)
+
+
+def integer_exponent(shininess) -> int | None:
+    """``n`` as an int when it is one number (a scalar, or an array of one value) and an
+    integer no larger than :data:`SQUARING_LIMIT`; else None (np.power raises it)."""
+    values = np.asarray(shininess)
+    if values.size == 0:
+        return None
+    low, high = (float(values), float(values)) if values.ndim == 0 else (float(values.min()), float(values.max()))
+    if low != high or not low.is_integer() or not 0.0 <= low <= SQUARING_LIMIT:
+        return None
+    return int(low)
+
+
 def _clamped_power(cosine: FloatArray, shininess, n_dot_l: FloatArray, out: FloatArray) -> FloatArray:
     """``spec = min(max(cosine, 0), 1)^n``, and 0 where ``N·L ≤ 0`` (the spec's).
 
-    The power is taken only where both cosines are positive: that mask is the clamp at 0,
-    and it keeps zeros out of pow(), which takes a slow path on them (1.6 ns a sample
-    against 5.9 for clip-then-power on a typical chunk, measured)."""
+    An integer ``n`` (the default 32) is raised by repeated squaring (:func:`_square_up`) of the
+    clamped cosine, zeroed where ``N·L ≤ 0``: nine passes against pow()'s 34 ns an element.
+    Any other ``n`` takes pow() only where both cosines are positive: that mask is the clamp
+    at 0, and it keeps zeros out of pow(), which takes a slow path on them."""
     np.minimum(cosine, 1.0, out=cosine)
+    n = integer_exponent(shininess)
+    if n is not None:
+        np.fmax(cosine, 0.0, out=cosine)  # fmax: a NaN cosine becomes 0, as the mask below makes it
+        np.copyto(cosine, 0.0, where=~(n_dot_l > 0.0))
+        return _square_up(cosine, n, out)
     lit = n_dot_l > 0.0
     lit &= cosine > 0.0
     out.fill(0.0)
     return np.power(cosine, shininess, out=out, where=lit)
 
 
+def _square_up(base: FloatArray, n: int, out: FloatArray) -> FloatArray:
+    """``base ** n`` into ``out`` for an integer ``n ≥ 0``; ``base`` is used as scratch."""
+    if np.may_share_memory(base, out):
+        base = base.copy()
+    if n == 0:
+        out.fill(1.0)
+        return out
+    started = False
+    while True:
+        if n & 1:
+            if started:
+                out *= base
+            else:
+                np.copyto(out, base)
+                started = True
+        n >>= 1
+        if not n:
+            return out
+        np.multiply(base, base, out=base)
+
+
+def power_of(base: FloatArray, shininess) -> FloatArray:
+    """``base ** shininess`` (a new array; ``base`` is left as it was): by repeated
+    squaring where the exponent is one integer, else np.power."""
+    n = integer_exponent(shininess)
+    if n is None:
+        return np.power(base, shininess)
+    return _square_up(np.array(base, np.float64), n, np.empty(np.shape(base)))
+
+
 def _clamped_power_bound(top: FloatArray, error: FloatArray, shininess: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``|xⁿ − yⁿ| ≤ n·mⁿ⁻¹·|x − y|`` with ``m`` an upper bound of both (clamped to [0, 1]),
-    and never more than the highlight's largest value ``mⁿ``."""
+    and never more than the highlight's largest value ``mⁿ`` (raised as the lobe raises the
+    cosines, so that no sample's ``spec`` exceeds it by a rounding)."""
     top = np.clip(top, 0.0, 1.0)
-    highlight = top**shininess
-    slope = shininess * top ** (shininess - 1.0)
+    highlight = power_of(top, shininess)
+    slope = shininess * power_of(top, np.asarray(shininess) - 1.0)
     return highlight, np.minimum(highlight, slope * error)
 
 

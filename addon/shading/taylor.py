@@ -45,7 +45,7 @@ from .lighting import At, Lighting, SampleFactors, light_factor, light_vectors
 from .materials import Materials
 from .materials import rows_in_use as used_rows
 from .mesh import FloatArray, IntArray
-from .vectors import cm_add, cm_dot, cm_unit
+from .vectors import cm_add, cm_dot, cm_unit, gather_columns
 
 # Samples are shaded in chunks so that the float64 temporaries (about 25 rows of CHUNK
 # numbers with two lights) stay a few tens of MB.
@@ -61,12 +61,6 @@ SETUP_CHUNK = 1 << 13
 # of N (a constant field of tiny normals is still exact). Such triangles get ambient only,
 # as a zero normal does in illuminate().
 ZERO_NORMAL = 1e-12
-
-# Gathering the per-triangle rows for a chunk: where consecutive samples share a triangle
-# (the raster emits each triangle's texels together), ``np.repeat`` of one column per run
-# beats ``np.take`` per sample once runs average this many samples. Measured with 21 rows:
-# runs of 40 samples 8 vs 70 ns a sample, of 6 28 vs 72, of 3 54 vs 69, of 2 68 vs 64.
-MIN_MEAN_RUN = 3.0
 
 _THIRD = 1.0 / 3.0
 
@@ -309,7 +303,7 @@ class FastPhong:
         plan = self._plan
         for start in range(0, len(out), CHUNK):
             stop = start + CHUNK
-            gathered = _gather(plan.table, sample_triangle[start:stop])
+            gathered = gather_columns(plan.table, sample_triangle[start:stop])
             x = bary[start:stop, 1] - _THIRD
             y = bary[start:stop, 2] - _THIRD
             od = None if diffuse is None else np.ascontiguousarray(diffuse[start:stop].T)
@@ -326,25 +320,6 @@ def _corner_columns(triangle_normals) -> list[FloatArray]:
         return [np.asarray(c, np.float64).reshape(3, -1) for c in triangle_normals]
     normals = np.asarray(triangle_normals, np.float64).reshape(-1, 3, 3)
     return [np.ascontiguousarray(normals[:, k, :].T) for k in range(3)]
-
-
-def _gather(table: FloatArray, triangle: IntArray) -> FloatArray:
-    """``table[:, triangle]`` for a chunk's samples: by runs of one triangle when they are long.
-
-    Indices were checked once by the caller, so ``mode="clip"`` skips numpy's per-call
-    bounds error handling (1.5x faster for scattered samples, measured).
-    """
-    if not len(table):
-        return table[:, :0]
-    change = np.flatnonzero(triangle[1:] != triangle[:-1]) + 1
-    if (len(change) + 1) * MIN_MEAN_RUN <= len(triangle):
-        starts = np.concatenate(([0], change))
-        counts = np.diff(starts, append=len(triangle))
-        return np.repeat(np.take(table, triangle[starts], axis=1, mode="clip"), counts, axis=1)
-    gathered = np.empty((len(table), len(triangle)))
-    for k, row in enumerate(table):  # row by row: each row stays in cache while it is read
-        np.take(row, triangle, out=gathered[k], mode="clip")
-    return gathered
 
 
 class _Plan:

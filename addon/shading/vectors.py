@@ -95,3 +95,29 @@ def cm_add(a: FloatArray, b: FloatArray) -> FloatArray:
 def cm_gather(points: FloatArray, index: np.ndarray) -> FloatArray:
     """Columns ``index`` of a (3, V) array: the fastest gather numpy has for it."""
     return np.take(points, index, axis=1)
+
+
+# Gathering per-triangle rows for a chunk of samples: where consecutive samples share a
+# triangle (the raster emits each triangle's texels together), ``np.repeat`` of one column
+# per run beats ``np.take`` per sample only once runs are long. Measured on 18 rows of a
+# 195,840-column table, 2^17 samples (ns a row and sample, numpy 1.26): runs of 1–3 take 1.9,
+# repeat 8.2; of 3–8 (the bench sphere at 1024²: 5.3) 1.7 against 4.0; of 20–40 1.65 against
+# 1.47; of 60–110 (4096²: 85) 1.6 against 1.4. (An earlier machine measured repeat ahead
+# from runs of 3: the threshold is where both were measured to be close.)
+MIN_MEAN_RUN = 24.0
+
+
+def gather_columns(table: FloatArray, index: np.ndarray) -> FloatArray:
+    """``table[:, index]`` for a (K, T) per-triangle table and a chunk's samples' triangles:
+    by runs of one triangle when they are long (:data:`MIN_MEAN_RUN`), else one ``take``.
+
+    Indices are checked by the callers, so ``mode="clip"`` skips numpy's per-call bounds
+    error handling (1.5x faster for scattered samples, measured)."""
+    if not len(table):
+        return table[:, :0]
+    change = np.flatnonzero(index[1:] != index[:-1]) + 1
+    if (len(change) + 1) * MIN_MEAN_RUN <= len(index):
+        starts = np.concatenate(([0], change))
+        counts = np.diff(starts, append=len(index))
+        return np.repeat(np.take(table, index[starts], axis=1, mode="clip"), counts, axis=1)
+    return np.take(table, index, axis=1, mode="clip")

@@ -113,7 +113,9 @@ def check_lobe(model: specular.SpecularModel) -> None:
     for shininess in (1.0, 3.5, 64.0, np.full(len(cosine), 12.0)):
         got = lobe.evaluate(cosine.copy(), shininess, n_dot_l, np.empty_like(cosine))
         expected = np.where(n_dot_l > 0.0, formula(np.clip(cosine, 0.0, 1.0), shininess), 0.0)
-        np.testing.assert_allclose(got, expected, rtol=1e-15, atol=0.0, err_msg=model.id)
+        # An integer n is raised by repeated squaring, which rounds once a product: within
+        # 2^k·2^-53 after k squarings (n = 64: 7e-15), where pow() is within an ulp or two.
+        np.testing.assert_allclose(got, expected, rtol=1e-13, atol=0.0, err_msg=model.id)
     gen = np.random.default_rng(3)
     count = 20000
     top = gen.uniform(-0.2, 1.3, count)

@@ -240,3 +240,44 @@ def test_a_viewer_is_needed_only_for_a_shiny_row_in_use_under_a_light():
 @pytest.mark.parametrize("model_id", SPECULAR_IDS)
 def test_each_models_lobe_and_its_bound_as_their_consumers_use_them(model_id):
     check_lobe(SPECULAR_MODELS[specular_index(model_id)])
+
+
+# --- the power: repeated squaring for an integer n ------------------------------------------
+
+
+def test_an_integer_exponent_is_one_whole_number_within_the_squaring_limit():
+    from addon.shading.specular import SQUARING_LIMIT, integer_exponent
+
+    assert integer_exponent(32.0) == 32 and integer_exponent(np.array([32.0])) == 32
+    assert integer_exponent(np.full(5, 7.0)) == 7 and integer_exponent(0.0) == 0
+    assert integer_exponent(float(SQUARING_LIMIT)) == SQUARING_LIMIT
+    for other in (32.5, np.array([32.0, 8.0]), float(SQUARING_LIMIT + 1), -2.0, np.zeros(0), float("nan")):
+        assert integer_exponent(other) is None, other
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 31, 32, 33, 100, 255, 10000])
+def test_squaring_is_pow_within_its_rounding_and_never_smaller_for_a_larger_cosine(n):
+    """The lobe raises an integer n by squaring: each of its ⌊log₂ n⌋ + popcount − 1 products
+    rounds once, so it is within (2^⌈log₂ n⌉)·2^-53 of the exact power (relative); rounding is
+    monotone, so sorted cosines give sorted powers (the bound's largest value holds)."""
+    from addon.shading.specular import CLAMPED_POWER
+
+    cosine = np.sort(np.concatenate([rng.uniform(0.0, 1.0, 4000), 1.0 - np.geomspace(1e-12, 1e-3, 200), [0.0, 1.0]]))
+    lit = np.ones_like(cosine)
+    got = CLAMPED_POWER.evaluate(cosine.copy(), np.array([float(n)]), lit, np.empty_like(cosine))
+    exact = np.array([float(math.pow(c, n)) for c in cosine])  # the C library's pow, one value at a time
+    rel = np.abs(got - exact) / np.where(exact > 0, exact, 1.0)
+    assert rel.max() <= 2.0 ** (math.ceil(math.log2(n)) + 1 - 53), rel.max()
+    assert np.all(np.diff(got) >= 0.0)
+    highest, _ = CLAMPED_POWER.bound(cosine, np.zeros_like(cosine), np.full_like(cosine, float(n)))
+    assert np.all(got <= highest)
+
+
+def test_the_clamped_power_zeroes_what_is_unlit_or_not_a_number_whatever_the_exponent():
+    from addon.shading.specular import CLAMPED_POWER
+
+    cosine = np.array([0.5, 0.5, -0.5, 1.5, np.nan, 0.9, 0.0])
+    n_dot_l = np.array([0.3, 0.0, 0.3, 0.3, 0.3, np.nan, 0.3])
+    for shininess in (4.0, 4.5):
+        got = CLAMPED_POWER.evaluate(cosine.copy(), np.array([shininess]), n_dot_l, np.empty(7))
+        np.testing.assert_allclose(got, [0.5**shininess, 0, 0, 1, 0, 0, 0], rtol=1e-15, atol=0, err_msg=shininess)
