@@ -169,10 +169,24 @@ def mesh_objects(objects) -> tuple[list, list]:
 
 
 class Stopwatch:
-    """Seconds per pipeline stage, so ``make bench`` reports where a bake's time goes."""
+    """Seconds per pipeline stage, so ``make bench`` reports where a bake's time goes.
+
+    One clock per object (or group of objects shaded together): each lap charges the time
+    since the last one to a stage. Time its object spent waiting while others were worked
+    on (a bake shades every object before it writes any) belongs to none of its stages:
+    :meth:`resume` before its next stage starts. A bake reports its own wall time, not
+    the sum of its objects' clocks."""
 
     def __init__(self) -> None:
         self.stages: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def add(self, stage: str, seconds: float) -> None:
+        """Charge ``seconds`` measured elsewhere (a share of work done for several objects at once)."""
+        self.stages[stage] = self.stages.get(stage, 0.0) + seconds
+
+    def resume(self) -> None:
+        """Start the next lap now: the time since the last one was another object's."""
         self._last = time.perf_counter()
 
     def lap(self, stage: str) -> None:
@@ -194,7 +208,6 @@ class Stopwatch:
     @property
     def total(self) -> float:
         return sum(self.stages.values())
-
 
 def check_viewer(obj, lighting: SceneLighting, outputs: Outputs, arrays: read.ObjectArrays | None = None) -> None:
     """A specular term needs ``V``: refuse a bake without a camera when it holds the specular

@@ -10,6 +10,7 @@ vertex needs several. An object that fails is reported and writes nothing.
 
 from __future__ import annotations
 
+import time
 import traceback
 from dataclasses import dataclass
 
@@ -63,6 +64,9 @@ class AttributeBake:
     failures: list[str]
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
     above_one: tuple[int, int, float] | None = None  # FLOAT_COLOR: (values above 1, values, largest)
+    # Wall seconds of the whole bake, its checks to the last attribute written: what the user
+    # waited for (the objects' ``stages`` hold only each one's own work).
+    seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -118,16 +122,18 @@ def shade(inputs: Inputs, options: AttributeOptions) -> Steps:
     return shaded, failures
 
 
-def commit(shaded: list[ShadedObject], options: AttributeOptions) -> AttributeBake:
+def commit(shaded: list[ShadedObject], options: AttributeOptions, started: float | None = None) -> AttributeBake:
     """Write every object's attributes: staged under temporary names first, so a failure
-    leaves none of them written."""
+    leaves none of them written. ``started``: the bake's ``perf_counter()`` at its start."""
     names = attribute_names(options)
     staged: list[list] = []
     try:
         for item in shaded:
+            item.clock.resume()  # its staging is its own "write", not the other objects' lighting
             staged.append([])
             for name, colors in zip(names, item.colors, strict=True):
                 staged[-1].append(write.StagedAttribute(item.obj.data, name, item.domain, colors, options.color_type))
+            item.clock.lap("write")
     except BaseException:
         for attribute in (a for each in staged for a in each):
             attribute.discard()
@@ -139,19 +145,21 @@ def commit(shaded: list[ShadedObject], options: AttributeOptions) -> AttributeBa
         bright = gltf.values_above_one([c for item in shaded for c in item.colors])
     results = []
     for item, attributes in zip(shaded, staged, strict=True):
+        item.clock.resume()
         written = tuple(attribute.commit().name for attribute in attributes)
         if options.preview_material:
             write.show_preview(item.obj, write.preview_material())
         item.clock.lap("write")
         results.append(AttributeResult(item.obj.name, written[0], item.domain, len(item.colors[0]), item.clock.stages,
                                        item.notes, written))
-    return AttributeBake(results, [], cost, bright)
+    return AttributeBake(results, [], cost, bright, 0.0 if started is None else time.perf_counter() - started)
 
 
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     """Light every object, yielding the fraction done; then, only if all succeeded, write
     all their attributes. Returns an :class:`AttributeBake`: a failing object is named and
     nothing is written."""
+    started = time.perf_counter()
     check_single_users(inputs.objects, "lighting in its colour attribute")
     meshes = [(len(obj.data.vertices), len(obj.data.loops)) for obj in inputs.objects]
     memory.check(
@@ -163,7 +171,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
         if shaded:
             failures.append(f"Nothing was written: {plural(len(shaded), 'object')} that could be baked were left as they were")
         return AttributeBake([], failures)
-    return commit(shaded, options)
+    return commit(shaded, options, started)
 
 
 def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
@@ -174,7 +182,7 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
     lines += [("WARNING", note) for note in dict.fromkeys(n for r in baked for n in r.notes)]
     model = MODELS[options.model]
     values = sum(r.samples for r in baked)
-    seconds = sum(r.seconds for r in baked)
+    seconds = bake.seconds
     domains = "/".join(sorted({r.domain.lower() for r in baked}))
     into = ", ".join(f"'{name}'" for name in baked[0].attributes or (baked[0].attribute,))
     text = (

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -115,6 +115,10 @@ class ImageResult(Timed):
     kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
     fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
     output: str = ""  # the label of the bake's output it holds ("" for the bake, "Diffuse" for a split term)
+    # Wall seconds of the whole bake this image is part of, planning to the last file saved:
+    # what the user waited for (the same for every image of one bake; the groups' ``stages``
+    # hold only each group's own work and add up to less).
+    bake_seconds: float = 0.0
 
 
 def image_groups(objects: list, options: ImageOptions, base: str | None = None) -> list[tuple[str, list]]:
@@ -295,10 +299,12 @@ def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> 
     return shaded
 
 
-def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult]:
-    """Write every image (and its files): all of them, or on a failure none."""
+def commit(shaded: list[ShadedGroup], options: ImageOptions, started: float | None = None) -> list[ImageResult]:
+    """Write every image (and its files): all of them, or on a failure none. ``started``: the
+    bake's ``perf_counter()`` at its start, for the wall time its results report."""
     written = [(group, image, baked) for group in shaded for image, baked in zip(group.planned.images, group.baked,
                                                                                   strict=True)]
+    writing = time.perf_counter()
     for _, image, baked in written:
         if image.tiled:
             image.plan = image.plan.with_tiles(baked)
@@ -310,8 +316,14 @@ def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult
     except BaseException:
         rollback()
         raise
+    # Every image was written in one call: each group is charged its images' share (they
+    # have the same size), not the other groups' shading since its own ended.
+    writing = time.perf_counter() - writing
+    for group in shaded:
+        group.clock.add("write image", writing * len(group.planned.images) / len(written))
     results = []
     for group, image, baked in written:
+        group.clock.resume()
         datablock, saved, created = tiled_results.pop(0) if image.tiled else plain_results.pop(0)
         if options.preview_material and image is group.planned.images[0]:  # the preview shows the first output
             for obj in group.planned.members:
@@ -329,6 +341,8 @@ def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult
             tuple(sorted(baked)) if is_tiled else (), image.plan.kept if is_tiled else (), fallback=group.fallback,
             output=image.output.label,
         ))
+    if started is not None:  # every image of the bake reports the bake's one wall time, taken at its end
+        results = [replace(r, bake_seconds=time.perf_counter() - started) for r in results]
     return results
 
 
@@ -346,6 +360,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     already; each tile its objects' UVs reach is baked from the UVs shifted by the tile's
     offset (``shading.udim``), with its own margin, and written by ``blender.udim``.
     """
+    started = time.perf_counter()
     width, height = options.size
     groups = plan(inputs, options)
     entries = [(i.plan.float_buffer, i.plan.exists) for g in groups for i in g.images for _ in g.tiles]
@@ -356,7 +371,7 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
         "lower the resolution",
     )
     shaded = yield from shade(inputs, options, groups)
-    return commit(shaded, options)
+    return commit(shaded, options, started)
 
 
 def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
@@ -513,7 +528,7 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
         for r in results
         if r.tiles
     ]
-    seconds = sum(r.seconds for r in first)
+    seconds = results[0].bake_seconds or sum(r.seconds for r in first)  # the bake's wall time, or (none) its stages
     covered = sum(r.covered for r in first)
     saved = [r.filepath for r in results if r.filepath]
     first = results[0]

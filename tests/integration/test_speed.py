@@ -4,6 +4,8 @@ and on several, and the rasterisation cache (served only for the same UVs and si
 cleared when a file is loaded)."""
 
 import math
+import re
+import time
 from pathlib import Path
 
 import bpy
@@ -235,3 +237,51 @@ def test_a_negative_thread_count_is_refused(installed):
     with pytest.raises(errors.BakeError, match="threads"):
         surface.BakeOptions(threads=-1)
     assert surface.BakeOptions(threads=2).threads == 2
+
+
+# --- honest timings: a bake reports the wall time the user waited for (issue #24) ---------------
+
+
+def reported_seconds(lines) -> float:
+    """The seconds in a bake's 'Baked …' report line (', 0.42 s)' or '…, 0.42 s; saved …')."""
+    baked = [text for level, text in lines if level == "INFO" and text.startswith("Baked ")]
+    assert len(baked) == 1, lines
+    found = re.findall(r"(\d+\.\d\d) s\b", baked[0])
+    assert found, baked[0]
+    return float(found[-1])
+
+
+def timed_run(installed, target, objects, options):
+    base, surface = installed("addon.targets.base"), installed("addon.surface")
+    inputs = surface.gather(bpy.context, objects)
+    started = time.perf_counter()
+    results = base.run(target.TARGET, inputs, options)
+    return results, time.perf_counter() - started
+
+
+@pytest.mark.parametrize("kind", ["IMAGE", "VERTEX_COLORS"])
+def test_a_bake_of_several_objects_reports_its_own_wall_time(installed, kind):
+    """Three objects into three images (or attributes): each object waits while the others
+    are shaded, and every one is written at the end. The report says how long the bake took,
+    not the sum of the objects' clocks (which counted each one's wait: 1.6–2.4× the bake)."""
+    objects = []
+    for k in range(3):  # 301² vertices each, with a UV map: enough work that the clocks' waits show
+        bpy.ops.mesh.primitive_grid_add(x_subdivisions=300, y_subdivisions=300, size=2.0, location=(3 * k, 0, 0))
+        objects.append(bpy.context.object)
+    scenes.sun()
+    scenes.camera(location=(3, -9, 3), look_at=(3, 0, 0))
+    installed("addon.shading.raster_cache").clear()
+    if kind == "IMAGE":
+        target = installed("addon.targets.image")
+        options = target.ImageOptions(model="PHONG", resolution=512)
+    else:
+        target = installed("addon.targets.attribute")
+        options = target.AttributeOptions(model="GOURAUD")
+    results, wall = timed_run(installed, target, objects, options)
+    reported = reported_seconds(target.TARGET.reports(results, options))
+    per_object = results if kind == "IMAGE" else results.results
+    assert len(per_object) == 3
+    print(f"{kind}: reported {reported:.3f} s, wall {wall:.3f} s, objects' stages {sum(r.seconds for r in per_object):.3f} s")
+    assert reported <= wall + 0.01  # the report rounds to 0.01 s
+    assert reported >= 0.9 * wall - 0.01  # and it is the bake's time, not a part of it
+    assert sum(r.seconds for r in per_object) <= wall + 0.01  # each object's stages: its own work only
