@@ -14,8 +14,9 @@ Parts (each one thread, CPU seconds of this process, and wall seconds):
 - ``normals``: UNIFORM vertex normals of the 1M grid (the bake's "normals" stage);
 - ``gouraud``: the grid lit at its vertices (the attribute target's "shading" stage);
 - ``flat``, ``gouraud_image``, ``phong``, ``fast_phong``: each model's "model set-up"
-  (its ``Shader``) and "shading" (the shader over every chunk of the sphere's raster,
-  rasterised once beforehand, outside the timing);
+  (its ``Shader``, told each triangle's texels as the image target tells it where the core
+  has ``Surface.samples_per_triangle``) and "shading" (the shader over every chunk of the
+  sphere's raster, rasterised once beforehand, outside the timing);
 - ``store``: the image target's storing of 1024² texels (``opaque_rgba``, the scatter into
   the RGBA buffer and the coverage mask) from the Phong colours.
 
@@ -29,6 +30,7 @@ the same run mean anything.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import io
 import os
@@ -123,7 +125,7 @@ def timed(work):
     return value, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def parts_of(core: Core, chunks, sphere, grid) -> dict:
+def parts_of(core: Core, chunks, sphere, grid, sphere_uv) -> dict:
     """Each part as a function returning (output, {stage: (wall, cpu)})."""
     models = core.mods["models"]
 
@@ -139,6 +141,12 @@ def parts_of(core: Core, chunks, sphere, grid) -> dict:
 
     def image(model_id):
         surface = sphere
+        fields = getattr(type(sphere), "__dataclass_fields__", {})
+        if "samples_per_triangle" in fields:  # what the image target tells the shaders since issue 24
+            uv = sphere_uv
+            edges = uv[:, 1:] - uv[:, :1]
+            texels = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * SIZE * SIZE
+            surface = dataclasses.replace(sphere, samples_per_triangle=texels)
 
         def run():
             shader, wall, cpu = timed(lambda: models.MODELS[model_id].shader(surface))
@@ -197,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         sphere = core.surface(mesh, triangles, faces)
         raster = core.mods["raster"].UVRaster(uvs[triangles], SIZE, SIZE)
         chunks = list(raster.chunks())
-        built[label] = parts_of(core, chunks, sphere, core.grid())
+        built[label] = parts_of(core, chunks, sphere, core.grid(), uvs[triangles])
     results = {label: {part: {} for part in args.parts} for label in cores}
     outputs = {}
     print(f"shading_ab: old {args.old}, new this checkout; load {load():.2f}", flush=True)

@@ -96,6 +96,10 @@ class Surface:
     fast_phong_tolerance: float = FAST_PHONG_TOLERANCE
     outputs: Outputs = FULL
     given: GivenFactors | None = None
+    # How many samples each triangle will receive, where the target knows it beforehand (an
+    # image: its UV area in texels), (T,); None: unknown. FAST_PHONG shades triangles of
+    # fewer than FAST_PHONG_MIN_SAMPLES by exact Phong, which costs less there.
+    samples_per_triangle: FloatArray | None = None
 
     @cached_property
     def face_normals(self) -> FaceNormals:
@@ -219,7 +223,8 @@ def vertex_samples(
         material_rows = np.zeros(mesh.vertex_count, np.int64)
         if mesh.face_count and mesh.face_material.max() > 0:
             material_rows[mesh.corner_verts] = mesh.corner_material
-        return SurfaceSamples(mesh.positions, normals), material_rows, "POINT"
+        # mesh.points.T: the channel-major positions the normals were computed from, read in place.
+        return SurfaceSamples(mesh.points.T, normals), material_rows, "POINT"
     normals = mesh.corner_normals if vertex_normals is None else rows(vertex_normals, mesh.corner_verts)
     return SurfaceSamples(rows(mesh.positions, mesh.corner_verts), normals), mesh.corner_material, "CORNER"
 
@@ -261,23 +266,32 @@ class Shader:
         # is three contiguous gathers and FMAs.
         self.triangles = np.asarray(surface.triangles, np.int64).reshape(-1, 3)
 
-    def corners(self, per_corner: FloatArray) -> list[FloatArray]:
-        """A per-face-corner (L, C) array as three (C, T) arrays, one per triangle corner."""
+    def corners(self, per_corner: FloatArray, out: FloatArray | None = None) -> list[FloatArray]:
+        """A per-face-corner (L, C) array as three (C, T) arrays, one per triangle corner
+        (written into ``out``'s rows 0…3C when given)."""
         # Made contiguous first: gathering columns of the transposed view is 4x slower (measured).
         values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
-        return [np.take(values, self.triangles[:, k], axis=1) for k in range(3)]
+        return self._gathered(values, self.triangles, out)
 
-    def corner_points(self) -> list[FloatArray]:
-        corner_vertex = self.surface.mesh.corner_verts[self.triangles]
-        return [np.take(self.surface.mesh.points, corner_vertex[:, k], axis=1) for k in range(3)]
+    def corner_points(self, out: FloatArray | None = None) -> list[FloatArray]:
+        return self._gathered(self.surface.mesh.points, self.surface.mesh.corner_verts[self.triangles], out)
+
+    @staticmethod
+    def _gathered(values: FloatArray, index: IntArray, out: FloatArray | None) -> list[FloatArray]:
+        rows = len(values)
+        if out is None:
+            return [np.take(values, index[:, k], axis=1) for k in range(3)]
+        # mode="clip": numpy buffers a take into ``out`` in its default mode (the indices are the mesh's own)
+        return [np.take(values, index[:, k], axis=1, out=out[rows * k:rows * (k + 1)], mode="clip") for k in range(3)]
 
     def __call__(self, triangle: IntArray, bary: FloatArray) -> np.ndarray:
         """(S, 3·groups) float32 linear RGB of the samples, a colour per group of the surface's outputs."""
         raise NotImplementedError
 
     @property
-    def fallback(self) -> tuple[int, int] | None:
-        """(triangles shaded by exact Phong instead, triangles) for models that fall back."""
+    def fallback(self) -> tuple[int, int, int] | None:
+        """For models that fall back to exact Phong: (triangles it shades because the model's
+        error could exceed its tolerance, triangles, triangles it shades because they are small)."""
         return None
 
     @staticmethod
@@ -325,14 +339,19 @@ class PhongShader(Shader):
 
     def __init__(self, surface: Surface, points: list[FloatArray] | None = None, normals: list[FloatArray] | None = None):
         super().__init__(surface)
-        self._points = self.corner_points() if points is None else points
-        self._normals = self.corners(surface.corner_normals) if normals is None else normals
         # Per triangle, corner 0 and the edges to corners 1 and 2, of the positions and of the
         # normals, one (18, T) table: a chunk gathers all of it with one take, and
         # ``X = X0 + b1·(X1 − X0) + b2·(X2 − X0)`` is four passes per component, channel-major.
-        p0, p1, p2 = self._points
-        n0, n1, n2 = self._normals
-        self._table = np.concatenate([p0, p1 - p0, p2 - p0, n0, n1 - n0, n2 - n0])
+        table = self._table = np.empty((18, len(self.triangles)))
+        for rows, given, gather in ((table[:9], points, self.corner_points),
+                                    (table[9:], normals, lambda out: self.corners(surface.corner_normals, out))):
+            if given is None:
+                gather(rows)
+            else:
+                for k, corner in enumerate(given):
+                    rows[3 * k:3 * k + 3] = corner
+            rows[3:6] -= rows[0:3]
+            rows[6:9] -= rows[0:3]
 
     def __call__(self, triangle, bary):
         triangle = np.asarray(triangle, np.int64)
@@ -363,41 +382,85 @@ class PhongShader(Shader):
         )
 
 
+# FAST_PHONG's per-triangle set-up (the Taylor coefficients and their error bound) costs
+# more than its polynomials save on a triangle of few samples: measured on the bench sphere
+# (docs/fast-phong.md), the set-up ~1.2 µs a triangle and the saving ~40–70 ns a sample
+# against exact Phong, so below about two dozen samples a triangle exact Phong is the faster
+# way to the same colours (fast Phong is within its tolerance of them anyway).
+FAST_PHONG_MIN_SAMPLES = 24.0
+# The choice is made only where it can matter and is not asked against: on a surface of at
+# least this many triangles (fewer cost a few milliseconds of set-up at most, and a small
+# scene, a lesson's, shows the method), and with a tolerance below 1 (a whole unit of
+# colour: the user asked for Bishop & Weimer's method alone, docs/user-guide.md).
+FAST_PHONG_CHOICE_TRIANGLES = 4096
+FAST_PHONG_ALONE = 1.0
+
+
 class FastPhongShader(Shader):
     """FAST_PHONG: Bishop & Weimer's Taylor polynomials per triangle (see taylor.py), and
     exact Phong on the triangles where they could be further from it than the surface's
-    ``fast_phong_tolerance`` (the bound of taylor_error.py)."""
+    ``fast_phong_tolerance`` (the bound of taylor_error.py), and on those the target says
+    will hold fewer than :data:`FAST_PHONG_MIN_SAMPLES` samples (``samples_per_triangle``),
+    where exact Phong costs less than the polynomials' set-up: no coefficients and no bound
+    are computed for those (on surfaces of :data:`FAST_PHONG_CHOICE_TRIANGLES` or more, with
+    a tolerance below :data:`FAST_PHONG_ALONE`)."""
 
     def __init__(self, surface: Surface):
         super().__init__(surface)
-        normals = self.corners(surface.corner_normals)
-        points = self.corner_points()
+        count = len(self.triangles)
+        per_triangle = surface.samples_per_triangle
+        choose = (per_triangle is not None and count >= FAST_PHONG_CHOICE_TRIANGLES
+                  and surface.fast_phong_tolerance < FAST_PHONG_ALONE)
+        taylor = np.asarray(per_triangle, np.float64) >= FAST_PHONG_MIN_SAMPLES if choose else None
+        if taylor is not None and taylor.all():
+            taylor = None
+        chosen = np.arange(count) if taylor is None else np.flatnonzero(taylor)
+        self.small = count - len(chosen)  # shaded by exact Phong because they are small
+        # The chosen triangles' corner normals and positions (all triangles' without a hint).
+        corners = self.triangles if taylor is None else self.triangles[chosen]
+        normals = self._gathered(np.ascontiguousarray(np.asarray(surface.corner_normals, np.float64).T), corners, None)
+        points = self._gathered(surface.mesh.points, surface.mesh.corner_verts[corners], None)
+        material = surface.triangle_material if taylor is None else surface.triangle_material[chosen]
         largest = None if surface.textures is None else surface.textures.largest_diffuse(surface.materials.diffuse)
         bound = fast_phong_error_bounds(
-            normals, points, surface.triangle_material, surface.materials, surface.lighting, largest, surface.outputs
-        )
-        self.exact = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
+            normals, points, material, surface.materials, surface.lighting, largest, surface.outputs
+        ) if len(chosen) else np.zeros(0)
+        unbounded = ~(bound <= surface.fast_phong_tolerance)  # NaN falls back too
+        self.fell_back = int(np.count_nonzero(unbounded))
+        self.exact = np.ones(count, bool) if taylor is not None else np.zeros(count, bool)
+        self.exact[chosen] = unbounded
+        # Each triangle's row among the chosen ones (the polynomials' and the corners above), or
+        # None: all triangles are.
+        self._local = None
+        if taylor is not None:
+            self._local = np.zeros(count, np.int64)
+            self._local[chosen] = np.arange(len(chosen))
         self._points, self._normals = points, normals
-        self._phong = PhongShader(surface, points, normals) if self.exact.any() else None
-        # The polynomials are set up for every triangle (those that fall back are rarely many):
-        # samples then keep their triangle numbers.
+        self._phong = None
+        if self.exact.any():
+            self._phong = PhongShader(surface, points, normals) if taylor is None else PhongShader(surface)
+        # The polynomials are set up for every chosen triangle (those that fall back are rarely
+        # many): samples then keep their triangle numbers.
         self._fast_phong = FastPhong(
-            tuple(normals), (sum(points) / 3.0).T, surface.triangle_material, surface.materials, surface.lighting,
+            tuple(normals), (sum(points) / 3.0).T, material, surface.materials, surface.lighting,
             textured=None if surface.textures is None else surface.textures.textured, outputs=surface.outputs,
-        )
+        ) if len(chosen) else None
 
     def _fast(self, triangle, bary):
         surface = self.surface
+        local = triangle if self._local is None else self._local[triangle]
         given = None
         if surface.given is not None:  # the factors computed outside the equation, at the samples
-            points = self.interpolate(self._points, triangle, bary)
-            given = surface.given(points, normalize(self.interpolate(self._normals, triangle, bary)))
-        return self._fast_phong(triangle, bary, surface.sample_diffuse(triangle, bary), given)
+            points = self.interpolate(self._points, local, bary)
+            given = surface.given(points, normalize(self.interpolate(self._normals, local, bary)))
+        return self._fast_phong(local, bary, surface.sample_diffuse(triangle, bary), given)
 
     def __call__(self, triangle, bary):
         if self._phong is None:
             return self._fast(triangle, bary)
         exact = self.exact[triangle]
+        if exact.all():
+            return self._phong(triangle, bary)
         if not exact.any():
             return self._fast(triangle, bary)
         out = np.empty((len(triangle), self.surface.outputs.width), np.float32)
@@ -407,24 +470,30 @@ class FastPhongShader(Shader):
         return out
 
     @property
-    def fallback(self) -> tuple[int, int]:
-        return int(np.count_nonzero(self.exact)), len(self.exact)
+    def fallback(self) -> tuple[int, int, int]:
+        return self.fell_back, len(self.exact), self.small
 
 
-def add_fallback(a: tuple[int, int] | None, b: tuple[int, int] | None) -> tuple[int, int] | None:
+def add_fallback(a: tuple[int, ...] | None, b: tuple[int, ...] | None) -> tuple[int, ...] | None:
     """The fallback counts of two shaders together (None: neither falls back)."""
     if a is None or b is None:
         return a or b
-    return a[0] + b[0], a[1] + b[1]
+    return tuple(x + y for x, y in zip(a, b, strict=True))
 
 
-def describe_fallback(fell_back: int, triangles: int, tolerance: float) -> str:
-    """The report line of FAST_PHONG's fallback to exact Phong."""
+def describe_fallback(fell_back: int, triangles: int, small: int, tolerance: float) -> str:
+    """The report line of FAST_PHONG's fallback to exact Phong: where the Taylor error could
+    exceed the tolerance, and (``small``) where a triangle holds too few samples to pay for
+    the polynomials' set-up."""
     share = fell_back / triangles if triangles else 0.0
-    return (
+    line = (
         f"Fast Phong: {fell_back} of {triangles} triangles ({share:.1%}) shaded by exact Phong, where the "
         f"Taylor error could exceed the tolerance {tolerance:.3g} ({tolerance * 255:.3g}/255)"
     )
+    if small:
+        line += (f"; {small} ({small / triangles:.1%}) hold fewer than {FAST_PHONG_MIN_SAMPLES:.0f} texels, where exact "
+                 "Phong is faster than the polynomials' set-up: shaded by exact Phong too")
+    return line
 
 
 # --- the registry -------------------------------------------------------------------------

@@ -113,7 +113,7 @@ class ImageResult(Timed):
     stages: dict[str, float]
     tiles: tuple[int, ...] = ()  # UDIM: the tiles baked
     kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
-    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
+    fallback: tuple[int, int, int] | None = None  # FAST_PHONG: models.Shader.fallback's counts
     output: str = ""  # the label of the bake's output it holds ("" for the bake, "Diffuse" for a split term)
     # Wall seconds of the whole bake this image is part of, planning to the last file saved:
     # what the user waited for (the same for every image of one bake; the groups' ``stages``
@@ -208,7 +208,7 @@ class ShadedGroup:
     overlapped: int
     clock: Stopwatch
     notes: tuple[str, ...]
-    fallback: tuple[int, int] | None
+    fallback: tuple[int, int, int] | None
 
 
 def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
@@ -404,7 +404,7 @@ def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np
 class TexelCounts:
     degenerate: int  # UV triangles with no area, skipped
     overlapped: int  # texels covered by more than one triangle (the last one shaded wins)
-    fallback: tuple[int, int] | None = None  # the shader's (triangles shaded exactly, triangles)
+    fallback: tuple[int, int, int] | None = None  # the shader's (models.Shader.fallback)
 
 
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
@@ -434,9 +434,13 @@ def shade_object_texels(
         notes.extend(prepared.notes)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map, obj.name))
     clock.lap("read arrays")
-    shader = model.shader(prepared.surface)
-    clock.lap("model set-up")
     triangle_uv = uv[prepared.surface.triangles]
+    # The texels each triangle will cover, about: its UV area times the image's (fast Phong
+    # shades the small ones by exact Phong, which costs less there).
+    edges = triangle_uv[:, 1:] - triangle_uv[:, :1]
+    texels = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * (size[0] * size[1])
+    shader = model.shader(replace(prepared.surface, samples_per_triangle=texels))
+    clock.lap("model set-up")
     degenerate = overlapped = 0
     for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
         tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv

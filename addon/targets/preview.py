@@ -127,7 +127,7 @@ class Preview:
     scales: dict[str, dict[str, float]] = field(default_factory=dict)  # extra → object → its heat map's top
     owner: np.ndarray | None = None  # (H, W) the object covering most of each pixel's samples, −1 none
     notes: tuple[str, ...] = ()  # warnings of the objects' surfaces (Base Colors not read)
-    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
+    fallback: tuple[int, int, int] | None = None  # FAST_PHONG: models.Shader.fallback's counts
 
 
 def framed_camera(inputs: Inputs, options: PreviewOptions, triangles: list[np.ndarray]) -> Camera:

@@ -158,3 +158,48 @@ def test_margin_averages_where_two_colours_meet_and_stops_at_the_border():
     rgba[0], rgba[2] = (1, 0, 0, 1), (0, 0, 1, 1)
     extend_margin(rgba, filled, 3, 1, 5)
     np.testing.assert_allclose(rgba[1], [0.5, 0, 0.5, 1])
+
+
+def test_fast_phong_shades_the_triangles_too_small_to_pay_for_its_set_up_by_exact_phong(monkeypatch):
+    """Given the samples each triangle will hold (an image's UV areas in texels), FAST_PHONG
+    sets its polynomials and their bound up only for triangles of FAST_PHONG_MIN_SAMPLES or
+    more, and shades the others by exact Phong: the same colours as PHONG there, bit for bit,
+    and fast Phong's own elsewhere, as without the hint; the report counts them apart."""
+    from dataclasses import replace
+
+    import addon.shading.models as models
+    from addon.shading.models import FAST_PHONG_MIN_SAMPLES, describe_fallback
+
+    monkeypatch.setattr(models, "FAST_PHONG_CHOICE_TRIANGLES", 12)  # the strip's 12 triangles are enough here
+
+    surface, _, uv = setup()
+    surface = replace(surface, fast_phong_tolerance=0.7)  # the strip is coarse: some fall back for their error, not all
+    tri, bary = texels(uv, surface.triangles)
+    count = len(surface.triangles)
+    small = np.arange(count) % 3 == 0
+    hint = np.where(small, FAST_PHONG_MIN_SAMPLES - 0.5, FAST_PHONG_MIN_SAMPLES)
+    shader = MODELS["FAST_PHONG"].shader(replace(surface, samples_per_triangle=hint))
+    plain = MODELS["FAST_PHONG"].shader(surface)
+    phong = MODELS["PHONG"].shader(surface)
+    got, fast, exact = shader(tri, bary), plain(tri, bary), phong(tri, bary)
+    on_small = small[tri]
+    assert on_small.any() and (~on_small).any()
+    np.testing.assert_array_equal(got[on_small], exact[on_small])
+    np.testing.assert_array_equal(got[~on_small], fast[~on_small])
+    assert np.abs(fast[on_small] - exact[on_small]).max() > 0  # the Taylor method differs there (mostly)
+    assert shader._fast_phong.count == count - small.sum()  # no polynomials for the small ones
+    fell_back, triangles, shaded_small = shader.fallback
+    assert (triangles, shaded_small) == (count, small.sum())
+    assert fell_back == (plain.exact & ~small).sum() and 0 < fell_back < (~small).sum()
+    assert plain.fallback == (plain.fell_back, count, 0)
+    assert f"{small.sum()} (" in describe_fallback(*shader.fallback, 1 / 255)
+    assert "fewer than" not in describe_fallback(*plain.fallback, 1 / 255)
+    everything_small = MODELS["FAST_PHONG"].shader(replace(surface, samples_per_triangle=np.zeros(count)))
+    np.testing.assert_array_equal(everything_small(tri, bary), exact)
+    assert everything_small._fast_phong is None and everything_small.fallback == (0, count, count)
+    # The method alone when asked (a tolerance of 1 or more), or on a surface of fewer triangles.
+    alone = MODELS["FAST_PHONG"].shader(replace(surface, samples_per_triangle=np.zeros(count), fast_phong_tolerance=1.0))
+    assert alone.small == 0 and not alone.exact.any()
+    monkeypatch.setattr(models, "FAST_PHONG_CHOICE_TRIANGLES", 13)
+    few = MODELS["FAST_PHONG"].shader(replace(surface, samples_per_triangle=np.zeros(count)))
+    assert few.small == 0 and few._fast_phong.count == count
