@@ -343,15 +343,15 @@ class PhongShader(Shader):
         # normals, one (18, T) table: a chunk gathers all of it with one take, and
         # ``X = X0 + b1·(X1 − X0) + b2·(X2 − X0)`` is four passes per component, channel-major.
         table = self._table = np.empty((18, len(self.triangles)))
-        for rows, given, gather in ((table[:9], points, self.corner_points),
+        for part, given, gather in ((table[:9], points, self.corner_points),
                                     (table[9:], normals, lambda out: self.corners(surface.corner_normals, out))):
             if given is None:
-                gather(rows)
+                gather(part)
             else:
                 for k, corner in enumerate(given):
-                    rows[3 * k:3 * k + 3] = corner
-            rows[3:6] -= rows[0:3]
-            rows[6:9] -= rows[0:3]
+                    part[3 * k:3 * k + 3] = corner
+            part[3:6] -= part[0:3]
+            part[6:9] -= part[0:3]
 
     def __call__(self, triangle, bary):
         triangle = np.asarray(triangle, np.int64)
