@@ -157,45 +157,44 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
         scattered = []
     for part in chunk_slices(count, FACE_CHUNK):
         ring = corners[part]
-        unit, area = _unit_and_area(*_newell_closed_form(points, ring), mesh.mirrored)
+        columns = [np.ascontiguousarray(ring[:, k]) for k in range(size)]
+        unit, area = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
         if weighting is None:
             vectors[:, part], areas[part] = unit, area
             continue
+        rows = [unit[k] * area for k in range(3)] + [area] if weighting == "AREA" else list(unit)
         lo, hi = int(ring.min()), int(ring.max()) + 1
         if hi - lo > WINDOW_SPAN * ring.size:
-            scattered.append(_corner_weights(ring, unit, area, weighting))
+            scattered.append((columns, rows))
         else:
-            sums[:, lo:hi] += _counted(*_corner_weights(ring - lo, unit, area, weighting), hi - lo)
+            _add_corner_sums(sums[:, lo:hi], [c - lo for c in columns], rows)
     if weighting is None:
         return FaceNormals(vectors, areas)
-    for index, weights in scattered:  # chunks with no window, summed over the whole mesh, in order
-        sums += _counted(index, weights, vertices)
+    for columns, rows in scattered:  # chunks with no window, summed over the whole mesh, in order
+        _add_corner_sums(sums, columns, rows)
     return sums
 
 
-def _corner_weights(ring: IntArray, vectors: FloatArray, areas: FloatArray, weighting: Weighting):
-    """The corners of faces ``ring`` (F, size) column by column, and each corner's ``w_f·N_f``
-    (and, for AREA, ``w_f``) as rows: each face's values repeated by a block copy, not per item."""
-    index = np.ascontiguousarray(ring.T).ravel()
-    rows = [vectors[k] * areas for k in range(3)] + [areas] if weighting == "AREA" else list(vectors)
-    spread = np.empty((len(rows), ring.shape[1], len(ring)))
-    for k, row in enumerate(rows):
-        spread[k] = row  # each corner column takes its face's value
-    return index, spread.reshape(len(rows), -1)
+def _add_corner_sums(sums: FloatArray, columns: list[IntArray], rows: list[FloatArray]) -> None:
+    """``sums[r] += Σ_k bincount(columns[k], rows[r])``: each face's ``w_f·N_f`` (and ``w_f``)
+    added into the vertex of each of its corners, one corner column at a time. The faces'
+    rows are the weights as they are, not spread over the corners first (a (rows, 4F) copy):
+    measured on the 1M-quad grid, 54 against 78 ns a face for the copy and one bincount of
+    all corners (2^15 faces a chunk, the machine shared)."""
+    for column in columns:
+        for total, row in zip(sums, rows, strict=True):
+            total += np.bincount(column, row, minlength=len(total))
 
 
-def _counted(index: IntArray, weights: FloatArray, bins: int) -> FloatArray:
-    """Each row of ``weights`` summed into ``bins`` by ``index``: (rows, bins)."""
-    return np.stack([np.bincount(index, row, minlength=bins) for row in weights])
-
-
-def _newell_closed_form(points: FloatArray, corners: np.ndarray) -> tuple[FloatArray, FloatArray]:
+def _newell_closed_form(points: FloatArray, corners: np.ndarray | list[IntArray]) -> tuple[FloatArray, FloatArray]:
     """Newell's sum for triangles (``(v1−v0)×(v2−v0)``) or quads (``(v2−v0)×(v3−v1)``).
 
-    ``points`` is (3, V); returns the (3, F) doubled area vectors and the product of the
+    ``points`` is (3, V); ``corners`` (F, 3 or 4) vertex indices, or their columns as a list
+    of contiguous arrays. Returns the (3, F) doubled area vectors and the product of the
     two crossed vectors' lengths (the scale a degenerate face is judged against).
     """
-    corner = [np.ascontiguousarray(corners[:, k]) for k in range(corners.shape[1])]
+    corner = corners if isinstance(corners, list) else [np.ascontiguousarray(corners[:, k])
+                                                         for k in range(corners.shape[1])]
     if len(corner) == 3:
         origin = cm_gather(points, corner[0])
         a = cm_gather(points, corner[1]) - origin
