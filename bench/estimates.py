@@ -49,8 +49,11 @@ def run_case(name: str, size: int) -> dict:
         grid = scene.add_grid_object("Grid", size // 4 + 1, material)
         scene.select_only(grid)
         mesh = grid.data
-        needed = harness.addon_module(addon, "addon.targets.memory").attribute_bake_bytes([(len(mesh.vertices), len(mesh.loops))])
         bpy = harness.bpy
+        attribute = harness.addon_module(addon, "addon.targets.attribute")
+        per_vertex = attribute.surely_one_per_vertex(grid, attribute.AttributeOptions(**options))  # as the operator judges
+        needed = harness.addon_module(addon, "addon.targets.memory").attribute_bake_bytes(
+            [(len(mesh.vertices), len(mesh.loops))], per_vertex=per_vertex)
         peak, how = memory.peak_memory_mib(lambda: harness.run_operator(bpy.ops.shading_models.bake, **options))
         return {"case": f"{name} {len(mesh.vertices):,} vertices", "size": size, "peak_mib": peak,
                 "estimate_mib": needed / 2**20, "measured": how}
@@ -68,8 +71,12 @@ def run_case(name: str, size: int) -> dict:
             options.update(target="IMAGE", model="PHONG", name="Target", resolution=size)
             fmt = {".exr": ("OPEN_EXR", "HALF"), ".png": ("PNG", options.get("file_depth", "8"))}
             files = [fmt[Path(options["filepath"]).suffix] if "filepath" in options else None]
+            uv = harness.addon_module(addon, "addon.blender.images").corner_uvs(sphere.data, "UVMap")
+            starts = harness.addon_module(addon, "addon.blender.scene").face_start_array(sphere.data)
+            covered = [int(min(estimate.face_uv_area(uv, starts), 1.0) * size * size)]  # as the image target plans it
             needed = estimate.image_bake_bytes(
-                size * size, [(options["float_image"] if existing is None else existing, existing is not None)], files
+                size * size, [(options["float_image"] if existing is None else existing, existing is not None)], files,
+                covered,
             )
             run = lambda: harness.run_operator(bpy.ops.shading_models.bake, **options)  # noqa: E731
         else:

@@ -23,6 +23,7 @@ from . import parallel
 from .raster import CANDIDATES, TexelSamples, UVRaster
 
 MAX_BYTES = 512 << 20  # a 1024² layout is ~40 MB; a 4096² one (~640 MB) is not kept
+LAYOUT_TEXEL_BYTES = 40  # a layout's bytes a covered texel: texel and triangle (int64), 3 float64 weights
 
 
 @dataclass(frozen=True, eq=False)

@@ -155,6 +155,18 @@ def commit(shaded: list[ShadedObject], options: AttributeOptions, started: float
     return AttributeBake(results, [], cost, bright, 0.0 if started is None else time.perf_counter() - started)
 
 
+def surely_one_per_vertex(obj, options: AttributeOptions) -> bool:
+    """True when the bake will surely write one value per vertex (the POINT domain: a smooth
+    model, face-averaged normals, at most one material and no image texture in it), for the
+    memory estimate; False when it may need a value per corner."""
+    if not MODELS[options.model].smooth or options.normal_source == "MESH" or options.respect_sharp:
+        return False
+    materials = [slot.material for slot in obj.material_slots if slot.material is not None]
+    if len(obj.material_slots) > 1:
+        return False
+    return not any(m.node_tree is not None and any(n.type == "TEX_IMAGE" for n in m.node_tree.nodes) for m in materials)
+
+
 def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     """Light every object, yielding the fraction done; then, only if all succeeded, write
     all their attributes. Returns an :class:`AttributeBake`: a failing object is named and
@@ -163,7 +175,7 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     check_single_users(inputs.objects, "lighting in its colour attribute")
     meshes = [(len(obj.data.vertices), len(obj.data.loops)) for obj in inputs.objects]
     memory.check(
-        memory.attribute_bake_bytes(meshes, len(options.written)),
+        memory.attribute_bake_bytes(meshes, len(options.written), all(surely_one_per_vertex(obj, options) for obj in inputs.objects)),
         f"A colour bake of {plural(sum(v for v, _ in meshes), 'vertex', 'vertices')}", "bake fewer objects at once",
     )
     shaded, failures = yield from shade(inputs, options)

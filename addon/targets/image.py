@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -194,6 +194,7 @@ class PlannedGroup:
     images: list[PlannedImage]
     tiles: np.ndarray
     notes: list[str]
+    uv_areas: list[float] = field(default_factory=list)  # each member's UV area (for the memory estimate)
 
 
 @dataclass
@@ -235,7 +236,9 @@ def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
             check_not_instances(obj, inputs.depsgraph, mesh)
             uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting, options.outputs)
-            reach.append(_uv_tiles(mesh, uv_map, obj.name, tiled, group.notes))
+            uv = images.corner_uvs(mesh, uv_map)
+            reach.append(_uv_tiles(mesh, uv, obj.name, tiled, group.notes))
+            group.uv_areas.append(memory.face_uv_area(uv, read.face_start_array(mesh)))
         if tiled:
             group.tiles = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
         for image in group.images:
@@ -364,8 +367,11 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     width, height = options.size
     groups = plan(inputs, options)
     entries = [(i.plan.float_buffer, i.plan.exists) for g in groups for i in g.images for _ in g.tiles]
+    # One raster layout per object and tile (the images of one pass share it), covering at most its UV area.
+    covered = [int(min(area, 1.0) * width * height) for g in groups for area in g.uv_areas for _ in g.tiles]
     memory.check(
-        memory.image_bake_bytes(width * height, entries, [i.file for g in groups for i in g.images for _ in g.tiles]),
+        memory.image_bake_bytes(width * height, entries, [i.file for g in groups for i in g.images for _ in g.tiles],
+                                covered),
         f"A {width}×{height} bake of "
         f"{plural(len(entries), 'image' if not any(i.tiled for g in groups for i in g.images) else 'image tile')}",
         "lower the resolution",
@@ -383,10 +389,9 @@ def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
     return share, max(cost[1] for cost, _ in costs)
 
 
-def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
+def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
     """The UDIM tiles the mesh's UV triangles may cover (a UDIM bake), or a note when an
-    ordinary image bake would lose UVs outside 0–1."""
-    uv = images.corner_uvs(mesh, uv_map)
+    ordinary image bake would lose UVs outside 0–1 (``uv``: its corners' UVs)."""
     if not tiled:
         if len(uv) and (uv.min() < 0.0 or uv.max() > 1.0):
             notes.append(f"'{name}': UVs reach outside 0–1, which an ordinary image does not hold: turn on UDIM to bake "
@@ -437,9 +442,7 @@ def shade_object_texels(
     triangle_uv = uv[prepared.surface.triangles]
     # The texels each triangle will cover, about: its UV area times the image's (fast Phong
     # shades the small ones by exact Phong, which costs less there).
-    edges = triangle_uv[:, 1:] - triangle_uv[:, :1]
-    texels = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * (size[0] * size[1])
-    shader = model.shader(replace(prepared.surface, samples_per_triangle=texels))
+    shader = model.shader(replace(prepared.surface, samples_per_triangle=memory.triangle_texels(triangle_uv, *size)))
     clock.lap("model set-up")
     degenerate = overlapped = 0
     for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
@@ -484,7 +487,12 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
 
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
     writes, covered_before, done = 0, int(np.count_nonzero(filled)), 0
-    kept, kept_bytes = ([] if layout is None else None), 0
+    # The layout is kept for the cache only when it will fit there: judged beforehand from the
+    # UV area, so that a layout too large (the bench sphere at 4096²: 670 MB) holds no chunk
+    # while the bake runs (they are freed and their memory reused), and judged again as it grows.
+    expected = raster_cache.LAYOUT_TEXEL_BYTES * memory.covered_texels(uv, *size)
+    kept = [] if layout is None and expected <= raster_cache.MAX_BYTES else None
+    kept_bytes = 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
         clock.split(("raster", raster_s), ("shading", shading_s))
         for k, (chunk, opaque_blocks) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread

@@ -13,30 +13,38 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
 - fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB),
   and as much again for each thread past the first (each shades a chunk of its own);
-- the raster cache's copy of each image's layout (40 a texel, texel and triangle indices
-  and weights), up to the cache's bound: it is kept while the bake runs, to serve the next.
-  With the thread pool and the cache (this session) the peaks rose by 160–320 MiB at 2048²
-  and 4096²; the estimate is now 1.11–1.22 of the peak at 2048² and 1.05–1.38 at 4096²
-  (conservative there: a layout that outgrows the bound is dropped before the peak).
+- the raster cache's copy of each object's layout (40 a covered texel: texel and triangle
+  indices and weights), where it fits the cache's bound: it is kept while the bake runs, to
+  serve the next. A layout that cannot fit (the bench sphere at 4096²: 670 MB) is not kept
+  at all (``image.shade_tile`` judges it from the UV area before rastering, and the plan
+  counts it the same way, ``face_uv_area``): that took a 4096² float bake's peak from 850
+  to 576 MiB, and one into an existing 8-bit image from 1244 to 849.
 
 The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
+Measured (issue #24, 2 cores, shared): 1.14–1.17 of the peak at 2048², 1.10–1.20 at 4096².
 
-A colour-attribute bake, per object while it is lit: 68 bytes a face corner (world
-positions, the corner and face index arrays, face and vertex normals, the lighting, the
-staged attribute, the threads' chunks); and the colours of every object, 16 a corner at
-most, held until all are written; 16 MiB fixed, and as much for each thread past the
-first. Fitted on displaced quad grids of 263k and 1.05M vertices (101–110 and 318–321 MiB
-measured, 4 corners a vertex).
+A colour-attribute bake, per object while it is lit, depends on the domain it writes (the
+attribute target says which it surely is before it reads the mesh): on the POINT domain
+(a smooth model with face-averaged normals, one material, no image texture) 72 bytes a
+vertex (positions, normals, colours, staging) and 24 a corner (the corner arrays); else 58
+a corner (each corner's position, normal, lighting, colour and staging). Split terms hold
+16 more a value per further output until all are written. Fixed: 4 MiB on the POINT
+domain, 26 MiB on the CORNER domain, and 16 MiB for each thread past the first. Fitted on
+displaced quad grids of 263k and 1.05M vertices (Gouraud, POINT: 60 and 182 MiB; Flat,
+CORNER: 97 and 262 MiB; 4 corners a vertex): the estimate is 1.08–1.10 of the peak.
 
 The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
 each object's coverage count, 75 for each model shaded (its float64 sum of the
-antialiasing samples, its tile and the shading), 72 for each extra (map, heat, tile);
-60 MiB fixed and 40 MiB for each thread past the first.
+antialiasing samples, its tile and the shading), 80 for each extra (map, heat, tile);
+32 MiB fixed and 40 MiB for each thread past the first (fitted at 1024 and 2048 pixels wide:
+257 and 866 MiB with four models, 422 and 1275 with three extras too).
 """
 
 from __future__ import annotations
 
 import os
+
+import numpy as np
 
 from ..errors import BakeError
 from ..shading import parallel, raster_cache
@@ -44,12 +52,49 @@ from ..shading import parallel, raster_cache
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
 HEADROOM = 1.05
-ATTRIBUTE_FIXED = 16 << 20
-PREVIEW_FIXED = 60 << 20  # the surfaces, textures and shaders of the objects shown
-PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 72  # bytes per pixel of one tile
-ATTRIBUTE_CORNER = 68  # bytes a face corner while an object is lit
+# Colour attributes, fitted on the bench's displaced quad grids of 263k and 1.05M vertices
+# (4 corners a vertex; make bench, estimates.py): on the POINT domain (Gouraud) 61 and 182
+# MiB, on the CORNER domain (Flat) 97 and 262 MiB, 2 threads.
+ATTRIBUTE_FIXED = 26 << 20  # a value per corner: the corner arrays' own set-up
+POINT_FIXED = 4 << 20
+ATTRIBUTE_THREAD = 16 << 20
+CORNER_BYTES = 58  # a corner, CORNER domain: its position, normal, lighting, colour and staging
+POINT_VERTEX, POINT_CORNER = 72, 24  # POINT domain: a vertex's arrays and colour; a corner's indices
+PREVIEW_FIXED = 32 << 20  # the surfaces, textures and shaders of the objects shown
+PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 80  # bytes per pixel of one tile
 EXR_FIXED = 80 << 20
-LAYOUT_TEXEL = 40  # a cached raster layout: texel and triangle (int64) and 3 float64 weights
+
+
+def triangle_texels(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(T,) texels each UV triangle of ``uv`` (T, 3, 2) covers, about: its area in texels."""
+    edges = uv[:, 1:] - uv[:, :1]
+    return 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * (width * height)
+
+
+def covered_texels(uv: np.ndarray, width: int, height: int) -> int:
+    """Texels the UV triangles ``uv`` cover, about (their area, at most the image's)."""
+    return int(min(float(triangle_texels(uv, width, height).sum()), width * height))
+
+
+def face_uv_area(uv: np.ndarray, face_starts: np.ndarray) -> float:
+    """The UV area of a mesh's faces (shoelace over each face's corners; ``uv`` (L, 2) per
+    corner, ``face_starts`` each face's first corner): what its triangles cover, without
+    triangulating."""
+    if not len(face_starts):
+        return 0.0
+    starts = np.asarray(face_starts, np.int64)
+    following = np.arange(1, len(uv) + 1)
+    following[np.append(starts[1:], len(uv)) - 1] = starts  # each face's last corner wraps to its first
+    u, v = uv[:, 0], uv[:, 1]
+    twice = np.add.reduceat(u * v[following] - u[following] * v, starts)
+    return float(0.5 * np.abs(twice).sum())
+
+
+def layout_bytes(covered: list[int]) -> int:
+    """What the raster cache holds while a bake runs: each layout (``covered`` texels each)
+    that fits in it (image.shade_tile keeps only those), at most its bound."""
+    fits = [raster_cache.LAYOUT_TEXEL_BYTES * c for c in covered]
+    return min(sum(b for b in fits if b <= raster_cache.MAX_BYTES), raster_cache.MAX_BYTES)
 
 
 def held_texel_bytes(float_buffer: bool, existing: bool) -> int:
@@ -66,9 +111,12 @@ def write_texel_bytes(float_buffer: bool, file_format: str | None, depth: str) -
     return max(encoded, 12 if file_format == "OPEN_EXR" or depth == "16" else 4)
 
 
-def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[tuple[str, str] | None]) -> int:
+def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[tuple[str, str] | None],
+                     covered: list[int] | None = None) -> int:
     """Peak of a bake of ``images`` ((float?, existing?) each) of ``texels`` each, the file
-    of each image ((format, depth) or None) saved one after the other once all are shaded."""
+    of each image ((format, depth) or None) saved one after the other once all are shaded;
+    ``covered``: the texels each rasterised layout covers (one per group of objects and
+    tile; None: every texel of every image, the most there can be)."""
     held = sum(held_texel_bytes(*image) for image in images)
     files = list(files) + [None] * (len(images) - len(files))
     writing = max(
@@ -77,18 +125,26 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     exr = EXR_FIXED if any(f is not None and f[0] == "OPEN_EXR" for f in files) else 0
     # The raster cache keeps each layout it may serve again (up to its bound), and every
     # thread past the first shades a chunk of its own.
-    layout = min(LAYOUT_TEXEL * texels * len(images), raster_cache.MAX_BYTES)
+    layout = layout_bytes([texels] * len(images) if covered is None else covered)
     chunks = (parallel.worker_count() - 1) * FIXED
     return int(HEADROOM * (FIXED + chunks + exr + layout + texels * (held + writing)))
 
 
-def attribute_bake_bytes(meshes: list[tuple[int, int]], outputs: int = 1) -> int:
+def attribute_bake_bytes(meshes: list[tuple[int, int]], outputs: int = 1, per_vertex: bool = False) -> int:
     """Peak of a colour-attribute bake of ``meshes`` ((vertices, corners) each) into ``outputs``
-    attributes each (split terms: one per term; each more adds its colours and staging)."""
-    lighting = max((ATTRIBUTE_CORNER * corners for _, corners in meshes), default=0)
-    held = sum(16 * corners for _, corners in meshes) * outputs
-    chunks = (parallel.worker_count() - 1) * ATTRIBUTE_FIXED  # each further thread's chunk of normals or lighting
-    return int(HEADROOM * (ATTRIBUTE_FIXED + chunks + lighting + held))
+    attributes each (split terms: one per term; each more adds its colours and staging).
+    ``per_vertex``: every vertex will have one value (the POINT domain: a smooth model with
+    the face-averaged normals, one material, no texture), else a value per corner."""
+    if per_vertex:
+        lighting = max((POINT_VERTEX * v + POINT_CORNER * c for v, c in meshes), default=0)
+        held = sum(16 * v for v, _ in meshes) * (outputs - 1)
+        fixed = POINT_FIXED
+    else:
+        lighting = max((CORNER_BYTES * c for _, c in meshes), default=0)
+        held = sum(16 * c for _, c in meshes) * (outputs - 1)
+        fixed = ATTRIBUTE_FIXED
+    chunks = (parallel.worker_count() - 1) * ATTRIBUTE_THREAD  # each further thread's chunk of normals or lighting
+    return int(HEADROOM * (fixed + chunks + lighting + held))
 
 
 def export_bytes(texels: int) -> int:

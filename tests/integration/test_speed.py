@@ -285,3 +285,53 @@ def test_a_bake_of_several_objects_reports_its_own_wall_time(installed, kind):
     assert reported <= wall + 0.01  # the report rounds to 0.01 s
     assert reported >= 0.9 * wall - 0.01  # and it is the bake's time, not a part of it
     assert sum(r.seconds for r in per_object) <= wall + 0.01  # each object's stages: its own work only
+
+
+# --- memory estimates (issue #24): the layout the cache cannot keep, the domain a bake writes ----
+
+
+def test_the_uv_area_of_faces_is_that_of_their_triangles(installed):
+    memory, images, read = (installed(n) for n in ("addon.targets.memory", "addon.blender.images", "addon.blender.scene"))
+    obj = scenes.uv_sphere(segments=48, rings=24)
+    mesh = obj.data
+    uv = images.corner_uvs(mesh, mesh.uv_layers.active.name)
+    corners, _ = images.triangles(mesh)
+    by_triangles = memory.triangle_texels(uv[corners], 1, 1).sum()
+    assert memory.face_uv_area(uv, read.face_start_array(mesh)) == pytest.approx(by_triangles, rel=1e-12)
+    assert 0.9 < by_triangles <= 1.0  # the sphere's unwrap nearly fills the UV square
+    assert memory.covered_texels(uv[corners], 64, 32) == int(by_triangles * 64 * 32)
+    assert memory.covered_texels(np.concatenate([uv[corners]] * 3), 64, 32) == 64 * 32  # overlaps: at most the image
+
+
+def test_a_layout_is_counted_only_where_the_raster_cache_can_keep_it(installed):
+    memory, cache = installed("addon.targets.memory"), installed("addon.shading.raster_cache")
+    per_texel, bound = cache.LAYOUT_TEXEL_BYTES, cache.MAX_BYTES
+    small, large = bound // per_texel // 4, bound // per_texel + 1
+    assert memory.layout_bytes([small]) == per_texel * small
+    assert memory.layout_bytes([large]) == 0  # never stored: no bake holds it
+    assert memory.layout_bytes([small] * 5) == bound  # evicted past the bound
+    both = memory.image_bake_bytes(4096 * 4096, [(True, False)], [None], [large])
+    assert both < memory.image_bake_bytes(4096 * 4096, [(True, False)], [None], [small])
+
+
+def test_a_colour_bake_is_estimated_for_the_domain_it_will_write(installed):
+    attribute, memory = installed("addon.targets.attribute"), installed("addon.targets.memory")
+    obj = scenes.uv_sphere()
+    options = attribute.AttributeOptions
+    assert attribute.surely_one_per_vertex(obj, options(model="GOURAUD"))
+    assert attribute.surely_one_per_vertex(obj, options(model="PHONG"))
+    assert not attribute.surely_one_per_vertex(obj, options(model="FLAT"))
+    assert not attribute.surely_one_per_vertex(obj, options(model="GOURAUD", respect_sharp=True))
+    assert not attribute.surely_one_per_vertex(obj, options(model="GOURAUD", normal_source="MESH"))
+    obj.data.materials.append(scenes.material("One"))
+    assert attribute.surely_one_per_vertex(obj, options(model="GOURAUD"))
+    img = scenes.image("Checker", scenes.pattern(8, 8), kind="GENERATED")
+    textured = scenes.textured_material("Textured", img)
+    obj.data.materials[0] = textured
+    assert not attribute.surely_one_per_vertex(obj, options(model="GOURAUD"))
+    obj.data.materials[0] = bpy.data.materials["One"]
+    obj.data.materials.append(scenes.material("Two"))
+    assert not attribute.surely_one_per_vertex(obj, options(model="GOURAUD"))
+    mesh = [(1_000_000, 4_000_000)]
+    assert memory.attribute_bake_bytes(mesh, per_vertex=True) < memory.attribute_bake_bytes(mesh)
+    assert memory.attribute_bake_bytes(mesh, 3) > memory.attribute_bake_bytes(mesh)  # split terms hold more colours
