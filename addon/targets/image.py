@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -263,17 +264,19 @@ def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> 
         notes = group.notes
         offsets = [udim_tiles.tile_offset(n) for n in group.tiles]
         # Per tile, one coverage mask and per image an RGBA buffer: the images of a pass share the coverage.
-        buffers = [([np.zeros((width * height, 4), np.float32) for _ in group.images], np.zeros(width * height, bool))
+        buffers = [([np.empty((width * height, 4), np.float32) for _ in group.images], np.empty(width * height, bool))
                    for _ in offsets]
+        ready = parallel.background(_zero, [a for rgbas, filled in buffers for a in (*rgbas, filled)])
         degenerate = overlapped = 0
         fallback = None
         for obj in group.members:
             texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets,
-                                         [image.output for image in group.images])
+                                         [image.output for image in group.images], ready)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
             fallback = add_fallback(fallback, counts.fallback)
             done += 1
+        ready()
         covered, grown = 0, 0
         baked: list[dict[int, np.ndarray]] = [{} for _ in group.images]
         for number, (rgbas, filled) in zip(group.tiles, buffers, strict=True):
@@ -422,9 +425,20 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, block: np.ndarray) -> None
     rgba.view(TEXEL).reshape(-1)[texel] = block.view(TEXEL).reshape(-1)
 
 
+def _zero(arrays: list[np.ndarray]) -> None:
+    """Fill the image buffers with zeros (no texel, alpha 0). Fresh memory is faulted in page
+    by page on its first write: 150–220 ms for a 256 MB buffer here (4 KB pages; with huge
+    pages, their compaction took 490), so a 4096² bake's first stores paid for it. The fill
+    runs on the pool while the calling thread reads the mesh and sets its model up, which
+    keep one core busy only; its stores wait for it (``ready``)."""
+    for array in arrays:
+        array.fill(0)
+
+
 def shade_object_texels(
     obj, inputs: Inputs, options: ImageOptions, buffers, size: tuple[int, int], clock: Stopwatch,
     notes: list[str] | None = None, offsets=((0, 0),), outputs: list[Output] | None = None,
+    ready: Callable[[], object] = lambda: None,
 ) -> Steps:
     """Shade every texel that ``obj``'s UV triangles cover, into each (rgbas, filled) of
     ``buffers``: the tile at the matching (u, v) of ``offsets``, rasterised from the UVs
@@ -447,14 +461,15 @@ def shade_object_texels(
     degenerate = overlapped = 0
     for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
         tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
-        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs), index, len(buffers))
+        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs, ready), index,
+                                    len(buffers))
         degenerate = counted[0]  # the same triangles in every tile
         overlapped += counted[1]
     return TexelCounts(degenerate, overlapped, shader.fallback)
 
 
 def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, filled, clock: Stopwatch,
-               outputs: list[Output]) -> Steps:
+               outputs: list[Output], ready: Callable[[], object] = lambda: None) -> Steps:
     """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile) per output
     (``rgbas``, one buffer each; ``filled``, their coverage), yielding the fraction done;
     returns (degenerate UV triangles, texels written more than once).
@@ -485,6 +500,7 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
             shaded.append((chunk, [opaque_rgba(output.rgb(values)) for output in outputs]))
         return shaded, rastered - start, time.perf_counter() - rastered
 
+    ready()  # the buffers zeroed (on the pool since the group began)
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
     writes, covered_before, done = 0, int(np.count_nonzero(filled)), 0
     # The layout is kept for the cache only when it will fit there: judged beforehand from the
