@@ -16,7 +16,8 @@ Parts (each one thread, CPU seconds of this process, and wall seconds):
 - ``flat``, ``gouraud_image``, ``phong``, ``fast_phong``: each model's "model set-up"
   (its ``Shader``, told each triangle's texels as the image target tells it where the core
   has ``Surface.samples_per_triangle``) and "shading" (the shader over every chunk of the
-  sphere's raster, rasterised once beforehand, outside the timing);
+  sphere's raster, rasterised once beforehand, outside the timing); ``fast_phong_taylor``:
+  fast Phong not told the texels, so the polynomials on every triangle (as before #24);
 - ``store``: the image target's storing of 1024² texels (``opaque_rgba``, the scatter into
   the RGBA buffer and the coverage mask) from the Phong colours.
 
@@ -50,7 +51,7 @@ from sphere import grid_arrays, sphere_arrays  # noqa: E402  (bench/ is on the p
 
 BEFORE = "6c7f14e"  # main before issue 24's speed work (the equation as one accumulator)
 SEGMENTS, RINGS, SIZE, GRID = 384, 256, 1024, 1001
-PARTS = ("normals", "gouraud", "flat", "gouraud_image", "phong", "fast_phong", "store")
+PARTS = ("normals", "gouraud", "flat", "gouraud_image", "phong", "fast_phong", "fast_phong_taylor", "store")
 SUN = (0.5, 0.3, 0.0)  # scene.py's sun rotation (XYZ Euler), and its camera
 CAMERA = (0.0, -4.0, 3.0)
 
@@ -139,10 +140,10 @@ def parts_of(core: Core, chunks, sphere, grid, sphere_uv) -> dict:
         out, wall, cpu = timed(lambda: models.gouraud_at_vertices(grid_surface).colors)
         return out, {"shading": (wall, cpu)}
 
-    def image(model_id):
+    def image(model_id, hint=True):
         surface = sphere
         fields = getattr(type(sphere), "__dataclass_fields__", {})
-        if "samples_per_triangle" in fields:  # what the image target tells the shaders since issue 24
+        if hint and "samples_per_triangle" in fields:  # what the image target tells the shaders since issue 24
             uv = sphere_uv
             edges = uv[:, 1:] - uv[:, :1]
             texels = 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * SIZE * SIZE
@@ -177,7 +178,8 @@ def parts_of(core: Core, chunks, sphere, grid, sphere_uv) -> dict:
         return rgba, {"store texels": (time.perf_counter() - wall, time.process_time() - cpu)}
 
     return {"normals": normals, "gouraud": gouraud, "flat": image("FLAT"), "gouraud_image": image("GOURAUD"),
-            "phong": image("PHONG"), "fast_phong": image("FAST_PHONG"), "store": store}
+            "phong": image("PHONG"), "fast_phong": image("FAST_PHONG"),
+            "fast_phong_taylor": image("FAST_PHONG", hint=False), "store": store}
 
 
 def _store_function(core: Core):
@@ -197,7 +199,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--old", default=BEFORE)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--parts", nargs="*", default=list(PARTS), choices=PARTS)
+    parser.add_argument("--size", type=int, default=1024, help="the image parts' size")
     args = parser.parse_args(argv)
+    global SIZE
+    SIZE = args.size
     cores = {"old": Core(load_core(args.old)), "new": Core(load_core(None))}
     built = {}
     for label, core in cores.items():
@@ -208,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         built[label] = parts_of(core, chunks, sphere, core.grid(), uvs[triangles])
     results = {label: {part: {} for part in args.parts} for label in cores}
     outputs = {}
-    print(f"shading_ab: old {args.old}, new this checkout; load {load():.2f}", flush=True)
+    print(f"shading_ab: old {args.old}, new this checkout, images {SIZE}²; load {load():.2f}", flush=True)
     for part in args.parts:
         with cores["new"].mods["parallel"].using(1), cores["old"].mods["parallel"].using(1):
             for label in cores:  # warm-up, and the outputs compared
