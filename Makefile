@@ -46,7 +46,7 @@ validator: $(VALIDATOR)
 
 $(VALIDATOR): tools/node/package.json tools/node/package-lock.json
 	@echo "== npm ci in tools/node (glTF-Validator)"
-	@command -v npm >/dev/null || { echo "make validator: npm is not installed (Debian: apt-get install nodejs npm)" >&2; exit 1; }
+	@tools/setup_venv.sh --npm
 	@cd tools/node && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
