@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -113,8 +114,12 @@ class ImageResult(Timed):
     stages: dict[str, float]
     tiles: tuple[int, ...] = ()  # UDIM: the tiles baked
     kept_tiles: tuple[int, ...] = ()  # UDIM: the image's other tiles, left as they were
-    fallback: tuple[int, int] | None = None  # FAST_PHONG: (triangles shaded by exact Phong, triangles)
+    fallback: tuple[int, int, int] | None = None  # FAST_PHONG: models.Shader.fallback's counts
     output: str = ""  # the label of the bake's output it holds ("" for the bake, "Diffuse" for a split term)
+    # Wall seconds of the whole bake this image is part of, planning to the last file saved:
+    # what the user waited for (the same for every image of one bake; the groups' ``stages``
+    # hold only each group's own work and add up to less).
+    bake_seconds: float = 0.0
 
 
 def image_groups(objects: list, options: ImageOptions, base: str | None = None) -> list[tuple[str, list]]:
@@ -190,6 +195,7 @@ class PlannedGroup:
     images: list[PlannedImage]
     tiles: np.ndarray
     notes: list[str]
+    uv_areas: list[float] = field(default_factory=list)  # each member's UV area (for the memory estimate)
 
 
 @dataclass
@@ -204,7 +210,7 @@ class ShadedGroup:
     overlapped: int
     clock: Stopwatch
     notes: tuple[str, ...]
-    fallback: tuple[int, int] | None
+    fallback: tuple[int, int, int] | None
 
 
 def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
@@ -231,7 +237,9 @@ def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
             check_not_instances(obj, inputs.depsgraph, mesh)
             uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting, options.outputs)
-            reach.append(_uv_tiles(mesh, uv_map, obj.name, tiled, group.notes))
+            uv = images.corner_uvs(mesh, uv_map)
+            reach.append(_uv_tiles(mesh, uv, obj.name, tiled, group.notes))
+            group.uv_areas.append(memory.face_uv_area(uv, read.face_start_array(mesh)))
         if tiled:
             group.tiles = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
         for image in group.images:
@@ -256,17 +264,19 @@ def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> 
         notes = group.notes
         offsets = [udim_tiles.tile_offset(n) for n in group.tiles]
         # Per tile, one coverage mask and per image an RGBA buffer: the images of a pass share the coverage.
-        buffers = [([np.zeros((width * height, 4), np.float32) for _ in group.images], np.zeros(width * height, bool))
+        buffers = [([np.empty((width * height, 4), np.float32) for _ in group.images], np.empty(width * height, bool))
                    for _ in offsets]
+        ready = parallel.background(_zero, [a for rgbas, filled in buffers for a in (*rgbas, filled)])
         degenerate = overlapped = 0
         fallback = None
         for obj in group.members:
             texels = shade_object_texels(obj, inputs, options, buffers, (width, height), clock, notes, offsets,
-                                         [image.output for image in group.images])
+                                         [image.output for image in group.images], ready)
             counts = yield from scaled(texels, done, total)
             degenerate, overlapped = degenerate + counts.degenerate, overlapped + counts.overlapped
             fallback = add_fallback(fallback, counts.fallback)
             done += 1
+        ready()
         covered, grown = 0, 0
         baked: list[dict[int, np.ndarray]] = [{} for _ in group.images]
         for number, (rgbas, filled) in zip(group.tiles, buffers, strict=True):
@@ -295,10 +305,12 @@ def shade(inputs: Inputs, options: ImageOptions, groups: list[PlannedGroup]) -> 
     return shaded
 
 
-def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult]:
-    """Write every image (and its files): all of them, or on a failure none."""
+def commit(shaded: list[ShadedGroup], options: ImageOptions, started: float | None = None) -> list[ImageResult]:
+    """Write every image (and its files): all of them, or on a failure none. ``started``: the
+    bake's ``perf_counter()`` at its start, for the wall time its results report."""
     written = [(group, image, baked) for group in shaded for image, baked in zip(group.planned.images, group.baked,
                                                                                   strict=True)]
+    writing = time.perf_counter()
     for _, image, baked in written:
         if image.tiled:
             image.plan = image.plan.with_tiles(baked)
@@ -310,8 +322,14 @@ def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult
     except BaseException:
         rollback()
         raise
+    # Every image was written in one call: each group is charged its images' share (they
+    # have the same size), not the other groups' shading since its own ended.
+    writing = time.perf_counter() - writing
+    for group in shaded:
+        group.clock.add("write image", writing * len(group.planned.images) / len(written))
     results = []
     for group, image, baked in written:
+        group.clock.resume()
         datablock, saved, created = tiled_results.pop(0) if image.tiled else plain_results.pop(0)
         if options.preview_material and image is group.planned.images[0]:  # the preview shows the first output
             for obj in group.planned.members:
@@ -329,6 +347,8 @@ def commit(shaded: list[ShadedGroup], options: ImageOptions) -> list[ImageResult
             tuple(sorted(baked)) if is_tiled else (), image.plan.kept if is_tiled else (), fallback=group.fallback,
             output=image.output.label,
         ))
+    if started is not None:  # every image of the bake reports the bake's one wall time, taken at its end
+        results = [replace(r, bake_seconds=time.perf_counter() - started) for r in results]
     return results
 
 
@@ -346,18 +366,22 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     already; each tile its objects' UVs reach is baked from the UVs shifted by the tile's
     offset (``shading.udim``), with its own margin, and written by ``blender.udim``.
     """
+    started = time.perf_counter()
     width, height = options.size
     groups = plan(inputs, options)
     entries = [(i.plan.float_buffer, i.plan.exists) for g in groups for i in g.images for _ in g.tiles]
+    # One raster layout per object and tile (the images of one pass share it), covering at most its UV area.
+    covered = [int(min(area, 1.0) * width * height) for g in groups for area in g.uv_areas for _ in g.tiles]
     memory.check(
-        memory.image_bake_bytes(width * height, entries, [i.file for g in groups for i in g.images for _ in g.tiles]),
+        memory.image_bake_bytes(width * height, entries, [i.file for g in groups for i in g.images for _ in g.tiles],
+                                covered),
         f"A {width}×{height} bake of "
         f"{plural(len(entries), 'image' if not any(i.tiled for g in groups for i in g.images) else 'image tile')}",
         "lower the resolution",
     )
     memory.check_rays(inputs, options)
     shaded = yield from shade(inputs, options, groups)
-    return commit(shaded, options)
+    return commit(shaded, options, started)
 
 
 def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
@@ -369,10 +393,9 @@ def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
     return share, max(cost[1] for cost, _ in costs)
 
 
-def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
+def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
     """The UDIM tiles the mesh's UV triangles may cover (a UDIM bake), or a note when an
-    ordinary image bake would lose UVs outside 0–1."""
-    uv = images.corner_uvs(mesh, uv_map)
+    ordinary image bake would lose UVs outside 0–1 (``uv``: its corners' UVs)."""
     if not tiled:
         if len(uv) and (uv.min() < 0.0 or uv.max() > 1.0):
             notes.append(f"'{name}': UVs reach outside 0–1, which an ordinary image does not hold: turn on UDIM to bake "
@@ -390,7 +413,7 @@ def _uv_tiles(mesh, uv_map: str, name: str, tiled: bool, notes: list[str]) -> np
 class TexelCounts:
     degenerate: int  # UV triangles with no area, skipped
     overlapped: int  # texels covered by more than one triangle (the last one shaded wins)
-    fallback: tuple[int, int] | None = None  # the shader's (triangles shaded exactly, triangles)
+    fallback: tuple[int, int, int] | None = None  # the shader's (models.Shader.fallback)
 
 
 TEXEL = np.dtype((np.void, 16))  # one float32 RGBA texel as a single 16-byte record
@@ -403,9 +426,20 @@ def store_texels(rgba: np.ndarray, texel: np.ndarray, block: np.ndarray) -> None
     rgba.view(TEXEL).reshape(-1)[texel] = block.view(TEXEL).reshape(-1)
 
 
+def _zero(arrays: list[np.ndarray]) -> None:
+    """Fill the image buffers with zeros (no texel, alpha 0). Fresh memory is faulted in page
+    by page on its first write: 150–220 ms for a 256 MB buffer here (4 KB pages; with huge
+    pages, their compaction took 490), so a 4096² bake's first stores paid for it. The fill
+    runs on the pool while the calling thread reads the mesh and sets its model up, which
+    keep one core busy only; its stores wait for it (``ready``)."""
+    for array in arrays:
+        array.fill(0)
+
+
 def shade_object_texels(
     obj, inputs: Inputs, options: ImageOptions, buffers, size: tuple[int, int], clock: Stopwatch,
     notes: list[str] | None = None, offsets=((0, 0),), outputs: list[Output] | None = None,
+    ready: Callable[[], object] = lambda: None,
 ) -> Steps:
     """Shade every texel that ``obj``'s UV triangles cover, into each (rgbas, filled) of
     ``buffers``: the tile at the matching (u, v) of ``offsets``, rasterised from the UVs
@@ -420,20 +454,23 @@ def shade_object_texels(
         notes.extend(prepared.notes)
     uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map, obj.name))
     clock.lap("read arrays")
-    shader = model.shader(prepared.surface)
-    clock.lap("model set-up")
     triangle_uv = uv[prepared.surface.triangles]
+    # The texels each triangle will cover, about: its UV area times the image's (fast Phong
+    # shades the small ones by exact Phong, which costs less there).
+    shader = model.shader(replace(prepared.surface, samples_per_triangle=memory.triangle_texels(triangle_uv, *size)))
+    clock.lap("model set-up")
     degenerate = overlapped = 0
     for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
         tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
-        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs), index, len(buffers))
+        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs, ready), index,
+                                    len(buffers))
         degenerate = counted[0]  # the same triangles in every tile
         overlapped += counted[1]
     return TexelCounts(degenerate, overlapped, shader.fallback)
 
 
 def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, filled, clock: Stopwatch,
-               outputs: list[Output]) -> Steps:
+               outputs: list[Output], ready: Callable[[], object] = lambda: None) -> Steps:
     """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile) per output
     (``rgbas``, one buffer each; ``filled``, their coverage), yielding the fraction done;
     returns (degenerate UV triangles, texels written more than once).
@@ -464,9 +501,15 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
             shaded.append((chunk, [opaque_rgba(output.rgb(values)) for output in outputs]))
         return shaded, rastered - start, time.perf_counter() - rastered
 
+    ready()  # the buffers zeroed (on the pool since the group began)
     # Texels written more than once (overlapping UVs): the writes beyond the texels covered.
     writes, covered_before, done = 0, int(np.count_nonzero(filled)), 0
-    kept, kept_bytes = ([] if layout is None else None), 0
+    # The layout is kept for the cache only when it will fit there: judged beforehand from the
+    # UV area, so that a layout too large (the bench sphere at 4096²: 670 MB) holds no chunk
+    # while the bake runs (they are freed and their memory reused), and judged again as it grows.
+    expected = raster_cache.LAYOUT_TEXEL_BYTES * memory.covered_texels(uv, *size)
+    kept = [] if layout is None and expected <= raster_cache.MAX_BYTES else None
+    kept_bytes = 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):
         clock.split(("raster", raster_s), ("shading", shading_s))
         for k, (chunk, opaque_blocks) in enumerate(shaded):  # stored in order: the last triangle shaded wins, as on one thread
@@ -514,7 +557,7 @@ def reports(results: list[ImageResult], options: ImageOptions) -> list[Report]:
         for r in results
         if r.tiles
     ]
-    seconds = sum(r.seconds for r in first)
+    seconds = results[0].bake_seconds or sum(r.seconds for r in first)  # the bake's wall time, or (none) its stages
     covered = sum(r.covered for r in first)
     saved = [r.filepath for r in results if r.filepath]
     first = results[0]
