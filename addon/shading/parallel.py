@@ -10,6 +10,10 @@ The setting is held for the duration of a bake by :func:`using` (a plain setting
 per thread: bakes run one at a time on Blender's main thread); a chunk that itself asks
 for chunks (a worker calling :func:`map_chunks`) runs them inline, so a pool never waits on
 itself.
+
+A caller that stops waiting (a stopped or failed bake) gives up the chunks not yet started,
+and long chunks end early at their next :func:`checkpoint`, so a stop does not wait for
+minutes of ambient occlusion under way on the workers.
 """
 
 from __future__ import annotations
@@ -53,8 +57,30 @@ def using(threads: int) -> Iterator[None]:
         _setting["threads"] = before
 
 
+class Cancelled(Exception):
+    """Raised by :func:`checkpoint` in a chunk whose caller has stopped waiting for it."""
+
+
 def _mark_worker() -> None:
     _inside.active = True
+
+
+def _run(given_up: threading.Event, work: Callable[[T], R], item: T) -> R:
+    """``work(item)`` on a worker, with ``given_up`` as the chunk's own stop (checkpoint)."""
+    _inside.given_up = given_up
+    try:
+        return work(item)
+    finally:
+        _inside.given_up = None
+
+
+def checkpoint() -> None:
+    """Where a long chunk can stop: raises :class:`Cancelled` when the :func:`ordered`
+    pass the running chunk belongs to was given up. Inline work (one thread, the main
+    thread) never raises here: it is stopped by the signal itself."""
+    given_up = getattr(_inside, "given_up", None)
+    if given_up is not None and given_up.is_set():
+        raise Cancelled
 
 
 def _executor(workers: int) -> ThreadPoolExecutor:
@@ -120,15 +146,17 @@ def ordered(work: Callable[[T], R], items: Iterable[T], ahead: int | None = None
     pool = _executor(workers)
     limit = max(ahead or 2 * workers, 1)
     pending: deque[Future] = deque()
+    given_up = threading.Event()
     source = iter(items)
     try:
         for item in source:
-            pending.append(pool.submit(work, item))
+            pending.append(pool.submit(_run, given_up, work, item))
             if len(pending) >= limit:
                 yield pending.popleft().result()
         while pending:
             yield pending.popleft().result()
     finally:
+        given_up.set()  # chunks under way end at their next checkpoint
         for future in pending:
             future.cancel()
         for future in pending:

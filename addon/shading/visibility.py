@@ -56,6 +56,7 @@ class Occlusion:
         used = [k for k in range(axes) if len(facing[k])] if len(near) else []
 
         def cast(k: int) -> np.ndarray:  # one pair of opposite directions, on a thread of its own
+            parallel.checkpoint()  # hundreds of directions can take minutes: a stopped bake stops here
             backward = cosines[k + axes, facing[k]] > 0.0
             return self.family(k, toward[k], near).blocked(positions[facing[k]], epsilon, backward)
 

@@ -257,8 +257,11 @@ def test_a_timeout_stops_a_file_in_order_and_kills_a_hung_one(start, blend, tmp_
     later. Both fail with the reason; the batch ends with its summary."""
     paths = copies(blend, "b.blend")
     before = blend.read_bytes()
+    # Phong with 256 occlusion rays per texel at 1024²: minutes of work, so neither worker can finish in 3 s
+    # (a plain 4096² bake took 2.9 s on a quiet machine and this test failed)
     process, tmpdir = start("batch", "--jobs", "2", "--timeout", "3", "bake", "--target", "image", "--resolution",
-                            "4096", "--margin", "0", "--save", *map(str, paths))
+                            "1024", "--margin", "0", "--model", "phong", "--ambient-occlusion", "--ao-samples", "256", "--save",
+                            *map(str, paths))
     if not wait_for(lambda: len(list(tmpdir.glob(INSTALLED))) == 2, process):
         pytest.fail("the workers did not start: " + "".join(process.communicate()))
     hung = next(pid for pid in children(process.pid) if "b.blend" in Path(f"/proc/{pid}/cmdline").read_text())

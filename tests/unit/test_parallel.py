@@ -2,6 +2,7 @@
 one thread and on several, and the rasterisation cache serves exactly what it stored."""
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -176,6 +177,35 @@ def test_closing_ordered_early_leaves_no_work_running():
         results.close()  # an Esc: what had not started is cancelled, what had is waited for
     assert sorted(finished) == sorted(started)
     assert len(started) <= 6
+
+
+def test_closing_ordered_early_stops_long_chunks_at_their_next_checkpoint():
+    """A stopped AO bake waited for each chunk under way (a 3 s --timeout became a SIGKILL
+    after the 10 s grace): a chunk that passes checkpoints ends at the first one after
+    the caller gives up, and a chunk of a pass nobody gave up never raises."""
+    steps, running = [], threading.Event()
+
+    def long_chunk(k):
+        if k == 0:
+            return k
+        running.set()
+        for step in range(10_000):
+            parallel.checkpoint()
+            steps.append(step)
+            time.sleep(0.001)
+        return k
+
+    with parallel.using(2):
+        results = parallel.ordered(long_chunk, range(4), ahead=2)
+        assert next(results) == 0
+        assert running.wait(5)
+        began = time.monotonic()
+        results.close()
+        assert time.monotonic() - began < 2.0  # 10,000 steps of 1 ms each had it run to the end
+    assert len(steps) < 2000
+    with parallel.using(2):
+        assert list(parallel.ordered(lambda k: parallel.checkpoint() or k, range(8))) == list(range(8))
+    parallel.checkpoint()  # the main thread: never raises
 
 
 def test_a_worker_asking_for_chunks_runs_them_inline():
