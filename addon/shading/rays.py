@@ -281,33 +281,75 @@ def sort_order(key: IntArray) -> IntArray:
     return low[np.argsort((key[low] >> 16).astype(np.uint16), kind="stable")]
 
 
+# Candidate pairs are tested GROUP at a time: the dozen arrays a group's tests make then stay
+# in the 1 MiB L2 cache (a band's ~10 pairs a sample at once spilled to memory: 2× the time).
+GROUP = 1 << 15
+
+
 @dataclass(frozen=True, eq=False)
 class Candidates:
-    """The (triangle, sample) pairs a family tests: ``triangle`` (P,) indices into the
-    boxes' triangles, ``slot`` (P,) the sample's place in ``order`` (the samples sorted by
-    cell, so that runs of pairs read consecutive samples)."""
+    """The (triangle, sample) pairs a family tests, as runs: run ``i`` pairs triangle
+    ``triangle[i]`` (an index into the boxes) with the samples in places ``first[i]`` …
+    ``first[i] + count[i] − 1`` of ``order`` (the samples sorted by cell, so that a run reads
+    consecutive samples)."""
 
     triangle: IntArray
-    slot: IntArray
+    first: IntArray
+    count: IntArray
     order: IntArray
 
+    def __len__(self) -> int:
+        return int(self.count.sum())
 
-def candidates(sx: FloatArray, sy: FloatArray, boxes: Boxes) -> Candidates:
+    def groups(self, size: int | None = None):
+        """The pairs, ``size`` (GROUP) or so at a time (whole runs): ``(triangle, slot)`` per
+        pair, ``slot`` the sample's place in ``order``."""
+        size = GROUP if size is None else size
+        if not len(self.count):
+            return
+        ends = np.cumsum(self.count)
+        cuts = np.searchsorted(ends, np.arange(size, int(ends[-1]), size), side="left") + 1
+        bounds = np.unique(np.concatenate([[0], cuts[cuts < len(ends)], [len(ends)]]))
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            count = self.count[a:b]
+            yield np.repeat(self.triangle[a:b], count), runs(self.first[a:b], count)
+
+
+def typical_side(boxes: Boxes, within: IntArray | None = None) -> float:
+    """:attr:`Boxes.median` of the boxes ``within`` selects (all of them by default), without
+    picking them out."""
+    if within is None:
+        return boxes.median
+    if not len(within):
+        return 0.0
+    some = within[:: max(len(within) // 4096, 1)]
+    low, high = boxes.low[:, some], boxes.high[:, some]
+    return float(np.median(np.maximum(high[0] - low[0], high[1] - low[1])))
+
+
+def candidates(sx: FloatArray, sy: FloatArray, boxes: Boxes, window: np.ndarray | None = None) -> Candidates:
     """The (triangle, sample) pairs whose projected box holds the sample's projected point
-    (``sx``, ``sy``). The samples are sorted into a grid of cells about a third of a typical
-    box wide (at most four a sample), and each box becomes one run of samples per row of
-    cells it covers: a superset of the pairs, a cell's width wider at most."""
+    (``sx``, ``sy``), among the boxes ``window`` (a mask) keeps, all by default. The samples
+    are sorted into a grid of cells about a third of a typical box wide (at most four a
+    sample), and each box becomes one run of samples per row of cells it covers: a superset
+    of the pairs, a cell's width wider at most."""
     n = len(sx)
     empty = np.zeros(0, np.int64)
     if not n or not len(boxes.triangle):
-        return Candidates(empty, empty, empty)
+        return Candidates(empty, empty, empty, empty)
     x0, x1, y0, y1 = sx.min(), sx.max(), sy.min(), sy.max()
     low, high = boxes.low, boxes.high
-    picked = np.flatnonzero((high[0] >= x0) & (low[0] <= x1) & (high[1] >= y0) & (low[1] <= y1))
+    inside = (high[0] >= x0) & (low[0] <= x1) & (high[1] >= y0) & (low[1] <= y1)
+    within = None
+    if window is not None:
+        within = np.flatnonzero(window)
+        inside &= window
+    picked = np.flatnonzero(inside)
     if not len(picked):
-        return Candidates(empty, empty, empty)
+        return Candidates(empty, empty, empty, empty)
     width, height = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
-    cell = max(boxes.median / CELL, np.sqrt(width * height / (4.0 * n)), max(width, height) / 8192.0)
+    side = typical_side(boxes, within)
+    cell = max(side / CELL, np.sqrt(width * height / (4.0 * n)), max(width, height) / 8192.0)
     columns, rows = int(width / cell) + 1, int(height / cell) + 1
     inverse = 1.0 / cell
     key = np.minimum(((sy - y0) * inverse).astype(np.int64), rows - 1) * columns
@@ -330,8 +372,7 @@ def candidates(sx: FloatArray, sy: FloatArray, boxes: Boxes) -> Candidates:
     first = starts[cells + c0[entry]]
     count = starts[cells + c1[entry] + 1] - first
     full = np.flatnonzero(count)
-    entry, first, count = entry[full], first[full], count[full]
-    return Candidates(np.repeat(picked[entry], count), runs(first, count), order)
+    return Candidates(picked[entry[full]], first[full], count[full], order)
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,34 +434,41 @@ class Parallel:
             window = (high > local[2].min() + epsilon) & (low < local[2].max() + self.t_max)
         else:
             window = (high > local[2].min() - self.t_max) & (low < local[2].max() + self.t_max)
-        boxes, plane = self._boxes, self._plane
-        if not window.all():
-            boxes, plane = boxes.pick(window), plane[:, window]
-        pairs = candidates(local[0], local[1], boxes)
+        pairs = candidates(local[0], local[1], self._boxes, None if window.all() else window)
         if not len(pairs.triangle):
             return out
         x, y, z = np.take(local, pairs.order, axis=1)  # sorted by cell: runs of pairs read in order
-        triangle, slot = pairs.triangle, pairs.slot
+        behind = None if backward is None else backward[pairs.order]
+        for triangle, slot in pairs.groups():
+            self._test(triangle, slot, x, y, z, behind, epsilon, pairs.order, origins, out)
+        return out
+
+    def _test(self, triangle: IntArray, slot: IntArray, x: FloatArray, y: FloatArray, z: FloatArray,
+              behind: np.ndarray | None, epsilon: float, order: IntArray, origins: FloatArray, out: np.ndarray) -> None:
+        """Test the pairs of ``triangle`` (into the boxes) and the sample in ``slot`` of
+        ``order`` (``x``, ``y``, ``z``: the samples in that order; ``behind``: theirs cast along
+        −d); set ``out`` where a pair meets."""
+        plane = self._plane
         px, py = np.take(x, slot), np.take(y, slot)
         t = np.take(plane[2], triangle)
         t -= np.take(plane[0], triangle) * px
         t -= np.take(plane[1], triangle) * py
         t -= np.take(z, slot)
-        if backward is None:
+        if behind is None:
             meets = np.flatnonzero((t > epsilon) & (t < self.t_max))
         else:
-            behind = np.take(backward[pairs.order], slot)
-            meets = np.flatnonzero(np.where(behind, (t < -epsilon) & (t > -self.t_max), (t > epsilon) & (t < self.t_max)))
+            back = np.take(behind, slot)
+            meets = np.flatnonzero(np.where(back, (t < -epsilon) & (t > -self.t_max), (t > epsilon) & (t < self.t_max)))
+        if not len(meets):
+            return
         # The projection along d is exact: the ray meets the triangle where its point lies in
         # the triangle's projection.
-        sample = pairs.order[slot[meets]]
+        sample = order[slot[meets]]
 
         def point(pick):
             return origins[sample[pick]].T + t[meets[pick]] * self.direction[:, None]
 
-        hit = hits(self.occluders, boxes, triangle[meets], px[meets], py[meets], point)
-        out[sample[hit]] = True
-        return out
+        out[sample[hits(self.occluders, self._boxes, triangle[meets], px[meets], py[meets], point)]] = True
 
 
 # The six faces of a cube about a point light: rows u, v, a (a the face's axis).
@@ -560,19 +608,21 @@ class Converging:
         if not len(pairs.triangle):
             return out
         sorted_q = np.take(q, pairs.order, axis=1)  # runs of pairs read these in order
-        box, slot = pairs.triangle, pairs.slot
-        triangle = boxes.triangle[box]
-        toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
-        for k in (1, 2):
-            toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.take(self._offset, triangle) / toward
         reach = 1.0 - epsilon / distance[pairs.order]
-        meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
-        sample = pairs.order[slot[meets]]
+        for box, slot in pairs.groups():
+            triangle = boxes.triangle[box]
+            toward = np.take(normals[0], triangle) * np.take(sorted_q[0], slot)
+            for k in (1, 2):
+                toward += np.take(normals[k], triangle) * np.take(sorted_q[k], slot)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = np.take(self._offset, triangle) / toward
+            meets = np.flatnonzero((s > 0.0) & (s < np.take(reach, slot)))
+            if not len(meets):
+                continue
+            sample = pairs.order[slot[meets]]
 
-        def point(pick):
-            return self.position[:, None] + s[meets[pick]] * q[:, sample[pick]]
+            def point(pick, s=s, meets=meets, sample=sample):
+                return self.position[:, None] + s[meets[pick]] * q[:, sample[pick]]
 
-        out[sample[hits(self.occluders, boxes, box[meets], px[sample], py[sample], point)]] = True
+            out[sample[hits(self.occluders, boxes, box[meets], px[sample], py[sample], point)]] = True
         return out
