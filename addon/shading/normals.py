@@ -78,8 +78,8 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     for size in (3, 4):
         faces = np.flatnonzero(sizes == size)
         if len(faces):
-            corners = mesh.corner_verts[mesh.face_starts[faces, None] + np.arange(size)]
-            doubled[:, faces], scale[faces] = _newell_closed_form(mesh.points, corners)
+            columns = mesh.corner_verts[mesh.face_starts[faces] + np.arange(size)[:, None]]
+            doubled[:, faces], scale[faces] = _newell_closed_form(mesh.points, columns)
     other = np.flatnonzero(sizes > 4)
     if len(other):
         doubled[:, other], scale[other] = _newell_ngons(mesh, other)
@@ -112,7 +112,7 @@ def has_zero_area_face(mesh: MeshArrays) -> bool:
         return not face_normals(mesh).valid.all()
     corners = mesh.corner_verts.reshape(mesh.face_count, size)
     return any(
-        not _lengths_and_valid(*_newell_closed_form(mesh.points, corners[part]))[1].all()
+        not _lengths_and_valid(*_newell_closed_form(mesh.points, np.ascontiguousarray(corners[part].T)))[1].all()
         for part in chunk_slices(mesh.face_count, FACE_CHUNK)
     )
 
@@ -127,14 +127,6 @@ def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tu
     return vectors, np.where(valid, 0.5 * length, 0.0)
 
 
-# A chunk of faces adds its normals into the window of vertex indices its corners span
-# (meshes number neighbouring vertices alike, so a window is a few times the chunk): its
-# sums stay in cache and the chunks' windows are added in order. A chunk whose window would
-# span more than this many of its corners (a mesh numbered at random) is summed over the
-# whole mesh instead, after the others, in order too.
-WINDOW_SPAN = 8
-
-
 def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> FaceNormals | FloatArray:
     """One pass over a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
     :data:`FACE_CHUNK` faces. Without ``weighting``: the face normals. With it (UNIFORM or
@@ -142,66 +134,67 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     normals added into its vertices while in cache and then dropped (no smooth model reads
     face normals).
 
-    One chunk at a time, on the calling thread: ``np.bincount`` holds the GIL, and on the
-    thread pool the chunks' small passes then wait on each other (1M-quad grid in a bake,
-    bpy 5.0.1, 2 cores: 152–170 ms on two threads against 107–127 ms on one). Only one
-    chunk's window is alive at once (fresh memory is not free: filling a new 64 MB array
-    took 12.1 ms here against 7.9 ms for one that exists).
+    One chunk at a time, on the calling thread: the scatter into the vertices holds the GIL,
+    and on the thread pool the chunks' small passes then wait on each other (1M-quad grid in
+    a bake, bpy 5.0.1, 2 cores: 152–170 ms on two threads against 107–127 ms on one).
     """
-    count, points, vertices = mesh.face_count, mesh.points, mesh.vertex_count
+    count, points = mesh.face_count, mesh.points
     corners = mesh.corner_verts.reshape(count, size)
     if weighting is None:
         vectors, areas = np.empty((3, count)), np.empty(count)
-    else:
-        sums = np.zeros((4 if weighting == "AREA" else 3, vertices))
-        scattered = []
-    for part in chunk_slices(count, FACE_CHUNK):
-        ring = corners[part]
-        columns = [np.ascontiguousarray(ring[:, k]) for k in range(size)]
-        unit, area = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
-        if weighting is None:
-            vectors[:, part], areas[part] = unit, area
-            continue
-        rows = [unit[k] * area for k in range(3)] + [area] if weighting == "AREA" else list(unit)
-        lo, hi = int(ring.min()), int(ring.max()) + 1
-        if hi - lo > WINDOW_SPAN * ring.size:
-            scattered.append((columns, rows))
-        else:
-            _add_corner_sums(sums[:, lo:hi], [c - lo for c in columns], rows)
-    if weighting is None:
+        for part in chunk_slices(count, FACE_CHUNK):
+            columns = np.ascontiguousarray(corners[part].T)
+            vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
         return FaceNormals(vectors, areas)
-    for columns, rows in scattered:  # chunks with no window, summed over the whole mesh, in order
+    area = weighting == "AREA"
+    sums = np.zeros((4 if area else 3, mesh.vertex_count))
+    for part in chunk_slices(count, FACE_CHUNK):
+        # (size, n): the vertex of each corner, a contiguous run per corner of the face.
+        columns = np.ascontiguousarray(corners[part].T)
+        # mode="clip" skips take's bounds handling (45 against 48 ms a pass at 1M quads): an
+        # index past the last vertex still raises, in np.add.at below.
+        doubled, scale = _newell_closed_form(points, columns, "clip")
+        length, valid = _lengths_and_valid(doubled, scale)
+        sign = -1.0 if mesh.mirrored else 1.0
+        if area:  # w_f·N_f = ½·doubled: no unit vector needed
+            doubled *= np.where(valid, 0.5 * sign, 0.0)
+            rows = [*doubled, np.where(valid, 0.5 * length, 0.0)]
+        else:  # dividing by infinity leaves degenerate faces with a zero normal, without masking
+            length[~valid] = np.inf
+            doubled /= sign * length
+            rows = doubled
         _add_corner_sums(sums, columns, rows)
     return sums
 
 
-def _add_corner_sums(sums: FloatArray, columns: list[IntArray], rows: list[FloatArray]) -> None:
-    """``sums[r] += Σ_k bincount(columns[k], rows[r])``: each face's ``w_f·N_f`` (and ``w_f``)
-    added into the vertex of each of its corners, one corner column at a time. The faces'
-    rows are the weights as they are, not spread over the corners first (a (rows, 4F) copy):
-    measured on the 1M-quad grid, 54 against 78 ns a face for the copy and one bincount of
-    all corners (2^15 faces a chunk, the machine shared)."""
-    for column in columns:
-        for total, row in zip(sums, rows, strict=True):
-            total += np.bincount(column, row, minlength=len(total))
+def _add_corner_sums(sums: FloatArray, columns: np.ndarray, rows) -> None:
+    """``sums[r][columns[k]] += rows[r]`` for every corner column ``k``: each face's ``w_f·N_f``
+    (and ``w_f``) added into the vertex of each of its corners, in face order. ``np.add.at``
+    adds in place where ``bincount`` returns a fresh array to add: measured on the 1M-quad
+    grid, 16–18 ms against 23–28 ms for a bincount per column into the window of vertices
+    the chunk spans. (Not one ``add.at`` of a (size, n) index against (n,) weights: numpy
+    1.26 broadcasts those wrongly, adding only the first column.)"""
+    for total, row in zip(sums, rows, strict=True):
+        for column in columns:
+            np.add.at(total, column, row)
 
 
-def _newell_closed_form(points: FloatArray, corners: np.ndarray | list[IntArray]) -> tuple[FloatArray, FloatArray]:
+def _newell_closed_form(points: FloatArray, columns: np.ndarray, mode: str = "raise") -> tuple[FloatArray, FloatArray]:
     """Newell's sum for triangles (``(v1−v0)×(v2−v0)``) or quads (``(v2−v0)×(v3−v1)``).
 
-    ``points`` is (3, V); ``corners`` (F, 3 or 4) vertex indices, or their columns as a list
-    of contiguous arrays. Returns the (3, F) doubled area vectors and the product of the
+    ``points`` is (3, V); ``columns`` (3 or 4, F) vertex indices, one row per corner of the
+    faces (``corners.T``). Returns the (3, F) doubled area vectors and the product of the
     two crossed vectors' lengths (the scale a degenerate face is judged against).
     """
-    corner = corners if isinstance(corners, list) else [np.ascontiguousarray(corners[:, k])
-                                                         for k in range(corners.shape[1])]
-    if len(corner) == 3:
-        origin = cm_gather(points, corner[0])
-        a = cm_gather(points, corner[1]) - origin
-        b = cm_gather(points, corner[2]) - origin
+    # One gather of every corner, (3, size, F) (8 against 16 ms at 1M quads for a gather per
+    # corner column, of columns copied out of the (F, size) corners).
+    corner = np.take(points, columns, axis=1, mode=mode)
+    if len(columns) == 3:
+        a = corner[:, 1] - corner[:, 0]
+        b = corner[:, 2] - corner[:, 0]
     else:
-        a = cm_gather(points, corner[2]) - cm_gather(points, corner[0])
-        b = cm_gather(points, corner[3]) - cm_gather(points, corner[1])
+        a = corner[:, 2] - corner[:, 0]
+        b = corner[:, 3] - corner[:, 1]
     return cm_cross(a, b), np.sqrt(cm_dot(a, a) * cm_dot(b, b))
 
 

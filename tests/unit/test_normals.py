@@ -258,7 +258,7 @@ def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, tri
     faces = face_normals(mesh)  # the fused pass without weights
     normals, fell_back = vertex_normals(mesh, weighting)  # the fused pass with them
     size = mesh.corner_count // mesh.face_count
-    closed = _newell_closed_form(mesh.points, mesh.corner_verts.reshape(-1, size))
+    closed = _newell_closed_form(mesh.points, mesh.corner_verts.reshape(-1, size).T)
     reference = FaceNormals(*_unit_and_area(*closed, mesh.mirrored))  # every face at once
     np.testing.assert_array_equal(faces.vectors, reference.vectors)
     np.testing.assert_array_equal(faces.areas, reference.areas)
@@ -267,14 +267,14 @@ def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, tri
     assert not fell_back.any()
 
 
-def test_the_fused_pass_takes_both_ways_and_they_agree(monkeypatch):
-    """A window as wide as the mesh is never taken with WINDOW_SPAN 0: every chunk is summed
-    over the whole mesh; the normals agree with the windowed ones to rounding."""
+def test_the_fused_pass_in_chunks_and_at_once_agree(monkeypatch):
+    """Many small chunks and one chunk of the whole mesh: the same normals, to rounding."""
     mesh = wavy_grid(200)
-    windowed = vertex_normals(mesh)[0]
-    monkeypatch.setattr(normals_module, "WINDOW_SPAN", 0)
-    scattered = vertex_normals(mesh)[0]
-    np.testing.assert_allclose(windowed, scattered, atol=1e-14)
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", 1000)
+    chunked = vertex_normals(mesh)[0]
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", mesh.face_count)
+    whole = vertex_normals(mesh)[0]
+    np.testing.assert_allclose(chunked, whole, atol=1e-14)
     # Degenerate faces and mirroring go through the fused pass as through face_normals.
     flat = mesh.positions * [1.0, 1.0, 0.0]
     upward, _ = vertex_normals(MeshArrays(flat, mesh.corner_verts, mesh.face_starts))
