@@ -148,23 +148,53 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
         return FaceNormals(vectors, areas)
     area = weighting == "AREA"
     sums = np.zeros((4 if area else 3, mesh.vertex_count))
+    sign = -1.0 if mesh.mirrored else 1.0
     for part in chunk_slices(count, FACE_CHUNK):
         # (size, n): the vertex of each corner, a contiguous run per corner of the face.
         columns = np.ascontiguousarray(corners[part].T)
         # mode="clip" skips take's bounds handling (45 against 48 ms a pass at 1M quads): an
         # index past the last vertex still raises, in np.add.at below.
-        doubled, scale = _newell_closed_form(points, columns, "clip")
-        length, valid = _lengths_and_valid(doubled, scale)
-        sign = -1.0 if mesh.mirrored else 1.0
+        doubled, length2, valid = _doubled_and_valid(np.take(points, columns, axis=1, mode="clip"))
         if area:  # w_f·N_f = ½·doubled: no unit vector needed
             doubled *= np.where(valid, 0.5 * sign, 0.0)
-            rows = [*doubled, np.where(valid, 0.5 * length, 0.0)]
+            np.sqrt(length2, out=length2)
+            length2 *= valid
+            length2 *= 0.5
+            rows = [*doubled, length2]
         else:  # dividing by infinity leaves degenerate faces with a zero normal, without masking
-            length[~valid] = np.inf
-            doubled /= sign * length
+            np.sqrt(length2, out=length2)
+            length2[~valid] = np.inf
+            if mesh.mirrored:
+                np.negative(length2, out=length2)
+            doubled /= length2
             rows = doubled
         _add_corner_sums(sums, columns, rows)
     return sums
+
+
+def _doubled_and_valid(corner: FloatArray) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """:func:`_newell_closed_form` and :func:`_lengths_and_valid` on the gathered corners
+    (3, size, n) of a chunk, with fewer temporaries: the crossed vectors are formed in place
+    in ``corner`` (scratch), and the test is made squared (``|N|² > s²·|a|²·|b|²``, the same
+    test but for rounding at its boundary), which spares two square roots. Returns the doubled
+    area vectors (3, n), their squared lengths and which faces have an area."""
+    if corner.shape[1] == 3:
+        a = np.subtract(corner[:, 1], corner[:, 0], out=corner[:, 1])
+        b = np.subtract(corner[:, 2], corner[:, 0], out=corner[:, 2])
+    else:
+        a = np.subtract(corner[:, 2], corner[:, 0], out=corner[:, 2])
+        b = np.subtract(corner[:, 3], corner[:, 1], out=corner[:, 3])
+    doubled = np.empty_like(a)
+    scratch = corner[:, 0, :]  # free once a and b are formed
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(a[i], b[j], out=doubled[k])
+        np.multiply(a[j], b[i], out=scratch[k])
+        doubled[k] -= scratch[k]
+    scale = np.einsum("ij,ij->j", a, a)
+    scale *= np.einsum("ij,ij->j", b, b)
+    scale *= DEGENERATE_SINE * DEGENERATE_SINE
+    length2 = np.einsum("ij,ij->j", doubled, doubled)
+    return doubled, length2, length2 > scale
 
 
 def _add_corner_sums(sums: FloatArray, columns: np.ndarray, rows) -> None:
