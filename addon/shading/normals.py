@@ -111,10 +111,13 @@ def has_zero_area_face(mesh: MeshArrays) -> bool:
     if size not in (3, 4):
         return not face_normals(mesh).valid.all()
     corners = mesh.corner_verts.reshape(mesh.face_count, size)
-    return any(
-        not _lengths_and_valid(*_newell_closed_form(mesh.points, np.ascontiguousarray(corners[part].T)))[1].all()
-        for part in chunk_slices(mesh.face_count, FACE_CHUNK)
-    )
+    for part in chunk_slices(mesh.face_count, FACE_CHUNK):
+        columns = np.ascontiguousarray(corners[part].T)
+        if columns.max() >= mesh.vertex_count:  # what take's bounds handling, skipped below, would catch
+            raise IndexError(f"a face corner names vertex {int(columns.max())} of {mesh.vertex_count}")
+        if not _doubled_and_valid(np.take(mesh.points, columns, axis=1, mode="clip"))[2].all():
+            return True
+    return False
 
 
 def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tuple[FloatArray, FloatArray]:
