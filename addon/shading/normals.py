@@ -150,7 +150,13 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
             vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
         return FaceNormals(vectors, areas)
     area = weighting == "AREA"
-    sums = np.zeros((4 if area else 3, mesh.vertex_count))
+    # Zeroed by writing, not np.zeros: calloc's fresh pages are mapped to the zero page, and
+    # np.add.at's scattered read-then-write faults each page twice, in random order. In a
+    # bake (1M-quad grid, bpy 5.0.1, same process, 8 runs interleaved): the normals stage
+    # 84 ms with np.zeros against 57 ms filled (numpy alone, reusing freed memory, never
+    # sees it).
+    sums = np.empty((4 if area else 3, mesh.vertex_count))
+    sums.fill(0.0)
     sign = -1.0 if mesh.mirrored else 1.0
     for part in chunk_slices(count, FACE_CHUNK):
         # (size, n): the vertex of each corner, a contiguous run per corner of the face.
