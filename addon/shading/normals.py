@@ -291,9 +291,11 @@ def _averaged(
         sums = _corner_sums(mesh, weighting, faces, groups, count)
         total = _total_weight(mesh, weighting, faces, groups, count)
     # Normalised in place: a (3, V) array fewer to fault in.
-    length = np.sqrt(np.einsum("ij,ij->j", sums, sums))
+    length = np.einsum("ij,ij->j", sums, sums)
+    np.sqrt(length, out=length)
     cancelled = length <= CANCELLED * total
-    sums /= np.where(cancelled, np.inf, length)  # a cancelled sum becomes zero
+    length[cancelled] = np.inf  # a cancelled sum becomes zero
+    sums /= length
     return sums.T, cancelled
 
 
