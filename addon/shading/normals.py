@@ -162,7 +162,10 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
         # (size, n): the vertex of each corner, a contiguous run per corner of the face.
         columns = np.ascontiguousarray(corners[part].T)
         # mode="clip" skips take's bounds handling (45 against 48 ms a pass at 1M quads): an
-        # index past the last vertex still raises, in np.add.at below.
+        # index past the last vertex still raises, in np.add.at below; a negative one (which
+        # add.at would take from the end) here.
+        if columns.min() < 0:
+            raise IndexError(f"a face corner names vertex {int(columns.min())}")
         doubled, length2, valid = _doubled_and_valid(np.take(points, columns, axis=1, mode="clip"))
         if area:  # w_f·N_f = ½·doubled: no unit vector needed
             doubled *= np.where(valid, 0.5 * sign, 0.0)

@@ -321,3 +321,14 @@ def test_a_zero_area_face_is_found_as_face_normals_judges_it(monkeypatch, triang
     )
     assert has_zero_area_face(mixed) and face_normals(mixed).valid.tolist() == [True, True, False]
     assert not has_zero_area_face(mesh_of(mixed.positions, [(0, 1, 2, 3), (1, 4, 2)]))
+
+
+def test_a_corner_naming_no_vertex_raises_in_the_fused_pass():
+    """The fused pass gathers without take's bounds handling: a vertex index past the last
+    or below zero still raises, as it did."""
+    mesh = wavy_grid(20)
+    for bad in (mesh.vertex_count, -1):
+        corners = mesh.corner_verts.copy()
+        corners[5] = bad
+        with pytest.raises(IndexError):
+            vertex_normals(MeshArrays(mesh.positions, corners, mesh.face_starts))
