@@ -34,9 +34,8 @@ DEGENERATE_SINE = 1e-6
 CANCELLED = 1e-9
 
 # Faces per chunk of the fused normal pass (one thread): its (3, chunk) float64 temporaries
-# stay in the 2 MB cache. Medians of 8 interleaved runs (ms), 1M-quad grid: 2^13 131, 2^14
-# 128, 2^15 142, 2^16 142; 100k grid: 12.6, 13.2, 11.6, 14.8: within this machine's noise of
-# each other (the whole pass at once for 1M faces was 132 ms).
+# stay in the 2 MB cache. Medians of 7 interleaved runs of the np.add.at pass (ms), 1M-quad
+# grid, numpy alone: 2^13 58.1, 2^14 53.8, 2^15 51.5, 2^16 66.1, 2^17 78.6.
 FACE_CHUNK = 1 << 15
 
 
