@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+IntArray = NDArray[np.int64]  # or np.int32: MeshArrays.corner_verts as Blender gives it
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,7 +21,10 @@ class MeshArrays:
     """World-space mesh geometry.
 
     positions:     (V, 3) vertex positions ``P = M·p``.
-    corner_verts:  (L,) vertex index of each face corner.
+    corner_verts:  (L,) vertex index of each face corner: int64, or int32 as Blender's
+                   ``.corner_vert`` is read (kept as given: an int64 copy is a fresh
+                   8 bytes a corner, page-faulted in each bake; the passes that gather
+                   by it widen one chunk at a time).
     face_starts:   (F,) index of each face's first corner (ascending, as in Blender).
     face_material: (F,) row of each face's material in a :class:`Materials` table.
     corner_normals: optional (L, 3) unit normals of the mesh itself (``normal_source='MESH'``).
@@ -38,7 +41,10 @@ class MeshArrays:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "positions", np.asarray(self.positions, np.float64).reshape(-1, 3))
-        object.__setattr__(self, "corner_verts", np.asarray(self.corner_verts, np.int64).ravel())
+        corner_verts = np.asarray(self.corner_verts)
+        if corner_verts.dtype != np.int32:  # Blender's own int32 indices stay as they are
+            corner_verts = corner_verts.astype(np.int64, copy=False)
+        object.__setattr__(self, "corner_verts", corner_verts.ravel())
         object.__setattr__(self, "face_starts", np.asarray(self.face_starts, np.int64).ravel())
         if self.face_material is None:
             object.__setattr__(self, "face_material", np.zeros(self.face_count, np.int64))

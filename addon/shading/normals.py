@@ -111,7 +111,7 @@ def has_zero_area_face(mesh: MeshArrays) -> bool:
         return not face_normals(mesh).valid.all()
     corners = mesh.corner_verts.reshape(mesh.face_count, size)
     for part in chunk_slices(mesh.face_count, FACE_CHUNK):
-        columns = np.ascontiguousarray(corners[part].T)
+        columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
         if columns.max() >= mesh.vertex_count:  # what take's bounds handling, skipped below, would catch
             raise IndexError(f"a face corner names vertex {int(columns.max())} of {mesh.vertex_count}")
         if not _doubled_and_valid(np.take(mesh.points, columns, axis=1, mode="clip"))[2].all():
@@ -145,7 +145,7 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     if weighting is None:
         vectors, areas = np.empty((3, count)), np.empty(count)
         for part in chunk_slices(count, FACE_CHUNK):
-            columns = np.ascontiguousarray(corners[part].T)
+            columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
             vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
         return FaceNormals(vectors, areas)
     area = weighting == "AREA"
@@ -159,7 +159,7 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     sign = -1.0 if mesh.mirrored else 1.0
     for part in chunk_slices(count, FACE_CHUNK):
         # (size, n): the vertex of each corner, a contiguous run per corner of the face.
-        columns = np.ascontiguousarray(corners[part].T)
+        columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
         # mode="clip" skips take's bounds handling (45 against 48 ms a pass at 1M quads): an
         # index past the last vertex still raises, in np.add.at below; a negative one (which
         # add.at would take from the end) here.

@@ -332,3 +332,34 @@ def test_a_corner_naming_no_vertex_raises_in_the_fused_pass():
         corners[5] = bad
         with pytest.raises(IndexError):
             vertex_normals(MeshArrays(mesh.positions, corners, mesh.face_starts))
+
+
+@pytest.mark.parametrize("triangles", [False, True])
+def test_blender_int32_corner_indices_are_kept_and_give_the_same_normals(monkeypatch, triangles):
+    """MeshArrays keeps int32 corner indices (Blender's own) without an int64 copy; every
+    normals path gives the same bits from them as from int64, and bad indices still raise as they did."""
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", 1000)  # several chunks
+    wide = wavy_grid(60, triangles, shuffle=True)
+    narrow = MeshArrays(wide.positions, wide.corner_verts.astype(np.int32), wide.face_starts)
+    assert narrow.corner_verts.dtype == np.int32 and wide.corner_verts.dtype == np.int64
+    given = wide.corner_verts.astype(np.int32)
+    assert MeshArrays(wide.positions, given, wide.face_starts).corner_verts.base is given  # not copied
+    for weighting in ("UNIFORM", "AREA", "ANGLE"):
+        for got, expected in zip(vertex_normals(narrow, weighting), vertex_normals(wide, weighting), strict=True):
+            np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(face_normals(narrow).vectors, face_normals(wide).vectors)
+    np.testing.assert_array_equal(face_normals(narrow).areas, face_normals(wide).areas)
+    assert has_zero_area_face(narrow) == has_zero_area_face(wide) is False
+    edges, _ = corner_edges(wide)
+    fans_wide, fans_narrow = smooth_fans(wide, edges, None, None), smooth_fans(narrow, edges, None, None)
+    np.testing.assert_array_equal(fans_narrow, fans_wide)
+    np.testing.assert_array_equal(fan_normals(narrow, fans_narrow, "UNIFORM"), fan_normals(wide, fans_wide, "UNIFORM"))
+    for bad in (narrow.vertex_count, -1):
+        corners = given.copy()
+        corners[5] = bad
+        with pytest.raises(IndexError):
+            vertex_normals(MeshArrays(wide.positions, corners, wide.face_starts))
+    corners = given.copy()
+    corners[5] = narrow.vertex_count
+    with pytest.raises(IndexError):
+        has_zero_area_face(MeshArrays(wide.positions, corners, wide.face_starts))
