@@ -111,12 +111,21 @@ def has_zero_area_face(mesh: MeshArrays) -> bool:
         return not face_normals(mesh).valid.all()
     corners = mesh.corner_verts.reshape(mesh.face_count, size)
     for part in chunk_slices(mesh.face_count, FACE_CHUNK):
-        columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
-        if columns.max() >= mesh.vertex_count:  # what take's bounds handling, skipped below, would catch
-            raise IndexError(f"a face corner names vertex {int(columns.max())} of {mesh.vertex_count}")
-        if not _doubled_and_valid(np.take(mesh.points, columns, axis=1, mode="clip"))[2].all():
+        if not _doubled_and_valid(_gathered(mesh.points, corners[part])[1])[2].all():
             return True
     return False
+
+
+def _gathered(points: FloatArray, corners: np.ndarray) -> tuple[np.ndarray, FloatArray]:
+    """A chunk's (size, n) corner columns (one contiguous run per corner of the faces) and
+    its (3, size, n) corner points, by one ``take`` with ``mode="clip"``, which skips take's
+    bounds handling (45 against 48 ms a pass at 1M quads); the bounds are checked here, both
+    ends (clip would make -1 vertex 0, and add.at would take it from the end)."""
+    columns = np.ascontiguousarray(corners.T, dtype=np.intp)
+    low, high = columns.min(), columns.max()
+    if low < 0 or high >= points.shape[1]:
+        raise IndexError(f"a face corner names vertex {int(low if low < 0 else high)} of {points.shape[1]}")
+    return columns, np.take(points, columns, axis=1, mode="clip")
 
 
 def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tuple[FloatArray, FloatArray]:
@@ -158,14 +167,8 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     sums.fill(0.0)
     sign = -1.0 if mesh.mirrored else 1.0
     for part in chunk_slices(count, FACE_CHUNK):
-        # (size, n): the vertex of each corner, a contiguous run per corner of the face.
-        columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
-        # mode="clip" skips take's bounds handling (45 against 48 ms a pass at 1M quads): an
-        # index past the last vertex still raises, in np.add.at below; a negative one (which
-        # add.at would take from the end) here.
-        if columns.min() < 0:
-            raise IndexError(f"a face corner names vertex {int(columns.min())}")
-        doubled, length2, valid = _doubled_and_valid(np.take(points, columns, axis=1, mode="clip"))
+        columns, gathered = _gathered(points, corners[part])
+        doubled, length2, valid = _doubled_and_valid(gathered)
         if area:  # w_f·N_f = ½·doubled: no unit vector needed
             doubled *= np.where(valid, 0.5 * sign, 0.0)
             np.sqrt(length2, out=length2)
@@ -220,7 +223,7 @@ def _add_corner_sums(sums: FloatArray, columns: np.ndarray, rows) -> None:
             np.add.at(total, column, row)
 
 
-def _newell_closed_form(points: FloatArray, columns: np.ndarray, mode: str = "raise") -> tuple[FloatArray, FloatArray]:
+def _newell_closed_form(points: FloatArray, columns: np.ndarray) -> tuple[FloatArray, FloatArray]:
     """Newell's sum for triangles (``(v1−v0)×(v2−v0)``) or quads (``(v2−v0)×(v3−v1)``).
 
     ``points`` is (3, V); ``columns`` (3 or 4, F) vertex indices, one row per corner of the
@@ -229,7 +232,7 @@ def _newell_closed_form(points: FloatArray, columns: np.ndarray, mode: str = "ra
     """
     # One gather of every corner, (3, size, F) (8 against 16 ms at 1M quads for a gather per
     # corner column, of columns copied out of the (F, size) corners).
-    corner = np.take(points, columns, axis=1, mode=mode)
+    corner = np.take(points, columns, axis=1)
     if len(columns) == 3:
         a = corner[:, 1] - corner[:, 0]
         b = corner[:, 2] - corner[:, 0]

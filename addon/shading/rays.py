@@ -298,17 +298,13 @@ class Candidates:
     count: IntArray
     order: IntArray
 
-    def __len__(self) -> int:
-        return int(self.count.sum())
-
-    def groups(self, size: int | None = None):
-        """The pairs, ``size`` (GROUP) or so at a time (whole runs): ``(triangle, slot)`` per
+    def groups(self):
+        """The pairs, :data:`GROUP` or so at a time (whole runs): ``(triangle, slot)`` per
         pair, ``slot`` the sample's place in ``order``."""
-        size = GROUP if size is None else size
         if not len(self.count):
             return
         ends = np.cumsum(self.count)
-        cuts = np.searchsorted(ends, np.arange(size, int(ends[-1]), size), side="left") + 1
+        cuts = np.searchsorted(ends, np.arange(GROUP, int(ends[-1]), GROUP), side="left") + 1
         bounds = np.unique(np.concatenate([[0], cuts[cuts < len(ends)], [len(ends)]]))
         for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             count = self.count[a:b]

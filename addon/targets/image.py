@@ -348,7 +348,8 @@ def commit(shaded: list[ShadedGroup], options: ImageOptions, started: float | No
             output=image.output.label,
         ))
     if started is not None:  # every image of the bake reports the bake's one wall time, taken at its end
-        results = [replace(r, bake_seconds=time.perf_counter() - started) for r in results]
+        seconds = time.perf_counter() - started
+        results = [replace(r, bake_seconds=seconds) for r in results]
     return results
 
 

@@ -251,9 +251,9 @@ def wavy_grid(side: int, triangles: bool = False, shuffle: bool = False, seed: i
 @pytest.mark.parametrize("shuffle", [False, True])
 @pytest.mark.parametrize("weighting", ["UNIFORM", "AREA"])
 def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, triangles):
-    """Quads or triangles, vertices numbered in order (each chunk sums into its window) or at
-    random (chunks summed over the whole mesh): the same normals and sums as spreading every
-    face over its corners and counting per vertex, to rounding."""
+    """Quads or triangles, vertices numbered in order or at random (each chunk's corners then
+    scattered over the whole mesh): the same normals and sums as spreading every face over
+    its corners and counting per vertex, to rounding."""
     mesh = wavy_grid(150, triangles, shuffle)  # > FACE_CHUNK faces as triangles: several chunks
     faces = face_normals(mesh)  # the fused pass without weights
     normals, fell_back = vertex_normals(mesh, weighting)  # the fused pass with them
