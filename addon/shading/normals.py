@@ -97,8 +97,10 @@ def _uniform_size(mesh: MeshArrays) -> int:
 
 
 def _lengths_and_valid(doubled: FloatArray, scale: FloatArray) -> tuple[FloatArray, np.ndarray]:
-    """The lengths of the doubled area vectors (3, F) and which faces have an area: the one
-    test of a zero-area face (:data:`DEGENERATE_SINE`), wherever it is made."""
+    """The lengths of the doubled area vectors (3, F) and which faces have an area, by the
+    test of a zero-area face (:data:`DEGENERATE_SINE`) on meshes of mixed face sizes; meshes
+    of 3- or 4-corner faces make it squared in every pass (:func:`_doubled_and_valid`), so
+    within a mesh every pass judges a face alike."""
     length = np.sqrt(np.einsum("ij,ij->j", doubled, doubled))
     return length, length > DEGENERATE_SINE * scale
 
@@ -131,7 +133,12 @@ def _gathered(points: FloatArray, corners: np.ndarray) -> tuple[np.ndarray, Floa
 def _unit_and_area(doubled: FloatArray, scale: FloatArray, mirrored: bool) -> tuple[FloatArray, FloatArray]:
     """Unit normals (zero for a degenerate face, negated when mirrored) and areas of the
     doubled area vectors ``doubled`` (3, F), judged degenerate against ``scale`` (F,)."""
-    length, valid = _lengths_and_valid(doubled, scale)
+    return _unit_and_area_of(doubled, *_lengths_and_valid(doubled, scale), mirrored)
+
+
+def _unit_and_area_of(doubled: FloatArray, length: FloatArray, valid: np.ndarray,
+                      mirrored: bool) -> tuple[FloatArray, FloatArray]:
+    """:func:`_unit_and_area` of doubled area vectors whose lengths and test are made."""
     # Dividing by infinity leaves degenerate faces with a zero normal, without masking.
     length_or_inf = np.where(valid, length, np.inf)
     vectors = doubled / (-length_or_inf if mirrored else length_or_inf)
@@ -153,9 +160,9 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     corners = mesh.corner_verts.reshape(count, size)
     if weighting is None:
         vectors, areas = np.empty((3, count)), np.empty(count)
-        for part in chunk_slices(count, FACE_CHUNK):
-            columns = np.ascontiguousarray(corners[part].T, dtype=np.intp)
-            vectors[:, part], areas[part] = _unit_and_area(*_newell_closed_form(points, columns), mesh.mirrored)
+        for part in chunk_slices(count, FACE_CHUNK):  # the vertex passes' own test: has_zero_area_face agrees
+            doubled, length2, valid = _doubled_and_valid(_gathered(points, corners[part])[1])
+            vectors[:, part], areas[part] = _unit_and_area_of(doubled, np.sqrt(length2), valid, mesh.mirrored)
         return FaceNormals(vectors, areas)
     area = weighting == "AREA"
     # Zeroed by writing, not np.zeros: calloc's fresh pages are mapped to the zero page, and
