@@ -217,12 +217,18 @@ def test_two_runs_on_one_file_take_turns_and_both_bakes_are_kept(extension, blen
     """Issue 26, item 2: two runs that save one file (here a one-file run and a batch, started
     together) both said "ok, saved"; the file held one bake, FILE.blend1 the other's. Now the
     one that comes second waits for the first, says so, and reads the file the first saved."""
-    first, env = launcher_command(extension, [str(blend), "bake", "--target", "image", "--resolution", "4096",
+    # The first holds the file for seconds of ambient occlusion, and the second starts a second
+    # later (a plain 4096² bake had ended before the batch's worker reached the file)
+    first, env = launcher_command(extension, [str(blend), "bake", "--target", "image", "--resolution", "1024",
+                                              "--model", "phong", "--ambient-occlusion", "--ao-samples", "32",
                                               "--margin", "0", "--name", "First", "--save"])
     second, _ = launcher_command(extension, ["batch", "--verbose", "bake", "--model", "flat", "--name", "Second",
                                              "--save", str(blend)])
-    runs = [subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            for command in (first, second)]
+    runs = []
+    for command in (first, second):
+        runs.append(subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True))
+        time.sleep(1.0)
     said = [run.communicate(timeout=300) for run in runs]
     for run, (out, err) in zip(runs, said, strict=True):
         assert run.returncode == 0, out + err
