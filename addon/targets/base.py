@@ -13,7 +13,7 @@ from collections.abc import Callable, Generator
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..shading import parallel
+from ..shading import heap, parallel
 from ..shading.equation import EQUATION_TERMS
 from ..surface import Inputs
 
@@ -34,7 +34,7 @@ class Target:
     reports: Callable[[Any, Any], list[Report]]
 
     def __post_init__(self) -> None:
-        # Every target's steps run with their options' thread count (shading.parallel).
+        # Every target's steps run with their options' thread count (shading.parallel), on a settled heap.
         object.__setattr__(self, "steps", _with_threads(self.steps))
 
     def make_options(self, values: Callable[[str], Any]):
@@ -43,10 +43,12 @@ class Target:
 
 
 def _with_threads(steps: Callable[[Inputs, Any], Steps]) -> Callable[[Inputs, Any], Steps]:
-    """``steps`` with the options' ``threads`` set for the passes from its start to its end."""
+    """``steps`` with the options' ``threads`` set for the passes from its start to its end,
+    its temporaries served from memory the process keeps (``shading.heap``)."""
 
     @functools.wraps(steps)
     def threaded(inputs: Inputs, options) -> Steps:
+        heap.settle()
         with parallel.using(getattr(options, "threads", 0)):
             return (yield from steps(inputs, options))
 
