@@ -68,9 +68,9 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     their precision. A mirrored mesh has its winding reversed in world space, so its
     normals are negated to stay on the side Blender shows as the front.
     """
-    size = _uniform_size(mesh)
-    if size in (3, 4):
-        return _fused_pass(mesh, size, None)
+    groups = _closed_form_groups(mesh)
+    if groups is not None:
+        return _fused_pass(mesh, groups, None)
     count = mesh.face_count
     sizes = mesh.face_sizes
     doubled, scale = np.zeros((3, count)), np.zeros(count)
@@ -86,6 +86,33 @@ def face_normals(mesh: MeshArrays) -> FaceNormals:
     return FaceNormals(vectors, areas)
 
 
+# The faces of one corner count: their indices (None: every face of the mesh) and their
+# (n, size) corner vertices.
+SizeGroup = tuple[np.ndarray | None, np.ndarray]
+
+
+def _closed_form_groups(mesh: MeshArrays) -> list[SizeGroup] | None:
+    """The faces of a mesh of triangles and quads only, a group per size (the closed forms
+    and the fused pass take them); None when a face has another corner count. Spot, the
+    bench's sphere and most real meshes mix the two: their quads and triangles then take
+    the fused pass too (the sphere's vertex normals: 17.6 ms by the mixed path's
+    bincounts, 98k vertices)."""
+    size = _uniform_size(mesh)
+    if size in (3, 4):
+        return [(None, mesh.corner_verts.reshape(mesh.face_count, size))]
+    if not mesh.face_count:
+        return None
+    sizes = mesh.face_sizes
+    if sizes.min() < 3 or sizes.max() > 4:
+        return None
+    groups = []
+    for size in (3, 4):
+        faces = np.flatnonzero(sizes == size)
+        if len(faces):
+            groups.append((faces, mesh.corner_verts[mesh.face_starts[faces][:, None] + np.arange(size)]))
+    return groups
+
+
 def _uniform_size(mesh: MeshArrays) -> int:
     """The corner count every face has (0: faces of several sizes, or none)."""
     if not mesh.face_count:
@@ -98,9 +125,9 @@ def _uniform_size(mesh: MeshArrays) -> int:
 
 def _lengths_and_valid(doubled: FloatArray, scale: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """The lengths of the doubled area vectors (3, F) and which faces have an area, by the
-    test of a zero-area face (:data:`DEGENERATE_SINE`) on meshes of mixed face sizes; meshes
-    of 3- or 4-corner faces make it squared in every pass (:func:`_doubled_and_valid`), so
-    within a mesh every pass judges a face alike."""
+    test of a zero-area face (:data:`DEGENERATE_SINE`) on meshes with faces of more than four
+    corners; meshes of triangles and quads make it squared in every pass
+    (:func:`_doubled_and_valid`), so within a mesh every pass judges a face alike."""
     length = np.sqrt(np.einsum("ij,ij->j", doubled, doubled))
     return length, length > DEGENERATE_SINE * scale
 
@@ -108,13 +135,13 @@ def _lengths_and_valid(doubled: FloatArray, scale: FloatArray) -> tuple[FloatArr
 def has_zero_area_face(mesh: MeshArrays) -> bool:
     """True when a face has no normal by the spec's test (as :func:`face_normals` judges it),
     found chunk by chunk without the unit normals and areas."""
-    size = _uniform_size(mesh)
-    if size not in (3, 4):
+    groups = _closed_form_groups(mesh)
+    if groups is None:
         return not face_normals(mesh).valid.all()
-    corners = mesh.corner_verts.reshape(mesh.face_count, size)
-    for part in chunk_slices(mesh.face_count, FACE_CHUNK):
-        if not _doubled_and_valid(_gathered(mesh.points, corners[part])[1])[2].all():
-            return True
+    for _, corners in groups:
+        for part in chunk_slices(len(corners), FACE_CHUNK):
+            if not _doubled_and_valid(_gathered(mesh.points, corners[part])[1])[2].all():
+                return True
     return False
 
 
@@ -145,24 +172,25 @@ def _unit_and_area_of(doubled: FloatArray, length: FloatArray, valid: np.ndarray
     return vectors, np.where(valid, 0.5 * length, 0.0)
 
 
-def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> FaceNormals | FloatArray:
-    """One pass over a mesh whose faces all have ``size`` (3 or 4) corners, in chunks of
-    :data:`FACE_CHUNK` faces. Without ``weighting``: the face normals. With it (UNIFORM or
-    AREA): the (3, V) sums ``Σ w_f·N_f`` (a fourth row ``Σ w_f`` for AREA), each chunk's
-    normals added into its vertices while in cache and then dropped (no smooth model reads
-    face normals).
+def _fused_pass(mesh: MeshArrays, groups: list[SizeGroup], weighting: Weighting | None) -> FaceNormals | FloatArray:
+    """One pass over a mesh of triangles and quads (``groups``: :func:`_closed_form_groups`),
+    in chunks of :data:`FACE_CHUNK` faces of one size. Without ``weighting``: the face
+    normals. With it (UNIFORM or AREA): the (3, V) sums ``Σ w_f·N_f`` (a fourth row ``Σ w_f``
+    for AREA), each chunk's normals added into its vertices while in cache and then dropped
+    (no smooth model reads face normals).
 
     One chunk at a time, on the calling thread: the scatter into the vertices holds the GIL,
     and on the thread pool the chunks' small passes then wait on each other (1M-quad grid in
     a bake, bpy 5.0.1, 2 cores: 152–170 ms on two threads against 107–127 ms on one).
     """
-    count, points = mesh.face_count, mesh.points
-    corners = mesh.corner_verts.reshape(count, size)
+    points = mesh.points
     if weighting is None:
-        vectors, areas = np.empty((3, count)), np.empty(count)
-        for part in chunk_slices(count, FACE_CHUNK):  # the vertex passes' own test: has_zero_area_face agrees
-            doubled, length2, valid = _doubled_and_valid(_gathered(points, corners[part])[1])
-            vectors[:, part], areas[part] = _unit_and_area_of(doubled, np.sqrt(length2), valid, mesh.mirrored)
+        vectors, areas = np.empty((3, mesh.face_count)), np.empty(mesh.face_count)
+        for faces, corners in groups:
+            for part in chunk_slices(len(corners), FACE_CHUNK):  # the vertex passes' own test: has_zero_area_face agrees
+                doubled, length2, valid = _doubled_and_valid(_gathered(points, corners[part])[1])
+                at = part if faces is None else faces[part]
+                vectors[:, at], areas[at] = _unit_and_area_of(doubled, np.sqrt(length2), valid, mesh.mirrored)
         return FaceNormals(vectors, areas)
     area = weighting == "AREA"
     # Zeroed by writing, not np.zeros: calloc's fresh pages are mapped to the zero page, and
@@ -173,23 +201,24 @@ def _fused_pass(mesh: MeshArrays, size: int, weighting: Weighting | None) -> Fac
     sums = np.empty((4 if area else 3, mesh.vertex_count))
     sums.fill(0.0)
     sign = -1.0 if mesh.mirrored else 1.0
-    for part in chunk_slices(count, FACE_CHUNK):
-        columns, gathered = _gathered(points, corners[part])
-        doubled, length2, valid = _doubled_and_valid(gathered)
-        if area:  # w_f·N_f = ½·doubled: no unit vector needed
-            doubled *= np.where(valid, 0.5 * sign, 0.0)
-            np.sqrt(length2, out=length2)
-            length2 *= valid
-            length2 *= 0.5
-            rows = [*doubled, length2]
-        else:  # dividing by infinity leaves degenerate faces with a zero normal, without masking
-            np.sqrt(length2, out=length2)
-            length2[~valid] = np.inf
-            if mesh.mirrored:
-                np.negative(length2, out=length2)
-            doubled /= length2
-            rows = doubled
-        _add_corner_sums(sums, columns, rows)
+    for _, corners in groups:
+        for part in chunk_slices(len(corners), FACE_CHUNK):
+            columns, gathered = _gathered(points, corners[part])
+            doubled, length2, valid = _doubled_and_valid(gathered)
+            if area:  # w_f·N_f = ½·doubled: no unit vector needed
+                doubled *= np.where(valid, 0.5 * sign, 0.0)
+                np.sqrt(length2, out=length2)
+                length2 *= valid
+                length2 *= 0.5
+                rows = [*doubled, length2]
+            else:  # dividing by infinity leaves degenerate faces with a zero normal, without masking
+                np.sqrt(length2, out=length2)
+                length2[~valid] = np.inf
+                if mesh.mirrored:
+                    np.negative(length2, out=length2)
+                doubled /= length2
+                rows = doubled
+            _add_corner_sums(sums, columns, rows)
     return sums
 
 
@@ -293,9 +322,10 @@ def _averaged(
     cancelled) and the mask of the groups whose sum cancelled."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"unknown weighting {weighting!r}; expected one of {WEIGHTINGS}")
-    size = _uniform_size(mesh)
-    if faces is None and weighting != "ANGLE" and size in (3, 4) and groups is mesh.corner_verts:
-        sums = _fused_pass(mesh, size, weighting)
+    sized = _closed_form_groups(mesh) if faces is None and weighting != "ANGLE" and groups is mesh.corner_verts \
+        else None
+    if sized is not None:
+        sums = _fused_pass(mesh, sized, weighting)
         total = sums[3] if weighting == "AREA" else 1.0
         sums = sums[:3]
     else:

@@ -267,6 +267,50 @@ def test_the_fused_pass_sums_what_the_per_corner_sums_do(weighting, shuffle, tri
     assert not fell_back.any()
 
 
+def mixed_grid(side: int, shuffle: bool = False) -> MeshArrays:
+    """:func:`wavy_grid`'s quads with every third one split into two triangles, faces of
+    both sizes interleaved (as on Spot or a UV sphere's poles, but throughout)."""
+    grid = wavy_grid(side, shuffle=shuffle)
+    quads = grid.corner_verts.reshape(-1, 4)
+    split = np.arange(len(quads)) % 3 == 1
+    faces: list = []
+    for quad, halve in zip(quads.tolist(), split, strict=True):
+        faces += [quad[:3], [quad[0], quad[2], quad[3]]] if halve else [quad]
+    return mesh_of(grid.positions, faces)
+
+
+@pytest.mark.parametrize("shuffle", [False, True])
+@pytest.mark.parametrize("weighting", ["UNIFORM", "AREA"])
+def test_the_fused_pass_takes_meshes_of_triangles_and_quads(monkeypatch, weighting, shuffle):
+    """A mesh of triangles and quads goes through the fused pass a size at a time: each
+    face's normal and area as the closed form gives it, the vertex sums as spreading every
+    face over its corners does, to rounding; and a squashed triangle is found as
+    face_normals judges it."""
+    monkeypatch.setattr(normals_module, "FACE_CHUNK", 1000)  # several chunks of each size
+    mesh = mixed_grid(90, shuffle)
+    assert set(mesh.face_sizes.tolist()) == {3, 4} and normals_module._closed_form_groups(mesh) is not None
+    faces = face_normals(mesh)
+    doubled, scale = np.zeros((3, mesh.face_count)), np.zeros(mesh.face_count)
+    for size in (3, 4):
+        of_size = np.flatnonzero(mesh.face_sizes == size)
+        columns = mesh.corner_verts[mesh.face_starts[of_size] + np.arange(size)[:, None]]
+        doubled[:, of_size], scale[of_size] = _newell_closed_form(mesh.points, columns)
+    reference = FaceNormals(*_unit_and_area(doubled, scale, mesh.mirrored))
+    np.testing.assert_allclose(faces.vectors, reference.vectors, atol=1e-15)
+    np.testing.assert_allclose(faces.areas, reference.areas, rtol=1e-14)
+    normals, fell_back = vertex_normals(mesh, weighting)
+    sums = _corner_sums(mesh, weighting, reference, mesh.corner_verts, mesh.vertex_count)
+    np.testing.assert_allclose(normals, normalize(sums.T), atol=1e-14)
+    assert not fell_back.any() and not has_zero_area_face(mesh)
+    triangle = int(np.flatnonzero(mesh.face_sizes == 3)[len(mesh.face_sizes) // 4])
+    ring = mesh.corner_verts[mesh.face_starts[triangle]:mesh.face_starts[triangle] + 3]
+    moved = mesh.positions.copy()
+    moved[ring[2]] = 0.5 * (moved[ring[0]] + moved[ring[1]])  # onto its opposite edge
+    squashed = MeshArrays(moved, mesh.corner_verts, mesh.face_starts)
+    valid = face_normals(squashed).valid
+    assert not valid[triangle] and has_zero_area_face(squashed)
+
+
 def test_the_fused_pass_in_chunks_and_at_once_agree(monkeypatch):
     """Many small chunks and one chunk of the whole mesh: the same normals, to rounding."""
     mesh = wavy_grid(200)
