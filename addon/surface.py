@@ -11,6 +11,7 @@ after the checks every target makes. The targets (``targets/``) are siblings on 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -348,11 +349,14 @@ def prepare_surface(
     triangles: bool = False,
     clock: Stopwatch | None = None,
     mesh=None,
+    after_read: Callable[[object, np.ndarray | None], object] | None = None,
 ) -> ObjectSurface:
     """Read ``obj`` into a :class:`Surface`: arrays in world space, materials, the viewer
     check, and the normals its models need (``smooth``: vertex or corner normals, not
     only face normals); ``triangles`` adds Blender's loop triangles for samples inside
-    them. ``mesh`` defaults to the evaluated mesh (modifiers applied)."""
+    them. ``mesh`` defaults to the evaluated mesh (modifiers applied). ``after_read(mesh,
+    triangle corners)`` is called once the arrays are read, before the normals: work that
+    needs only the mesh (the image target's UV raster) starts there."""
     clock = clock or Stopwatch()
     mesh = read.evaluated_mesh(obj, inputs.depsgraph) if mesh is None else mesh
     check_not_instances(obj, inputs.depsgraph, mesh)
@@ -365,6 +369,8 @@ def prepare_surface(
         triangle_corners, triangle_face = images.triangles(mesh)
     row_materials, _ = read.row_materials(obj)
     surface_textures, notes = textures.surface_textures(obj, row_materials, mesh, arrays.mesh, inputs.images)
+    if after_read is not None:
+        after_read(mesh, triangle_corners)
     clock.lap("read arrays")
     faces = normals = None  # FLAT's face normals are its own set-up: the surface computes them on use
     shaded = arrays.mesh

@@ -21,15 +21,17 @@ BYTE_SPACES = (SRGB, LINEAR, "Non-Color")  # what an 8-bit bake can store: encod
 def triangles(mesh) -> tuple[np.ndarray, np.ndarray]:
     """Blender's loop triangles: (T, 3) corner indices and (T,) face of each.
 
-    Read into uint32 buffers, which bpy fills far faster than int32 ones for these
-    properties (0.07 against 6.2 ms for 65k triangles' corners, bpy 5.0.1).
+    Each read the way bpy copies it raw: the corners into uint32 (0.07 against 6.2 ms for
+    65k triangles' corners into int32), the faces from ``loop_triangle_polygons`` into int32
+    (195,840 triangles, bpy 5.0.1: 0.03 ms, against 7.3 ms for ``loop_triangles``'
+    ``polygon_index`` into uint32 and 14.2 into int32).
     """
     mesh.calc_loop_triangles()
     count = len(mesh.loop_triangles)
     corners = np.empty(count * 3, np.uint32)
-    faces = np.empty(count, np.uint32)
+    faces = np.empty(count, np.int32)
     mesh.loop_triangles.foreach_get("loops", corners)
-    mesh.loop_triangles.foreach_get("polygon_index", faces)
+    mesh.loop_triangle_polygons.foreach_get("value", faces)
     return corners.astype(np.int64).reshape(count, 3), faces.astype(np.int64)
 
 

@@ -104,22 +104,25 @@ def entries() -> int:
         return len(_entries)
 
 
-def raster_for(uv: np.ndarray, width: int, height: int) -> tuple[UVRaster | None, RasterLayout | None, Callable[[], bytes]]:
+def raster_for(uv: np.ndarray, width: int, height: int, key: Callable[[], bytes] | None = None,
+               ) -> tuple[UVRaster | None, RasterLayout | None, Callable[[], bytes]]:
     """The cached layout of ``uv`` at ``width × height`` if there is one (then no raster is
     built), else a new :class:`UVRaster` to rasterise it; and a function giving the key to
-    store it under.
+    store it under (``key``: one that gives :func:`layout_key` of these, begun earlier).
 
     When no entry has these UVs' shape and this size, none can match: the raster starts at
     once and the key is hashed meanwhile on the pool (hashlib lets go of the GIL), off the
-    path of a cold bake (a 1024² bake of the bench sphere: 9.4 MB of UVs, ~10 ms)."""
+    path of a cold bake (a 1024² bake of the bench sphere: 9.4 MB of UVs, ~10 ms). Called on
+    a worker, give ``key`` begun from the calling thread: a worker's own background work
+    runs inline when first asked for, at the end of the bake."""
     shape = layout_shape(uv, width, height)
     with _lock:
         possible = shape in _shapes.values()
         if not possible:
             stats["misses"] += 1
     if not possible:
-        return UVRaster(uv, width, height), None, parallel.background(layout_key, uv, width, height)
-    key = layout_key(uv, width, height)
+        return UVRaster(uv, width, height), None, key or parallel.background(layout_key, uv, width, height)
+    key = key() if key is not None else layout_key(uv, width, height)
     layout = lookup(key)
     if layout is not None:
         return None, layout, lambda: key

@@ -11,6 +11,7 @@ object of the image baked without error.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable
@@ -450,28 +451,51 @@ def shade_object_texels(
     go into ``notes``)."""
     outputs = outputs or [Output()]
     model = MODELS[options.model]
-    prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock)
+    read_uv: dict[str, object] = {}
+
+    def start_raster(mesh, triangle_corners) -> None:
+        # The first tile's raster needs only the UVs: its set-up starts on the pool here and
+        # runs while this thread computes the normals and the model's set-up, which need
+        # neither (one core each; the bench sphere at 1024²: ~60 ms of each).
+        uv = images.corner_uvs(mesh, images.uv_map_name(mesh, options.uv_map, obj.name))
+        # take, not uv[triangle_corners]: 0.8 against 7.0 ms (the bench sphere's 195,840 triangles)
+        read_uv["triangles"] = triangle_uv = np.take(uv, triangle_corners, axis=0)
+        if offsets:  # (a UDIM bake whose UVs reach no tile has none)
+            first = _tile_uv(triangle_uv, offsets[0])
+            read_uv["raster"] = parallel.background(raster_cache.raster_for, first, *size,
+                                                    parallel.background(raster_cache.layout_key, first, *size))
+
+    prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock,
+                               after_read=start_raster)
     if notes is not None:
         notes.extend(prepared.notes)
-    uv = images.corner_uvs(prepared.mesh, images.uv_map_name(prepared.mesh, options.uv_map, obj.name))
-    clock.lap("read arrays")
-    triangle_uv = uv[prepared.surface.triangles]
+    triangle_uv = read_uv["triangles"]
     # The texels each triangle will cover, about: its UV area times the image's (fast Phong
-    # shades the small ones by exact Phong, which costs less there).
-    shader = model.shader(replace(prepared.surface, samples_per_triangle=memory.triangle_texels(triangle_uv, *size)))
+    # shades the small ones by exact Phong, which costs less there; the raster cache judges
+    # a layout's size by their sum). The same in every tile.
+    texels = memory.triangle_texels(triangle_uv, *size)
+    covered = int(min(float(texels.sum()), size[0] * size[1]))
+    shader = model.shader(replace(prepared.surface, samples_per_triangle=texels))
     clock.lap("model set-up")
     degenerate = overlapped = 0
     for index, ((rgbas, filled), offset) in enumerate(zip(buffers, offsets, strict=True)):
-        tile_uv = triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
-        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs, ready), index,
-                                    len(buffers))
+        tile_uv = _tile_uv(triangle_uv, offset)
+        raster = read_uv["raster"] if index == 0 else functools.partial(raster_cache.raster_for, tile_uv, *size)
+        counted = yield from scaled(shade_tile(shader, tile_uv, size, rgbas, filled, clock, outputs, ready,
+                                               raster, covered), index, len(buffers))
         degenerate = counted[0]  # the same triangles in every tile
         overlapped += counted[1]
     return TexelCounts(degenerate, overlapped, shader.fallback)
 
 
+def _tile_uv(triangle_uv: np.ndarray, offset) -> np.ndarray:
+    """The UV triangles shifted into the tile at ``offset`` (u, v): the tile's own 0–1 square."""
+    return triangle_uv - np.asarray(offset, np.float64) if any(offset) else triangle_uv
+
+
 def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, filled, clock: Stopwatch,
-               outputs: list[Output], ready: Callable[[], object] = lambda: None) -> Steps:
+               outputs: list[Output], ready: Callable[[], object] = lambda: None,
+               raster: Callable[[], tuple] | None = None, covered: int | None = None) -> Steps:
     """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile) per output
     (``rgbas``, one buffer each; ``filled``, their coverage), yielding the fraction done;
     returns (degenerate UV triangles, texels written more than once).
@@ -479,8 +503,10 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
     The UV layout comes from the raster cache when these UVs were rasterised at this size
     before, else from a new raster (then kept in the cache when it fits). Blocks of rows are
     rasterised and shaded on the thread pool (``shading.parallel``) and stored here in their
-    order, so the image is the same bit for bit on any number of threads."""
-    raster, layout, key = raster_cache.raster_for(uv, *size)
+    order, so the image is the same bit for bit on any number of threads. ``raster``: gives
+    ``raster_cache.raster_for(uv, *size)``, begun earlier (on the pool); ``covered``: the
+    texels ``uv`` cover, about (``memory.covered_texels``), when known."""
+    raster, layout, key = raster() if raster is not None else raster_cache.raster_for(uv, *size)
     clock.lap("raster")
     if layout is not None:  # the same triangles' UVs at this size were rasterised before
         blocks, total = [[chunk] for chunk in layout.chunks], len(layout.chunks)
@@ -508,7 +534,7 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
     # The layout is kept for the cache only when it will fit there: judged beforehand from the
     # UV area, so that a layout too large (the bench sphere at 4096²: 670 MB) holds no chunk
     # while the bake runs (they are freed and their memory reused), and judged again as it grows.
-    expected = raster_cache.LAYOUT_TEXEL_BYTES * memory.covered_texels(uv, *size)
+    expected = raster_cache.LAYOUT_TEXEL_BYTES * (memory.covered_texels(uv, *size) if covered is None else covered)
     kept = [] if layout is None and expected <= raster_cache.MAX_BYTES else None
     kept_bytes = 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):

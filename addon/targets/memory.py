@@ -67,9 +67,15 @@ EXR_FIXED = 80 << 20
 
 
 def triangle_texels(uv: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(T,) texels each UV triangle of ``uv`` (T, 3, 2) covers, about: its area in texels."""
-    edges = uv[:, 1:] - uv[:, :1]
-    return 0.5 * np.abs(edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]) * (width * height)
+    """(T,) texels each UV triangle of ``uv`` (T, 3, 2) covers, about: its area in texels.
+    A coordinate at a time (the (T, 2, 2) edges' short inner loops took 6.5 ms against 0.9 at
+    the bench sphere's 195,840 triangles)."""
+    u, v = uv[:, :, 0], uv[:, :, 1]
+    twice = (u[:, 1] - u[:, 0]) * (v[:, 2] - v[:, 0])
+    twice -= (v[:, 1] - v[:, 0]) * (u[:, 2] - u[:, 0])
+    np.abs(twice, out=twice)
+    twice *= 0.5 * (width * height)
+    return twice
 
 
 def covered_texels(uv: np.ndarray, width: int, height: int) -> int:
