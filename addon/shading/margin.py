@@ -43,14 +43,23 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
 
 
 def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
-    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge)."""
+    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge).
+
+    A texel is inside when its 3×3 block is filled: the block's AND is that of each row's
+    three texels, then of three rows (four passes over the image, not nine of a padded
+    copy: 16.7M texels at 4096²)."""
     grid = filled.reshape(height, width)
-    padded = np.pad(grid, 1, constant_values=False)
-    inner = np.ones_like(grid)
-    for dj in (-1, 0, 1):
-        for di in (-1, 0, 1):
-            inner &= padded[1 + dj : 1 + dj + height, 1 + di : 1 + di + width]
-    return np.flatnonzero(grid & ~inner)
+    across = np.zeros_like(grid)  # each texel's own row: it and its left and right neighbours filled
+    if width > 2:
+        np.logical_and(grid[:, :-2], grid[:, 1:-1], out=across[:, 1:-1])
+        across[:, 1:-1] &= grid[:, 2:]
+    inner = np.zeros_like(grid)  # and the rows above and below: the whole 3×3 block
+    if height > 2:
+        np.logical_and(across[:-2], across[1:-1], out=inner[1:-1])
+        inner[1:-1] &= across[2:]
+    np.logical_not(inner, out=inner)
+    inner &= grid
+    return np.flatnonzero(inner)
 
 
 OFFSETS = ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1))
