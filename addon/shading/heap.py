@@ -10,25 +10,29 @@ a time on their first write, and gives them back at its end for the next bake to
 again.
 
 Measured (bpy 5.0.1, numpy 1.26.4, glibc 2.36, the bench's 100k-vertex grid, Gouraud
-cold, one bake after another in a new process): 4,594 page faults a bake and a median of
-30.9–36.4 ms; after a Cycles bake in the same process (which frees large blocks) no fault
-and 12.7 ms; after :func:`settle`, no fault and 13.6 ms. ``bench/heap.py`` measures it.
+cold, one bake after another in a new process, ``bench/heap.py``): 4,594 page faults a bake
+and a median of 29–36 ms; after :func:`settle`, 1 fault and 14–19 ms; after a Cycles bake in
+the same process (which frees large blocks) no fault and 12.7 ms.
 
-:func:`settle` frees one block just under 32 MiB, which raises the thresholds as the
-process's next large free would anyway (glibc's own rule, nothing set by hand): at most
-64 MiB of freed memory then stays in the process for the next bake. Other allocators
-(macOS, Windows, a preloaded one) are not affected by it; it costs microseconds (the
-block is never written, so no page of it is touched).
+:func:`settle` frees one block just under 16 MiB, which raises the thresholds as a large
+free in the process would (glibc's own rule, nothing set by hand): up to 32 MiB of freed
+memory then stays in the process for the next bake, and blocks under 16 MiB come from the
+heap. A block of 32 MiB did as well for the 100k bake, but its larger blocks from the heap
+raised a 4096² float bake's peak from 568 to 677 MiB (16 MiB: 574); the 1M-vertex grid's
+arrays (24–32 MB) stay mapped either way. Other allocators (macOS, Windows, a preloaded
+one) are not affected; it costs microseconds (the block is never written, so no page of
+it is touched).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-# glibc's DEFAULT_MMAP_THRESHOLD_MAX on 64-bit systems is 32 MiB, and a freed mapped block
-# raises the thresholds only when its size (the request, its header and page rounding) is
-# at most that: two pages under it leaves room for both.
-SETTLE_BYTES = (32 << 20) - (8 << 10)
+# Two pages under 16 MiB: a freed mapped block raises the thresholds to its size (the
+# request, its header and page rounding), up to glibc's DEFAULT_MMAP_THRESHOLD_MAX (32 MiB).
+SETTLE_BYTES = (16 << 20) - (8 << 10)
+# What the process may keep of the memory a bake freed: the trim threshold.
+RETAINED_BYTES = 2 * SETTLE_BYTES
 
 
 def settle() -> None:

@@ -104,6 +104,14 @@ def entries() -> int:
         return len(_entries)
 
 
+def may_hold(uv: np.ndarray, width: int, height: int) -> bool:
+    """True when an entry has the shape ``uv``'s layout at this size would have: only then
+    can a lookup hit, and the key is wanted at once."""
+    shape = layout_shape(uv, width, height)
+    with _lock:
+        return shape in _shapes.values()
+
+
 def raster_for(uv: np.ndarray, width: int, height: int, key: Callable[[], bytes] | None = None,
                ) -> tuple[UVRaster | None, RasterLayout | None, Callable[[], bytes]]:
     """The cached layout of ``uv`` at ``width × height`` if there is one (then no raster is

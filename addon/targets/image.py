@@ -462,14 +462,17 @@ def shade_object_texels(
         read_uv["triangles"] = triangle_uv = np.take(uv, triangle_corners, axis=0)
         if offsets:  # (a UDIM bake whose UVs reach no tile has none)
             first = _tile_uv(triangle_uv, offsets[0])
-            # The raster first, then its cache key's hash: a worker busy zeroing the image
-            # buffers (60 ms at 4096²) then delays the hash, not the raster. A key asked
-            # for before its hash was submitted (a warm bake, at once) is hashed there.
-            hashed: list[Callable[[], bytes]] = []
-            read_uv["raster"] = parallel.background(
-                raster_cache.raster_for, first, *size,
-                lambda: hashed[0]() if hashed else raster_cache.layout_key(first, *size))
-            hashed.append(parallel.background(raster_cache.layout_key, first, *size))
+            if raster_cache.may_hold(first, *size):  # a lookup first: the raster job hashes the key itself
+                read_uv["raster"] = parallel.background(raster_cache.raster_for, first, *size)
+            else:
+                # The raster first, then its cache key's hash, wanted only when the layout is
+                # stored: a worker busy zeroing the image buffers (60 ms at 4096²) then delays
+                # the hash, not the raster.
+                hashed: list[Callable[[], bytes]] = []
+                read_uv["raster"] = parallel.background(
+                    raster_cache.raster_for, first, *size,
+                    lambda: hashed[0]() if hashed else raster_cache.layout_key(first, *size))
+                hashed.append(parallel.background(raster_cache.layout_key, first, *size))
 
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock,
                                after_read=start_raster)

@@ -12,7 +12,10 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
 - fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB),
-  and as much again for each thread past the first (each shades a chunk of its own);
+  and as much again for each thread past the first (each shades a chunk of its own); and
+  when a file is saved, the memory the shading freed that the process keeps
+  (``shading.heap``, up to 32 MiB), under the file's buffers (a 16-bit PNG at 2048²: 465
+  MiB against 413 unsettled);
 - the raster cache's copy of each object's layout (40 a covered texel: texel and triangle
   indices and weights), where it fits the cache's bound: it is kept while the bake runs, to
   serve the next. A layout that cannot fit (the bench sphere at 4096²: 670 MB) is not kept
@@ -36,7 +39,7 @@ CORNER: 97 and 262 MiB; 4 corners a vertex): the estimate is 1.08–1.10 of the 
 The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
 each object's coverage count, 75 for each model shaded (its float64 sum of the
 antialiasing samples, its tile and the shading), 80 for each extra (map, heat, tile);
-32 MiB fixed and 40 MiB for each thread past the first (fitted at 1024 and 2048 pixels wide:
+48 MiB fixed and 40 MiB for each thread past the first (fitted at 1024 and 2048 pixels wide:
 257 and 866 MiB with four models, 422 and 1275 with three extras too).
 """
 
@@ -47,7 +50,7 @@ import os
 import numpy as np
 
 from ..errors import BakeError
-from ..shading import parallel, raster_cache, rays
+from ..shading import heap, parallel, raster_cache, rays
 from ..shading.visibility import KEPT_BYTES
 
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
@@ -61,7 +64,9 @@ POINT_FIXED = 4 << 20
 ATTRIBUTE_THREAD = 16 << 20
 CORNER_BYTES = 58  # a corner, CORNER domain: its position, normal, lighting, colour and staging
 POINT_VERTEX, POINT_CORNER = 72, 24  # POINT domain: a vertex's arrays and colour; a corner's indices
-PREVIEW_FIXED = 32 << 20  # the surfaces, textures and shaders of the objects shown
+# The surfaces, textures and shaders of the objects shown; 48 MiB since bakes settle the heap
+# (32 before): four models at 2048² peaked at 292–298 MiB in three runs against 296.
+PREVIEW_FIXED = 48 << 20
 PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 80  # bytes per pixel of one tile
 EXR_FIXED = 80 << 20
 
@@ -130,11 +135,12 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
         (write_texel_bytes(image[0], *(f or (None, ""))) for image, f in zip(images, files, strict=True)), default=0
     )
     exr = EXR_FIXED if any(f is not None and f[0] == "OPEN_EXR" for f in files) else 0
+    kept = heap.RETAINED_BYTES if any(f is not None for f in files) else 0  # freed by the shading, kept, then the files
     # The raster cache keeps each layout it may serve again (up to its bound), and every
     # thread past the first shades a chunk of its own.
     layout = layout_bytes([texels] * len(images) if covered is None else covered)
     chunks = (parallel.worker_count() - 1) * FIXED
-    return int(HEADROOM * (FIXED + chunks + exr + layout + texels * (held + writing)))
+    return int(HEADROOM * (FIXED + chunks + exr + kept + layout + texels * (held + writing)))
 
 
 def attribute_bake_bytes(meshes: list[tuple[int, int]], outputs: int = 1, per_vertex: bool = False) -> int:
