@@ -273,8 +273,22 @@ class Shader:
         values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
         return self._gathered(values, self.triangles, out)
 
-    def corner_points(self, out: FloatArray | None = None) -> list[FloatArray]:
-        return self._gathered(self.surface.mesh.points, self.surface.mesh.corner_verts[self.triangles], out)
+    def corner_points(self, out: FloatArray | None = None, triangles: IntArray | None = None) -> list[FloatArray]:
+        """The corner positions of the triangles (``triangles``: these rows of them), three (3, T)."""
+        corners = self.triangles if triangles is None else triangles
+        return self._gathered(self.surface.mesh.points, self.surface.mesh.corner_verts[corners], out)
+
+    def corner_normals(self, out: FloatArray | None = None, triangles: IntArray | None = None) -> list[FloatArray]:
+        """:meth:`corner_points` of the surface's normals. Vertex normals (a smooth surface's,
+        whose corner normals are each corner's vertex's) are gathered by vertex, as positions
+        are: the bench sphere's Phong set-up took 16 ms through the (L, 3) corner normals, their
+        transpose and a gather per triangle corner."""
+        surface = self.surface
+        corners = self.triangles if triangles is None else triangles
+        if surface.vertex_normals is not None:
+            channels = np.ascontiguousarray(np.asarray(surface.vertex_normals, np.float64).T)
+            return self._gathered(channels, surface.mesh.corner_verts[corners], out)
+        return self._gathered(np.ascontiguousarray(np.asarray(surface.corner_normals, np.float64).T), corners, out)
 
     @staticmethod
     def _gathered(values: FloatArray, index: IntArray, out: FloatArray | None) -> list[FloatArray]:
@@ -343,8 +357,7 @@ class PhongShader(Shader):
         # normals, one (18, T) table: a chunk gathers all of it with one take, and
         # ``X = X0 + b1·(X1 − X0) + b2·(X2 − X0)`` is four passes per component, channel-major.
         table = self._table = np.empty((18, len(self.triangles)))
-        for part, given, gather in ((table[:9], points, self.corner_points),
-                                    (table[9:], normals, lambda out: self.corners(surface.corner_normals, out))):
+        for part, given, gather in ((table[:9], points, self.corner_points), (table[9:], normals, self.corner_normals)):
             if given is None:
                 gather(part)
             else:
@@ -418,8 +431,8 @@ class FastPhongShader(Shader):
         self.small = count - len(chosen)  # shaded by exact Phong because they are small
         # The chosen triangles' corner normals and positions (all triangles' without a hint).
         corners = self.triangles if taylor is None else self.triangles[chosen]
-        normals = self._gathered(np.ascontiguousarray(np.asarray(surface.corner_normals, np.float64).T), corners, None)
-        points = self._gathered(surface.mesh.points, surface.mesh.corner_verts[corners], None)
+        normals = self.corner_normals(triangles=corners)
+        points = self.corner_points(triangles=corners)
         material = surface.triangle_material if taylor is None else surface.triangle_material[chosen]
         largest = None if surface.textures is None else surface.textures.largest_diffuse(surface.materials.diffuse)
         bound = fast_phong_error_bounds(
