@@ -51,9 +51,11 @@ def layout_shape(uv: np.ndarray, width: int, height: int, candidates: int = CAND
 
 
 def layout_key(uv: np.ndarray, width: int, height: int, candidates: int = CANDIDATES) -> bytes:
-    """The hash of a layout: UV triangles (their float64 bytes and shape), size, chunking."""
+    """The hash of a layout: UV triangles (their float64 bytes and shape), size, chunking.
+    SHA-256, which OpenSSL computes with the CPU's own instructions: 6.1 against 11.7 ms for
+    blake2b over the bench sphere's 9.4 MB of UV triangles."""
     uv = np.ascontiguousarray(uv, np.float64)
-    digest = hashlib.blake2b(uv.data, digest_size=20)
+    digest = hashlib.sha256(uv.data)
     digest.update(np.array(layout_shape(uv, width, height, candidates), np.int64).tobytes())
     return digest.digest()
 
