@@ -122,7 +122,7 @@ def raster_for(uv: np.ndarray, width: int, height: int, key: Callable[[], bytes]
 
     When no entry has these UVs' shape and this size, none can match: the raster starts at
     once and the key is hashed meanwhile on the pool (hashlib lets go of the GIL), off the
-    path of a cold bake (a 1024² bake of the bench sphere: 9.4 MB of UVs, ~10 ms). Called on
+    path of a cold bake (the bench sphere: 9.4 MB of UVs, ~6 ms). Called on
     a worker, give ``key`` begun from the calling thread: a worker's own background work
     runs inline when first asked for, at the end of the bake."""
     shape = layout_shape(uv, width, height)
