@@ -204,20 +204,27 @@ def _regenerate(image, plan: ImagePlan) -> None:
 
 
 class _Backup:
-    """An existing image's size, pixels and file link, to put back if the bake fails."""
+    """An existing image's size, pixels and file link, to put back if the bake fails.
+    ``pixels`` False: its settings only, for an image whose pixels nothing can fail after
+    (:func:`commit_images`)."""
 
-    def __init__(self, image):
+    def __init__(self, image, pixels: bool = True):
         self.size = tuple(image.size)
         self.filepath, self.source = image.filepath_raw, image.source
         self.fake_user, self.alpha_mode = image.use_fake_user, image.alpha_mode
         self.colour_space = image.colorspace_settings.name
-        self.pixels = read_pixels(image)
+        self.pixels = read_pixels(image) if pixels else None
 
     def restore(self, image) -> None:
         if image.filepath_raw != self.filepath:
             image.filepath_raw = self.filepath
         if image.source != self.source:
             image.source = self.source
+        if self.pixels is None:  # its pixels were not written
+            image.use_fake_user = self.fake_user
+            if image.alpha_mode != self.alpha_mode:
+                image.alpha_mode = self.alpha_mode
+            return
         if not len(self.pixels):  # a file that could not be loaded: reading it again is what it was
             image.use_fake_user = self.fake_user
             if image.colorspace_settings.name != self.colour_space:  # _regenerate set its own
@@ -284,17 +291,25 @@ def commit_images(writes: list[tuple[ImagePlan, np.ndarray, str, str]]) -> list[
     packed into the .blend when it is saved (``pack_unsaved``), so no bake is lost by saving.
     A missing folder is created (``paths``). Returns (image, saved path or "", report line
     of a created folder or "") per write.
+
+    An existing image's pixels are copied first, to be put back, unless nothing can fail
+    once they are written: the last image, of its own size, with no file to save (a re-bake
+    into the same image, the common case). Its one ``foreach_set`` is whole or not at all,
+    and the copy cost as much as the write: 256 MiB and ~70 ms at 4096² (bpy 5.0.1).
     """
     done: list[tuple[object, _Backup | None]] = []
     results = []
+    saving = any(path for _, _, path, _ in writes)
     try:
-        for plan, rgba, _, _ in writes:
+        for index, (plan, rgba, _, _) in enumerate(writes):
             image = bpy.data.images.get(plan.name)
             if image is None:
                 image = _new_image(plan)
                 done.append((image, None))
             else:
-                done.append((image, _Backup(image)))
+                last = index == len(writes) - 1 and not saving
+                untouched = not plan.damaged and tuple(image.size) == (plan.width, plan.height)
+                done.append((image, _Backup(image, pixels=not (last and untouched))))
                 if plan.damaged:
                     _regenerate(image, plan)
                 _resize(image, plan.width, plan.height)

@@ -7,7 +7,8 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 - held by every image of the bake at once (all are shaded before any is written): our
   float32 RGBA, its coverage mask and the rasteriser's slack (20), and Blender's pixels
   (16 for a float image, 4 for 8-bit) — for an existing image those are in the baseline
-  already, and the copy kept to put it back on failure (16) is held instead;
+  already, and the copy kept to put it back on failure (16) is held instead, but for the
+  last image of a bake that saves no file (nothing can fail after it is written);
 - then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
@@ -109,10 +110,11 @@ def layout_bytes(covered: list[int]) -> int:
     return min(sum(b for b in fits if b <= raster_cache.MAX_BYTES), raster_cache.MAX_BYTES)
 
 
-def held_texel_bytes(float_buffer: bool, existing: bool) -> int:
-    """Bytes per texel one image holds from its shading to the end of the bake."""
+def held_texel_bytes(float_buffer: bool, existing: bool, backed_up: bool = True) -> int:
+    """Bytes per texel one image holds from its shading to the end of the bake (an existing
+    image whose pixels are not ``backed_up``: nothing but ours)."""
     blender = 16 if float_buffer else 4
-    return 20 + (16 if existing else blender)
+    return 20 + ((16 if backed_up else 0) if existing else blender)
 
 
 def write_texel_bytes(float_buffer: bool, file_format: str | None, depth: str) -> int:
@@ -129,8 +131,10 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     of each image ((format, depth) or None) saved one after the other once all are shaded;
     ``covered``: the texels each rasterised layout covers (one per group of objects and
     tile; None: every texel of every image, the most there can be)."""
-    held = sum(held_texel_bytes(*image) for image in images)
     files = list(files) + [None] * (len(images) - len(files))
+    # The last image's pixels are not copied when no file is saved (images.commit_images).
+    saving = any(f is not None for f in files)
+    held = sum(held_texel_bytes(*image, backed_up=saving or k < len(images) - 1) for k, image in enumerate(images))
     writing = max(
         (write_texel_bytes(image[0], *(f or (None, ""))) for image, f in zip(images, files, strict=True)), default=0
     )

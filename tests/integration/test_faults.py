@@ -145,6 +145,42 @@ def test_a_fault_while_writing_the_image_leaves_everything_as_it_was(monkeypatch
     assert state.snapshot(tmp_path) == before
 
 
+def test_a_re_bake_into_its_own_image_copies_no_pixels_and_a_fault_still_leaves_it(monkeypatch, tmp_path):
+    """The last image of a bake that saves no file is not copied before it is written (its
+    one foreach_set is whole or not at all); a fault before that write leaves it and every
+    other image as they were. With a file to save, or before the last image, the copy is made."""
+    shiny_scene(tmp_path)
+    images = importlib.import_module(f"{MODULE}.addon.blender.images")
+    copies = []
+
+    def counted(image):
+        copies.append(image.name)
+        return _read(image)
+
+    monkeypatch.setattr(images, "read_pixels", counted)
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=256) == {"FINISHED"}
+    assert copies == ["Phong_Sphere0"]  # of two existing images, the first only
+    copies.clear()
+    for sphere in bpy.data.objects:
+        sphere.select_set(sphere.name == "Sphere1")
+    write = images.write_image
+    monkeypatch.setattr(images, "write_image", fail_on_call(1)(write))
+    before = state.snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="injected"):
+        bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=256)
+    assert copies == [] and state.snapshot(tmp_path) == before
+    monkeypatch.setattr(images, "write_image", write)
+    assert bpy.ops.shading_models.bake(model="PHONG", target="IMAGE", resolution=256,
+                                       filepath=str(tmp_path / "{object}.exr")) == {"FINISHED"}
+    assert copies == ["Phong_Sphere1"]
+
+
+def _read(image) -> np.ndarray:
+    buffer = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(buffer)
+    return buffer
+
+
 def test_undo_and_redo_of_an_image_bake_and_of_diffuse_from_base(undo):
     sphere = scenes.uv_sphere()
     material = scenes.material("Base")
