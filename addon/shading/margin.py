@@ -42,12 +42,26 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
     return total
 
 
-def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
-    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge).
+# The frontier from the empty texels when at most this share of the image is empty (a bake
+# that covers most of it: the bench sphere at 4096² leaves 65,536 of 16.7M), else from the
+# whole image.
+SPARSE_SHARE = 1 / 16
+# Texels negated at a time when listing the empty ones: a 1 MiB temporary, not the image's size.
+EMPTY_BLOCK = 1 << 20
 
-    A texel is inside when its 3×3 block is filled: the block's AND is that of each row's
-    three texels, then of three rows (four passes over the image, not nine of a padded
-    copy: 16.7M texels at 4096²)."""
+
+def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
+    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge), in order."""
+    empty = filled.size - np.count_nonzero(filled)
+    if empty <= SPARSE_SHARE * filled.size:
+        return _boundary_of_empty(filled, width, height)
+    return _boundary_of_image(filled, width, height)
+
+
+def _boundary_of_image(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
+    """:func:`_boundary` over the whole image. A texel is inside when its 3×3 block is filled:
+    the block's AND is that of each row's three texels, then of three rows (four passes,
+    not nine of a padded copy: 41 → 26 ms at 4096²)."""
     grid = filled.reshape(height, width)
     across = np.zeros_like(grid)  # each texel's own row: it and its left and right neighbours filled
     if width > 2:
@@ -60,6 +74,19 @@ def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.
     np.logical_not(inner, out=inner)
     inner &= grid
     return np.flatnonzero(inner)
+
+
+def _boundary_of_empty(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
+    """:func:`_boundary` from the few empty texels: their filled 8-neighbours, and the filled
+    texels on the image's edge (the bench sphere at 4096²: 35 ms over the image, its two
+    image-sized temporaries faulted in fresh)."""
+    empty = np.concatenate([np.flatnonzero(~filled[start:start + EMPTY_BLOCK]) + start
+                            for start in range(0, filled.size, EMPTY_BLOCK)])
+    around = _neighbours(empty, width, height)
+    columns, rows = np.arange(width), np.arange(height)
+    edge = np.concatenate([columns, (height - 1) * width + columns, rows * width, rows * width + width - 1])
+    candidates = np.concatenate([around, edge])
+    return np.unique(candidates[filled[candidates]])
 
 
 OFFSETS = ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1))

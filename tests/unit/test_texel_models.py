@@ -163,17 +163,19 @@ def test_margin_averages_where_two_colours_meet_and_stops_at_the_border():
 @pytest.mark.parametrize("width, height", [(1, 1), (1, 6), (6, 1), (2, 2), (3, 3), (9, 5), (40, 23)])
 def test_the_margin_starts_from_the_filled_texels_with_an_unfilled_or_missing_8_neighbour(width, height):
     """The frontier the margin grows from, against its definition texel by texel: a filled
-    texel with an unfilled 8-neighbour, or on the image's edge (random fillings, and full)."""
-    from addon.shading.margin import _boundary
+    texel with an unfilled 8-neighbour, or on the image's edge (random fillings, and full),
+    found over the whole image and from the empty texels alike."""
+    from addon.shading.margin import _boundary, _boundary_of_empty, _boundary_of_image
 
     rng = np.random.default_rng(width * 100 + height)
-    for share in (0.3, 0.8, 0.97, 1.0):
+    for share in (0.3, 0.8, 0.97, 0.995, 1.0):  # the frontier over the image, then from the empty texels
         filled = rng.random(width * height) < share
         grid = filled.reshape(height, width)
         expected = [j * width + i for j in range(height) for i in range(width) if grid[j, i] and not all(
             0 <= j + dj < height and 0 <= i + di < width and grid[j + dj, i + di]
             for dj in (-1, 0, 1) for di in (-1, 0, 1))]
-        assert _boundary(filled, width, height).tolist() == expected
+        for way in (_boundary, _boundary_of_image, _boundary_of_empty):  # whichever the share chooses, and each
+            assert way(filled, width, height).tolist() == expected, way.__name__
 
 
 def test_fast_phong_shades_the_triangles_too_small_to_pay_for_its_set_up_by_exact_phong(monkeypatch):
