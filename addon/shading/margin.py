@@ -20,15 +20,21 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
     Returns how many texels the margin filled.
     """
     total = 0
-    frontier = _boundary(filled, width, height)
+    few_empty = filled.size - np.count_nonzero(filled) <= SPARSE_SHARE * filled.size
+    # The first ring is the empty texels next to a filled one: found from the empty texels when
+    # they are few (no frontier over the image, no sort), else around the filled region's frontier.
+    frontier = None if few_empty else _boundary(filled, width, height)
     for _ in range(max(int(margin), 0)):
-        if not len(frontier):
-            break
-        candidates = np.unique(_neighbours(frontier, width, height))
-        candidates = candidates[~filled[candidates]]
+        if frontier is None:
+            candidates = _empty_next_to_filled(filled, width, height)
+        else:
+            if not len(frontier):
+                break
+            candidates = np.unique(_neighbours(frontier, width, height))
+            candidates = candidates[~filled[candidates]]
         if not len(candidates):
             break
-        neighbours = _neighbour_table(candidates, width, height)  # (C, 4), -1 outside the image
+        neighbours = _neighbour_table(candidates, width, height)  # (C, 8), -1 outside the image
         valid = neighbours >= 0
         source = np.where(valid, neighbours, 0)
         use = valid & filled[source]
@@ -42,26 +48,34 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
     return total
 
 
-# The frontier from the empty texels when at most this share of the image is empty (a bake
-# that covers most of it: the bench sphere at 4096² leaves 65,536 of 16.7M), else from the
-# whole image.
+# The first ring from the empty texels when at most this share of the image is empty (a bake
+# that covers most of it: the bench sphere at 4096² leaves 65,536 of 16.7M; its margin took
+# 52 against 75 ms), else from the filled region's frontier over the whole image.
 SPARSE_SHARE = 1 / 16
 # Texels negated at a time when listing the empty ones: a 1 MiB temporary, not the image's size.
 EMPTY_BLOCK = 1 << 20
 
 
+def _empty_texels(filled: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """The empty texels, in order, negated a block at a time."""
+    return np.concatenate([np.flatnonzero(~filled[start:start + EMPTY_BLOCK]) + start
+                           for start in range(0, filled.size, EMPTY_BLOCK)])
+
+
+def _empty_next_to_filled(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
+    """The empty texels with a filled 8-neighbour, in order: the first ring's texels, which
+    are the empty neighbours of :func:`_boundary`'s texels."""
+    empty = _empty_texels(filled)
+    table = _neighbour_table(empty, width, height)
+    return empty[(filled[np.where(table >= 0, table, 0)] & (table >= 0)).any(axis=1)]
+
+
 def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
-    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge), in order."""
-    empty = filled.size - np.count_nonzero(filled)
-    if empty <= SPARSE_SHARE * filled.size:
-        return _boundary_of_empty(filled, width, height)
-    return _boundary_of_image(filled, width, height)
+    """Filled texels with at least one unfilled 8-neighbour (or on the image's edge), in order.
 
-
-def _boundary_of_image(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
-    """:func:`_boundary` over the whole image. A texel is inside when its 3×3 block is filled:
-    the block's AND is that of each row's three texels, then of three rows (four passes,
-    not nine of a padded copy: 41 → 26 ms at 4096²)."""
+    A texel is inside when its 3×3 block is filled: the block's AND is that of each row's
+    three texels, then of three rows (four passes over the image, not nine of a padded copy:
+    41 → 26 ms at 4096²)."""
     grid = filled.reshape(height, width)
     across = np.zeros_like(grid)  # each texel's own row: it and its left and right neighbours filled
     if width > 2:
@@ -74,19 +88,6 @@ def _boundary_of_image(filled: NDArray[np.bool_], width: int, height: int) -> ND
     np.logical_not(inner, out=inner)
     inner &= grid
     return np.flatnonzero(inner)
-
-
-def _boundary_of_empty(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.int64]:
-    """:func:`_boundary` from the few empty texels: their filled 8-neighbours, and the filled
-    texels on the image's edge (the bench sphere at 4096²: 35 ms over the image, its two
-    image-sized temporaries faulted in fresh)."""
-    empty = np.concatenate([np.flatnonzero(~filled[start:start + EMPTY_BLOCK]) + start
-                            for start in range(0, filled.size, EMPTY_BLOCK)])
-    around = _neighbours(empty, width, height)
-    columns, rows = np.arange(width), np.arange(height)
-    edge = np.concatenate([columns, (height - 1) * width + columns, rows * width, rows * width + width - 1])
-    candidates = np.concatenate([around, edge])
-    return np.unique(candidates[filled[candidates]])
 
 
 OFFSETS = ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1))

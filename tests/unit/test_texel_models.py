@@ -163,9 +163,9 @@ def test_margin_averages_where_two_colours_meet_and_stops_at_the_border():
 @pytest.mark.parametrize("width, height", [(1, 1), (1, 6), (6, 1), (2, 2), (3, 3), (9, 5), (40, 23)])
 def test_the_margin_starts_from_the_filled_texels_with_an_unfilled_or_missing_8_neighbour(width, height):
     """The frontier the margin grows from, against its definition texel by texel: a filled
-    texel with an unfilled 8-neighbour, or on the image's edge (random fillings, and full),
-    found over the whole image and from the empty texels alike."""
-    from addon.shading.margin import _boundary, _boundary_of_empty, _boundary_of_image
+    texel with an unfilled 8-neighbour, or on the image's edge (random fillings, and full);
+    and the first ring found from the empty texels: those with a filled 8-neighbour."""
+    from addon.shading.margin import _boundary, _empty_next_to_filled
 
     rng = np.random.default_rng(width * 100 + height)
     for share in (0.3, 0.8, 0.97, 0.995, 1.0):  # the frontier over the image, then from the empty texels
@@ -174,8 +174,30 @@ def test_the_margin_starts_from_the_filled_texels_with_an_unfilled_or_missing_8_
         expected = [j * width + i for j in range(height) for i in range(width) if grid[j, i] and not all(
             0 <= j + dj < height and 0 <= i + di < width and grid[j + dj, i + di]
             for dj in (-1, 0, 1) for di in (-1, 0, 1))]
-        for way in (_boundary, _boundary_of_image, _boundary_of_empty):  # whichever the share chooses, and each
-            assert way(filled, width, height).tolist() == expected, way.__name__
+        assert _boundary(filled, width, height).tolist() == expected
+        first_ring = [j * width + i for j in range(height) for i in range(width) if not grid[j, i] and any(
+            0 <= j + dj < height and 0 <= i + di < width and grid[j + dj, i + di]
+            for dj in (-1, 0, 1) for di in (-1, 0, 1))]
+        assert _empty_next_to_filled(filled, width, height).tolist() == first_ring
+
+
+@pytest.mark.parametrize("width, height", [(1, 7), (5, 5), (37, 21)])
+def test_the_margin_grows_alike_from_the_empty_texels_and_from_the_frontier(monkeypatch, width, height):
+    """Mostly covered images start their first ring from the empty texels, others from the
+    filled region's frontier: the same colours, coverage and count either way."""
+    import addon.shading.margin as margin_module
+
+    rng = np.random.default_rng(width + height)
+    for share in (0.2, 0.9, 0.99):
+        filled = rng.random(width * height) < share
+        rgba = np.where(filled[:, None], rng.random((width * height, 4)), 0.0).astype(np.float32)
+        grown = []
+        for sparse in (0.0, 1.0):  # the frontier always, then the empty texels always
+            monkeypatch.setattr(margin_module, "SPARSE_SHARE", sparse)
+            image, mask = rgba.copy(), filled.copy()
+            grown.append((extend_margin(image, mask, width, height, 3), image, mask))
+        (count, image, mask), (count2, image2, mask2) = grown
+        assert count == count2 and np.array_equal(mask, mask2) and np.array_equal(image, image2)
 
 
 def test_fast_phong_shades_the_triangles_too_small_to_pay_for_its_set_up_by_exact_phong(monkeypatch):
