@@ -19,32 +19,36 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
     ``filled`` (W·H,) marks covered texels and is updated; grown texels get alpha 1.
     Returns how many texels the margin filled.
     """
+    if margin <= 0:
+        return 0
+    texels, store = _rows_of(rgba)
     total = 0
     few_empty = filled.size - np.count_nonzero(filled) <= SPARSE_SHARE * filled.size
     # The first ring is the empty texels next to a filled one: found from the empty texels when
-    # they are few (no frontier over the image, no sort), else around the filled region's frontier.
-    frontier = None if few_empty else _boundary(filled, width, height)
-    for _ in range(max(int(margin), 0)):
-        if frontier is None:
+    # they are few (no frontier over the image), else around the filled region's frontier.
+    # Each later ring is the empty neighbours of the ring before, whose neighbour table it has.
+    table = None if few_empty else _neighbour_table(_boundary(filled, width, height), width, height)
+    stamp = np.empty(filled.size, np.int32) if table is not None or margin > 1 else None
+    for _ in range(int(margin)):
+        if table is None:
             candidates = _empty_next_to_filled(filled, width, height)
         else:
-            if not len(frontier):
-                break
-            candidates = np.unique(_neighbours(frontier, width, height))
-            candidates = candidates[~filled[candidates]]
+            around = table.ravel()
+            around = around[around >= 0]
+            candidates = _distinct(around[~filled[around]], stamp)
         if not len(candidates):
             break
-        neighbours = _neighbour_table(candidates, width, height)  # (C, 8), -1 outside the image
-        valid = neighbours >= 0
-        source = np.where(valid, neighbours, 0)
+        table = _neighbour_table(candidates, width, height)  # (C, 8), -1 outside the image
+        valid = table >= 0
+        source = np.where(valid, table, 0)
         use = valid & filled[source]
         weight = use.astype(np.float32)
-        sums = np.einsum("cn,cnk->ck", weight, rgba[source])
-        rgba[candidates] = sums / weight.sum(axis=1, keepdims=True)
-        rgba[candidates, 3] = 1.0
+        sums = np.einsum("cn,cnk->ck", weight, texels(source).reshape(len(candidates), len(OFFSETS), 4))
+        grown = sums / weight.sum(axis=1, keepdims=True)
+        grown[:, 3] = 1.0
+        store(candidates, grown)
         filled[candidates] = True
         total += len(candidates)
-        frontier = candidates
     return total
 
 
@@ -54,6 +58,41 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
 SPARSE_SHARE = 1 / 16
 # Texels negated at a time when listing the empty ones: a 1 MiB temporary, not the image's size.
 EMPTY_BLOCK = 1 << 20
+
+
+RGBA_RECORD = np.dtype((np.void, 16))  # one float32 RGBA texel
+
+
+def _rows_of(rgba: NDArray[np.float32]):
+    """Functions that read ``rgba[index]`` as (…, 4) float32 and write ``rgba[index] = rows``:
+    whole 16-byte texels at a time where the image is contiguous float32 RGBA (a texel's
+    eight neighbours: 2.2 against 14.4 ms for 30,000 texels by float indexing)."""
+    if rgba.dtype == np.float32 and rgba.ndim == 2 and rgba.shape[1] == 4 and rgba.flags.c_contiguous:
+        records = rgba.view(RGBA_RECORD).reshape(-1)
+
+        def read(index):
+            return records[index].view(np.float32).reshape(*np.shape(index), 4)
+
+        def write(index, rows):
+            records[index] = np.ascontiguousarray(rows, np.float32).view(RGBA_RECORD).reshape(-1)
+
+        return read, write
+
+    def write_plain(index, rows):
+        rgba[index] = rows
+
+    return (lambda index: rgba[index]), write_plain
+
+
+def _distinct(texels: NDArray[np.int64], stamp: NDArray[np.int32]) -> NDArray[np.int64]:
+    """``texels`` without repeats, in the order of a kept occurrence of each (which one does
+    not matter: a ring's texels are each lit from the rings before it, not from each
+    other). ``stamp`` (one int32 per texel, any contents) marks each texel with a position of
+    it: linear in ``texels``, where ``np.unique`` sorted them (the margin of Spot's unwrap at
+    2048²: 189 ms of sorting over 16 rings)."""
+    order = np.arange(len(texels), dtype=np.int32)
+    stamp[texels] = order
+    return texels[stamp[texels] == order]
 
 
 def _empty_texels(filled: NDArray[np.bool_]) -> NDArray[np.int64]:
@@ -102,8 +141,3 @@ def _neighbour_table(texels: NDArray[np.int64], width: int, height: int) -> NDAr
         inside = (ni >= 0) & (ni < width) & (nj >= 0) & (nj < height)
         table[:, column] = np.where(inside, nj * width + ni, -1)
     return table
-
-
-def _neighbours(texels: NDArray[np.int64], width: int, height: int) -> NDArray[np.int64]:
-    table = _neighbour_table(texels, width, height).ravel()
-    return table[table >= 0]

@@ -200,6 +200,49 @@ def test_the_margin_grows_alike_from_the_empty_texels_and_from_the_frontier(monk
         assert count == count2 and np.array_equal(mask, mask2) and np.array_equal(image, image2)
 
 
+def _margin_by_definition(rgba, filled, width, height, margin):
+    """Ring by ring, texel by texel: every empty texel with a filled 8-neighbour takes the
+    mean of those neighbours as they were before the ring, and alpha 1."""
+    rgba, filled = rgba.copy(), filled.copy()
+    grid = filled.reshape(height, width)
+    image = rgba.reshape(height, width, 4)
+    for _ in range(margin):
+        ring = {}
+        for j in range(height):
+            for i in range(width):
+                if grid[j, i]:
+                    continue
+                around = [(j + dj, i + di) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (dj or di)
+                          and 0 <= j + dj < height and 0 <= i + di < width and grid[j + dj, i + di]]
+                if around:
+                    ring[j, i] = np.mean([image[p] for p in around], axis=0)
+        if not ring:
+            break
+        for (j, i), value in ring.items():
+            image[j, i] = value
+            image[j, i, 3] = 1.0
+            grid[j, i] = True
+    return rgba, filled
+
+
+@pytest.mark.parametrize("width, height", [(1, 9), (13, 1), (17, 11)])
+@pytest.mark.parametrize("contiguous", [True, False])
+def test_the_margin_is_its_definition_ring_by_ring(width, height, contiguous):
+    """extend_margin against the definition above, on random fillings (mostly empty and mostly
+    filled, so both first rings), on contiguous RGBA and on a strided view of it."""
+    rng = np.random.default_rng(width * 31 + height)
+    for share in (0.15, 0.7, 0.97):
+        filled = rng.random(width * height) < share
+        rgba = np.where(filled[:, None], rng.random((width * height, 4)), 0.0).astype(np.float32)
+        expected, expected_filled = _margin_by_definition(rgba, filled, width, height, 3)
+        image = rgba.copy() if contiguous else np.repeat(rgba, 2, axis=1)[:, ::2]
+        mask = filled.copy()
+        extend_margin(image, mask, width, height, 3)
+        np.testing.assert_allclose(image, expected, rtol=1e-6, atol=1e-7)
+        assert np.array_equal(mask, expected_filled)
+        assert np.array_equal(image[:, 3] > 0, mask | (rgba[:, 3] > 0))
+
+
 def test_fast_phong_shades_the_triangles_too_small_to_pay_for_its_set_up_by_exact_phong(monkeypatch):
     """Given the samples each triangle will hold (an image's UV areas in texels), FAST_PHONG
     sets its polynomials and their bound up only for triangles of FAST_PHONG_MIN_SAMPLES or
