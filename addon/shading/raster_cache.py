@@ -106,12 +106,21 @@ def entries() -> int:
         return len(_entries)
 
 
-def may_hold(uv: np.ndarray, width: int, height: int) -> bool:
-    """True when an entry has the shape ``uv``'s layout at this size would have: only then
-    can a lookup hit, and the key is wanted at once."""
-    shape = layout_shape(uv, width, height)
+def raster_on_pool(uv: np.ndarray, width: int, height: int) -> Callable[[], tuple]:
+    """:func:`raster_for` begun on the pool, for a caller with other work meanwhile: returns
+    the function that waits for its result. When no entry could match, the raster's job is
+    submitted before its key's hash, wanted only when the layout is stored: a worker busy
+    with earlier work (the image buffers' zeroing, 60 ms at 4096²) then delays the hash, not
+    the raster. When one could, the raster's job hashes the key itself, for its lookup."""
     with _lock:
-        return shape in _shapes.values()
+        possible = layout_shape(uv, width, height) in _shapes.values()
+    if possible:
+        return parallel.background(raster_for, uv, width, height)
+    hashed: list[Callable[[], bytes]] = []  # a key asked for before the hash was submitted is hashed there
+    started = parallel.background(raster_for, uv, width, height,
+                                  lambda: hashed[0]() if hashed else layout_key(uv, width, height))
+    hashed.append(parallel.background(layout_key, uv, width, height))
+    return started
 
 
 def raster_for(uv: np.ndarray, width: int, height: int, key: Callable[[], bytes] | None = None,

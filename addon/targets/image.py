@@ -461,18 +461,7 @@ def shade_object_texels(
         # take, not uv[triangle_corners]: 0.8 against 7.0 ms (the bench sphere's 195,840 triangles)
         read_uv["triangles"] = triangle_uv = np.take(uv, triangle_corners, axis=0)
         if offsets:  # (a UDIM bake whose UVs reach no tile has none)
-            first = _tile_uv(triangle_uv, offsets[0])
-            if raster_cache.may_hold(first, *size):  # a lookup first: the raster job hashes the key itself
-                read_uv["raster"] = parallel.background(raster_cache.raster_for, first, *size)
-            else:
-                # The raster first, then its cache key's hash, wanted only when the layout is
-                # stored: a worker busy zeroing the image buffers (60 ms at 4096²) then delays
-                # the hash, not the raster.
-                hashed: list[Callable[[], bytes]] = []
-                read_uv["raster"] = parallel.background(
-                    raster_cache.raster_for, first, *size,
-                    lambda: hashed[0]() if hashed else raster_cache.layout_key(first, *size))
-                hashed.append(parallel.background(raster_cache.layout_key, first, *size))
+            read_uv["raster"] = raster_cache.raster_on_pool(_tile_uv(triangle_uv, offsets[0]), *size)
 
     prepared = prepare_surface(obj, inputs, options, smooth=model.smooth, triangles=True, clock=clock,
                                after_read=start_raster)
@@ -483,7 +472,7 @@ def shade_object_texels(
     # shades the small ones by exact Phong, which costs less there; the raster cache judges
     # a layout's size by their sum). The same in every tile.
     texels = memory.triangle_texels(triangle_uv, *size)
-    covered = int(min(float(texels.sum()), size[0] * size[1]))
+    covered = memory.covered_of(texels, *size)
     shader = model.shader(replace(prepared.surface, samples_per_triangle=texels))
     clock.lap("model set-up")
     degenerate = overlapped = 0
@@ -503,8 +492,7 @@ def _tile_uv(triangle_uv: np.ndarray, offset) -> np.ndarray:
 
 
 def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, filled, clock: Stopwatch,
-               outputs: list[Output], ready: Callable[[], object] = lambda: None,
-               raster: Callable[[], tuple] | None = None, covered: int | None = None) -> Steps:
+               outputs: list[Output], ready: Callable[[], object], raster: Callable[[], tuple], covered: int) -> Steps:
     """Shade the texels the UV triangles ``uv`` cover in one image (or UDIM tile) per output
     (``rgbas``, one buffer each; ``filled``, their coverage), yielding the fraction done;
     returns (degenerate UV triangles, texels written more than once).
@@ -513,9 +501,10 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
     before, else from a new raster (then kept in the cache when it fits). Blocks of rows are
     rasterised and shaded on the thread pool (``shading.parallel``) and stored here in their
     order, so the image is the same bit for bit on any number of threads. ``raster``: gives
-    ``raster_cache.raster_for(uv, *size)``, begun earlier (on the pool); ``covered``: the
-    texels ``uv`` cover, about (``memory.covered_texels``), when known."""
-    raster, layout, key = raster() if raster is not None else raster_cache.raster_for(uv, *size)
+    ``raster_cache.raster_for(uv, *size)`` (begun earlier on the pool, for the first tile);
+    ``covered``: the texels ``uv`` cover, about (``memory.covered_of``); ``ready``: waits for
+    the buffers' zeroing."""
+    raster, layout, key = raster()
     clock.lap("raster")
     if layout is not None:  # the same triangles' UVs at this size were rasterised before
         blocks, total = [[chunk] for chunk in layout.chunks], len(layout.chunks)
@@ -543,7 +532,7 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
     # The layout is kept for the cache only when it will fit there: judged beforehand from the
     # UV area, so that a layout too large (the bench sphere at 4096²: 670 MB) holds no chunk
     # while the bake runs (they are freed and their memory reused), and judged again as it grows.
-    expected = raster_cache.LAYOUT_TEXEL_BYTES * (memory.covered_texels(uv, *size) if covered is None else covered)
+    expected = raster_cache.LAYOUT_TEXEL_BYTES * covered
     kept = [] if layout is None and expected <= raster_cache.MAX_BYTES else None
     kept_bytes = 0
     for shaded, raster_s, shading_s in parallel.ordered(shade_block, blocks):

@@ -86,7 +86,12 @@ def triangle_texels(uv: np.ndarray, width: int, height: int) -> np.ndarray:
 
 def covered_texels(uv: np.ndarray, width: int, height: int) -> int:
     """Texels the UV triangles ``uv`` cover, about (their area, at most the image's)."""
-    return int(min(float(triangle_texels(uv, width, height).sum()), width * height))
+    return covered_of(triangle_texels(uv, width, height), width, height)
+
+
+def covered_of(texels: np.ndarray, width: int, height: int) -> int:
+    """:func:`covered_texels` of triangles whose :func:`triangle_texels` are ``texels``."""
+    return int(min(float(texels.sum()), width * height))
 
 
 def face_uv_area(uv: np.ndarray, face_starts: np.ndarray) -> float:
