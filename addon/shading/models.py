@@ -266,12 +266,13 @@ class Shader:
         # is three contiguous gathers and FMAs.
         self.triangles = np.asarray(surface.triangles, np.int64).reshape(-1, 3)
 
-    def corners(self, per_corner: FloatArray, out: FloatArray | None = None) -> list[FloatArray]:
+    def corners(self, per_corner: FloatArray, out: FloatArray | None = None,
+                triangles: IntArray | None = None) -> list[FloatArray]:
         """A per-face-corner (L, C) array as three (C, T) arrays, one per triangle corner
-        (written into ``out``'s rows 0…3C when given)."""
+        (written into ``out``'s rows 0…3C when given; ``triangles``: these rows of them)."""
         # Made contiguous first: gathering columns of the transposed view is 4x slower (measured).
         values = np.ascontiguousarray(np.asarray(per_corner, np.float64).T)
-        return self._gathered(values, self.triangles, out)
+        return self._gathered(values, self.triangles if triangles is None else triangles, out)
 
     def corner_points(self, out: FloatArray | None = None, triangles: IntArray | None = None) -> list[FloatArray]:
         """The corner positions of the triangles (``triangles``: these rows of them), three (3, T)."""
@@ -288,7 +289,7 @@ class Shader:
         if surface.vertex_normals is not None:
             channels = np.ascontiguousarray(np.asarray(surface.vertex_normals, np.float64).T)
             return self._gathered(channels, surface.mesh.corner_verts[corners], out)
-        return self._gathered(np.ascontiguousarray(np.asarray(surface.corner_normals, np.float64).T), corners, out)
+        return self.corners(surface.corner_normals, out, corners)
 
     @staticmethod
     def _gathered(values: FloatArray, index: IntArray, out: FloatArray | None) -> list[FloatArray]:
