@@ -1,6 +1,8 @@
 """``shading_models.bake(target='IMAGE')``: texels, margins, files, errors; and Cycles agrees."""
 
 import math
+import sys
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -9,6 +11,9 @@ from mathutils import Vector
 
 import scenes
 from scenes import reference_color, select_only
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))  # pure numpy, shared with the unit tests
+from margin_reference import hand_margin  # noqa: E402
 
 # Every image these tests make must survive saving the .blend and opening it again.
 pytestmark = pytest.mark.usefixtures("survives_reopen")
@@ -57,28 +62,6 @@ def test_phong_texels_match_the_spec_at_their_centres_and_uncovered_texels_stay_
         point = Vector(((i + 0.5) / 32 * 2 - 1, (j + 0.5) / 32 * 2 - 1, 0))
         expected = reference_color(scene, plane.data.materials[0], point, Vector((0, 0, 1)))
         np.testing.assert_allclose(got[j, i, :3], expected, rtol=1e-5, atol=1e-6)
-
-
-def hand_margin(rgba: np.ndarray, rings: int) -> np.ndarray:
-    """Blender's "Extend" margin written out with loops: ring by ring, every empty texel next
-    to a filled one (8-neighbours, inside the image) takes the mean colour of the neighbours
-    filled before this ring, and alpha 1."""
-    out = rgba.astype(np.float64).copy()
-    height, width = out.shape[:2]
-    for _ in range(rings):
-        filled = out[..., 3] > 0
-        ring = []
-        for j in range(height):
-            for i in range(width):
-                if filled[j, i]:
-                    continue
-                around = [(j + dj, i + di) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (dj or di)
-                          and 0 <= j + dj < height and 0 <= i + di < width and filled[j + dj, i + di]]
-                if around:
-                    ring.append((j, i, np.mean([out[a][:3] for a in around], axis=0)))
-        for j, i, colour in ring:
-            out[j, i, :3], out[j, i, 3] = colour, 1.0
-    return out
 
 
 def test_the_margin_extends_the_covered_colours_ring_by_ring():

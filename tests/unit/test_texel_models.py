@@ -11,6 +11,7 @@ from addon.shading.normals import vertex_normals
 from addon.shading.raster import UVRaster
 from addon.shading.vectors import normalize
 from geometry import mesh_of
+from margin_reference import hand_margin
 
 # A bumpy quad strip: 3×2 quads, triangulated as (0, 1, 2), (0, 2, 3) per quad.
 XS, YS = np.meshgrid(np.linspace(0, 3, 4), np.linspace(0, 2, 3))
@@ -200,41 +201,18 @@ def test_the_margin_grows_alike_from_the_empty_texels_and_from_the_frontier(monk
         assert count == count2 and np.array_equal(mask, mask2) and np.array_equal(image, image2)
 
 
-def _margin_by_definition(rgba, filled, width, height, margin):
-    """Ring by ring, texel by texel: every empty texel with a filled 8-neighbour takes the
-    mean of those neighbours as they were before the ring, and alpha 1."""
-    rgba, filled = rgba.copy(), filled.copy()
-    grid = filled.reshape(height, width)
-    image = rgba.reshape(height, width, 4)
-    for _ in range(margin):
-        ring = {}
-        for j in range(height):
-            for i in range(width):
-                if grid[j, i]:
-                    continue
-                around = [(j + dj, i + di) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (dj or di)
-                          and 0 <= j + dj < height and 0 <= i + di < width and grid[j + dj, i + di]]
-                if around:
-                    ring[j, i] = np.mean([image[p] for p in around], axis=0)
-        if not ring:
-            break
-        for (j, i), value in ring.items():
-            image[j, i] = value
-            image[j, i, 3] = 1.0
-            grid[j, i] = True
-    return rgba, filled
-
-
 @pytest.mark.parametrize("width, height", [(1, 9), (13, 1), (17, 11)])
 @pytest.mark.parametrize("contiguous", [True, False])
 def test_the_margin_is_its_definition_ring_by_ring(width, height, contiguous):
-    """extend_margin against the definition above, on random fillings (mostly empty and mostly
-    filled, so both first rings), on contiguous RGBA and on a strided view of it."""
+    """extend_margin against the margin written out with loops (``margin_reference``), on
+    random fillings (mostly empty and mostly filled, so both first rings), on contiguous RGBA
+    and on a strided view of it."""
     rng = np.random.default_rng(width * 31 + height)
     for share in (0.15, 0.7, 0.97):
         filled = rng.random(width * height) < share
         rgba = np.where(filled[:, None], rng.random((width * height, 4)), 0.0).astype(np.float32)
-        expected, expected_filled = _margin_by_definition(rgba, filled, width, height, 3)
+        expected = hand_margin(rgba.reshape(height, width, 4), 3).reshape(-1, 4)
+        expected_filled = expected[:, 3] > 0
         image = rgba.copy() if contiguous else np.repeat(rgba, 2, axis=1)[:, ::2]
         mask = filled.copy()
         extend_margin(image, mask, width, height, 3)
