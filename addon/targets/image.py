@@ -239,7 +239,7 @@ def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
             uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting, options.outputs)
             uv = images.corner_uvs(mesh, uv_map)
-            reach.append(_uv_tiles(mesh, uv, obj.name, tiled, group.notes))
+            reach.append(_uv_tiles(mesh, uv, obj.name, tiled, group.notes, (width, height)))
             group.uv_areas.append(memory.face_uv_area(uv, read.face_start_array(mesh)))
         if tiled:
             group.tiles = np.unique(np.concatenate(reach)) if reach else np.empty(0, np.int64)
@@ -395,11 +395,14 @@ def _tiles_byte_cost(tiles: list[np.ndarray]) -> tuple[float, float]:
     return share, max(cost[1] for cost, _ in costs)
 
 
-def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str]) -> np.ndarray:
+def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str], size: tuple[int, int]) -> np.ndarray:
     """The UDIM tiles the mesh's UV triangles may cover (a UDIM bake), or a note when an
-    ordinary image bake would lose UVs outside 0–1 (``uv``: its corners' UVs)."""
+    ordinary image bake of ``size`` would lose UVs outside 0–1 (``uv``: its corners' UVs)."""
     if not tiled:
-        if len(uv) and (uv.min() < 0.0 or uv.max() > 1.0):
+        # The outermost texel centres lie half a texel inside the image: UVs past 0–1 by less
+        # than that lose nothing (Smart UV Project's reach to −4.4e-8, its rounding).
+        slack = 0.5 / np.asarray(size, np.float64)
+        if len(uv) and (np.any(uv.min(axis=0) < -slack) or np.any(uv.max(axis=0) > 1.0 + slack)):
             notes.append(f"'{name}': UVs reach outside 0–1, which an ordinary image does not hold: turn on UDIM to bake "
                          "each UV tile into its tile of a tiled image")
         return np.array([udim_tiles.FIRST])

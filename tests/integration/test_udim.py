@@ -242,6 +242,25 @@ def test_uvs_outside_0_1_without_udim_are_named_in_a_warning(grid, capfd):
     assert bpy.data.images["Flat"].source == "GENERATED"
 
 
+@pytest.mark.parametrize("past, warned", [(4.4e-8, False), (0.4 / SIZE, False), (0.6 / SIZE, True)])
+def test_uvs_past_0_1_by_less_than_half_a_texel_lose_nothing_and_are_not_warned_of(capfd, past, warned):
+    """A UV unwrap's rounding (Smart UV Project reaches −4.4e-8) covers no texel centre
+    outside the image: only UVs past 0–1 by half a texel or more are named."""
+    scenes.sun()
+    scenes.camera()
+    mesh = bpy.data.meshes.new("Square")
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    layer = mesh.uv_layers.new(name="UVMap")
+    layer.data.foreach_set("uv", np.array([(-past, -past), (1 + past, -past), (1 + past, 1 + past), (-past, 1 + past)],
+                                          np.float32).ravel())
+    obj = bpy.data.objects.new("Square", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    capfd.readouterr()
+    assert bake(model="PHONG", name="Square") == {"FINISHED"}
+    assert ("'Square': UVs reach outside 0–1" in capfd.readouterr().out) == warned
+
+
 def test_udim_into_an_ordinary_image_is_refused_and_writes_nothing(grid, tmp_path):
     image = bpy.data.images.new("Plain", SIZE, SIZE, float_buffer=True)
     image.pixels.foreach_set(np.full(SIZE * SIZE * 4, 0.25, np.float32))
