@@ -21,7 +21,7 @@ import numpy as np
 
 from .mesh import FloatArray, IntArray
 from .raster import UVRaster
-from .vectors import cm_matvec
+from .vectors import cm_matvec, column_bounds
 
 Frame = tuple[float, float, float, float]  # left, right, bottom, top
 
@@ -323,7 +323,8 @@ def visible_bounds(camera: Camera, corner_sets: list[FloatArray]) -> tuple[float
         clipped = clip_triangles(cam, camera.planes(0.0))
         if len(clipped.corners):
             uv, _ = camera.project_camera(clipped.corners.reshape(-1, 3))
-            lo, hi = np.minimum(lo, uv.min(axis=0)), np.maximum(hi, uv.max(axis=0))
+            low, high = column_bounds(uv)
+            lo, hi = np.minimum(lo, low), np.maximum(hi, high)
     if not np.all(hi >= lo):
         return None
     lo, hi = np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)

@@ -34,6 +34,7 @@ import numpy as np
 
 from .color import srgb_decode
 from .mesh import FloatArray, IntArray
+from .vectors import column_bounds
 
 INTERPOLATIONS = ("Closest", "Linear", "Cubic", "Smart")  # the Image Texture node's names
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
@@ -91,7 +92,7 @@ class Texture:
     def largest(self) -> np.ndarray:
         """(3,) the largest linear value of each channel anywhere in the image: no sample
         exceeds it (the interpolations' weights are non-negative and sum to 1)."""
-        tops = np.max([rgb.max(axis=0) if len(rgb) else np.zeros(3) for rgb, _, _ in self._rgb.values()], axis=0)
+        tops = np.max([column_bounds(rgb)[1] if len(rgb) else np.zeros(3) for rgb, _, _ in self._rgb.values()], axis=0)
         tops = np.where(np.isfinite(tops), tops, np.inf)
         return _decode(np.maximum(tops.astype(np.float64), 0.0), self.srgb)
 

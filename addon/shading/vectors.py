@@ -25,6 +25,13 @@ def rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(a, index, axis=0)
 
 
+def column_bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's least and greatest value of (N, K) ``a``: ``a.min(axis=0)`` and
+    ``a.max(axis=0)``, column by column. numpy reduces a short axis of C-ordered rows one
+    row at a time: 14 ms for the min of 391,680 UV pairs against 0.2 for a column slice's."""
+    return (np.array([a[:, k].min() for k in range(a.shape[1])]), np.array([a[:, k].max() for k in range(a.shape[1])]))
+
+
 # --- channel-major (3, N) ---------------------------------------------------------------
 
 

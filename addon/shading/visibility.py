@@ -23,6 +23,7 @@ import numpy as np
 from . import hemisphere, parallel, rays
 from .lighting import Lighting, SampleFactors, light_vectors, spot_cone
 from .mesh import FloatArray
+from .vectors import column_bounds
 
 # Ambient occlusion's families of rays over all the occluders are kept for the bake while
 # they fit in this (each ~128 bytes a triangle); the others are built for each call.
@@ -82,8 +83,8 @@ class Occlusion:
         occ = self.occluders
         if not len(positions) or not len(occ):
             return occ.select(np.zeros(0, np.int64))
-        low = positions.min(axis=0) - self.distance
-        high = positions.max(axis=0) + self.distance
+        low, high = column_bounds(positions)
+        low, high = low - self.distance, high + self.distance
         least, greatest = occ.bounds
         keep = np.ones(len(occ), bool)
         for axis in range(3):

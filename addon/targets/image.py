@@ -28,6 +28,7 @@ from ..shading.color import byte_cost, opaque_rgba
 from ..shading.equation import TERM_IDS, Outputs
 from ..shading.margin import extend_margin
 from ..shading.models import MODELS, add_fallback, describe_fallback
+from ..shading.vectors import column_bounds
 from ..surface import BakeOptions, Inputs, Output, Stopwatch, check_not_instances, check_viewer, prepare_surface
 from . import memory
 from .base import Report, Steps, Target, Timed, describe_byte_cost, describe_rays, describe_terms, plural, scaled
@@ -402,7 +403,7 @@ def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str], si
         # The outermost texel centres lie half a texel inside the image: UVs past 0–1 by less
         # than that lose nothing (Smart UV Project's reach to −4.4e-8, its rounding).
         slack = 0.5 / np.asarray(size, np.float64)
-        if len(uv) and (np.any(uv.min(axis=0) < -slack) or np.any(uv.max(axis=0) > 1.0 + slack)):
+        if len(uv) and _past_unit_square(uv, slack):
             notes.append(f"'{name}': UVs reach outside 0–1, which an ordinary image does not hold: turn on UDIM to bake "
                          "each UV tile into its tile of a tiled image")
         return np.array([udim_tiles.FIRST])
@@ -412,6 +413,12 @@ def _uv_tiles(mesh, uv: np.ndarray, name: str, tiled: bool, notes: list[str], si
         notes.append(f"'{name}': {plural(outside, 'UV triangle')} reach past the UDIM tiles (u < 0, u > 10 or v < 0): "
                      "those parts bake nothing")
     return tiles
+
+
+def _past_unit_square(uv: np.ndarray, slack: np.ndarray) -> bool:
+    """Whether any of (N, 2) ``uv`` lies past 0–1 by more than ``slack`` (u, v)."""
+    low, high = column_bounds(uv)
+    return bool(np.any(low < -slack) or np.any(high > 1.0 + slack))
 
 
 @dataclass(frozen=True)

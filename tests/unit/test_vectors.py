@@ -54,3 +54,15 @@ def test_dot_products_of_constant_and_per_column_vectors():
     np.testing.assert_allclose(cm_dot(b, a), a @ b, rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(cm_dot(b, b), (b * b).sum(0), rtol=1e-14, atol=1e-14)
     assert cm_dot(a, a) == pytest.approx(a @ a)
+
+
+@pytest.mark.parametrize("columns", [2, 3])
+def test_column_bounds_are_the_columns_least_and_greatest(columns):
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(1001, columns)).astype(np.float32)
+    a[17, columns - 1] = -9.0  # each extreme in a different row
+    a[400, 0] = 11.0
+    low, high = vectors.column_bounds(a)
+    np.testing.assert_array_equal(low, a.min(axis=0))
+    np.testing.assert_array_equal(high, a.max(axis=0))
+    assert low[columns - 1] == -9.0 and high[0] == 11.0
