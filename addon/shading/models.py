@@ -343,7 +343,11 @@ class GouraudShader(Shader):
         return self.interpolate(self._colors, triangle, bary).astype(np.float32)
 
 
-PHONG_CHUNK = 1 << 15
+# Samples a Phong pass interpolates at once. 2^15 was the fastest on one thread (2^13–2^17:
+# 214, 175, 159, 168, 181 ms), but a bake shades on both cores, where every numpy call takes
+# the GIL back: pieces of 2^17 (a raster chunk's ~87k samples whole at 1024²) took the bench
+# sphere's 1024² bake 0.95–0.97 of its time with 2^15 (7 rounds each, two processes).
+PHONG_CHUNK = 1 << 17
 
 
 class PhongShader(Shader):

@@ -32,7 +32,6 @@ class RasterLayout:
 
     chunks: tuple[TexelSamples, ...]
     degenerate: int
-    total_rows: int
 
     @property
     def nbytes(self) -> int:
@@ -107,20 +106,22 @@ def entries() -> int:
 
 
 def raster_on_pool(uv: np.ndarray, width: int, height: int) -> Callable[[], tuple]:
-    """:func:`raster_for` begun on the pool, for a caller with other work meanwhile: returns
-    the function that waits for its result. When no entry could match, the raster's job is
-    submitted before its key's hash, wanted only when the layout is stored: a worker busy
-    with earlier work (the image buffers' zeroing, 60 ms at 4096²) then delays the hash, not
-    the raster. When one could, the raster's job hashes the key itself, for its lookup."""
+    """:func:`raster_for` begun for a caller with other work meanwhile: returns the function
+    that waits for its result. When no entry could match, the raster's set-up begins on the
+    pool at once, a piece of triangles a job (:meth:`UVRaster.begin`: both cores, where one
+    job for all of it kept one), before its key's hash, wanted only when the layout is
+    stored. When one could, a job on the pool hashes the key and looks it up (a hit needs
+    no raster)."""
     with _lock:
         possible = layout_shape(uv, width, height) in _shapes.values()
     if possible:
         return parallel.background(raster_for, uv, width, height)
-    hashed: list[Callable[[], bytes]] = []  # a key asked for before the hash was submitted is hashed there
-    started = parallel.background(raster_for, uv, width, height,
-                                  lambda: hashed[0]() if hashed else layout_key(uv, width, height))
+    hashed: list[Callable[[], bytes]] = []
+    raster, layout, key = raster_for(uv, width, height, lambda: hashed[0]())
+    if raster is not None:
+        raster.begin()
     hashed.append(parallel.background(layout_key, uv, width, height))
-    return started
+    return lambda: (raster, layout, key)
 
 
 def raster_for(uv: np.ndarray, width: int, height: int, key: Callable[[], bytes] | None = None,

@@ -561,7 +561,7 @@ def shade_tile(shader, uv: np.ndarray, size: tuple[int, int], rgbas: list, fille
             yield (done + (k + 1) / len(shaded)) / total
         done += 1
     if layout is None:
-        layout = raster_cache.RasterLayout(tuple(kept or ()), raster.degenerate, raster.total_rows)
+        layout = raster_cache.RasterLayout(tuple(kept or ()), raster.degenerate)
         if kept is not None:
             raster_cache.store(key(), layout, raster_cache.layout_shape(uv, *size))
     return layout.degenerate, writes - (int(np.count_nonzero(filled)) - covered_before)

@@ -9,6 +9,7 @@ import pytest
 
 import addon.shading.illumination as illumination_module
 import addon.shading.normals as normals_module
+import addon.shading.raster as raster_module
 from addon.shading import parallel, raster_cache
 from addon.shading.illumination import Light, Lighting, SurfaceSamples, Viewer, illuminate
 from addon.shading.materials import Material, Materials
@@ -127,6 +128,31 @@ def test_raster_set_up_and_fast_phong_are_bit_identical_on_several_threads(threa
 def random_uv_triangles(count: int) -> np.ndarray:
     centres = rng.uniform(-0.05, 1.05, size=(count, 1, 2))
     return centres + rng.normal(scale=0.03, size=(count, 3, 2))
+
+
+@pytest.mark.parametrize("threads", THREADS)
+def test_a_raster_set_up_on_the_pool_gives_the_samples_of_one_thread(threads, monkeypatch):
+    """begin() sets the triangles up a piece a job on the pool (pieces of 500 here, so many
+    jobs), one triangle far larger than a block among them (cut into bands of rows): the
+    blocks then give the samples, the triangles' numbering and the degenerate count of one
+    thread."""
+    monkeypatch.setattr(raster_module, "SETUP_TRIANGLES", 500)
+    uv = random_uv_triangles(3000)
+    uv[1700] = [(0.0, 0.0), (1.0, 0.1), (0.2, 1.0)]  # its box: most of the image
+    uv[10] = uv[11, 0]  # no area
+    with parallel.using(1):
+        alone = UVRaster(uv, 200, 150, candidates=2000)
+        one = list(alone.chunks())
+    with parallel.using(threads):
+        raster = UVRaster(uv, 200, 150, candidates=2000)
+        raster.begin()
+        many = [c for chunks in parallel.ordered(raster.block_samples, raster.blocks()) for c in chunks]
+    assert len(raster.blocks()) > 20 and sum(b.first == 1700 for b in raster.blocks()) > 1
+    assert raster.degenerate == alone.degenerate >= 1
+    for name in ("texel", "triangle", "bary"):
+        np.testing.assert_array_equal(np.concatenate([getattr(c, name) for c in many]),
+                                      np.concatenate([getattr(c, name) for c in one]))
+    assert 1700 in np.concatenate([c.triangle for c in many])
 
 
 @pytest.mark.parametrize("threads", THREADS)
@@ -255,7 +281,7 @@ def test_cache_key_changes_with_every_input_and_only_then():
 
 def layout_of(uv, w, h):
     raster = UVRaster(uv, w, h)
-    return raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate, raster.total_rows)
+    return raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate)
 
 
 def test_cache_serves_what_it_stored_read_only_and_stays_bounded(monkeypatch):
@@ -294,7 +320,7 @@ def test_raster_for_serves_a_stored_layout_and_hashes_off_the_path_when_none_can
         raster, layout, key = raster_cache.raster_for(uv, 96, 96)
         assert layout is None and raster is not None and raster_cache.stats["misses"] == 1
         assert key() == raster_cache.layout_key(uv, 96, 96)
-        stored = raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate, raster.total_rows)
+        stored = raster_cache.RasterLayout(tuple(raster.chunks()), raster.degenerate)
         raster_cache.store(key(), stored, raster_cache.layout_shape(uv, 96, 96))
         raster, layout, key = raster_cache.raster_for(uv.copy(), 96, 96)
         assert raster is None and layout is stored and key() == raster_cache.layout_key(uv, 96, 96)
