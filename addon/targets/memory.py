@@ -5,15 +5,17 @@ and fitted to peaks measured by ``make bench`` (``bench/estimates.py``: each cas
 fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 
 - held by every image of the bake at once (all are shaded before any is written): our
-  float32 RGBA, its coverage mask and the rasteriser's slack (20), and Blender's pixels
+  float32 RGBA and its coverage mask (17), and Blender's pixels
   (16 for a float image, 4 for 8-bit) — for an existing image those are in the baseline
   already, and the copy kept to put it back on failure (16) is held instead, but for the
   last image of a bake that saves no file (nothing can fail after it is written);
 - then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
-- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (40 MiB),
-  and as much again for each thread past the first (each shades a chunk of its own); and
+- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (56 MiB)
+  for each thread (each shades a chunk of its own: Phong's pieces of 2^17 samples took
+  2048² peaks up by 8–41 MiB, where the raster's pieces took 4096² peaks down by 14–82,
+  as it holds no plan of every row, 3 bytes a texel fewer: bench/README.md); and
   when a file is saved, the memory the shading freed that the process keeps
   (``shading.heap``, up to 32 MiB), under the file's buffers (a 16-bit PNG at 2048²: 465
   MiB against 413 unsettled);
@@ -25,7 +27,8 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
   to 576 MiB, and one into an existing 8-bit image from 1244 to 849.
 
 The sum is rounded up by 5 %: the same case's peak varies by about that from run to run.
-Measured (issue #24, 2 cores, shared): 1.14–1.17 of the peak at 2048², 1.10–1.20 at 4096².
+Measured (issue #24, 2 cores, shared; after the raster's pieces): 1.00–1.14 of the peak at
+2048², 1.12–1.24 at 4096² (the same case's 2048² peak moved by up to 29 MiB between runs).
 
 A colour-attribute bake, per object while it is lit, depends on the domain it writes (the
 attribute target says which it surely is before it reads the mesh): on the POINT domain
@@ -56,6 +59,9 @@ from ..shading.visibility import KEPT_BYTES
 
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
+# A thread's chunk of the shading (image bakes and the preview): a raster chunk's samples and
+# Phong's pieces of 2^17 samples (18 MB of gathered corners, the equation's temporaries).
+SHADING_FIXED = 56 << 20
 HEADROOM = 1.05
 # Colour attributes, fitted on the bench's displaced quad grids of 263k and 1.05M vertices
 # (4 corners a vertex; make bench, estimates.py): on the POINT domain (Gouraud) 61 and 182
@@ -119,7 +125,7 @@ def held_texel_bytes(float_buffer: bool, existing: bool, backed_up: bool = True)
     """Bytes per texel one image holds from its shading to the end of the bake (an existing
     image whose pixels are not ``backed_up``: nothing but ours)."""
     blender = 16 if float_buffer else 4
-    return 20 + ((16 if backed_up else 0) if existing else blender)
+    return 17 + ((16 if backed_up else 0) if existing else blender)
 
 
 def write_texel_bytes(float_buffer: bool, file_format: str | None, depth: str) -> int:
@@ -148,8 +154,8 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     # The raster cache keeps each layout it may serve again (up to its bound), and every
     # thread past the first shades a chunk of its own.
     layout = layout_bytes([texels] * len(images) if covered is None else covered)
-    chunks = (parallel.worker_count() - 1) * FIXED
-    return int(HEADROOM * (FIXED + chunks + exr + kept + layout + texels * (held + writing)))
+    chunks = parallel.worker_count() * SHADING_FIXED
+    return int(HEADROOM * (chunks + exr + kept + layout + texels * (held + writing)))
 
 
 def attribute_bake_bytes(meshes: list[tuple[int, int]], outputs: int = 1, per_vertex: bool = False) -> int:
@@ -178,7 +184,7 @@ def export_bytes(texels: int) -> int:
 
 def preview_bytes(pixels: int, models: int, extras: int, objects: int = 1) -> int:
     """Peak of a preview of ``objects`` whose tiles have ``pixels`` pixels each."""
-    chunks = (parallel.worker_count() - 1) * FIXED  # each further thread's chunk of samples
+    chunks = (parallel.worker_count() - 1) * SHADING_FIXED  # each further thread's chunk of samples
     per_pixel = PREVIEW_PIXEL + 8 * objects + PREVIEW_MODEL * models + PREVIEW_EXTRA * extras
     return int(HEADROOM * (PREVIEW_FIXED + chunks + pixels * per_pixel))
 
