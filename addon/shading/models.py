@@ -344,10 +344,11 @@ class GouraudShader(Shader):
 
 
 # Samples a Phong pass interpolates at once. 2^15 was the fastest on one thread (2^13–2^17:
-# 214, 175, 159, 168, 181 ms), but a bake shades on both cores, where every numpy call takes
-# the GIL back: pieces of 2^17 (a raster chunk's ~87k samples whole at 1024²) took the bench
-# sphere's 1024² bake 0.95–0.97 of its time with 2^15 (7 rounds each, two processes).
-PHONG_CHUNK = 1 << 17
+# 214, 175, 159, 168, 181 ms); in a bake on both cores (the bench sphere, 7 and 5 rounds
+# interleaved) 2^15, 2^16 and 2^17 are within 3 % of each other at 1024² and 4096², and 2^16
+# keeps the gathered (18, n) table (9.4 MB) under the 16 MiB the settled heap serves
+# (shading.heap): at 2^17 each piece of a 4096² bake was a fresh mapping, faulted in.
+PHONG_CHUNK = 1 << 16
 
 
 class PhongShader(Shader):

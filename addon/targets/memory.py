@@ -14,7 +14,7 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
 - fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (56 MiB)
   for each thread (each shades a chunk of its own: Phong's pieces of 2^17 samples took
-  2048² peaks up by 8–41 MiB, where the raster's pieces took 4096² peaks down by 14–82,
+  2048² peaks up by 8–41 MiB, now 2^16, where the raster's pieces took 4096² peaks down by 14–82,
   as it holds no plan of every row, 3 bytes a texel fewer: bench/README.md); and
   when a file is saved, the memory the shading freed that the process keeps
   (``shading.heap``, up to 32 MiB), under the file's buffers (a 16-bit PNG at 2048²: 465
@@ -60,7 +60,7 @@ from ..shading.visibility import KEPT_BYTES
 LIMIT = 8 << 30  # working memory a bake may plan for, whatever the machine has
 FIXED = 40 << 20
 # A thread's chunk of the shading (image bakes and the preview): a raster chunk's samples and
-# Phong's pieces of 2^17 samples (18 MB of gathered corners, the equation's temporaries).
+# Phong's pieces of 2^16 samples (9 MB of gathered corners, the equation's temporaries).
 SHADING_FIXED = 56 << 20
 HEADROOM = 1.05
 # Colour attributes, fitted on the bench's displaced quad grids of 263k and 1.05M vertices
