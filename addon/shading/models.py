@@ -344,10 +344,11 @@ class GouraudShader(Shader):
 
 
 # Samples a Phong pass interpolates at once. 2^15 was the fastest on one thread (2^13–2^17:
-# 214, 175, 159, 168, 181 ms); in a bake on both cores (the bench sphere, 7 and 5 rounds
-# interleaved) 2^15, 2^16 and 2^17 are within 3 % of each other at 1024² and 4096², and 2^16
-# keeps the gathered (18, n) table (9.4 MB) under the 16 MiB the settled heap serves
-# (shading.heap): at 2^17 each piece of a 4096² bake was a fresh mapping, faulted in.
+# 214, 175, 159, 168, 181 ms); in bakes on both cores (the bench sphere, 3–7 rounds
+# interleaved in one process, four runs) 2^15, 2^16 and 2^17 came within 0.85–1.06 of each
+# other at 1024² and 4096², in no consistent order: the machine's drift. 2^16 keeps the
+# gathered (18, n) table at 9.4 MB, under the 16 MiB blocks the settled heap serves
+# (shading.heap), and the estimates' shading temporaries (targets/memory.py) hold it.
 PHONG_CHUNK = 1 << 16
 
 

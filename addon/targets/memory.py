@@ -14,7 +14,7 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
 - fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (56 MiB)
   for each thread (each shades a chunk of its own: Phong's pieces of 2^17 samples took
-  2048² peaks up by 8–41 MiB, now 2^16, where the raster's pieces took 4096² peaks down by 14–82,
+  2048² peaks up by 8–41 MiB, and 2^16 is fitted too; the raster's pieces took 4096² peaks down by 14–82,
   as it holds no plan of every row, 3 bytes a texel fewer: bench/README.md); and
   when a file is saved, the memory the shading freed that the process keeps
   (``shading.heap``, up to 32 MiB), under the file's buffers (a 16-bit PNG at 2048²: 465
