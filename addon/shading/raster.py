@@ -27,8 +27,8 @@ HALF = SUBPIXEL // 2
 # Texels per chunk: bounds the temporaries (~100 MB) and sets how often a bake can show
 # progress or be cancelled (every ~0.05 s at 1024²).
 CANDIDATES = 1 << 18
-# Triangles per piece of a block's per-triangle set-up (edge functions, barycentric maps,
-# boxes): its few dozen temporaries of this many numbers stay in cache.
+# Triangles per piece of the per-triangle set-up (edge functions, barycentric maps, boxes),
+# a job each: its few dozen temporaries of this many numbers stay in cache.
 SETUP_TRIANGLES = 1 << 14
 # Texels laid out per pass, straight into the chunk's arrays: the layout's dozen temporaries
 # (512 KB each) stay near the 1 MiB L2, where passes over a whole chunk (2 MB an array at 2^18
@@ -66,11 +66,11 @@ class Block:
 @dataclass(frozen=True, eq=False)
 class _SetUp:
     """One piece's per-triangle terms, channel-major: each edge's float terms ((3, t) each,
-    :func:`_float_edge_terms`), the barycentric maps (6, t), each box's first and last texel
+    :func:`_float_edge_terms`), the six barycentric maps ((t,) each), each box's first and last texel
     column and row (4, t), whether each has no area, and the piece cut into blocks."""
 
     edges: tuple[np.ndarray, ...]
-    affine: np.ndarray
+    affine: tuple[np.ndarray, ...]
     ranges: np.ndarray
     degenerate: np.ndarray
     blocks: list[Block]
@@ -162,9 +162,9 @@ class UVRaster:
         for f in (fx, fy):
             f[1], f[2] = np.where(clockwise, f[2], f[1]), np.where(clockwise, f[1], f[2])
         fx, fy = _rising_edge_first(fx, fy)
-        edges = tuple(np.asarray(t) for t in _float_edge_terms(*_edge_functions(fx, fy)))
+        edges = _float_edge_terms(*_edge_functions(fx, fy))
         with np.errstate(over="ignore", invalid="ignore"):  # zero-area ones overflow; they have no rows
-            affine = np.array(_barycentric_maps(x, y))
+            affine = tuple(_barycentric_maps(x, y))
         ranges = np.array([*_centre_range(fx, self.width), *_centre_range(fy, self.height)])
         return _SetUp(edges, affine, ranges, degenerate, self._cut(k, ranges, degenerate))
 
@@ -175,7 +175,7 @@ class UVRaster:
         base = self._pieces[k].start
         column_lo, column_hi, row_lo, row_hi = ranges
         columns = np.maximum(column_hi - column_lo + 1, 0)
-        rows = np.where(~degenerate & (columns > 0), np.maximum(row_hi - row_lo + 1, 0), 0)
+        rows = _row_counts(ranges, degenerate)
         box = columns * rows
         if not np.any(box):
             return []
@@ -251,7 +251,7 @@ def _spans(edges, tri, j, column_lo, column_hi):
     return lo.astype(np.int64), hi.astype(np.int64)
 
 
-def _lay_out(affine: np.ndarray, width: int, tri, j, lo, counts, first_triangle: int = 0) -> TexelSamples:
+def _lay_out(affine: tuple[np.ndarray, ...], width: int, tri, j, lo, counts, first_triangle: int = 0) -> TexelSamples:
     """The texels of the spans, with barycentrics advanced by one column at a time; ``tri``
     numbers the triangles of ``affine``'s columns, the samples' from ``first_triangle``.
 
@@ -303,11 +303,17 @@ def _plan_rows(ranges: np.ndarray, degenerate: np.ndarray):
     """Every (triangle, row) pair whose row of texel centres meets the triangle's box, in
     triangle order: the owner triangle, the row, and the box's first and last column.
     Triangles of zero UV area (``degenerate``) cover nothing and have no rows."""
-    column_lo, column_hi, row_lo, row_hi = ranges
-    rows = np.where((column_hi >= column_lo) & ~degenerate, np.maximum(row_hi - row_lo + 1, 0), 0)
+    column_lo, column_hi, row_lo, _ = ranges
+    rows = _row_counts(ranges, degenerate)
     owner = np.repeat(np.arange(len(rows)), rows)  # one repeat; the rest gathered through it (see _lay_out)
     row = np.take(row_lo - (np.cumsum(rows) - rows), owner) + np.arange(len(owner))
     return owner, row, np.take(column_lo, owner), np.take(column_hi, owner)
+
+
+def _row_counts(ranges: np.ndarray, degenerate: np.ndarray) -> np.ndarray:
+    """The rows of texel centres each triangle's box holds: 0 for an empty box or no area."""
+    column_lo, column_hi, row_lo, row_hi = ranges
+    return np.where((column_hi >= column_lo) & ~degenerate, np.maximum(row_hi - row_lo + 1, 0), 0)
 
 
 def _rising_edge_first(fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

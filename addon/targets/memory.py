@@ -12,10 +12,10 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 - then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of
   OpenImageIO's own; 16-bit PNG or TIFF 12; 8-bit 4);
-- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries (56 MiB)
-  for each thread (each shades a chunk of its own: Phong's pieces of 2^17 samples took
-  2048² peaks up by 8–41 MiB, and 2^16 is fitted too; the raster's pieces took 4096² peaks down by 14–82,
-  as it holds no plan of every row, 3 bytes a texel fewer: bench/README.md); and
+- fixed: a chunk's shading temporaries and the sRGB blocks' float64 temporaries, 56 MiB
+  for each thread (each shades a chunk of its own; larger pieces of Phong's samples took
+  2048² peaks up by 8–41 MiB, while the raster's pieces, which hold no plan of every row,
+  took 4096² peaks down by 14–82 MiB, 3 bytes a texel: bench/README.md); and
   when a file is saved, the memory the shading freed that the process keeps
   (``shading.heap``, up to 32 MiB), under the file's buffers (a 16-bit PNG at 2048²: 465
   MiB against 413 unsettled);
@@ -152,7 +152,7 @@ def image_bake_bytes(texels: int, images: list[tuple[bool, bool]], files: list[t
     exr = EXR_FIXED if any(f is not None and f[0] == "OPEN_EXR" for f in files) else 0
     kept = heap.RETAINED_BYTES if any(f is not None for f in files) else 0  # freed by the shading, kept, then the files
     # The raster cache keeps each layout it may serve again (up to its bound), and every
-    # thread past the first shades a chunk of its own.
+    # thread shades a chunk of its own.
     layout = layout_bytes([texels] * len(images) if covered is None else covered)
     chunks = parallel.worker_count() * SHADING_FIXED
     return int(HEADROOM * (chunks + exr + kept + layout + texels * (held + writing)))

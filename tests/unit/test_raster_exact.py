@@ -157,8 +157,7 @@ def test_all_uvs_at_one_point_cover_nothing():
     uv = np.full((50, 3, 2), 0.37)
     degenerate, texel, _, _ = raster_stream(uv, 16, 16)
     assert degenerate == 50 and len(texel) == 0
-    raster = UVRaster(uv, 16, 16)
-    assert all(raster.block_samples(block) == [] for block in raster.blocks())
+    assert UVRaster(uv, 16, 16).blocks() == []
 
 
 @pytest.mark.parametrize("candidates", [1, 7, 50, 1000])
