@@ -43,8 +43,9 @@ CORNER: 97 and 262 MiB; 4 corners a vertex): the estimate is 1.08–1.10 of the 
 The preview, per pixel of one tile: 65 for the pixel samples, depth test and sheet, 8 for
 each object's coverage count, 75 for each model shaded (its float64 sum of the
 antialiasing samples, its tile and the shading), 80 for each extra (map, heat, tile);
-48 MiB fixed and 40 MiB for each thread past the first (fitted at 1024 and 2048 pixels wide:
-257 and 866 MiB with four models, 422 and 1275 with three extras too).
+64 MiB fixed and 56 MiB for each thread past the first (fitted at 1024 and 2048 pixels wide:
+257 and 866 MiB with four models, 422 and 1275 with three extras too; four models at 2048
+pixels peaked at 279, 321, 279 and 346 MiB in four runs after the raster's pieces).
 """
 
 from __future__ import annotations
@@ -71,9 +72,10 @@ POINT_FIXED = 4 << 20
 ATTRIBUTE_THREAD = 16 << 20
 CORNER_BYTES = 58  # a corner, CORNER domain: its position, normal, lighting, colour and staging
 POINT_VERTEX, POINT_CORNER = 72, 24  # POINT domain: a vertex's arrays and colour; a corner's indices
-# The surfaces, textures and shaders of the objects shown; 48 MiB since bakes settle the heap
-# (32 before): four models at 2048² peaked at 292–298 MiB in three runs against 296.
-PREVIEW_FIXED = 48 << 20
+# The surfaces, textures and shaders of the objects shown: 48 MiB since bakes settle the heap
+# (32 before; four models at 2048² peaked at 292–298 MiB in three runs against 296), 64 since
+# the raster's pieces (279–346 MiB in four runs, against 330 with 48).
+PREVIEW_FIXED = 64 << 20
 PREVIEW_PIXEL, PREVIEW_MODEL, PREVIEW_EXTRA = 65, 75, 80  # bytes per pixel of one tile
 EXR_FIXED = 80 << 20
 
