@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 from ..errors import BakeError
@@ -36,6 +37,27 @@ def check_attribute_name(mesh, name: str) -> None:
         )
     if existing is None and name in mesh.uv_layers:
         raise BakeError(f"'{name}' is a UV map of '{mesh.name}'; choose another name")
+
+
+def mesh_sharers(obj) -> list[str]:
+    """The other objects whose mesh is ``obj``'s (Alt+D duplicates, linked data): an attribute
+    written to the mesh shows on them too."""
+    mesh = obj.data
+    if mesh is None or mesh.users <= 1:  # the common case, without a look at every object
+        return []
+    return sorted(other.name for other in bpy.data.objects if other.data == mesh and other != obj)
+
+
+def shared_mesh_note(obj, sharers: list[str], attributes: list[str]) -> str:
+    """What a bake of ``obj`` into ``attributes`` does to the objects in ``sharers``."""
+    names = ", ".join(f"'{name}'" for name in sharers)
+    written = ", ".join(f"'{name}'" for name in attributes)
+    they = "it shows" if len(sharers) == 1 else "they show"
+    is_ = "is" if len(attributes) == 1 else "are"
+    return (
+        f"'{obj.name}' shares its mesh '{obj.data.name}' with {names}: {written} {is_} written to the mesh, so {they} "
+        f"the lighting of '{obj.name}' too (Object → Relations → Make Single User gives each its own)"
+    )
 
 
 class StagedAttribute:

@@ -103,7 +103,11 @@ def shade_object(obj, inputs: Inputs, options: AttributeOptions) -> ShadedObject
     if options.scale != 1.0:
         colors = [c * np.float32(options.scale) for c in colors]
     clock.lap("shading")
-    return ShadedObject(obj, values.domain, colors, clock, prepared.notes)
+    notes = prepared.notes
+    sharers = write.mesh_sharers(obj)
+    if sharers:
+        notes = (*notes, write.shared_mesh_note(obj, sharers, attribute_names(options)))
+    return ShadedObject(obj, values.domain, colors, clock, notes)
 
 
 def shade(inputs: Inputs, options: AttributeOptions) -> Steps:

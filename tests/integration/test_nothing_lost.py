@@ -228,6 +228,30 @@ def test_objects_sharing_a_mesh_are_refused_by_name(operator):
     assert state.snapshot() == before
 
 
+def test_a_bake_of_one_of_two_objects_sharing_a_mesh_says_the_other_shows_it_too(capfd):
+    """The attribute lives on the mesh, so the other object (Alt+D) shows the baked object's
+    lighting: allowed (the user asked for it), and the report names the other object."""
+    first = scenes.uv_sphere("First")
+    second = bpy.data.objects.new("Second", first.data)
+    second.location = (3, 0, 0)
+    bpy.context.scene.collection.objects.link(second)
+    alone = scenes.uv_sphere("Alone")
+    alone.location = (-3, 0, 0)
+    scenes.sun()
+    scenes.camera()
+    select_only(first)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", name="Lit") == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'First' shares its mesh 'Sphere' with 'Second': 'Lit' is written to the mesh, so it shows" in out
+    assert second.data.color_attributes.get("Lit") is not None
+    select_only(alone)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", name="Lit", split_terms=True) == {"FINISHED"}
+    assert "shares its mesh" not in capfd.readouterr().out, "a mesh of one user: no such note"
+    select_only(first)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", name="Lit", split_terms=True) == {"FINISHED"}
+    assert "'Lit Ambient', 'Lit Diffuse', 'Lit Specular' are written to the mesh" in capfd.readouterr().out
+
+
 def test_a_vertex_at_nan_is_refused_naming_the_object_and_the_count():
     sphere = scenes.uv_sphere()
     scenes.sun()
