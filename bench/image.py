@@ -44,7 +44,7 @@ IMAGE_MODELS = {"FLAT": "flat", "GOURAUD": "Gouraud", "PHONG": "Phong", "FAST_PH
 # Cycles takes ~0.7 s at 1024² and ~23 s at 4096²: one run there keeps `make bench` under 2 min.
 IMAGE_SIZES = {
     1024: ImageRuns(ours=3, cycles=3, stages=3, warmup=True),
-    4096: ImageRuns(ours=2, cycles=1, stages=2, warmup=False),
+    4096: ImageRuns(ours=3, cycles=1, stages=2, warmup=False),  # 3: a median that is one run, not the mean of two
 }
 IMAGE_MARGIN = 16  # the operator's default; Cycles' scene.render.bake.margin is set to it too
 MEMORY_SIZE = 4096
