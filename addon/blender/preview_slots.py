@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import bpy
 
+from .library import MAKE_LOCAL, library_problem
 from .scene import PREVIEW_LINK, PREVIEW_OWN, PREVIEW_STASH, PREVIEW_TAG, is_preview_material, preview_origin
 
 PREVIEW_MATERIAL = "Shading Models Preview"
@@ -98,10 +99,48 @@ def slot_preview(base, link: str, own):
     return material
 
 
+def preview_problem(obj) -> str | None:
+    """Why ``obj``'s slots cannot show the preview, or None: a linked object's slots are
+    read-only (Blender lets a script switch a slot's link there, then refuses its material:
+    measured on bpy 5.0.1), and an object without slots gets one on its mesh, which must then
+    be writable. A library override object's slots take it, and keep it when saved."""
+    remedy = f"bake without Preview Material, or make it local first ({MAKE_LOCAL})"
+    if obj.library is not None:
+        return library_problem(obj, f"'{obj.name}'", remedy)
+    if not obj.material_slots and obj.data is not None:
+        return library_problem(obj.data, f"The mesh '{obj.data.name}' of '{obj.name}', which has no material slot "
+                                         "for the preview,", remedy)
+    return None
+
+
 def show_preview(obj, base) -> None:
     """Show a bake through ``obj``'s slots, linked to the object, with ``base`` (a
     :func:`preview_material`) or its copy for each slot (:func:`slot_preview`). A slot
-    already showing a preview keeps what it showed before that one."""
+    already showing a preview keeps what it showed before that one. If a slot refuses it,
+    every slot is given back what it showed and the error raised."""
+    before = [(slot.link, _object_material(slot)) for slot in obj.material_slots]
+    try:
+        _show_preview(obj, base)
+    except BaseException:
+        if not before and obj.material_slots:  # the slot it added
+            obj.data.materials.pop()
+        for slot, (link, material) in zip(obj.material_slots, before, strict=False):
+            slot.link = "OBJECT"
+            slot.material = material
+            slot.link = link
+        raise
+
+
+def _object_material(slot):
+    """The slot's object-level material, whatever it is linked to (the link put back)."""
+    link = slot.link
+    slot.link = "OBJECT"
+    material = slot.material
+    slot.link = link
+    return material
+
+
+def _show_preview(obj, base) -> None:
     stash = obj.get(PREVIEW_STASH)
     added = bool(stash.get("added")) if stash is not None else not obj.material_slots
     if not obj.material_slots:

@@ -10,6 +10,7 @@ from ..shading.color import opaque_rgba, srgb_encode
 
 # The targets show a bake through these (the preview material on the object's slots): re-exported.
 from .preview_slots import preview_material as preview_material
+from .preview_slots import preview_problem as preview_problem
 from .preview_slots import show_preview as show_preview
 
 COLOR_TYPES = ("FLOAT_COLOR", "BYTE_COLOR")

@@ -239,6 +239,9 @@ def plan(inputs: Inputs, options: ImageOptions) -> list[PlannedGroup]:
             check_not_instances(obj, inputs.depsgraph, mesh)
             uv_map = images.uv_map_name(obj.data, options.uv_map, obj.name)
             check_viewer(obj, inputs.lighting, options.outputs)
+            problem = write.preview_problem(obj) if options.preview_material else None
+            if problem:
+                raise BakeError(problem)
             uv = images.corner_uvs(mesh, uv_map)
             reach.append(_uv_tiles(mesh, uv, obj.name, tiled, group.notes, (width, height)))
             group.uv_areas.append(memory.face_uv_area(uv, read.face_start_array(mesh)))

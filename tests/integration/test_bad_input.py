@@ -115,6 +115,61 @@ def test_linked_library_data_is_refused(tmp_path):
         bpy.ops.shading_models.recompute_normals()
 
 
+def test_an_image_bake_with_the_preview_on_a_linked_object_is_refused_before_anything_is_made(tmp_path):
+    """A linked object's image bake is allowed (it writes only the image), but its slots are
+    read-only: with the preview material it was baked, its slot's link switched, and then
+    Blender refused the material (a raw AttributeError, an image and a material left over).
+    Now refused at once, naming the object; without the preview the bake still works."""
+    library_path = tmp_path / "library.blend"
+    sphere = scenes.uv_sphere(name="LibrarySphere")
+    sphere.data.materials.append(scenes.material("LibraryMat"))
+    bpy.data.libraries.write(str(library_path), {sphere, sphere.data, sphere.data.materials[0]})
+    bpy.data.objects.remove(sphere)
+    with bpy.data.libraries.load(str(library_path), link=True) as (source, target):
+        target.objects = ["LibrarySphere"]
+    linked = target.objects[0]
+    bpy.context.scene.collection.objects.link(linked)
+    scenes.sun()
+    scenes.camera()
+    select_only(linked)
+    slots = [(slot.link, slot.material.name) for slot in linked.material_slots]
+    before = state.snapshot()
+    with pytest.raises(RuntimeError, match="'LibrarySphere' is linked from a library.*bake without Preview Material"):
+        bake(target="IMAGE", resolution=32, name="Shown", preview_material=True)
+    assert state.snapshot() == before
+    assert [(slot.link, slot.material.name) for slot in linked.material_slots] == slots
+    assert "Shown" not in bpy.data.images
+    assert not [m for m in bpy.data.materials if m.name.startswith("Shading Models Preview")]
+    assert bake(target="IMAGE", resolution=32, name="Shown") == {"FINISHED"}
+
+
+def test_a_preview_that_a_slot_refuses_gives_every_slot_back(monkeypatch, installed):
+    """Should a slot refuse the preview part-way (a failure not checked beforehand), the
+    slots already switched get back what they showed."""
+    preview_slots = installed("addon.blender.preview_slots")
+    sphere = scenes.uv_sphere()
+    first, second = scenes.material("First"), scenes.material("Second")
+    sphere.data.materials.append(first)
+    sphere.data.materials.append(second)
+    sphere.material_slots[1].link = "OBJECT"
+    sphere.material_slots[1].material = scenes.material("Own")
+    real = preview_slots.slot_preview
+    calls = []
+
+    def refusing(base, link, own):
+        calls.append(link)
+        if len(calls) == 2:
+            raise RuntimeError("refused")
+        return real(base, link, own)
+
+    monkeypatch.setattr(preview_slots, "slot_preview", refusing)
+    with pytest.raises(RuntimeError, match="refused"):
+        preview_slots.show_preview(sphere, preview_slots.preview_material())
+    assert [(slot.link, slot.material.name) for slot in sphere.material_slots] == [("DATA", "First"), ("OBJECT", "Own")]
+    sphere.material_slots[0].link = "OBJECT"
+    assert sphere.material_slots[0].material is None, "the first slot's object-level material is none again"
+
+
 # --- messages that tell the truth, on a saved file in a fresh process --------------------------
 
 # Each named bake in a fresh process: (result or error, the reports, whether a traceback was
