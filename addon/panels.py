@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 
 from . import live
+from .blender.scene import bake_material
 from .blender.textures import diffuse_source
 from .settings import option_names, scene_options
 from .shading.color import readout
@@ -50,14 +51,22 @@ class SHADING_MODELS_PT_material(_PropertiesPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        settings = context.material.shading_models
+        obj = getattr(context, "object", None)
+        material = bake_material(obj, context.material)
+        if material is not context.material:  # the bake's preview shows here: edit what bakes read
+            if material is None:
+                layout.label(text="The bake's preview over an empty slot: bakes use the default coefficients",
+                             icon="INFO")
+                return
+            layout.label(text=f"The bake's preview: bakes read '{material.name}', shown here", icon="INFO")
+        settings = material.shading_models
         layout.label(text="I = ka·Od·Ia + Σ Il·(kd·Od·(N·L) + ks·Os·spec)")
         column = layout.column(heading="Ambient")
         column.prop(settings, "ka")
         column = layout.column(heading="Diffuse")
         column.prop(settings, "kd")
         column.prop(settings, "diffuse_source")
-        draw_diffuse_source(column, context.material, settings, getattr(context, "object", None))
+        draw_diffuse_source(column, material, settings, obj)
         column = layout.column(heading="Specular")
         column.operator("shading_models.specular_from_principled", icon="NODE_MATERIAL")
         column.prop(settings, "ks")

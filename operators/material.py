@@ -5,16 +5,20 @@ from __future__ import annotations
 import bpy
 
 from ..addon.blender.library import MAKE_MATERIALS_LOCAL, library_problem
+from ..addon.blender.scene import bake_material
 from ..addon.blender.textures import node_label, principled_bsdf
 from ..addon.shading.materials import principled_specular
 
 
 def context_material(context):
-    """The material of the Properties editor, else the active object's active material."""
+    """The material of the Properties editor, else the active object's active material;
+    where that is the bake's preview, the material the bake reads through it (None: the
+    slot had none)."""
+    obj = getattr(context, "object", None)
     material = getattr(context, "material", None)
-    if material is None and context.object is not None:
-        material = context.object.active_material
-    return material
+    if material is None and obj is not None:
+        material = obj.active_material
+    return bake_material(obj, material)
 
 
 def base_color(material) -> tuple[float, float, float]:
@@ -29,7 +33,10 @@ def poll_material(cls, context) -> bool:
     """Shared ``poll``: an editable material in the context."""
     material = context_material(context)
     if material is None:
-        cls.poll_message_set("No active material")
+        obj = getattr(context, "object", None)
+        preview = obj is not None and obj.active_material is not None
+        cls.poll_message_set("The slot shows the bake's preview over no material: bakes use the default coefficients"
+                             if preview else "No active material")
         return False
     problem = library_problem(material, f"The material '{material.name}'", f"make it local first ({MAKE_MATERIALS_LOCAL})")
     if problem:

@@ -277,6 +277,23 @@ def _slot_material(obj, index: int, slot):
     return material
 
 
+def bake_material(obj, material):
+    """The material whose coefficients a bake of ``obj`` reads where ``material`` shows on
+    one of its slots: ``material`` itself, or, for the bake's preview material, what the
+    slot showed before it (None: no material, the default coefficients). The active slot
+    first, as the Properties editor shows it."""
+    if obj is None or not is_preview_material(material):
+        return material
+    slots = list(enumerate(obj.material_slots))
+    index = obj.active_material_index
+    if 0 <= index < len(slots):
+        slots.insert(0, slots.pop(index))
+    for number, slot in slots:
+        if slot.material == material:
+            return _slot_material(obj, number, slot)
+    return material
+
+
 def evaluated_mesh(obj, depsgraph):
     """The mesh as the viewport shows it (modifiers applied)."""
     return obj.evaluated_get(depsgraph).data

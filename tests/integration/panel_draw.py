@@ -7,21 +7,23 @@ import bpy
 class RecordingLayout:
     """Stands in for ``UILayout``: records what a panel draws and checks each property name."""
 
-    def __init__(self, log):
+    def __init__(self, log, owners=None):
         self.log = log
+        self.owners = owners if owners is not None else []  # the ID whose property each prop() drew
         self.use_property_split = False
         self.use_property_decorate = True
         self.enabled = True
         self.active = True
 
     def _child(self, *args, **kwargs):
-        return RecordingLayout(self.log)
+        return RecordingLayout(self.log, self.owners)
 
     row = column = box = split = column_flow = grid_flow = _child
 
     def prop(self, data, name, **kwargs):
         assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
         self.log.append(("prop", name))
+        self.owners.append(data.id_data)
 
     def operator(self, idname, **kwargs):
         category, name = idname.split(".")
@@ -59,10 +61,11 @@ class Context:
         self.__dict__.update(members)
 
 
-def draw(panel_id, context):
+def draw(panel_id, context, owners=None):
+    """What the panel draws; ``owners`` (a list) receives the ID of each property it drew."""
     panel = getattr(bpy.types, panel_id)
     assert panel.poll(context) if hasattr(panel, "poll") else True
     log = []
-    fake_self = Context(layout=RecordingLayout(log))
+    fake_self = Context(layout=RecordingLayout(log, owners))
     panel.draw(fake_self, context)
     return log

@@ -101,3 +101,43 @@ def test_the_sidebars_normal_settings_reach_the_bake_and_the_preview(lit_scene):
     passed = dict(entry for kind, entry in log if kind == "settings")
     for operator in ("shading_models.bake", "shading_models.preview"):
         assert passed[operator]["respect_sharp"] is True and passed[operator]["weighting"] == "ANGLE"
+
+
+def test_under_the_preview_material_the_panel_and_its_operators_edit_what_bakes_read(lit_scene):
+    """After a bake with the preview, the slot's active material is the preview: the panel
+    shows, and From Base Colour writes, the material the bake reads through it (a stranger's
+    pass edited the preview's kd, which no bake reads, and read its grey as the base colour)."""
+    sphere, real = lit_scene.object, lit_scene.material
+    scenes.camera()
+    scenes.select_only(sphere)
+    real.shading_models.diffuse_source = "CUSTOM"
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    preview = sphere.active_material
+    assert preview is not real and preview.name.startswith("Shading Models Preview")
+    owners = []
+    log = draw("SHADING_MODELS_PT_material", scenes_context(lit_scene, preview), owners)
+    assert ("label", "The bake's preview: bakes read 'Panel', shown here") in log
+    assert owners and all(owner == real for owner in owners)
+    principled = real.node_tree.nodes.get("Principled BSDF") if real.node_tree else None
+    if principled is not None:
+        principled.inputs["Base Color"].default_value = (0.9, 0.1, 0.1, 1.0)
+    else:
+        real.diffuse_color = (0.9, 0.1, 0.1, 1.0)
+    with bpy.context.temp_override(object=sphere, material=preview):
+        assert bpy.ops.shading_models.diffuse_from_base() == {"FINISHED"}
+    assert tuple(round(c, 3) for c in real.shading_models.diffuse_color) == (0.9, 0.1, 0.1)
+    assert tuple(preview.shading_models.diffuse_color) != tuple(real.shading_models.diffuse_color)
+
+
+def test_the_preview_over_an_empty_slot_says_bakes_use_the_default_coefficients():
+    sphere = scenes.uv_sphere()  # no material slot: the preview adds one
+    scenes.sun()
+    scenes.camera()
+    scenes.select_only(sphere)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    preview = sphere.active_material
+    context = Context(scene=bpy.context.scene, material=preview, object=sphere)
+    log = draw("SHADING_MODELS_PT_material", context)
+    assert log == [("label", "The bake's preview over an empty slot: bakes use the default coefficients")]
+    with bpy.context.temp_override(object=sphere, material=preview):
+        assert not bpy.ops.shading_models.diffuse_from_base.poll()
