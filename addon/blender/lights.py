@@ -33,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
+import bpy
 import numpy as np
 
 from ..shading.illumination import Light, Lighting, Viewer
@@ -155,10 +156,25 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
     one_ray: list[str] = []
     links: list[LightLinks] = []
     shadows: list[LightShadow] = []
-    for found in render_lights(scene, view_layer, evaluated):
-        obj = found.obj
+    instancers: list = []
+
+    def add(obj, data, matrix: np.ndarray, name: str) -> None:
         if not (obj.visible_diffuse and obj.visible_glossy):
-            one_ray.append(found.name)
+            one_ray.append(name)
+        color = tuple(float(c) * data.shading_models.intensity for c in data.color)
+        kind = data.type if data.type in KINDS else "POINT"
+        if kind == "AREA":
+            area_lights.append(name)
+        spot = {"spot_size": data.spot_size, "spot_blend": data.spot_blend, "spot_frame": _stretch(matrix)} if kind == "SPOT" else {}
+        lights.append(
+            Light(kind=kind, color=color, position=tuple(matrix[:3, 3]), axis=tuple(matrix[:3, 2]), **spot)
+        )
+        names.append(name)
+        links.append(light_links(obj))
+        shadows.append(light_shadow(data))
+
+    for found in render_lights(scene, view_layer, evaluated, instancers):
+        obj = found.obj
         held = evaluated.get(obj)
         if held is not None:
             data = held.data
@@ -168,18 +184,11 @@ def read_lighting(scene, view_layer, depsgraph) -> SceneLighting:
             own = _unevaluated_world(obj, evaluated)
             if _has_motion(obj) and obj.name not in unevaluated:
                 unevaluated.append(obj.name)
-        matrix = own if found.matrix is None else found.matrix @ own
-        color = tuple(float(c) * data.shading_models.intensity for c in data.color)
-        kind = data.type if data.type in KINDS else "POINT"
-        if kind == "AREA":
-            area_lights.append(found.name)
-        spot = {"spot_size": data.spot_size, "spot_blend": data.spot_blend, "spot_frame": _stretch(matrix)} if kind == "SPOT" else {}
-        lights.append(
-            Light(kind=kind, color=color, position=tuple(matrix[:3, 3]), axis=tuple(matrix[:3, 2]), **spot)
-        )
-        names.append(found.name)
-        links.append(light_links(obj))
-        shadows.append(light_shadow(data))
+        add(obj, data, own if found.matrix is None else found.matrix @ own, found.name)
+    if instancers:
+        for light, data, matrix, name in instanced_lights(depsgraph, instancers):
+            add(light, data, matrix, name)
+        warnings.extend(viewport_only_warnings(instancers))
     if area_lights:
         warnings.append(_area_warning(area_lights))
     if unevaluated:
@@ -212,21 +221,28 @@ def _stretch(matrix: np.ndarray) -> tuple | None:
 # --- which lights a render counts ----------------------------------------------------------
 
 
-def render_lights(scene, view_layer, evaluated: Evaluated) -> Iterator[_Found]:
+def render_lights(scene, view_layer, evaluated: Evaluated, instancers: list | None = None) -> Iterator[_Found]:
     """Every light a render of ``view_layer`` of ``scene`` counts, each instance once (see
     the module doc), then those of the scene's background sets (``Scene.background_set``,
     recursively), each set through the view layer it renders with (:func:`render_layer`).
     An object in several of them counts once.
 
     ``evaluated`` only places collection instances (their instancers' evaluated matrices).
+    ``instancers`` receives the view layer's objects enabled for render that instance
+    lights otherwise (particles, vertex or face instancing, Geometry Nodes:
+    :func:`instances_lights`), whose lights :func:`instanced_lights` reads.
     """
     seen: set[int] = set()
+    scan = _InstancingScan() if instancers is not None else None
     for owner, layer in [(None, view_layer), *((s, render_layer(s)) for s in background_sets(scene))]:
         for obj in enabled_objects(layer.layer_collection):
             if obj.as_pointer() in seen:
                 continue
             seen.add(obj.as_pointer())
             name = obj.name if owner is None else f"{owner.name} › {obj.name}"
+            if scan is not None and owner is None and obj.type != "LIGHT" and not obj.hide_render \
+                    and scan.instances_lights(obj):
+                instancers.append(obj)
             yield from _lights_of(obj, None, name, evaluated, 0)
 
 
@@ -321,7 +337,8 @@ def _lights_of(obj, placement, name: str, evaluated: Evaluated, depth: int) -> I
         return
     if obj.type == "LIGHT":
         # Ray visibility: with both Diffuse and Glossy off no surface sees the light in Cycles.
-        if obj.visible_diffuse or obj.visible_glossy:
+        # A child of a vertex or face instancer renders only as its instances (instanced_lights).
+        if (obj.visible_diffuse or obj.visible_glossy) and not _instanced_child(obj):
             yield _Found(obj, placement, name)
         return
     collection = obj.instance_collection if obj.instance_type == "COLLECTION" else None
@@ -334,6 +351,114 @@ def _lights_of(obj, placement, name: str, evaluated: Evaluated, depth: int) -> I
         inner = placement @ inner
     for child in _collection_objects(collection):
         yield from _lights_of(child, inner, f"{name} › {child.name}", evaluated, depth + 1)
+
+
+# --- lights instanced by particles, vertices, faces, Geometry Nodes -------------------------
+
+VERTEX_INSTANCING = ("VERTS", "FACES")
+
+
+def _instanced_child(obj) -> bool:
+    return obj.parent is not None and obj.parent.instance_type in VERTEX_INSTANCING
+
+
+class _InstancingScan:
+    """Which objects instance lights other than through a collection instance, judged from
+    their settings (their instances are read from the depsgraph, which costs ~2 µs an
+    instance: 200 ms for a scatter of 100k, so only where a light can be among them)."""
+
+    def __init__(self) -> None:
+        self._particles = bool(bpy.data.particles)
+        self._geometry_nodes = any(group.bl_idname == "GeometryNodeTree" for group in bpy.data.node_groups)
+        self._trees: dict[int, bool] = {}
+
+    def instances_lights(self, obj) -> bool:
+        if obj.instance_type in VERTEX_INSTANCING:
+            return any(child.type == "LIGHT" for child in obj.children)
+        if self._particles and any(_particles_instance_lights(ps.settings) for ps in obj.particle_systems):
+            return True
+        if self._geometry_nodes:
+            return any(self._modifier_instances_lights(m) for m in obj.modifiers if m.type == "NODES")
+        return False
+
+    def _modifier_instances_lights(self, modifier) -> bool:
+        tree = modifier.node_group
+        if tree is None:
+            return False
+        for item in tree.interface.items_tree:  # an object or collection given in the modifier's panel
+            if getattr(item, "in_out", None) == "INPUT" and item.socket_type in ("NodeSocketObject", "NodeSocketCollection"):
+                if _holds_light(modifier.get(item.identifier)):
+                    return True
+        return self._tree_refers_to_light(tree)
+
+    def _tree_refers_to_light(self, tree) -> bool:
+        key = tree.as_pointer()
+        if key not in self._trees:
+            self._trees[key] = False  # a group inside itself: no loop
+            self._trees[key] = any(
+                (node.type == "GROUP" and node.node_tree is not None and self._tree_refers_to_light(node.node_tree))
+                or any(socket.type in ("OBJECT", "COLLECTION") and _holds_light(socket.default_value)
+                       for socket in node.inputs if not socket.is_linked)
+                for node in tree.nodes
+            )
+        return self._trees[key]
+
+
+def _particles_instance_lights(settings) -> bool:
+    if settings.render_type == "OBJECT":
+        return _holds_light(settings.instance_object)
+    if settings.render_type == "COLLECTION":
+        return _holds_light(settings.instance_collection)
+    return False
+
+
+def _holds_light(value) -> bool:
+    """True for a light object, or a collection with one among all its objects."""
+    if isinstance(value, bpy.types.Object):
+        return value.type == "LIGHT"
+    if isinstance(value, bpy.types.Collection):
+        return any(obj.type == "LIGHT" for obj in value.all_objects)
+    return False
+
+
+def instanced_lights(depsgraph, instancers: list) -> Iterator[tuple]:
+    """(light, evaluated light data, world matrix, name) of every light the depsgraph
+    instances from ``instancers``, named after the instancer and numbered: "Emitter › Lamp 3"."""
+    if depsgraph is None:
+        return
+    wanted = {obj.as_pointer() for obj in instancers}
+    numbers: dict[tuple[str, str], int] = {}
+    for instance in depsgraph.object_instances:
+        if not instance.is_instance or instance.object.type != "LIGHT" or instance.parent is None:
+            continue
+        instancer = instance.parent.original
+        if instancer.as_pointer() not in wanted:
+            continue
+        light = instance.object.original
+        if not (light.visible_diffuse or light.visible_glossy):
+            continue
+        key = (instancer.name, light.name)
+        numbers[key] = numbers.get(key, 0) + 1
+        yield light, instance.object.data, np.array(instance.matrix_world, np.float64), \
+            f"{instancer.name} › {light.name} {numbers[key]}"
+
+
+def viewport_only_warnings(instancers: list) -> list[str]:
+    """What the viewport's depsgraph leaves out of a render's instances: a modifier shown
+    for render but not in the viewport, particles shown at less than 100 % there."""
+    notes = []
+    for obj in instancers:
+        hidden = [m.name for m in obj.modifiers if m.type in ("NODES", "PARTICLE_SYSTEM") and m.show_render
+                  and not m.show_viewport]
+        fewer = [ps.name for ps in obj.particle_systems if ps.settings.display_percentage < 100]
+        if hidden:
+            notes.append(f"'{obj.name}': the modifier {', '.join(repr(n) for n in hidden)} is off in the viewport, so "
+                         "the lights it instances for render are not read (the add-on reads instances as the viewport "
+                         "has them): show it in the viewport")
+        if fewer:
+            notes.append(f"'{obj.name}': the particles {', '.join(repr(n) for n in fewer)} show less than 100 % in "
+                         "the viewport, so fewer instanced lights are read than render (Viewport Display › Amount)")
+    return notes
 
 
 # --- world matrices --------------------------------------------------------------------------

@@ -238,12 +238,13 @@ CASES = [
 ]
 
 
-def cycles(obj) -> np.ndarray:
-    """π × Cycles' DIFFUSE/DIRECT vertex bake of ``obj`` (1 sample): the spec's diffuse term."""
+def cycles(obj, samples=1) -> np.ndarray:
+    """π × Cycles' DIFFUSE/DIRECT vertex bake of ``obj``: the spec's diffuse term (exact with
+    one light in 1 sample; several lights are sampled one at a time, so they need more)."""
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
-    scene.cycles.samples = 1
+    scene.cycles.samples = samples
     attributes = obj.data.color_attributes
     attributes.active_color = attributes.new("Cycles", "FLOAT_COLOR", "POINT")
     assert bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT"}, target="VERTEX_COLORS") == {"FINISHED"}
@@ -642,3 +643,99 @@ def test_the_lights_of_background_sets_light_the_bake_as_in_cycles(tmp_path, ext
     got = compare_with_cycles(extension, path, ["Hero"], {"Hero": ["Key", "Sky"]})
     assert "No lights enabled" not in got["log"]
     assert "Lit by 2 lights: 'Lighting › Key', 'Environment › Sky'" in got["log"]
+
+
+# --- lights instanced by vertices, particles and Geometry Nodes ---------------------------------
+
+
+def holder(name):
+    bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0, 0, 2.5))
+    obj = bpy.context.object
+    obj.name = name
+    return obj
+
+
+def by_vertices():
+    """Instancing → Vertices of a plane, its child light: one light per vertex, the child
+    itself not rendered."""
+    plane = holder("Holder")
+    plane.instance_type = "VERTS"
+    plane.show_instancer_for_render = False  # else the plane shadows the lights at its corners in Cycles
+    light("Lamp", (0, 0, 0)).parent = plane
+    return "Holder › Lamp"
+
+
+def by_particles():
+    """Hair particles rendering a light object (the light itself disabled for render)."""
+    emitter = holder("Emitter")
+    lamp = light("Lamp", (5, 5, -50))
+    lamp.hide_render = True
+    settings = emitter.modifiers.new("Hair", "PARTICLE_SYSTEM").particle_system.settings
+    settings.type, settings.count, settings.hair_length = "HAIR", 4, 0.01
+    settings.render_type, settings.instance_object, settings.particle_size = "OBJECT", lamp, 1.0
+    emitter.show_instancer_for_render = False
+    return "Emitter › Lamp"
+
+
+def by_geometry_nodes():
+    """Instance on Points of an Object Info (the light) on the plane's vertices."""
+    plane = holder("Scatter")
+    lamp = light("Lamp", (5, 5, -50))
+    lamp.hide_render = True
+    tree = bpy.data.node_groups.new("Lights on points", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    points, instance = tree.nodes.new("GeometryNodeMeshToPoints"), tree.nodes.new("GeometryNodeInstanceOnPoints")
+    info = tree.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = lamp
+    info.inputs["As Instance"].default_value = True
+    tree.links.new(group_in.outputs[0], points.inputs["Mesh"])
+    tree.links.new(points.outputs[0], instance.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], instance.inputs["Instance"])
+    tree.links.new(instance.outputs[0], group_out.inputs[0])
+    plane.modifiers.new("Lights", "NODES").node_group = tree
+    plane.visible_camera = False
+    return "Scatter › Lamp"
+
+
+@pytest.mark.parametrize("case", [by_vertices, by_particles, by_geometry_nodes], ids=lambda case: case.__name__)
+def test_lights_instanced_by_vertices_particles_and_geometry_nodes_light_as_in_cycles(case, capfd):
+    """A stranger's pass found these dropped ("No lights enabled for render", 0 against
+    Cycles' 0.57), or, for vertex instancing, the child lit from where it stands instead of
+    its four instances."""
+    plane = grid()
+    white = scenes.cycles_white(plane)
+    bpy.context.scene.shading_models.attenuation = (0, 0, 1)
+    name = case()
+    select_only(plane)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD") == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert f"Lit by 4 lights: '{name} 1', '{name} 2', '{name} 3', '{name} 4'" in out
+    got = colors(plane.data, "Gouraud")[:, :3]
+    # The spec's equation with a light at each instance Blender's depsgraph holds.
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    placed = [(instance.object.original, instance.matrix_world.copy()) for instance in depsgraph.object_instances
+              if instance.is_instance and instance.object.type == "LIGHT"]
+    assert len(placed) == 4
+    up = Vector((0, 0, 1))
+    expected = np.array([reference_color(bpy.context.scene, white, plane.matrix_world @ v.co, up, lights=placed)
+                         for v in plane.data.vertices])
+    assert expected.min() > 0.05
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+    # Cycles lights it so (four lights: 256 samples, within their noise, 1.1e-3 measured).
+    np.testing.assert_allclose(cycles(plane, samples=256), got, atol=4e-3)
+
+
+def test_a_scatter_without_lights_is_not_walked_instance_by_instance(lights_module, monkeypatch):
+    """Reading the depsgraph's instances costs ~2 µs each: a Geometry Nodes scatter that
+    instances no light is judged by its tree, and its instances are never read."""
+    by_geometry_nodes()
+    tree = bpy.data.node_groups["Lights on points"]
+    tree.nodes["Object Info"].inputs["Object"].default_value = scenes.uv_sphere()
+    walked = []
+    real = lights_module.instanced_lights
+    monkeypatch.setattr(lights_module, "instanced_lights", lambda *a: walked.append(1) or real(*a))
+    read(lights_module)
+    assert walked == []
