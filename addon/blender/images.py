@@ -359,7 +359,15 @@ def pack_unsaved() -> list[str]:
         if image.source == "FILE" and not image.is_dirty:  # a file holds exactly these pixels
             del image[UNSAVED]
         elif image.has_data:
+            space = image.colorspace_settings
+            # A float buffer is packed as OpenEXR of its scene-linear values; an image still
+            # marked with its file's colour space (a 16-bit PNG's sRGB) would be decoded a
+            # second time when read back (measured: mean 0.368 reopened as 0.161). Marked
+            # linear after packing, it reads back the packed values as they are.
+            recode = image.is_float and not space.is_data and space.name != LINEAR
             image.pack()
+            if recode:
+                space.name = LINEAR
             del image[UNSAVED]
             packed.append(image.name)
     return packed

@@ -51,6 +51,17 @@ def grey_png(path, value=0.5, size=SIZE):
     return path
 
 
+def grey_png16(path, value=0.5, size=SIZE):
+    """A 16-bit PNG texture on disk (Blender reads it into a float buffer, colour space sRGB)."""
+    image = bpy.data.images.new("writer", size, size, float_buffer=True)
+    image.pixels.foreach_set(np.full(size * size * 4, value, np.float32))
+    settings = bpy.context.scene.render.image_settings
+    settings.file_format, settings.color_depth = "PNG", "16"
+    image.save_render(str(path), scene=bpy.context.scene)
+    bpy.data.images.remove(image)
+    return path
+
+
 def digest(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -74,15 +85,18 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-@pytest.mark.parametrize("kind", ["generated float", "generated 8-bit", "file 8-bit", "packed 8-bit"])
+@pytest.mark.parametrize("kind", ["generated float", "generated 8-bit", "file 8-bit", "packed 8-bit", "file 16-bit"])
 def test_a_bake_without_a_file_survives_saving_and_reopening(tmp_path, kind):
+    """A 16-bit PNG is a float buffer marked sRGB: packed as OpenEXR of linear values, it
+    reopened decoded twice (a stranger's pass: mean 0.368 → 0.161) until packing marked it
+    linear."""
     quad()
     reference = reference_bake(tmp_path)
     texture = None
     if kind.startswith("generated"):
         bpy.data.images.new("Target", SIZE, SIZE, float_buffer=kind.endswith("float")).use_fake_user = True
     else:
-        texture = grey_png(tmp_path / "albedo.png")
+        texture = grey_png16(tmp_path / "albedo16.png") if kind.endswith("16-bit") else grey_png(tmp_path / "albedo.png")
         image = bpy.data.images.load(str(texture))
         image.name, image.use_fake_user = "Target", True
         if kind.startswith("packed"):
