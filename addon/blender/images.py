@@ -118,6 +118,13 @@ class ImagePlan:
     # The image reads a file that cannot be loaded (deleted, truncated, corrupted) and the
     # bake saves that very file: its pixels are made anew (``_regenerate``) and the file rewritten.
     damaged: bool = False
+    resized: bool = False  # an existing image of another size: Blender makes its pixels anew
+
+    @property
+    def pixels_held(self) -> bool:
+        """Blender holds this image's pixels at the bake's size already (the memory baseline
+        has them): an existing image neither resized nor made anew."""
+        return self.exists and not self.resized and not self.damaged
 
 
 def plan_image(
@@ -184,7 +191,8 @@ def plan_image(
             "black once the .blend is saved and reopened; bake into a new image to keep them transparent"
         )
     srgb = not image.is_float and colour_space == SRGB
-    return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode)
+    return ImagePlan(name, width, height, image.is_float, True, srgb, tuple(notes), alpha_mode,
+                     resized=tuple(image.size) != (width, height))
 
 
 def reads_file(image, path: str) -> bool:

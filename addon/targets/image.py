@@ -375,7 +375,9 @@ def steps(inputs: Inputs, options: ImageOptions) -> Steps:
     started = time.perf_counter()
     width, height = options.size
     groups = plan(inputs, options)
-    entries = [(i.plan.float_buffer, i.plan.exists) for g in groups for i in g.images for _ in g.tiles]
+    # An existing image's pixels are in the baseline only at the bake's size (a resize makes
+    # them anew: a 64² image baked at 16384² went past the limit its new image was refused at).
+    entries = [(i.plan.float_buffer, i.plan.pixels_held) for g in groups for i in g.images for _ in g.tiles]
     # One raster layout per object and tile (the images of one pass share it), covering at most its UV area.
     covered = [int(min(area, 1.0) * width * height) for g in groups for area in g.uv_areas for _ in g.tiles]
     memory.check(

@@ -6,8 +6,8 @@ fresh process, VmHWM above the baseline, at 2048² and 4096²; bpy 5.0.1):
 
 - held by every image of the bake at once (all are shaded before any is written): our
   float32 RGBA and its coverage mask (17), and Blender's pixels
-  (16 for a float image, 4 for 8-bit) — for an existing image those are in the baseline
-  already, and the copy kept to put it back on failure (16) is held instead, but for the
+  (16 for a float image, 4 for 8-bit) — for an existing image of the bake's size those are
+  in the baseline already (one the bake resizes gets them anew, as a new image does), and the copy kept to put it back on failure (16) is held instead, but for the
   last image of a bake that saves no file (nothing can fail after it is written);
 - then, one image at a time, the larger of the sRGB-encoded float32 copy an 8-bit image
   is written from (16) and the file's buffer while it is saved (EXR 12, with 80 MiB of

@@ -143,6 +143,30 @@ def test_an_image_bake_with_the_preview_on_a_linked_object_is_refused_before_any
     assert bake(target="IMAGE", resolution=32, name="Shown") == {"FINISHED"}
 
 
+def test_a_bake_that_resizes_an_existing_image_is_checked_as_a_new_one(monkeypatch, installed):
+    """A resized image's pixels are made anew: its estimate is a new image's, not one whose
+    pixels the baseline holds (a stranger's pass baked a 64² image at 16384², refused as a
+    new image, to 8.3 GiB past the 8 GiB limit)."""
+    memory = installed("addon.targets.memory")
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    size = 256
+    held = memory.image_bake_bytes(size * size, [(True, True)], [None])
+    new = memory.image_bake_bytes(size * size, [(True, False)], [None])
+    assert held < new
+    monkeypatch.setattr(memory, "LIMIT", (held + new) // 2)
+    bpy.data.images.new("AtSize", size, size, float_buffer=True)
+    assert bake(target="IMAGE", name="AtSize", resolution=size) == {"FINISHED"}, "its pixels are held already"
+    small = bpy.data.images.new("Small", 16, 16, float_buffer=True)
+    with pytest.raises(RuntimeError, match="256×256 bake of 1 image needs about"):
+        bake(target="IMAGE", name="Small", resolution=size)
+    assert tuple(small.size) == (16, 16)
+    with pytest.raises(RuntimeError, match="needs about"):
+        bake(target="IMAGE", name="Brand New", resolution=size)
+
+
 def test_a_preview_that_a_slot_refuses_gives_every_slot_back(monkeypatch, installed):
     """Should a slot refuse the preview part-way (a failure not checked beforehand), the
     slots already switched get back what they showed."""
