@@ -63,7 +63,8 @@ class AttributeBake:
     results: list[AttributeResult]
     failures: list[str]
     byte_cost: tuple[float, float] | None = None  # BYTE_COLOR: (share clipped, largest 8-bit error)
-    above_one: tuple[int, int, float] | None = None  # FLOAT_COLOR: (values above 1, values, largest)
+    # FLOAT_COLOR: per attribute written (split terms: one each), (name, values above 1, values, largest)
+    above_one: tuple[tuple[str, int, int, float], ...] | None = None
     # Wall seconds of the whole bake, its checks to the last attribute written: what the user
     # waited for (the objects' ``stages`` hold only each one's own work).
     seconds: float = 0.0
@@ -146,7 +147,8 @@ def commit(shaded: list[ShadedObject], options: AttributeOptions, started: float
     if options.color_type == "BYTE_COLOR":
         cost = byte_cost(np.concatenate([c for item in shaded for c in item.colors]))
     else:
-        bright = gltf.values_above_one([c for item in shaded for c in item.colors])
+        bright = tuple((name, *gltf.values_above_one([item.colors[k] for item in shaded]))
+                       for k, name in enumerate(names))
     results = []
     for item, attributes in zip(shaded, staged, strict=True):
         item.clock.resume()
@@ -214,10 +216,11 @@ def reports(bake: AttributeBake, options: AttributeOptions) -> list[Report]:
             "the vertices); bake to an image for per-pixel shading"
         )
     lines.append(("INFO", text))
-    if bake.above_one is not None and bake.above_one[0]:
-        above, total, top = bake.above_one
+    for name, above, total, top in bake.above_one or ():
+        if not above:
+            continue
         lines.append(("WARNING", (
-            f"{above:,} of {total:,} values of '{baked[0].attribute}' are above 1 (up to {top:.3g}): the float "
+            f"{above:,} of {total:,} values of '{name}' are above 1 (up to {top:.3g}): the float "
             "attribute keeps them, but the screen and engines show 1 there, and a glTF export clamps them to 1 "
             "(glTF holds vertex colours in 0–1); lower the lights or ks, or set Scale below 1, to keep the highlights"
         )))

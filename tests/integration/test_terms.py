@@ -175,3 +175,25 @@ def test_the_command_line_takes_the_terms_from_the_operators_properties(lit_sphe
     args = parser.parse(["bake", "--target", "image", "--pack-r", "diffuse", "--pack-b", "ambient"], invocation)
     kwargs = one_file.operator_props(args, commands["bake"].properties())
     assert (kwargs["pack_r"], kwargs["pack_b"]) == ("DIFFUSE", "AMBIENT")
+
+
+def test_split_terms_say_which_attribute_passes_1_and_count_its_values_alone(capfd):
+    """The warning named the first attribute (the ambient term, which passed 1 nowhere) with
+    the count of all three (a stranger's pass); now a line per attribute that passes 1."""
+    sphere = scenes.uv_sphere(segments=16, rings=8)
+    sphere.data.materials.append(scenes.material("Shiny", ka=0.3, kd=0.9, ks=0.9, shininess=8))
+    scenes.sun((0.3, -0.5, 1.0), intensity=1.5)
+    scenes.camera((0, -6, 2))
+    select_only(sphere)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="GOURAUD", name="S", split_terms=True) == {"FINISHED"}
+    said = capfd.readouterr().out
+    for term in ("Ambient", "Diffuse", "Specular"):
+        values = colors(sphere.data, f"S {term}")[:, :3]
+        above = int((values > 1.0).sum())
+        line = f"of {values.size:,} values of 'S {term}' are above 1"
+        if above:
+            assert f"{above:,} {line}" in said, said
+        else:
+            assert line not in said, said
+    assert int((colors(sphere.data, "S Diffuse")[:, :3] > 1.0).sum()) > 0, "the scene passes 1 somewhere"
