@@ -162,6 +162,8 @@ class SHADING_MODELS_PT_sidebar(bpy.types.Panel):
         operator.target = settings.target
         for name, value in scene_options(settings, option_names(*(t.options for t in BAKE_TARGETS.values()))).items():
             setattr(operator, name, value)
+        if settings.target != "IMAGE":  # packing is the image's: a colour bake refuses it (as the CLI does)
+            operator.pack_r = operator.pack_g = operator.pack_b = "NONE"
         layout.operator("shading_models.remove_preview", icon="MATERIAL")
         if settings.lights_used:
             layout.label(text=f"Lit by: {settings.lights_used}", icon="LIGHT")

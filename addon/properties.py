@@ -176,7 +176,9 @@ def ao_samples_property():
             "Rays of ambient occlusion about each normal: a fixed set of twice as many directions over the sphere, "
             "the same for every point (the same bake twice is the same); more is smoother and slower"
         ),
-        default=_default("ao_samples"), min=1, max=1024, soft_max=256,
+        # Soft limits only: a value out of range is the options' error ("must be between 1 and 1024"), where a
+        # hard limit would clamp it without a word (a script's 2000 baked with 1024 rays).
+        default=_default("ao_samples"), soft_min=1, soft_max=256,
     )
 
 
@@ -184,7 +186,7 @@ def ao_distance_property():
     return FloatProperty(
         name="AO Distance",
         description="How far an occluder can be along a ray of ambient occlusion and still occlude (scene units)",
-        default=_default("ao_distance"), min=1e-6, soft_min=0.01, soft_max=10.0, subtype="DISTANCE", unit="LENGTH",
+        default=_default("ao_distance"), soft_min=0.01, soft_max=10.0, subtype="DISTANCE", unit="LENGTH",
     )
 
 

@@ -67,15 +67,15 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     )
     resolution: IntProperty(
         name="Resolution", description="Width and height of the image", default=option_default(ImageOptions, "resolution"),
-        min=64, max=16384, soft_max=8192, subtype="PIXEL",
+        min=0, soft_min=64, soft_max=8192, subtype="PIXEL",  # no hard maximum: out of range is an error, not clamped
     )
     width: IntProperty(
         name="Width", description="Image width; 0 uses the resolution", default=option_default(ImageOptions, "width"),
-        min=0, max=16384, subtype="PIXEL",
+        min=0, soft_max=16384, subtype="PIXEL",
     )
     height: IntProperty(
         name="Height", description="Image height; 0 uses the resolution", default=option_default(ImageOptions, "height"),
-        min=0, max=16384, subtype="PIXEL",
+        min=0, soft_max=16384, subtype="PIXEL",
     )
     margin: IntProperty(
         name="Margin", description="Texels by which colours extend past the UV islands, so seams survive filtering",
@@ -175,6 +175,14 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
 
     def execute(self, context):
         target = BAKE_TARGETS[self.target]
+        packed = [channel.upper() for channel in "rgb" if getattr(self, f"pack_{channel}") != "NONE"]
+        if packed and target is not BAKE_TARGETS["IMAGE"]:  # as the CLI: an option the target does not read is an error
+            self.report({"ERROR"}, (
+                f"Pack {' and '.join([', '.join(packed[:-1]), packed[-1]] if len(packed) > 1 else packed)} "
+                f"appl{'ies' if len(packed) == 1 else 'y'} to image bakes (Target: Image Texture): a colour "
+                "attribute holds one colour per pass; use Split Terms for an attribute per term"
+            ))
+            return {"CANCELLED"}
         options = make_options(self, target)
         if options is None:
             return {"CANCELLED"}

@@ -23,7 +23,7 @@ class RecordingLayout:
     def prop(self, data, name, **kwargs):
         assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
         self.log.append(("prop", name))
-        self.owners.append(data.id_data)
+        self.owners.append(getattr(data, "id_data", data))
 
     def operator(self, idname, **kwargs):
         category, name = idname.split(".")

@@ -143,6 +143,41 @@ def test_an_image_bake_with_the_preview_on_a_linked_object_is_refused_before_any
     assert bake(target="IMAGE", resolution=32, name="Shown") == {"FINISHED"}
 
 
+@pytest.mark.parametrize("options, message", [
+    ({"target": "IMAGE", "width": 65536, "height": 64}, "Image width 65536 is outside 1–16384 pixels"),
+    ({"target": "IMAGE", "resolution": 65536}, "Image width 65536 is outside 1–16384 pixels"),
+    ({"target": "IMAGE", "resolution": 0}, "Image width 0 is outside 1–16384 pixels"),
+    ({"ambient_occlusion": True, "ao_samples": 2000}, "AO Samples 2000 must be between 1 and 1024"),
+    ({"ambient_occlusion": True, "ao_samples": 0}, "AO Samples 0 must be between 1 and 1024"),
+    ({"ambient_occlusion": True, "ao_distance": -1.0}, "AO Distance -1.0 must be a distance above 0"),
+    ({"ambient_occlusion": True, "ao_distance": 0.0}, "AO Distance 0.0 must be a distance above 0"),
+    ({"terms": {"DIFFUSE", "AMBIENT"}, "pack_r": "DIFFUSE", "pack_g": "AMBIENT"}, "Pack R and G apply to image bakes"),
+], ids=["width", "resolution", "zero", "ao many", "ao none", "ao negative", "ao zero", "pack on colours"])
+def test_values_a_script_gives_out_of_range_are_errors_not_clamped(options, message):
+    """Hard limits on the operator's properties made Blender clamp them without a word (a
+    stranger's pass: width 65536 baked 16384 wide, 2000 AO rays baked 1024, an AO distance
+    of -1 baked no occlusion, packing on a colour bake gave the sum): the documented errors
+    now come, as the CLI gives them, and nothing is written."""
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    before = state.snapshot()
+    with pytest.raises(RuntimeError, match=message):
+        bake(**options)
+    assert state.snapshot() == before
+
+
+def test_a_colour_bake_after_a_packed_image_bake_is_not_packed():
+    """Packing given to one call is not remembered into the next (the colour bake would refuse it)."""
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    assert bake(target="IMAGE", resolution=32, terms={"DIFFUSE", "AMBIENT"}, pack_r="DIFFUSE") == {"FINISHED"}
+    assert bake(target="VERTEX_COLORS") == {"FINISHED"}
+
+
 def test_a_bake_that_resizes_an_existing_image_is_checked_as_a_new_one(monkeypatch, installed):
     """A resized image's pixels are made anew: its estimate is a new image's, not one whose
     pixels the baseline holds (a stranger's pass baked a 64² image at 16384², refused as a
