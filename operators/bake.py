@@ -11,9 +11,10 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from ..addon import properties
 from ..addon.errors import BakeError
 from ..addon.properties import option_default
+from ..addon.surface import MAX_AO_SAMPLES
 from ..addon.targets import BAKE_TARGETS
 from ..addon.targets.attribute import AttributeOptions
-from ..addon.targets.image import ImageOptions
+from ..addon.targets.image import MAX_SIZE, ImageOptions
 from .common import make_options, poll_selected_meshes, report, run_target, selected_meshes, start
 
 FILE_DEPTH_ITEMS = [
@@ -23,6 +24,7 @@ FILE_DEPTH_ITEMS = [
     ("8", "8-bit", "PNG or TIFF: 8 bits per channel, sRGB-encoded"),
     ("16", "16-bit", "PNG or TIFF: 16 bits per channel, sRGB-encoded"),
 ]
+FLT_MAX = 3.4028234663852886e38  # RNA's "no limit" for a float property
 # Targets whose bakes take long enough to run modally from the UI (progress bar, Esc).
 MODAL_TARGETS = {"IMAGE"}
 
@@ -33,6 +35,13 @@ class SHADING_MODELS_OT_bake(bpy.types.Operator):
     bl_idname = "shading_models.bake"
     bl_label = "Bake Shading"
     bl_options = {"REGISTER", "UNDO"}
+    # What the options' own checks accept, for the properties given no hard limit there (a
+    # hard limit clamps a script's value without a word: 65536 baked 16384 wide): the
+    # command line's ranges (cli.commands.Command.properties).
+    checked_ranges = {
+        "resolution": (64, MAX_SIZE), "width": (0, MAX_SIZE), "height": (0, MAX_SIZE),
+        "ao_samples": (1, MAX_AO_SAMPLES), "ao_distance": (1e-6, FLT_MAX),
+    }
 
     model: properties.model_property()
     target: properties.target_property()

@@ -104,8 +104,9 @@ sys.path.insert(0, sys.argv[1])
 import blender_env
 blender_env.start("shading-models-build-")
 snapshot = importlib.import_module(blender_env.MODULE + ".addon.cli.snapshot")
+commands = importlib.import_module(blender_env.MODULE + ".addon.cli.commands")
 with open(sys.argv[2], "w", encoding="utf-8") as stream:
-    stream.write(snapshot.dump())
+    stream.write(snapshot.dump(commands.COMMANDS))
 blender_env.leave(0)
 """
 

@@ -44,14 +44,23 @@ class Command:
         return getattr(getattr(bpy.ops, module), name)
 
     def properties(self) -> list | None:
-        """The operator's RNA properties, or None when the operator is not registered."""
+        """The operator's RNA properties as the command line reads them (``snapshot.Property``),
+        or None when the operator is not registered. A property without hard limits whose
+        values the operator checks itself (its class's ``checked_ranges``: Blender would clamp
+        a script's value to a hard limit without a word) takes the checked range as its own."""
+        import bpy
+
+        from .snapshot import of_rna
+
+        function = self.operator_function()
         try:
-            rna = self.operator_function().get_rna_type()
+            rna = function.get_rna_type()
         except (KeyError, AttributeError, RuntimeError):
             return None
+        ranges = getattr(getattr(bpy.types, function.idname(), None), "checked_ranges", {})
         # Hidden properties (a file browser's filter_glob …) are no user options.
         return [
-            p for p in rna.properties
+            of_rna(p, ranges.get(p.identifier)) for p in rna.properties
             if p.identifier != "rna_type" and p.type not in _SKIPPED_TYPES and not p.is_hidden
         ]
 

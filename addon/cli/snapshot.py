@@ -49,8 +49,9 @@ class Property:
     is_hidden: bool = False
 
 
-def of_rna(prop) -> Property:
-    """The snapshot of one RNA property (Blender running)."""
+def of_rna(prop, checked: tuple[float, float] | None = None) -> Property:
+    """The snapshot of one RNA property (Blender running); ``checked``: the (low, high) the
+    operator accepts, where the property's own hard limits are wider."""
     is_enum = prop.type == "ENUM"
     flag = is_enum and prop.is_enum_flag
     length = getattr(prop, "array_length", 0)
@@ -63,20 +64,20 @@ def of_rna(prop) -> Property:
         enum_items=tuple(Item(i.identifier, i.name, i.description) for i in prop.enum_items) if is_enum else (),
         array_length=length,
         default_array=tuple(prop.default_array) if length else (),
-        hard_min=getattr(prop, "hard_min", 0), hard_max=getattr(prop, "hard_max", 0),
+        hard_min=checked[0] if checked else getattr(prop, "hard_min", 0),
+        hard_max=checked[1] if checked else getattr(prop, "hard_max", 0),
         is_hidden=prop.is_hidden,
     )
 
 
-def dump() -> str:
-    """Every registered command's properties, as JSON (Blender running)."""
-    from .commands import COMMANDS
-
+def dump(commands) -> str:
+    """Every registered command's properties (``commands``: the table, ``commands.COMMANDS``,
+    which reads them), as JSON (Blender running)."""
     data = {}
-    for command in COMMANDS.values():
+    for command in commands.values():
         props = command.properties()
         if props is not None:
-            data[command.name] = [asdict(of_rna(p)) for p in props]
+            data[command.name] = [asdict(p) for p in props]
     return json.dumps(data, indent=1, sort_keys=True)
 
 
