@@ -140,7 +140,15 @@ def linear_pixels(image) -> np.ndarray:
     image.pixels.foreach_get(buffer)
     values = buffer.reshape(height, width, channels)
     space = image.colorspace_settings
-    if image.is_float or (space.name.lower().startswith("linear") and not space.is_data):
+    if image.is_float and space.is_data:
+        raise ExportError(
+            f"The float image '{image.name}' holds data ('{space.name}'), not colour: export writes colour (EXR "
+            "linear, PNG and TIFF sRGB-encoded, CMYK for print); set a colour space (Image → Colour Space) or save it "
+            "with Image → Save As"
+        )
+    if image.is_float:
+        return _straight(files.decode(values), image.alpha_mode)
+    if space.name.lower().startswith("linear") and not space.is_data:
         return files.decode(values)
     if space.name == "sRGB":
         # Decoded from the bytes as stored (k/255 exactly), so PNG, TIFF and CMYK files
@@ -150,6 +158,18 @@ def linear_pixels(image) -> np.ndarray:
         f"The 8-bit image '{image.name}' is in the colour space '{space.name}': export reads 8-bit images "
         "as sRGB or linear; set its colour space (Image → Colour Space) to one of those"
     )
+
+
+def _straight(rgba: np.ndarray, alpha_mode: str) -> np.ndarray:
+    """Straight colour from a float image's pixels, which Blender holds premultiplied by
+    alpha (a 16-bit PNG's (204, 51, 25, α 128) exported as (149, 35, 16) before this; the
+    preview sheet, written premultiplied, likewise) but where alpha is a channel of its own
+    (Channel Packed) or unused (None). Where alpha is 0 the colour stays 0."""
+    if alpha_mode in ("CHANNEL_PACKED", "NONE"):
+        return rgba
+    alpha = rgba[..., 3:4]
+    np.divide(rgba[..., :3], alpha, out=rgba[..., :3], where=alpha > 0.0)
+    return rgba
 
 
 class SHADING_MODELS_OT_export_image(bpy.types.Operator):

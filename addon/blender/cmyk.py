@@ -47,7 +47,8 @@ def save_cmyk(pixels: ArrayLike, path: str | os.PathLike, *, overwrite: bool = T
 def over_white(pixels: ArrayLike) -> np.ndarray:
     """(H, W, 4) linear RGBA over white paper: ``RGB·α + (1 − α)``, alpha 1 (a new array).
 
-    Straight (unpremultiplied) alpha, as Blender's images hold it, composited in linear
+    Straight (unpremultiplied) alpha, as export gives it (Blender's float buffers hold the
+    colour premultiplied: ``export.linear_pixels`` divides it out), composited in linear
     light as Blender composites; colour and alpha are clamped to [0, 1] first (NaN is 0),
     as the 8-bit file would clamp them. Alpha 0 gives white (no ink); alpha 1 keeps the colour.
     """

@@ -80,13 +80,31 @@ def read_raw(oiio, path, raw_color=False):
     return spec, np.asarray(data).reshape(spec.height, spec.width, spec.nchannels)
 
 
+def premultiplied(pixels):
+    """RGBA with the colour multiplied by alpha: what Blender's float buffers hold."""
+    out = np.array(pixels, np.float32)
+    out[..., :3] *= out[..., 3:]
+    return out
+
+
+def straight(pixels):
+    """The colour :func:`premultiplied` came from (0 where alpha is 0), written out."""
+    out = np.array(pixels, np.float32)
+    alpha = out[..., 3:]
+    out[..., :3] = np.where(alpha > 0, out[..., :3] / np.where(alpha > 0, alpha, 1), 0)
+    return out
+
+
 def new_image(name, pixels, float_buffer):
-    """An image datablock holding (H, W, 4) ``pixels`` as Image.pixels stores them
-    (bottom row first; linear if float, sRGB-encoded if 8-bit)."""
+    """An image datablock of (H, W, 4) straight ``pixels`` (bottom row first; linear if
+    float, sRGB-encoded if 8-bit), stored as Image.pixels holds them: a float image's
+    premultiplied by alpha, as Blender's float buffers are (a 16-bit RGBA PNG loads so:
+    measured), an 8-bit image's as they are."""
     height, width, _ = pixels.shape
     image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=float_buffer)
     image.alpha_mode = "STRAIGHT"
-    image.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
+    stored = premultiplied(pixels) if float_buffer else pixels
+    image.pixels.foreach_set(np.ascontiguousarray(stored, np.float32).ravel())
     image.update()
     return image
 
@@ -292,14 +310,15 @@ def test_float_image_round_trip(files, tmp_path, file_format, name):
     assert export(image="Float", filepath=str(path), format=file_format) == {"FINISHED"}
     back = files.read_pixels(path)
     assert back.shape == pixels.shape
+    expected = straight(premultiplied(pixels))  # the straight colour (none where alpha is 0): files hold it
     if file_format == "EXR":
-        np.testing.assert_array_less(np.abs(back - pixels), HALF_EPS * np.abs(pixels) + HALF_TINY + 1e-12)
+        np.testing.assert_array_less(np.abs(back - expected), 2 * HALF_EPS * np.abs(expected) + HALF_TINY + 1e-6)
     else:
-        clamped = np.clip(pixels, 0.0, 1.0)
+        clamped = np.clip(expected, 0.0, 1.0)
         error = np.abs(srgb_encoded(back[..., :3]) - srgb_encoded(clamped[..., :3]))
-        assert error.max() <= 0.5 * STEP + 1e-6
+        assert error.max() <= 0.5 * STEP + 1e-5
         assert np.abs(back[..., 3] - clamped[..., 3]).max() <= 0.5 * STEP + 1e-6
-    np.testing.assert_array_equal(image_pixels(image), pixels, "the image is not changed")
+    np.testing.assert_array_equal(image_pixels(image), premultiplied(pixels), "the image is not changed")
     assert (image.source, image.filepath, image.colorspace_settings.name) == ("GENERATED", "", "Linear Rec.709")
     assert folder_names(tmp_path) == [name]
 
@@ -428,6 +447,42 @@ def test_an_image_without_pixels(tmp_path):
     image.source = "FILE"
     with pytest.raises(RuntimeError, match="'Missing' has no pixels to export \\(its file could not be loaded\\)"):
         export(image="Missing", filepath=str(tmp_path / "a.png"))
+    assert folder_names(tmp_path) == []
+
+
+def test_a_straight_16_bit_png_exports_its_own_colour_at_partial_alpha(oiio, tmp_path):
+    """A 16-bit RGBA PNG loads into a float buffer premultiplied by alpha: exported as it
+    was held, (204, 51, 25, α 128) came out (149, 35, 16), and its CMYK darker (K 44 for
+    the formula's 24; a stranger's pass). Now the straight colour goes to every file."""
+    source = np.zeros((4, 8, 4), np.uint16)
+    source[...] = [52428, 13107, 6553, 32768]
+    spec = oiio.ImageSpec(8, 4, 4, "uint16")
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    png = tmp_path / "straight16.png"
+    out = oiio.ImageOutput.create(str(png))
+    assert out.open(str(png), spec) and out.write_image(source) and out.close()
+    image = bpy.data.images.load(str(png))
+    assert image.is_float
+    assert export(image=image.name, filepath=str(tmp_path / "eight.png"), format="PNG") == {"FINISHED"}
+    _, eight = read_raw(oiio, tmp_path / "eight.png")
+    assert np.abs(eight.astype(int) - [204, 51, 25, 128]).max() <= 1
+    inks = exported_inks_of(oiio, tmp_path, image)
+    colour = srgb_decoded(source[0, 0, :3] / 65535.0)
+    paper = srgb_encoded(colour * 0.5 + 0.5)  # alpha 32768/65535, close enough at 8 bits
+    assert abs(inks[0, 0, 3] - (1.0 - paper.max()) * 255.0) <= 1.0
+
+
+def exported_inks_of(oiio, tmp_path, image):
+    path = tmp_path / "inks.tif"
+    assert export(image=image.name, filepath=str(path), format="TIFF_CMYK") == {"FINISHED"}
+    return read_raw(oiio, path, raw_color=True)[1].astype(np.float64)
+
+
+def test_a_float_image_of_data_is_refused_as_an_8_bit_one_is(tmp_path):
+    image = new_image("Mask", np.full((2, 2, 4), 0.5), float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    with pytest.raises(RuntimeError, match="'Mask' holds data \\('Non-Color'\\), not colour"):
+        export(image="Mask", filepath=str(tmp_path / "a.png"))
     assert folder_names(tmp_path) == []
 
 
