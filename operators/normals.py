@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from ..addon import properties
-from ..addon.custom_normals import recompute_object_normals
+from ..addon.custom_normals import later_normal_modifiers, recompute_object_normals
 from ..addon.errors import BakeError
 from ..addon.surface import check_single_users
 from ..addon.targets.base import plural
@@ -49,6 +49,16 @@ class SHADING_MODELS_OT_recompute_normals(bpy.types.Operator):
             self.report({"ERROR"}, message)
         if not done:
             return {"CANCELLED"}
+        for obj in meshes:
+            later = later_normal_modifiers(obj)
+            if later:
+                self.report({"WARNING"}, (
+                    f"'{obj.name}': the modifier{'s' if len(later) > 1 else ''} {', '.join(repr(n) for n in later)} "
+                    f"change{'' if len(later) > 1 else 's'} the normals after these custom normals (Smooth by Angle "
+                    "splits them at its sharp edges), "
+                    "so the viewport, renders and exports show theirs there: apply or disable "
+                    f"{'them' if len(later) > 1 else 'it'} to see these"
+                ))
         self.report(
             {"INFO"},
             f"Recomputed normals of {plural(done, 'mesh', 'meshes')} ({plural(vertices, 'vertex', 'vertices')}), "

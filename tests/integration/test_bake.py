@@ -208,6 +208,28 @@ def test_recompute_normals_writes_face_averaged_custom_normals():
                 assert got.angle(expected[mesh.loops[corner].vertex_index], 0.0) < math.radians(1.0)
 
 
+def test_recompute_normals_says_when_a_later_modifier_changes_the_normals_shown(capfd):
+    """Shade Auto Smooth's Smooth by Angle modifier splits the custom normals at its sharp
+    edges: what the viewport shows there is not what was recomputed (a stranger's pass:
+    fandisk, 11 % of its corners), and the operator said only that it succeeded."""
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.object
+    select_only(cube)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
+    assert "change the normals after" not in capfd.readouterr().out
+    assert bpy.ops.object.shade_auto_smooth() == {"FINISHED"}
+    smooth = [m.name for m in cube.modifiers if m.type == "NODES"]
+    assert smooth, "Shade Auto Smooth adds its Smooth by Angle modifier"
+    assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert f"'Cube': the modifier '{smooth[0]}' changes the normals after these custom normals" in out
+    cube.modifiers.new("Weighted", "WEIGHTED_NORMAL")
+    assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
+    out = capfd.readouterr().out  # (Blender keeps Smooth by Angle last)
+    assert "change the normals after" in out and f"'{smooth[0]}'" in out and "'Weighted'" in out
+
+
 def test_undo_restores_the_mesh_after_a_bake_and_after_recompute_normals(undo):
     sphere = scenes.uv_sphere()
     scenes.sun()
