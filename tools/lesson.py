@@ -32,6 +32,10 @@ EXAMPLE = {"ka": 0.2, "kd": 0.6, "ks": 0.4, "shininess": 10.0, "specular_model":
            "diffuse_source": "CUSTOM", "diffuse_color": (0.8, 0.4, 0.2), "specular_color": (1.0, 1.0, 1.0)}
 AMBIENT = 0.5
 MODELS = {"FLAT": "Flat", "GOURAUD": "Gouraud", "PHONG": "Phong", "FAST_PHONG": "Fast Phong"}
+# The fast Phong sphere shows Bishop & Weimer's polynomials alone, as the docs' pictures do
+# (docs/lesson_pictures.py): with the default tolerance (1/255) 75 % of this coarse sphere's
+# triangles fall back to exact Phong, and its image equals Phong's to the last bit.
+MODEL_OPTIONS = {"FAST_PHONG": {"fast_phong_tolerance": 1e6}}
 SPACING = 2.6  # between the model spheres' centres
 MODEL_ROW, LIVE_ROW = 1.2, -2.2  # z of the two rows
 IMAGE_SIZE = 512
@@ -157,7 +161,7 @@ def build() -> dict[str, bpy.types.Object]:
         if model == LIVE:
             continue
         bake(obj, model=model, target="IMAGE", resolution=IMAGE_SIZE, margin=4, float_image=True,
-             name=f"Lesson {MODELS[model]}", preview_material=True)
+             name=f"Lesson {MODELS[model]}", preview_material=True, **MODEL_OPTIONS.get(model, {}))
     settings = scene.shading_models  # the sidebar: what Live bakes
     settings.model, settings.target, settings.attribute_name = "GOURAUD", "VERTEX_COLORS", LIVE
     settings.color_type = "FLOAT_COLOR"

@@ -188,7 +188,9 @@ def steps(inputs: Inputs, options: AttributeOptions) -> Steps:
     shaded, failures = yield from shade(inputs, options)
     if failures:
         if shaded:
-            failures.append(f"Nothing was written: {plural(len(shaded), 'object')} that could be baked were left as they were")
+            were = "was" if len(shaded) == 1 else "were"
+            failures.append(f"Nothing was written: {plural(len(shaded), 'object')} that could be baked {were} left as "
+                            f"{'it was' if len(shaded) == 1 else 'they were'}")
         return AttributeBake([], failures)
     return commit(shaded, options, started)
 

@@ -55,10 +55,12 @@ def main(path: str) -> dict:
         obj = bpy.data.objects[name]
         saved = pixels(f"Lesson {name}")
         select_only(obj)
+        alone = {"fast_phong_tolerance": 1e6} if model == "FAST_PHONG" else {}  # as tools/lesson.py bakes it
         done = bpy.ops.shading_models.bake(model=model, target="IMAGE", resolution=512, margin=4, float_image=True,
-                                           name=f"Fresh {name}")
+                                           name=f"Fresh {name}", **alone)
         result["images"][name] = {"done": sorted(done), "difference": float(np.abs(saved - pixels(f"Fresh {name}")).max()),
                                   "covered": int((saved[3::4] > 0).sum())}
+    result["fast_phong_against_phong"] = float(np.abs(pixels("Lesson Fast Phong") - pixels("Lesson Phong")).max())
     live = bpy.data.objects["Live"]
     settings = bpy.context.scene.shading_models
     result["sidebar"] = [settings.model, settings.attribute_name, settings.target]

@@ -208,6 +208,9 @@ def test_the_classroom_scene_opens_with_bakes_equal_to_fresh_ones_and_live_ready
         assert image["done"] == ["FINISHED"], name
         assert image["covered"] > 100_000, name  # the sphere's UVs cover most of the 512² image
         assert image["difference"] == 0.0, (name, image["difference"])
+    # The fast Phong sphere is the method's own (a stranger found it Phong's to the last bit
+    # with the default tolerance, which shades 75 % of its triangles by exact Phong).
+    assert result["fast_phong_against_phong"] > 2 / 255, result["fast_phong_against_phong"]
     assert result["material"] == ["Lesson", pytest.approx(0.2), pytest.approx(0.6), pytest.approx(0.4), 10.0]
     assert result["selected"] == ["Live"] and result["sidebar"] == ["GOURAUD", "Live", "VERTEX_COLORS"]
     assert result["live_saved"] == 0.0
