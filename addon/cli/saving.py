@@ -53,11 +53,27 @@ def _why(folder: str, written: int, reported: str) -> str:
         status = None
     if status is not None and status.f_bavail * status.f_frsize < (1 << 20):
         return f"the disk is full ({status.f_bavail * status.f_frsize:,} bytes free in {folder}): free some space"
+    if status is not None and status.f_flag & os.ST_RDONLY:
+        return f"the folder {folder} is on a file system mounted read-only"
     if not os.access(folder, os.W_OK):
         return f"the folder {folder} is not writable"
     if reported and reported.strip().lower() != "success":
         return reported
     return "Blender wrote a file it cannot read back, and gave no reason"
+
+
+def _read_only(target: str) -> str:
+    """Why ``target`` cannot be written: a file system mounted read-only (no chmod helps:
+    a stranger's pass got that advice on a read-only bind mount), or the file's own mode."""
+    folder = os.path.dirname(target) or "."
+    try:
+        mounted_read_only = bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        mounted_read_only = False
+    if mounted_read_only:
+        return (f"the folder {folder} is on a file system mounted read-only (no file mode changes that): copy the "
+                "file to a writable place and save it there")
+    return "the file is read-only: make it writable to save it (chmod u+w)"
 
 
 def _readable(path: str) -> bool:
@@ -83,7 +99,7 @@ def _rotate(target: str, temp: str, versions: int) -> None:
 def write(target: str, hold: Hold | None) -> None:
     """Save the open file to ``target`` through ``target@``; raises :class:`SaveError`."""
     if os.path.exists(target) and not os.access(target, os.W_OK):  # as Blender's own save refuses it
-        raise SaveError("the file is read-only: make it writable to save it (chmod u+w)")
+        raise SaveError(_read_only(target))
     temp = target + "@"
     with contextlib.suppress(FileNotFoundError):
         os.unlink(temp)  # a stale one of a run that was killed

@@ -163,3 +163,27 @@ def test_an_image_that_does_not_fit_is_not_left_and_the_limit_is_named(extension
     assert done.returncode == 1, done.stdout + done.stderr
     assert done.stderr.strip().endswith("(this process may write files of at most 102,400 bytes: ulimit -f)")
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
+
+
+def test_a_read_only_file_system_is_named_as_such_not_as_a_file_mode(installed, tmp_path, monkeypatch):
+    """On a read-only mount the file's own mode looks writable and chmod cannot help: the
+    message said "make it writable (chmod u+w)" (a stranger's pass, a read-only bind mount).
+    The mount is stood in for (statvfs's ST_RDONLY, access refused): CI cannot mount."""
+    import os
+
+    saving = installed("addon.cli.saving")
+    target = tmp_path / "scene.blend"
+    target.write_bytes(b"BLENDER")
+
+    class ReadOnlyMount:
+        f_flag = os.ST_RDONLY
+        f_bavail, f_frsize = 1 << 30, 4096
+
+    monkeypatch.setattr(saving.os, "statvfs", lambda path: ReadOnlyMount())
+    monkeypatch.setattr(saving.os, "access", lambda path, mode: False)
+    with pytest.raises(saving.SaveError, match="mounted read-only .* copy the file to a writable place"):
+        saving.write(str(target), None)
+    assert target.read_bytes() == b"BLENDER"
+    monkeypatch.setattr(ReadOnlyMount, "f_flag", 0)
+    with pytest.raises(saving.SaveError, match=r"the file is read-only: make it writable to save it \(chmod u\+w\)"):
+        saving.write(str(target), None)
