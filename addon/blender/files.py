@@ -46,6 +46,7 @@ _TABLE = {
 }
 FORMATS = tuple(_TABLE)
 _EXTENSIONS = {extension: name for name, entry in _TABLE.items() for extension in entry.extensions}
+FORMAT_EXTENSIONS = tuple(_EXTENSIONS)  # every extension a file of the add-on may end in
 _OIIO_TYPES = {"HALF": "half", "FLOAT": "float", "8": "uint8", "16": "uint16"}
 _INTEGER_TYPES = {"8": np.uint8, "16": np.uint16}
 _DEPTH_WORDS = {"HALF": "half float", "FLOAT": "32-bit float", "8": "8-bit", "16": "16-bit"}

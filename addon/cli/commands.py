@@ -88,6 +88,29 @@ def target_options(kwargs: dict, command: Command) -> str | None:
             f"(this bake's target is {target}{'' if 'target' in kwargs else ', the default'})")
 
 
+def output_extension(kwargs: dict, command: Command) -> str | None:
+    """``bake`` and ``preview``: an ``--output`` whose extension names no image format is
+    refused before any file is opened (each file's Blender said so only after opening it: a
+    batch of 1,000 files started 1,000 Blenders for one typo, a stranger's pass found)."""
+    from pathlib import Path
+
+    from ..blender.files import FORMAT_EXTENSIONS
+
+    path = kwargs.get("filepath", "")
+    if not path:
+        return None
+    suffix = Path(path).suffix.lower()
+    if suffix in FORMAT_EXTENSIONS:
+        return None
+    return (f"--output ends in {suffix or 'no extension'!r}, which names no image format: end it in "
+            f"{', '.join(FORMAT_EXTENSIONS)}")
+
+
+def bake_options(kwargs: dict, command: Command) -> str | None:
+    """``bake``: :func:`target_options`, then :func:`output_extension`."""
+    return target_options(kwargs, command) or output_extension(kwargs, command)
+
+
 def export_format(kwargs: dict, command: Command) -> str | None:
     """``export``: an ``--output`` whose extension does not fit ``--format`` is refused before
     any file is opened (the operator would say so only after opening each one)."""
@@ -122,7 +145,7 @@ COMMANDS: dict[str, Command] = {
     for command in (
         Command(
             "bake", "shading_models.bake", "bake a shading model into colour attributes or image textures",
-            check=target_options, outputs_by_object=True, **_OUTPUT,
+            check=bake_options, outputs_by_object=True, **_OUTPUT,
         ),
         Command(
             "normals", "shading_models.recompute_normals",
@@ -131,7 +154,7 @@ COMMANDS: dict[str, Command] = {
         Command(
             "preview", "shading_models.preview",
             "render the four models (and difference maps) side by side through the scene camera",
-            **_OUTPUT,
+            check=output_extension, **_OUTPUT,
         ),
         Command(
             "export", "shading_models.export_image",

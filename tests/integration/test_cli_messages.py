@@ -38,6 +38,24 @@ def test_objects_given_twice_and_too_many_threads_are_said_and_baked(run, tmp_pa
         assert "Both" in appended_object(path, name).data.color_attributes
 
 
+@pytest.mark.slow
+def test_a_bake_output_with_no_image_extension_is_refused_before_the_file_and_stops_a_batch(run, tmp_path):
+    """``bake --output //o/{blend}.jpg`` opened every file and failed each (exit 1): a batch
+    of 1,000 files started 1,000 Blenders for one typo (a stranger's pass). It is a usage
+    error now, before the file is opened, and the batch's first worker ends it."""
+    first = make_scene(tmp_path / "a.blend")
+    second = make_scene(tmp_path / "b.blend")
+    done = run(str(first), "bake", "--target", "image", "--resolution", "64", "--output", "//o/{blend}.jpg")
+    assert done.returncode == EXIT_USAGE, done.stdout + done.stderr
+    assert "--output ends in '.jpg', which names no image format: end it in .exr, .png, .tif, .tiff" in done.stderr
+    assert "Read blend" not in done.stdout
+    done = run("batch", "bake", "--target", "image", "--resolution", "64", "--output", "//o/{blend}.jpg",
+               str(first), str(second))
+    assert done.returncode == EXIT_USAGE, done.stdout + done.stderr
+    assert "which names no image format" in done.stdout + done.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_an_export_that_does_not_fit_its_format_and_paths_blender_would_cut_are_refused_first(run, tmp_path):
     """An export to .tif without --format said "use .png" only after opening each file; a
     .blend path or an --output over 1024 bytes was cut short (another file opened, an
