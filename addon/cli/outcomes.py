@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import unicodedata
 from dataclasses import dataclass, field
 
 from . import manifest
@@ -137,8 +138,19 @@ def print_progress(index: int, total: int, outcome: Outcome, verbose: bool, as_l
             print(f"    {line}")
 
 
+def columns(text: str) -> int:
+    """How many terminal columns ``text`` takes: East Asian wide and full-width characters
+    two, combining marks none (a name in 日本語 put its row's columns off by three)."""
+    return sum(0 if unicodedata.combining(c) else 2 if unicodedata.east_asian_width(c) in "WF" else 1 for c in text)
+
+
+def padded(text: str, width: int) -> str:
+    """``text`` filled with spaces to ``width`` terminal columns."""
+    return text + " " * max(width - columns(text), 0)
+
+
 def print_summary(command: str, outcomes: list[Outcome], saving: bool) -> None:
-    width = max([len("file")] + [len(o.path) for o in outcomes])
+    width = max([len("file")] + [columns(o.path) for o in outcomes])
     print(f"\nSummary: {command} on {files_text(len(outcomes))}")
     print(f"  {'file':<{width}}  {'status':<7}  exit  {'saved  ' if saving else ''}{'time':>7}  message")
     for o in outcomes:
@@ -146,7 +158,7 @@ def print_summary(command: str, outcomes: list[Outcome], saving: bool) -> None:
         code = "-" if o.code is None else str(o.code)
         saved = f"{'yes' if o.saved else 'no':<5}  " if saving else ""
         time_text = "-" if o.code is None else f"{o.seconds:.1f} s"
-        print(f"  {o.path:<{width}}  {o.status:<7}  {code:>4}  {saved}{time_text:>7}  {text}")
+        print(f"  {padded(o.path, width)}  {o.status:<7}  {code:>4}  {saved}{time_text:>7}  {text}")
     statuses = ("ok", "skipped", "FAILED", "stopped", "not run")
     counts = {status: sum(o.status == status for o in outcomes) for status in statuses}
     tally = ", ".join(f"{n} {'failed' if status == 'FAILED' else status}" for status, n in counts.items()
