@@ -32,6 +32,7 @@ it), and inside Blender it is the same code.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import queue
 import signal
@@ -85,10 +86,12 @@ class _Worker:
         environment = {**os.environ, **invocation.worker_environment, PARENT_VARIABLE: str(os.getpid()),
                        manifest.RUN_VARIABLE: run}
         try:
-            self.process = subprocess.Popen(
-                invocation.worker(path, argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE, text=True, errors="replace", env=environment, process_group=0,
-            )
+            # A launcher worker is born with the stop signals blocked, until it can take them in order.
+            with stop.held() if invocation.worker_unblocks_stops else contextlib.nullcontext():
+                self.process = subprocess.Popen(
+                    invocation.worker(path, argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE, text=True, errors="replace", env=environment, process_group=0,
+                )
         except OSError as failure:  # the worker could not even start
             self.process = None
             self.outcome = Outcome(path, EXIT_FAILED, 0.0, f"cannot start a worker: {failure}")
@@ -287,7 +290,9 @@ def finish(invocation: Invocation, args: argparse.Namespace, ended: list[Outcome
             saved = sum(o.saved for o in ended)
             done = f"{saved} saved, {len(ended) - saved - never} not saved"
         else:
-            done = f"{sum(o.ok for o in ended)} finished, {sum(o.stopped for o in ended)} stopped"
+            failed = sum(o.code is not None and not o.ok and not o.stopped for o in ended)
+            done = f"{sum(o.ok for o in ended)} finished, " + (f"{failed} failed, " if failed else "") + \
+                f"{sum(o.stopped for o in ended)} stopped"  # every file counted once (a failed one was in none)
         error(invocation, f"stopped by {stop_reason(signum)}: of {files_text(len(ended))}, {done}, "
               f"{never} never started", "batch")
         return stop.code(signum)

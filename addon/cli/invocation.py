@@ -25,6 +25,9 @@ class Invocation:
     worker: Callable[[str | None, list[str]], list[str]] | None
     # Variables the workers get on top of this process's environment.
     worker_environment: Mapping[str, str] = field(default_factory=dict)
+    # Whether a worker lets the stop signals through itself once it can take them in order
+    # (``stop.install``: ``bin/shading-models`` does): it is then started with them blocked.
+    worker_unblocks_stops: bool = False
 
 
 def as_argument(path: str) -> str:
@@ -57,6 +60,7 @@ def launcher_invocation(python: str, script: str, environment: Mapping[str, str]
         batch_prog="shading-models batch",
         worker=lambda path, argv: [python, script, *([as_argument(path)] if path is not None else []), *argv],
         worker_environment=dict(environment or {}),
+        worker_unblocks_stops=True,
     )
 
 

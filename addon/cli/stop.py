@@ -51,6 +51,20 @@ def block() -> None:
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
 
 
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """The stop signals blocked in this thread for the block, then as they were: a process
+    started inside it is born with them blocked (a signal mask survives exec) until its own
+    :func:`install`. The batch starts its workers so: a Ctrl-C passed on to a worker whose
+    Python had not reached :func:`block` yet raised KeyboardInterrupt there (a stranger's
+    pass, 2 runs in about 20: "FAILED (exit 1), 0.0 s: KeyboardInterrupt")."""
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
 def _handle(signum: int, _frame) -> None:
     first = _State.signum is None
     if first:
