@@ -478,6 +478,8 @@ class FastPhongShader(Shader):
     def __call__(self, triangle, bary):
         if self._phong is None:
             return self._fast(triangle, bary)
+        if self._fast_phong is None:  # every triangle exact (all small, as the bench sphere's at 1024²): no per-sample look
+            return self._phong(triangle, bary)
         exact = self.exact[triangle]
         if exact.all():
             return self._phong(triangle, bary)

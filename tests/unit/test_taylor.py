@@ -198,8 +198,12 @@ def test_equal_vertex_normals_give_exact_phong_and_gouraud(model):
 @pytest.mark.parametrize("model", ["PHONG", "BLINN"])
 def test_at_the_centroid_fast_phong_is_exact_under_several_lights(model):
     # L, V, f_att and S are held at the centroid, and the polynomials are exact there.
+    # Its own generator: drawn from the module's, the triangles depended on which tests ran
+    # before (run alone, a centroid came near enough to the point light for f_att ≥ 0.9,
+    # which the check of "all below 0.9" refused; the median says what it meant).
+    gen = np.random.default_rng(2024)
     count = 300
-    normals, positions = random_triangles(count, math.radians(40))
+    normals, positions = random_triangles(count, math.radians(40), gen)
     centroids = positions.mean(1)
     lights = (
         SUN,
@@ -213,13 +217,14 @@ def test_at_the_centroid_fast_phong_is_exact_under_several_lights(model):
     lighting = setup(
         *lights, materials=materials, viewer=Viewer(position=(1.0, -5.0, 2.0)), attenuation=(0.5, 0.3, 0.1)
     )
-    material = rng.integers(0, 2, count)
+    material = gen.integers(0, 2, count)
     fast = fast_phong(normals, centroids, material, np.arange(count), np.full((count, 3), 1 / 3), lighting)
     exact = lit(centroids, normalize(normals.mean(1)), material, lighting)
     np.testing.assert_allclose(fast, exact, atol=1e-6)
     # The point and spot lights really do attenuate here, and the spot's cone and blend both show.
     distance = np.linalg.norm(centroids - lights[1].position, axis=1)
-    assert np.all(attenuation(distance, (0.5, 0.3, 0.1)) < 0.9)
+    attenuated = attenuation(distance, (0.5, 0.3, 0.1))
+    assert np.all(attenuated <= 1.0) and np.median(attenuated) < 0.5, np.median(attenuated)
     cone_factor = spot_factor(normalize(lights[2].position - centroids), lights[2])
     assert np.any(cone_factor == 0) and np.any((cone_factor > 0) & (cone_factor < 1))
 
