@@ -65,7 +65,13 @@ class Session:
     view_layer: str
     objects: tuple[str, ...]
     uids: tuple[int, ...]  # their session_uid, so a renamed object is still found
-    meshes: set[str] = field(default_factory=set)  # their meshes' names, refreshed at each re-bake
+    # The scene's session_uid and the view layer's address: what the handler compares, so a
+    # renamed scene or layer is still this session's (compared by name, a rename made Live
+    # drop every change, then say the scene was gone). The names above are for messages,
+    # refreshed at each re-bake, and the fallback where an undo gave the layer a new address.
+    scene_uid: int = 0
+    view_layer_pointer: int = 0
+    meshes: set[int] = field(default_factory=set)  # their meshes' session_uid, refreshed at each re-bake
     camera: str | None = None
     camera_matrix: tuple | None = None  # its world matrix as last baked (a render tags it unmoved)
     dirty: bool = False
@@ -104,7 +110,7 @@ def message() -> str | None:
 
 
 def is_on(scene) -> bool:
-    return _session is not None and _session.scene == scene.name
+    return _session is not None and _session.scene_uid == scene.session_uid
 
 
 def options(scene) -> attribute.AttributeOptions:
@@ -132,7 +138,8 @@ def start(context, in_background: bool = False) -> Session:
         raise BakeError("Select the mesh objects Live should keep baked")
     stop()
     candidate = Session(context.scene.name, context.view_layer.name, tuple(o.name for o in meshes),
-                        tuple(o.session_uid for o in meshes), dirty=True, noted=time.perf_counter())
+                        tuple(o.session_uid for o in meshes), context.scene.session_uid,
+                        context.view_layer.as_pointer(), dirty=True, noted=time.perf_counter())
     _rebake(candidate)  # raises: Live is not on yet
     _session, _message = candidate, None
     _install()
@@ -160,6 +167,11 @@ def toggle(context, scene, on: bool) -> None:
         stop()
         return
     if is_on(scene):
+        return
+    if scene != getattr(context, "scene", None):  # start() takes the context's scene and its selection
+        _message = f"Live keeps the scene in view baked: switch to '{scene.name}' first"
+        print(f"Shading Models: Live: {_message}", flush=True)
+        _redraw()
         return
     try:
         start(context)
@@ -209,7 +221,7 @@ def on_frame_change(scene, depsgraph) -> None:
 
 def _note_updates(scene, depsgraph) -> None:
     live = _session
-    if live is None or live.busy or scene.name != live.scene or depsgraph.view_layer.name != live.view_layer:
+    if live is None or live.busy or scene.session_uid != live.scene_uid or not _is_layer(depsgraph.view_layer, live):
         return
     if depsgraph.mode != "VIEWPORT":  # a render's own depsgraph, built from what Live already baked
         return
@@ -217,9 +229,21 @@ def _note_updates(scene, depsgraph) -> None:
         note()
         return
     for update in depsgraph.updates:
-        if _matters(update.id, live):
+        if _matters(update.id, live) or (isinstance(update.id, bpy.types.Scene) and _left_the_layer(depsgraph, live)):
             note()
             return
+
+
+def _is_layer(view_layer, live: Session) -> bool:
+    """Whether ``view_layer`` is the session's: by address, else (an undo gives it a new one) by name."""
+    return view_layer.as_pointer() == live.view_layer_pointer or view_layer.name == live.view_layer
+
+
+def _left_the_layer(depsgraph, live: Session) -> bool:
+    """A scene update (a collection excluded, an object unlinked): is a live object no
+    longer in the view layer? Then the re-bake says so, and Live turns off."""
+    objects = depsgraph.view_layer.objects
+    return any(objects.get(name) is None for name in live.objects)
 
 
 def _matters(evaluated, live: Session) -> bool:
@@ -227,10 +251,10 @@ def _matters(evaluated, live: Session) -> bool:
     if isinstance(data, bpy.types.Object):
         if data.type == "CAMERA" and data.name == live.camera:  # the viewer: only where it is counts
             return _matrix(evaluated) != live.camera_matrix
-        # the live objects, lights, cameras, and instancers (lights inside collection instances)
-        return data.name in live.objects or data.type in ("LIGHT", "CAMERA") or data.instance_type == "COLLECTION"
+        # the live objects (by session_uid: a renamed one too), lights, cameras, and instancers
+        return data.session_uid in live.uids or data.type in ("LIGHT", "CAMERA") or data.instance_type == "COLLECTION"
     if isinstance(data, bpy.types.Mesh):
-        return data.name in live.meshes
+        return data.session_uid in live.meshes
     return isinstance(data, _WATCHED_TYPES)
 
 
@@ -282,10 +306,13 @@ def _rebake(live: Session) -> None:
     consume the depsgraph updates of its own writes while busy."""
     live.busy = True
     try:
-        scene = bpy.data.scenes.get(live.scene)
-        view_layer = scene.view_layers.get(live.view_layer) if scene is not None else None
+        scene = next((s for s in bpy.data.scenes if s.session_uid == live.scene_uid), None)
+        view_layer = next((layer for layer in scene.view_layers if _is_layer(layer, live)), None) if scene else None
+        if scene is None:
+            raise BakeError(f"the scene '{live.scene}' is gone")
         if view_layer is None:
-            raise BakeError(f"the scene '{live.scene}' or its view layer '{live.view_layer}' is gone")
+            raise BakeError(f"the view layer '{live.view_layer}' of the scene '{scene.name}' is gone")
+        live.scene, live.view_layer, live.view_layer_pointer = scene.name, view_layer.name, view_layer.as_pointer()
         started = time.perf_counter()
         view_layer.update()  # the latest state: changes flushed now are in this bake
         live.dirty = False
@@ -295,10 +322,13 @@ def _rebake(live: Session) -> None:
         for obj in objects:
             if scene.objects.get(obj.name) is None:
                 raise BakeError(f"'{obj.name}' is no longer in the scene '{scene.name}'")
+            if view_layer.objects.get(obj.name) is None:
+                raise BakeError(f"'{obj.name}' is not in the view layer '{view_layer.name}' (its collection is "
+                                "excluded from it)")
             if obj.mode != "OBJECT":
                 mode = obj.mode.replace("_", " ").title()
                 raise BakeError(f"'{obj.name}' is in {mode} Mode; turn Live on again in Object Mode")
-        live.meshes = {obj.data.name for obj in objects}
+        live.meshes = {obj.data.session_uid for obj in objects}
         live.camera = scene.camera.name if scene.camera else None
         live.camera_matrix = _matrix(scene.camera.evaluated_get(view_layer.depsgraph)) if scene.camera else None
         inputs = gather(_SceneContext(scene, view_layer), objects)

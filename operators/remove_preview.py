@@ -10,9 +10,13 @@ from .common import allowed, selected_meshes, selected_objects
 
 
 def poll_showing_preview(cls, context) -> bool:
-    """``poll``: a selected object shows the bake preview material, in Object Mode."""
-    showing = context.mode == "OBJECT" and any(shows_preview(obj) for obj in selected_objects(context))
-    return allowed(cls, None if showing else "No selected object shows the bake preview material")
+    """``poll``: a selected object shows the bake preview material, in Object Mode (the
+    reason given is the true one: in Edit Mode it said no object showed the preview)."""
+    if not any(shows_preview(obj) for obj in selected_objects(context)):
+        return allowed(cls, "No selected object shows the bake preview material")
+    if context.mode != "OBJECT":
+        return allowed(cls, "Material slots change in Object Mode: leave the current mode first")
+    return allowed(cls, None)
 
 
 class SHADING_MODELS_OT_remove_preview(bpy.types.Operator):

@@ -219,6 +219,58 @@ def test_a_renamed_object_is_still_followed(lit_ball, live):
     np.testing.assert_array_equal(colors(lit_ball[0].data, LIVE_NAME), fresh(lit_ball[0]))
 
 
+def test_a_renamed_object_is_still_followed_when_it_moves(lit_ball, live):
+    """The handler compared names kept from the last re-bake: after a rename, moving the
+    object was not noted and the colours stayed stale (a stranger's pass)."""
+    obj = lit_ball[0]
+    session = turn_on(live)
+    obj.name = "Renamed"
+    live.tick()  # the rename itself may or may not be a change; either way nothing is stale after
+    obj.rotation_euler.z = 1.0
+    scenes.update()
+    assert session.dirty, "the renamed object's move is noted"
+    live.tick()
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+@pytest.mark.parametrize("renamed", ["view layer", "scene"])
+def test_a_renamed_scene_or_view_layer_is_still_followed(lit_ball, live, renamed, capfd):
+    """Compared by name, a renamed view layer made Live drop every change, and then say
+    "the scene 'Scene' or its view layer 'ViewLayer' is gone" (a stranger's pass)."""
+    obj, light, _ = lit_ball
+    session = turn_on(live)
+    if renamed == "scene":
+        bpy.context.scene.name = "Shot 010"
+    else:
+        bpy.context.view_layer.name = "Beauty"
+    assert bpy.context.scene.shading_models.live, "the sidebar's toggle still shows it on"
+    light.location.x += 1.0
+    scenes.update()
+    assert session.dirty, "a change is still noted"
+    live.tick()
+    assert live.session() is session, live.message()
+    assert "is gone" not in capfd.readouterr().out
+    np.testing.assert_array_equal(colors(obj.data, LIVE_NAME), fresh(obj))
+
+
+def test_an_object_whose_collection_is_excluded_turns_live_off_and_says_so(lit_ball, live):
+    """Excluded from the view layer, the object kept Live on with nothing re-baked (a
+    stranger's pass): the exclusion is noted, and the re-bake says why it cannot go on."""
+    obj = lit_ball[0]
+    holder = bpy.data.collections.new("Props")
+    bpy.context.scene.collection.children.link(holder)
+    for collection in obj.users_collection:
+        collection.objects.unlink(obj)
+    holder.objects.link(obj)
+    select_only(obj)
+    turn_on(live)
+    bpy.context.view_layer.layer_collection.children["Props"].exclude = True
+    scenes.update()
+    live.tick()
+    assert live.session() is None
+    assert "'Ball' is not in the view layer 'ViewLayer' (its collection is excluded from it)" in live.message()
+
+
 def test_a_model_change_rebakes_the_models_attribute(lit_ball, live):
     obj = lit_ball[0]
     session = turn_on(live)

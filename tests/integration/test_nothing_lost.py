@@ -696,3 +696,22 @@ result({"shown": shown, "after": [[s.link, s.material.name] for s in body.materi
 """)
     assert got["shown"] == [["OBJECT", "Shading Models Preview: Phong_Body"]]
     assert got["after"] == [["DATA", "Skin"]]
+
+
+def test_remove_preview_in_edit_mode_says_to_leave_it():
+    """Greyed in Edit Mode with "No selected object shows the bake preview material" while
+    the slot showed it (a stranger's pass): the reason given is now the mode."""
+    sphere = scenes.uv_sphere()
+    scenes.sun()
+    scenes.camera()
+    select_only(sphere)
+    assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        with pytest.raises(RuntimeError, match="Material slots change in Object Mode: leave the current mode first"):
+            bpy.ops.shading_models.remove_preview()
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert bpy.ops.shading_models.remove_preview() == {"FINISHED"}
+    with pytest.raises(RuntimeError, match="No selected object shows the bake preview material"):
+        bpy.ops.shading_models.remove_preview()
