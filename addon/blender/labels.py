@@ -32,7 +32,8 @@ def _font_id() -> int:
 def text_coverage(text: str, width: int, height: int, size: int = 26, align: str = "CENTER") -> np.ndarray | None:
     """(height, width) coverage in 0–1 of ``text`` in a strip, rows from the bottom;
     None when this Blender cannot draw into an ImBuf. Text wider than the strip is drawn
-    smaller (down to 60 % of ``size``) rather than cut off."""
+    smaller (down to 60 % of ``size``), and what is still too wide ends in "…" rather
+    than being cut off at both sides (64-pixel tiles: "g − Phong|" for "|Gouraud − Phong|")."""
     if not hasattr(blf, "bind_imbuf"):
         return None
     font_id = _font_id()
@@ -45,6 +46,9 @@ def text_coverage(text: str, width: int, height: int, size: int = 26, align: str
         while text_width > width - 4 and size > smallest:
             size -= 1
             blf.size(font_id, size)
+            text_width, _ = blf.dimensions(font_id, text)
+        while text_width > width - 4 and len(text) > 1:
+            text = text.rstrip("…")[:-1].rstrip() + "…"
             text_width, _ = blf.dimensions(font_id, text)
         _, cap_height = blf.dimensions(font_id, "H")
         x = round((width - text_width) / 2) if align == "CENTER" else 4

@@ -44,3 +44,18 @@ def test_the_per_object_colour_bar_lists_each_objects_name_and_top(two_spheres, 
         region = drawn[y:y + sheet.LEGEND_LINE, left:left + sheet.BAR - 6, 3]
         assert ink.max() > 0.5, line
         np.testing.assert_allclose(region, ink[::-1], atol=1e-6, err_msg=line)
+
+
+def test_a_title_too_wide_for_a_small_tile_ends_in_an_ellipsis_not_cut_at_both_sides(installed):
+    """At 64-pixel tiles the titles were clipped at both edges ("g − Phong|" for
+    "|Gouraud − Phong|", a stranger's pass): shrunk as far as it may go, the text that is
+    still too wide loses its end to "…", and no ink reaches the strip's edges."""
+    labels, sheet = installed("addon.blender.labels"), installed("addon.targets.sheet")
+    long = "|Gouraud − Phong|, per object (Gouraud)"
+    ink = labels.text_coverage(long, 64, sheet.LABEL, 22)
+    if ink is None:
+        pytest.skip("this Blender cannot draw text into an image")
+    assert ink.max() > 0.5, "something is written"
+    assert ink[:, :2].max() == 0 and ink[:, -2:].max() == 0, "nothing cut at the edges"
+    short = labels.text_coverage("Phong", 64, sheet.LABEL, 22)
+    assert short[:, :2].max() == 0 and short.max() > 0.5
