@@ -28,17 +28,20 @@ import bpy
 import numpy as np
 
 from ..errors import BakeError
-from ..shading.color import srgb_decode
+from ..shading.color import srgb_decode, srgb_encode
 from ..shading.materials import rows_in_use
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
-from . import albedo
+from . import albedo, files
 from .images import corner_uvs as corner_uvs_of
 from .images import rgb_pixels, write_packed_tiles
 
 DIFFUSE_SOURCES = ("BASE_COLOR", "CUSTOM", "CYCLES_ALBEDO")
 # 8-bit images Blender hands over as stored: sRGB-encoded (decoded after interpolation,
-# as Cycles does), or linear values as they are. Float images are always linear.
+# as Cycles does), or linear values as they are. Float images it hands over linear; those
+# of colour space sRGB are encoded again to be sampled as Cycles samples them
+# (:func:`sampled_encoded`).
 SRGB = "sRGB"
+DECODE_SLACK = 1e-4  # how far past 0–1 Blender's decoding of an sRGB float image may round
 LINEAR_SPACES = ("Linear Rec.709", "Non-Color")
 ACTIVE_RENDER = ""  # a texture's uv_map: the mesh's active render UV map
 
@@ -240,7 +243,30 @@ def _read_image(image, material_name: str):
     pixels, alpha = rgb_pixels(image)
     if pixels is None:
         raise _missing(image, material_name)
-    return pixels, None, _stored_srgb(image), alpha, _below_zero([pixels]) if image.is_float else 0.0
+    below = _below_zero([pixels]) if image.is_float else 0.0
+    srgb = image.colorspace_settings.name == SRGB
+    if srgb and image.is_float:
+        encoded = sampled_encoded(pixels)
+        pixels, srgb = (pixels, False) if encoded is None else (encoded, True)
+    return pixels, None, srgb, alpha, below
+
+
+def sampled_encoded(pixels: np.ndarray) -> np.ndarray | None:
+    """A float image of colour space sRGB (a 16-bit PNG or TIFF, an sRGB-tagged EXR) as
+    Cycles samples it: sRGB-encoded again, to be interpolated so and decoded after, as
+    8-bit images are (Blender hands its pixels over decoded to linear; measured against
+    Cycles: a black and white checker at Linear interpolation, 0.221 at their midpoint
+    where blending the linear values gave 0.508). None when a value lies outside 0–1, which
+    the encoding would clamp, but for Blender's own rounding (a 16-bit white decodes to
+    1.0000241): those are sampled linear."""
+    if pixels.size and (pixels.min() < -DECODE_SLACK or pixels.max() > 1.0 + DECODE_SLACK):
+        return None
+    flat = pixels.reshape(-1, pixels.shape[-1])
+    encoded = np.empty(flat.shape, np.float32)
+    for start in range(0, len(flat), files.BLOCK_TEXELS):  # float64 temporaries a block at a time
+        part = slice(start, start + files.BLOCK_TEXELS)
+        encoded[part] = srgb_encode(flat[part])
+    return encoded.reshape(pixels.shape)
 
 
 def _below_zero(images: list[np.ndarray]) -> float:
@@ -249,10 +275,6 @@ def _below_zero(images: list[np.ndarray]) -> float:
     if not values:
         return 0.0
     return sum(int(np.count_nonzero(p[..., :3] < 0.0)) for p in images) / values
-
-
-def _stored_srgb(image) -> bool:
-    return not image.is_float and image.colorspace_settings.name == SRGB
 
 
 def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool, float]:
@@ -283,13 +305,14 @@ def _read_tiles(image, material_name: str) -> tuple[dict[int, np.ndarray], bool,
             if path is None or not os.path.isfile(path):
                 raise _missing(image, material_name, path or f"tile {number}")
             loaded[number] = _load_file(path, image, material_name)
-    floats = {n for n, (_, is_float, _) in loaded.items() if is_float}
-    srgb = not floats and image.colorspace_settings.name == SRGB
+    srgb = image.colorspace_settings.name == SRGB
     tiles = {}
     for number, (pixels, is_float, _) in loaded.items():
-        if floats and not is_float and image.colorspace_settings.name == SRGB:
-            pixels = srgb_decode(pixels).astype(np.float32)  # mixed depths: decode the 8-bit tiles first
-        tiles[number] = pixels
+        tiles[number] = sampled_encoded(pixels) if srgb and is_float else pixels  # every tile sRGB-encoded
+    if any(tile is None for tile in tiles.values()):  # a float tile outside 0–1: every tile linear
+        tiles = {number: srgb_decode(pixels).astype(np.float32) if not is_float else pixels
+                 for number, (pixels, is_float, _) in loaded.items()}
+        srgb = False
     return tiles, srgb, min((alpha for _, _, alpha in loaded.values()), default=1.0)
 
 

@@ -373,3 +373,38 @@ def test_baking_into_the_texture_the_bake_reads_says_the_next_bake_reads_the_lit
     assert bake(target="IMAGE", model="PHONG", name="Albedo", width=W, height=H, margin=0) == {"FINISHED"}
     assert warning in capfd.readouterr().out
     np.testing.assert_array_equal(scenes.image_pixels("Albedo"), scenes.image_pixels("Other"))  # right once
+
+
+def test_a_16_bit_srgb_texture_is_interpolated_encoded_as_an_8_bit_one_is(tmp_path):
+    """Cycles interpolates an sRGB image's encoded values, whatever its depth; Blender hands
+    a 16-bit PNG's over decoded, and blending those gave 0.508 midway on a black and white
+    checker where Cycles gives 0.221 (a stranger's pass: up to 0.287 off, for 16-bit PNG
+    and TIFF and sRGB-tagged EXR alike). Now the same checker bakes alike at 8 and 16 bits."""
+    checker = np.zeros((2, 2, 4), np.float32)
+    checker[..., 3] = 1.0
+    checker[0, 0, :3] = checker[1, 1, :3] = 1.0
+    source = bpy.data.images.new("checker", 2, 2, alpha=True, float_buffer=True)
+    source.pixels.foreach_set(checker.ravel())
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    settings = scene.render.image_settings
+    paths = {}
+    for depth in ("8", "16"):
+        settings.file_format, settings.color_depth = "PNG", depth
+        paths[depth] = str(tmp_path / f"checker{depth}.png")
+        source.save_render(paths[depth], scene=scene)
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.object
+    select_only(plane)
+    baked = {}
+    for label, depth, space in (("8", "8", "sRGB"), ("16", "16", "sRGB"), ("16 data", "16", "Non-Color")):
+        image = bpy.data.images.load(paths[depth], check_existing=False)
+        image.colorspace_settings.name = space
+        assert image.is_float == (depth == "16")
+        plane.data.materials.clear()
+        plane.data.materials.append(scenes.textured_material(f"Checker {label}", image, "Linear", **AMBIENT))
+        assert bake(model="PHONG", target="IMAGE", name=f"Bake {label}", terms={"AMBIENT"}, resolution=16,
+                    margin=0) == {"FINISHED"}
+        baked[label] = baked_image(f"Bake {label}")
+    np.testing.assert_allclose(baked["16"], baked["8"], atol=1e-5)
+    assert np.abs(baked["16 data"] - baked["16"]).max() > 0.2, "a Non-Color 16-bit image is blended linear"
