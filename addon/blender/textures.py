@@ -30,10 +30,11 @@ import numpy as np
 from ..errors import BakeError
 from ..shading.color import srgb_decode, srgb_encode
 from ..shading.materials import rows_in_use
+from ..shading.raster import UVRaster
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
 from . import albedo, files
 from .images import corner_uvs as corner_uvs_of
-from .images import rgb_pixels, write_packed_tiles
+from .images import rgb_pixels, triangles, write_packed_tiles
 
 DIFFUSE_SOURCES = ("BASE_COLOR", "CUSTOM", "CYCLES_ALBEDO")
 # 8-bit images Blender hands over as stored: sRGB-encoded (decoded after interpolation,
@@ -405,6 +406,14 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
             key = ("albedo", obj.name_full, name, resolution)
             if key not in cache:
                 cache[key] = albedo.bake_albedo(obj, name, resolution)
+                overlap = overlapping_texels(mesh, name, resolution)
+                if overlap:
+                    notes.append(
+                        f"'{obj.name}': its UV map '{name}' covers {overlap:,} texels of the {resolution}² albedo "
+                        "more than once (overlapping or stacked islands): Cycles Albedo is baked through it, so "
+                        "faces that share texels read one albedo, the last baked there; give it a UV map without "
+                        "overlaps (UV → Smart UV Project) for Cycles Albedo"
+                    )
             textures[row] = cache[key]
         uv_maps[row] = names.index(name)
     if not names:
@@ -422,6 +431,19 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
                     f"tiles the image '{texture.name}' does not have ({tiles}): they read magenta, as Cycles shows them"
                 )
     return result, notes
+
+
+def overlapping_texels(mesh, uv_map: str, resolution: int) -> int:
+    """Texels of a ``resolution``² image that more than one of the mesh's UV triangles
+    covers (a texel on a shared edge belongs to one: the raster's rule). A stranger's pass
+    baked a cube after UV → Reset: every face read the last face's albedo, unsaid."""
+    corners, _ = triangles(mesh)
+    uv = np.take(corner_uvs_of(mesh, uv_map), corners.astype(np.intp), axis=0)
+    writes, covered = 0, np.zeros(resolution * resolution, bool)
+    for chunk in UVRaster(uv, resolution, resolution).chunks():
+        writes += len(chunk.texel)
+        covered[chunk.texel] = True
+    return writes - int(np.count_nonzero(covered))
 
 
 def texture_uv_map(mesh, source: DiffuseSource, material_name: str) -> str:

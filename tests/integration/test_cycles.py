@@ -386,3 +386,31 @@ def test_the_albedo_fallback_takes_the_specular_layer_out_inside_node_groups_and
     assert np.ptp(ours, axis=0).max() > 0.2
     assert got["after"] == got["before"], "every Specular IOR Level and its link are as they were"
     assert sorted(got["before"]) == [["Driven", "Principled BSDF", 0.0, [False]], ["Skin Shader", "Principled BSDF", 0.5, []]]
+
+
+def test_the_cycles_albedo_fallback_says_when_the_uv_map_overlaps(capfd):
+    """Baked through the UV map, the albedo holds one colour where islands overlap: a cube
+    after UV → Reset (every face the whole square) read the last face's colour on every
+    face, unsaid (a stranger's pass). The bake says so; a cube whose islands do not
+    overlap says nothing of it."""
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.object
+    material = scenes.material("Albedo", ka=1.0, kd=0.0, ks=0.0)
+    material.shading_models.diffuse_source = "CYCLES_ALBEDO"
+    material.shading_models.albedo_resolution = 64
+    if material.node_tree is None:
+        material.use_nodes = True
+    cube.data.materials.append(material)
+    scenes.sun()
+    scenes.camera()
+    select_only(cube)
+    capfd.readouterr()
+    assert bpy.ops.shading_models.bake(model="FLAT", terms={"AMBIENT"}) == {"FINISHED"}
+    assert "more than once (overlapping or stacked islands)" not in capfd.readouterr().out, "the cube's own UVs"
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.uv.reset()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert bpy.ops.shading_models.bake(model="FLAT", terms={"AMBIENT"}) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'Cube': its UV map 'UVMap' covers" in out and "more than once (overlapping or stacked islands)" in out
