@@ -1,10 +1,14 @@
 """Bake margin: extend covered texels' colours outward into uncovered ones.
 
-As Blender's "Extend" bake margin: ring by ring, each uncovered texel next to the
-covered region takes the mean colour of its already-filled 8-neighbours, ``margin``
-rings in all (so every texel within ``margin`` texels in x and y of the covered region is
-filled), and seams survive mip-mapping and filtering. Only the frontier is touched each
-ring, never the whole image.
+As Blender's "Extend" bake margin (``IMB_filter_extend``, which Cycles' bake runs): ring
+by ring, each uncovered texel with a filled 4-neighbour (left, right, below, above) takes
+the weighted mean colour of its filled 8-neighbours, the four beside it weighing 2 and the
+four diagonal ones 1, all read as the ring before left them; ``margin`` rings in all, so
+the margin reaches ``margin`` texels out in a diamond (L1 distance), and seams survive
+mip-mapping and filtering. Only the frontier is touched each ring, never the whole image.
+(Until a stranger's pass measured Cycles' margin, this grew a square of equal weights: 960
+texels where Cycles filled 588 around one rotated island at margin 6, their shared texels
+up to 0.80 apart.)
 """
 
 from __future__ import annotations
@@ -42,7 +46,12 @@ def extend_margin(rgba: NDArray[np.float32], filled: NDArray[np.bool_], width: i
         valid = table >= 0
         source = np.where(valid, table, 0)
         use = valid & filled[source]
-        weight = use.astype(np.float32)
+        beside = use[:, SIDES].any(axis=1)  # only a texel with a filled 4-neighbour grows this ring
+        if not beside.all():
+            candidates, table, source, use = candidates[beside], table[beside], source[beside], use[beside]
+            if not len(candidates):
+                break
+        weight = use * WEIGHTS
         sums = np.einsum("cn,cnk->ck", weight, texels(source).reshape(len(candidates), len(OFFSETS), 4))
         grown = sums / weight.sum(axis=1, keepdims=True)
         grown[:, 3] = 1.0
@@ -130,6 +139,8 @@ def _boundary(filled: NDArray[np.bool_], width: int, height: int) -> NDArray[np.
 
 
 OFFSETS = ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1))
+SIDES = [k for k, (di, dj) in enumerate(OFFSETS) if di == 0 or dj == 0]  # the 4-neighbours' columns
+WEIGHTS = np.array([2.0 if di == 0 or dj == 0 else 1.0 for di, dj in OFFSETS], np.float32)  # Blender's 1-2-1
 
 
 def _neighbour_table(texels: NDArray[np.int64], width: int, height: int) -> NDArray[np.int64]:

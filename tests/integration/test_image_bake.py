@@ -54,8 +54,12 @@ def test_phong_texels_match_the_spec_at_their_centres_and_uncovered_texels_stay_
     image = bpy.data.images["Phong_Quad"]  # no name given: '<Model>_<object>', whatever the selection
     assert tuple(image.size) == (64, 64) and image.is_float and image.colorspace_settings.name == "Linear Rec.709"
     got = pixels(image)
-    # Covered: the UV square [0, 0.5]² = texels 0..31; margin: 2 more; the rest clear.
-    assert np.all(got[:32, :32, 3] == 1) and np.all(got[:34, :34, 3] == 1)
+    # Covered: the UV square [0, 0.5]² = texels 0..31; margin: 2 more in a diamond (Blender's
+    # Extend margin: at the square's corner, texels within city-block distance 2); the rest clear.
+    j, i = np.mgrid[:64, :64]
+    outside = np.maximum(i - 31, 0) + np.maximum(j - 31, 0)
+    assert np.all(got[:32, :32, 3] == 1) and np.all(got[..., 3][outside <= 2] == 1)
+    assert np.all(got[..., 3][outside > 2] == 0)
     assert np.all(got[35:, :, :] == 0) and np.all(got[:, 35:, :] == 0)
     scene = bpy.context.scene
     for j, i in [(0, 0), (5, 20), (31, 31), (16, 3)]:

@@ -146,7 +146,7 @@ def test_margin_extends_colours_ring_by_ring(margin):
     filled[centre] = True
     grown = extend_margin(rgba, filled, width, height, margin)
     i, j = np.arange(81) % 9, np.arange(81) // 9
-    ring = np.maximum(np.abs(i - 4), np.abs(j - 4)) <= margin
+    ring = np.abs(i - 4) + np.abs(j - 4) <= margin  # a diamond, as Blender's (and Cycles') Extend margin
     np.testing.assert_array_equal(filled, ring)
     assert grown == ring.sum() - 1
     np.testing.assert_allclose(rgba[ring], np.tile([0.2, 0.4, 0.6, 1.0], (ring.sum(), 1)), rtol=1e-6)
