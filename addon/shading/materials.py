@@ -140,7 +140,8 @@ def principled_specular(
     - ``α = roughness²`` (Blender's), and Blinn-Phong's exponent for Beckmann's ``α``:
       ``n_H = 2/α² − 2`` (Walter et al. 2007), for the BLINN model's ``(N·H)^n``. PHONG's
       ``(R·V)^n`` measures twice the angle near the highlight, ``cos^n(2θ) ≈ cos^(4n)(θ)``,
-      so there ``n = n_H/4``. Clamped to [1, 10000].
+      so there ``n = n_H/4``. Each clamped to [1, 10000] on its own (``ks`` below takes
+      the clamped ``n_H``: the lobe it normalises).
     - Reflectance at normal incidence: dielectric ``F0 = ((IOR − 1)/(IOR + 1))² · 2·level``
       (Specular IOR Level 0.5 leaves the IOR's, 0 removes it, 1 doubles it), tinted by
       Specular Tint; a metal's is its Base Color: ``F = (1 − m)·F0·tint + m·base``.
@@ -149,8 +150,11 @@ def principled_specular(
       ``kd·Od·(N·L)`` is π × Lambert's), so the π goes; ``Os = F / max(F)`` (white if F = 0).
     """
     alpha = max(float(roughness), 0.0) ** 2
-    n_h = MAX_SHININESS if alpha <= 0.0 else min(max(2.0 / (alpha * alpha) - 2.0, 1.0), MAX_SHININESS)
-    n = n_h / 4.0 if specular_model == "PHONG" else n_h
+    unclamped = np.inf if alpha <= 0.0 else 2.0 / (alpha * alpha) - 2.0
+    n_h = min(max(unclamped, 1.0), MAX_SHININESS)
+    # Each exponent clamped on its own: PHONG's n from n_H before n_H's clamp (a stranger's
+    # pass: roughness 0.1 gave n 2500, a quarter of the clamped 10000, for the formula's 4999.5).
+    n = min(max(unclamped / 4.0, 1.0), MAX_SHININESS) if specular_model == "PHONG" else n_h
     ior = max(float(ior), 1.0)
     f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * max(float(ior_level), 0.0), 1.0)
     m = min(max(float(metallic), 0.0), 1.0)

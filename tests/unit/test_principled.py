@@ -21,7 +21,7 @@ def test_rough_and_mirror_ends_are_clamped():
     assert principled_specular(1.0, specular_model="PHONG").shininess == 1.0  # 1/4 → 1
     mirror = principled_specular(0.0, specular_model="BLINN")
     assert mirror.shininess == 10000.0 and mirror.ks == 1.0
-    assert principled_specular(0.0, specular_model="PHONG").shininess == 2500.0
+    assert principled_specular(0.0, specular_model="PHONG").shininess == 10000.0  # its own clamp, not n_H's / 4
 
 
 def test_specular_ior_level_tint_and_metallic():
@@ -40,3 +40,14 @@ def test_specular_ior_level_tint_and_metallic():
     assert metal.specular_color == pytest.approx((1.0, 2 / 3, 1 / 3))
     half = principled_specular(0.5, 1.5, 0.5, metallic=0.5, base_color=(0.5, 0.5, 0.5), specular_model="BLINN")
     assert half.ks == 1.0  # (0.5·0.04 + 0.5·0.5)·38/8 = 1.28, clamped
+
+
+def test_each_exponent_is_clamped_on_its_own_at_the_roughness_extremes():
+    """PHONG's n was a quarter of the clamped n_H, so never above 2500 (roughness 0.1: 2500
+    where the formula gives (2/0.01² − 2)/4 = 4999.5; a stranger's pass). At roughness 1,
+    n_H = 2/1 − 2 = 0 clamps to 1, and ks normalises that lobe: 0.04·(1 + 8)/8 = 0.045."""
+    sharp = principled_specular(0.1, specular_model="PHONG")
+    assert sharp.shininess == pytest.approx(4999.5)
+    assert principled_specular(0.1, specular_model="BLINN").shininess == 10000.0
+    rough = principled_specular(1.0, specular_model="BLINN")
+    assert rough.shininess == 1.0 and abs(rough.ks - 0.04 * 9 / 8) < 1e-12
