@@ -60,6 +60,13 @@ class SHADING_MODELS_OT_diffuse_from_base(bpy.types.Operator):
         material = context_material(context)
         color = base_color(material)
         material.shading_models.diffuse_color = color
+        bsdf, _ = principled_bsdf(material)
+        if bsdf is not None and bsdf.inputs["Base Color"].is_linked:  # said, as From Principled BSDF says its inputs
+            source = bsdf.inputs["Base Color"].links[0].from_node
+            self.report({"WARNING"}, (
+                f"The Base Color of {node_label(bsdf)} is linked to {node_label(source)}: its unlinked value was used, "
+                "not what the link gives; the Diffuse Source Base Color reads that (a texture) at every sample"
+            ))
         self.report({"INFO"}, f"Diffuse colour of '{material.name}' set to ({color[0]:.3f}, {color[1]:.3f}, {color[2]:.3f})")
         return {"FINISHED"}
 

@@ -141,3 +141,22 @@ def test_the_preview_over_an_empty_slot_says_bakes_use_the_default_coefficients(
     assert log == [("label", "The bake's preview over an empty slot: bakes use the default coefficients")]
     with bpy.context.temp_override(object=sphere, material=preview):
         assert not bpy.ops.shading_models.diffuse_from_base.poll()
+
+
+def test_from_base_colour_on_a_textured_base_color_says_it_used_the_unlinked_value(capfd):
+    """It copied the hidden 0.8 grey of a Base Color an Image Texture drives, without a word
+    (a stranger's pass): the copy is still the socket's value, and a warning says so."""
+    sphere = scenes.uv_sphere()
+    image = scenes.image("albedo", scenes.pattern(4, 4))
+    textured = scenes.textured_material("Textured", image)
+    sphere.data.materials.append(textured)
+    capfd.readouterr()
+    with bpy.context.temp_override(object=sphere, material=textured):
+        assert bpy.ops.shading_models.diffuse_from_base() == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "The Base Color of Principled BSDF 'Principled BSDF' is linked to Image Texture 'Albedo'" in out
+    plain = scenes.material("Plain")
+    sphere.data.materials.append(plain)
+    with bpy.context.temp_override(object=sphere, material=plain):
+        assert bpy.ops.shading_models.diffuse_from_base() == {"FINISHED"}
+    assert "is linked to" not in capfd.readouterr().out
