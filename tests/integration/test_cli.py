@@ -94,7 +94,10 @@ def test_an_image_bake_writes_the_output_file_relative_to_the_blend(run, blend, 
     files = importlib.import_module(addon_module.__name__ + ".addon.blender.files")
     pixels = files.read_pixels(written)
     assert pixels.shape == (64, 64, 4)
-    assert np.all(pixels[..., 3] == 1)  # a UV sphere's UVs fill the square
+    # A UV sphere's UVs fill the square but for the notches between its pole triangles,
+    # which a margin of 2 in Blender's diamond leaves partly empty (its square filled them).
+    alpha = pixels[..., 3]
+    assert set(np.unique(alpha)) <= {0.0, 1.0} and (alpha == 1).mean() > 0.95, (alpha == 1).mean()
     rgb = pixels[..., :3]
     assert np.isfinite(rgb).all() and rgb.max() > 0.2 and rgb.min() < rgb.max() / 4  # lit and shaded sides
     assert not blend.with_name("scene.blend1").exists()
