@@ -218,15 +218,23 @@ def test_recompute_normals_says_when_a_later_modifier_changes_the_normals_shown(
     capfd.readouterr()
     assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
     assert "change the normals after" not in capfd.readouterr().out
-    assert bpy.ops.object.shade_auto_smooth() == {"FINISHED"}
-    smooth = [m.name for m in cube.modifiers if m.type == "NODES"]
-    assert smooth, "Shade Auto Smooth adds its Smooth by Angle modifier"
+    # Smooth by Angle as Shade Auto Smooth adds it: a node tree that sets edges sharp with
+    # Set Shade Smooth (built here: the bpy module of 4.5 has no Essentials asset to add).
+    tree = bpy.data.node_groups.new("Smooth by Angle", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    shade = tree.nodes.new("GeometryNodeSetShadeSmooth")
+    tree.links.new(group_in.outputs[0], shade.inputs[0])
+    tree.links.new(shade.outputs[0], group_out.inputs[0])
+    cube.modifiers.new("Smooth by Angle", "NODES").node_group = tree
+    smooth = ["Smooth by Angle"]
     assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
     out = capfd.readouterr().out
     assert f"'Cube': the modifier '{smooth[0]}' changes the normals after these custom normals" in out
     cube.modifiers.new("Weighted", "WEIGHTED_NORMAL")
     assert bpy.ops.shading_models.recompute_normals() == {"FINISHED"}
-    out = capfd.readouterr().out  # (Blender keeps Smooth by Angle last)
+    out = capfd.readouterr().out  # (in either order: Blender may keep Smooth by Angle last)
     assert "change the normals after" in out and f"'{smooth[0]}'" in out and "'Weighted'" in out
 
 
