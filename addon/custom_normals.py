@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .blender import scene as read
 from .blender import write
+from .blender.node_trees import nodes_within
 from .errors import BakeError
 from .shading.normals import WEIGHTINGS, vertex_normals
 from .surface import check_writable
@@ -40,14 +41,5 @@ NORMAL_NODES = frozenset({"GeometryNodeSetShadeSmooth", "GeometryNodeSetMeshNorm
 def later_normal_modifiers(obj) -> list[str]:
     """The enabled modifiers of ``obj`` that change the normals its custom normals give."""
     return [m.name for m in obj.modifiers if (m.show_viewport or m.show_render) and (
-        m.type in NORMAL_MODIFIERS or (m.type == "NODES" and m.node_group is not None and _sets_normals(m.node_group)))]
-
-
-def _sets_normals(tree, seen: set[int] | None = None) -> bool:
-    seen = seen if seen is not None else set()
-    if tree.as_pointer() in seen:
-        return False
-    seen.add(tree.as_pointer())
-    return any(node.bl_idname in NORMAL_NODES or (node.type == "GROUP" and node.node_tree is not None
-                                                   and _sets_normals(node.node_tree, seen))
-               for node in tree.nodes)
+        m.type in NORMAL_MODIFIERS
+        or (m.type == "NODES" and any(node.bl_idname in NORMAL_NODES for node in nodes_within([m.node_group]))))]

@@ -20,6 +20,7 @@ import bpy
 from ..errors import BakeError
 from ..shading.texture import Texture
 from .images import rgb_pixels
+from .node_trees import nodes_within
 
 MARGIN = 16  # texels Cycles extends the albedo beyond the UV islands
 # How: EXTEND. Blender 5.3.1's default ADJACENT_FACES margin darkens texels of a constant
@@ -135,16 +136,5 @@ class _State:
 def principled_nodes(trees: list) -> list:
     """Every Principled BSDF of ``trees`` and of the node groups they use, nested groups
     included, each group once (a group several materials share is one tree)."""
-    found, seen, pending = [], set(), list(trees)
-    while pending:
-        tree = pending.pop()
-        if tree is None or tree.as_pointer() in seen:
-            continue
-        seen.add(tree.as_pointer())
-        for node in tree.nodes:
-            if node.type == "BSDF_PRINCIPLED":
-                found.append(node)
-            elif node.type == "GROUP":
-                pending.append(node.node_tree)
-    return found
+    return [node for node in nodes_within(trees) if node.type == "BSDF_PRINCIPLED"]
 

@@ -106,6 +106,17 @@ def is_encoded(file_format: str, depth: str) -> bool:
 # --- colour as files store it ------------------------------------------------------------
 
 
+def srgb_encoded(values: np.ndarray, channels: int = 3) -> NDArray[np.float32]:
+    """(N, C) float32 of (N, C) linear ``values``: the first ``channels`` sRGB-encoded (clamped
+    to 0–1), the others as they are, a block of :data:`BLOCK_TEXELS` texels at a time (the
+    float64 temporaries of a whole image would be ~100 bytes a texel)."""
+    encoded = np.array(values, np.float32)
+    for start in range(0, len(encoded), BLOCK_TEXELS):
+        part = slice(start, start + BLOCK_TEXELS)
+        encoded[part, :channels] = srgb_encode(values[part, :channels])
+    return encoded
+
+
 def file_values(pixels: ArrayLike, file_format: str, depth: str) -> np.ndarray:
     """(H, W, 4) linear RGBA, bottom row first → the array the file stores: top row first,
     sRGB-encoded and quantised (to nearest) where :func:`is_encoded`, else linear floats."""

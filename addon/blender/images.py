@@ -9,7 +9,6 @@ import bpy
 import numpy as np
 
 from ..errors import BakeError
-from ..shading.color import srgb_encode
 from . import files, paths
 from .library import library_problem
 
@@ -386,12 +385,7 @@ def image_pixels(linear_rgba: np.ndarray, srgb: bool) -> np.ndarray:
     else linear (Blender stores byte pixels as given, measured: 0.5 reads back as 128/255)."""
     if not srgb:
         return np.asarray(linear_rgba, np.float32)
-    encoded = np.empty(linear_rgba.shape, np.float32)
-    for start in range(0, len(linear_rgba), files.BLOCK_TEXELS):  # float64 temporaries a block at a time
-        part = slice(start, start + files.BLOCK_TEXELS)
-        encoded[part, :3] = srgb_encode(linear_rgba[part, :3])
-        encoded[part, 3] = linear_rgba[part, 3]
-    return encoded
+    return files.srgb_encoded(linear_rgba, 3)
 
 
 def write_image(image, linear_rgba: np.ndarray, srgb: bool) -> None:

@@ -37,6 +37,7 @@ import bpy
 import numpy as np
 
 from ..shading.illumination import Light, Lighting, Viewer
+from .node_trees import nodes_within
 
 # Blender stops instancing collections inside instanced collections at this depth
 # (MAX_DUPLI_RECUR in object_dupli.cc).
@@ -230,7 +231,7 @@ def render_lights(scene, view_layer, evaluated: Evaluated, instancers: list | No
     ``evaluated`` only places collection instances (their instancers' evaluated matrices).
     ``instancers`` receives the view layer's objects enabled for render that instance
     lights otherwise (particles, vertex or face instancing, Geometry Nodes:
-    :func:`instances_lights`), whose lights :func:`instanced_lights` reads.
+    :class:`_InstancingScan`), whose lights :func:`instanced_lights` reads.
     """
     seen: set[int] = set()
     scan = _InstancingScan() if instancers is not None else None
@@ -370,7 +371,6 @@ class _InstancingScan:
     def __init__(self) -> None:
         self._particles = bool(bpy.data.particles)
         self._geometry_nodes = any(group.bl_idname == "GeometryNodeTree" for group in bpy.data.node_groups)
-        self._trees: dict[int, bool] = {}
 
     def instances_lights(self, obj) -> bool:
         if obj.instance_type in VERTEX_INSTANCING:
@@ -389,19 +389,9 @@ class _InstancingScan:
             if getattr(item, "in_out", None) == "INPUT" and item.socket_type in ("NodeSocketObject", "NodeSocketCollection"):
                 if _holds_light(modifier.get(item.identifier)):
                     return True
-        return self._tree_refers_to_light(tree)
-
-    def _tree_refers_to_light(self, tree) -> bool:
-        key = tree.as_pointer()
-        if key not in self._trees:
-            self._trees[key] = False  # a group inside itself: no loop
-            self._trees[key] = any(
-                (node.type == "GROUP" and node.node_tree is not None and self._tree_refers_to_light(node.node_tree))
-                or any(socket.type in ("OBJECT", "COLLECTION") and _holds_light(socket.default_value)
-                       for socket in node.inputs if not socket.is_linked)
-                for node in tree.nodes
-            )
-        return self._trees[key]
+        # an Object Info or Collection Info (any unlinked object or collection socket) in it, or in its groups
+        return any(socket.type in ("OBJECT", "COLLECTION") and _holds_light(socket.default_value)
+                   for node in nodes_within([tree]) for socket in node.inputs if not socket.is_linked)
 
 
 def _particles_instance_lights(settings) -> bool:

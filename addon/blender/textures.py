@@ -28,7 +28,7 @@ import bpy
 import numpy as np
 
 from ..errors import BakeError
-from ..shading.color import srgb_decode, srgb_encode
+from ..shading.color import srgb_decode
 from ..shading.materials import rows_in_use
 from ..shading.raster import UVRaster
 from ..shading.texture import SurfaceTextures, Texture, missing_tiles
@@ -263,11 +263,7 @@ def sampled_encoded(pixels: np.ndarray) -> np.ndarray | None:
     if pixels.size and (pixels.min() < -DECODE_SLACK or pixels.max() > 1.0 + DECODE_SLACK):
         return None
     flat = pixels.reshape(-1, pixels.shape[-1])
-    encoded = np.empty(flat.shape, np.float32)
-    for start in range(0, len(flat), files.BLOCK_TEXELS):  # float64 temporaries a block at a time
-        part = slice(start, start + files.BLOCK_TEXELS)
-        encoded[part] = srgb_encode(flat[part])
-    return encoded.reshape(pixels.shape)
+    return files.srgb_encoded(flat, flat.shape[1]).reshape(pixels.shape)
 
 
 def _below_zero(images: list[np.ndarray]) -> float:
