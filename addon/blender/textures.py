@@ -363,6 +363,13 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
     """
     cache = {} if cache is None else cache
     used = set(rows_in_use(arrays.face_material, len(materials)).tolist())
+    read: dict[str, np.ndarray] = {}
+
+    def corner_uv(name: str) -> np.ndarray:  # each UV map read once (the albedo's overlap check reads it too)
+        if name not in read:
+            read[name] = corner_uvs_of(mesh, name)
+        return read[name]
+
     notes: list[str] = []
     textures: list[Texture | None] = [None] * len(materials)
     uv_maps = [0] * len(materials)
@@ -402,7 +409,7 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
             key = ("albedo", obj.name_full, name, resolution)
             if key not in cache:
                 cache[key] = albedo.bake_albedo(obj, name, resolution)
-                overlap = overlapping_texels(mesh, name, resolution)
+                overlap = overlapping_texels(mesh, corner_uv(name), resolution)
                 if overlap:
                     notes.append(
                         f"'{obj.name}': its UV map '{name}' covers {overlap:,} texels of the {resolution}² albedo "
@@ -414,7 +421,7 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
         uv_maps[row] = names.index(name)
     if not names:
         return None, notes
-    corner_uvs = tuple(corner_uvs_of(mesh, name) for name in names)
+    corner_uvs = tuple(corner_uv(name) for name in names)
     result = SurfaceTextures(tuple(textures), tuple(uv_maps), corner_uvs)
     for row, texture in enumerate(textures):
         if texture is not None and texture.tiles is not None:
@@ -429,12 +436,13 @@ def surface_textures(obj, materials: list, mesh, arrays, cache: dict | None = No
     return result, notes
 
 
-def overlapping_texels(mesh, uv_map: str, resolution: int) -> int:
+def overlapping_texels(mesh, corner_uv: np.ndarray, resolution: int) -> int:
     """Texels of a ``resolution``² image that more than one of the mesh's UV triangles
-    covers (a texel on a shared edge belongs to one: the raster's rule). A stranger's pass
-    baked a cube after UV → Reset: every face read the last face's albedo, unsaid."""
+    (``corner_uv``: its (L, 2) corner UVs) covers (a texel on a shared edge belongs to one:
+    the raster's rule). A stranger's pass baked a cube after UV → Reset: every face read the
+    last face's albedo, unsaid."""
     corners, _ = triangles(mesh)
-    uv = np.take(corner_uvs_of(mesh, uv_map), corners.astype(np.intp), axis=0)
+    uv = np.take(corner_uv, corners.astype(np.intp), axis=0)
     writes, covered = 0, np.zeros(resolution * resolution, bool)
     for chunk in UVRaster(uv, resolution, resolution).chunks():
         writes += len(chunk.texel)

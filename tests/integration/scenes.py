@@ -25,6 +25,19 @@ def uv_sphere(name="Sphere", segments=24, rings=12, location=(0, 0, 0), radius=1
     return obj
 
 
+
+def shiny_sphere():
+    """A 16 × 8 sphere of a shiny material under a bright sun, seen by a camera, selected:
+    its highlight passes 1 (a float bake keeps values above 1)."""
+    sphere = uv_sphere(segments=16, rings=8)
+    sphere.data.materials.append(material("Shiny", ka=0.3, kd=0.9, ks=0.9, shininess=8))
+    sun((0.3, -0.5, 1.0), intensity=1.5)
+    camera((0, -6, 2))
+    bpy.ops.object.select_all(action="DESELECT")
+    sphere.select_set(True)
+    bpy.context.view_layer.objects.active = sphere
+    return sphere
+
 def cube(name="Cube", location=(0, 0, 0), size=2.0):
     bpy.ops.mesh.primitive_cube_add(size=size, location=location)
     obj = bpy.context.object

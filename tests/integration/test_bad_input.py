@@ -85,11 +85,17 @@ def test_a_modifier_that_changes_topology_is_refused_for_vertex_colours():
     assert state.snapshot() == before
 
 
-def test_a_name_taken_by_another_kind_of_attribute_is_refused():
+def lit_sphere():
+    """A UV sphere under a sun, seen by a camera, selected and active."""
     sphere = scenes.uv_sphere()
     scenes.sun()
     scenes.camera()
     select_only(sphere)
+    return sphere
+
+
+def test_a_name_taken_by_another_kind_of_attribute_is_refused():
+    lit_sphere()
     before = state.snapshot()
     for name in ("UVMap", "position", ".corner_vert"):
         with pytest.raises(RuntimeError):
@@ -158,10 +164,7 @@ def test_values_a_script_gives_out_of_range_are_errors_not_clamped(options, mess
     stranger's pass: width 65536 baked 16384 wide, 2000 AO rays baked 1024, an AO distance
     of -1 baked no occlusion, packing on a colour bake gave the sum): the documented errors
     now come, as the CLI gives them, and nothing is written."""
-    sphere = scenes.uv_sphere()
-    scenes.sun()
-    scenes.camera()
-    select_only(sphere)
+    lit_sphere()
     before = state.snapshot()
     with pytest.raises(RuntimeError, match=message):
         bake(**options)
@@ -170,10 +173,7 @@ def test_values_a_script_gives_out_of_range_are_errors_not_clamped(options, mess
 
 def test_a_colour_bake_after_a_packed_image_bake_is_not_packed():
     """Packing given to one call is not remembered into the next (the colour bake would refuse it)."""
-    sphere = scenes.uv_sphere()
-    scenes.sun()
-    scenes.camera()
-    select_only(sphere)
+    lit_sphere()
     assert bake(target="IMAGE", resolution=32, terms={"DIFFUSE", "AMBIENT"}, pack_r="DIFFUSE") == {"FINISHED"}
     assert bake(target="VERTEX_COLORS") == {"FINISHED"}
 
@@ -183,10 +183,7 @@ def test_a_bake_that_resizes_an_existing_image_is_checked_as_a_new_one(monkeypat
     pixels the baseline holds (a stranger's pass baked a 64² image at 16384², refused as a
     new image, to 8.3 GiB past the 8 GiB limit)."""
     memory = installed("addon.targets.memory")
-    sphere = scenes.uv_sphere()
-    scenes.sun()
-    scenes.camera()
-    select_only(sphere)
+    lit_sphere()
     size = 256
     held = memory.image_bake_bytes(size * size, [(True, True)], [None])
     new = memory.image_bake_bytes(size * size, [(True, False)], [None])

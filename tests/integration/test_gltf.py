@@ -284,11 +284,7 @@ def test_a_default_bake_brighter_than_white_exports_clamped_and_valid(tmp_path, 
     then exported in a fresh process with the exporter's defaults gives COLOR_0 equal to
     the bake clamped to [0, 1], and a file with 0 errors and 0 warnings. The bake said that
     values pass 1 and what the export does with them."""
-    sphere = scenes.uv_sphere(segments=16, rings=8)
-    sphere.data.materials.append(scenes.material("Shiny", ka=0.3, kd=0.9, ks=0.9, shininess=8))
-    scenes.sun((0.3, -0.5, 1.0), intensity=1.5)
-    scenes.camera((0, -6, 2))
-    select_only(sphere)
+    sphere = scenes.shiny_sphere()
     capfd.readouterr()
     assert bpy.ops.shading_models.bake(model="GOURAUD", preview_material=True) == {"FINISHED"}
     said = capfd.readouterr().out

@@ -180,11 +180,7 @@ def test_the_command_line_takes_the_terms_from_the_operators_properties(lit_sphe
 def test_split_terms_say_which_attribute_passes_1_and_count_its_values_alone(capfd):
     """The warning named the first attribute (the ambient term, which passed 1 nowhere) with
     the count of all three (a stranger's pass); now a line per attribute that passes 1."""
-    sphere = scenes.uv_sphere(segments=16, rings=8)
-    sphere.data.materials.append(scenes.material("Shiny", ka=0.3, kd=0.9, ks=0.9, shininess=8))
-    scenes.sun((0.3, -0.5, 1.0), intensity=1.5)
-    scenes.camera((0, -6, 2))
-    select_only(sphere)
+    sphere = scenes.shiny_sphere()
     capfd.readouterr()
     assert bpy.ops.shading_models.bake(model="GOURAUD", name="S", split_terms=True) == {"FINISHED"}
     said = capfd.readouterr().out
